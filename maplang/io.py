@@ -14,8 +14,6 @@ place, so a crash never leaves a half-written raster and an existing file is rep
 
 from __future__ import annotations
 
-import os
-import tempfile
 import warnings
 from pathlib import Path
 
@@ -23,6 +21,7 @@ import numpy as np
 import rasterio
 from rasterio.errors import NotGeoreferencedWarning, RasterioIOError
 
+from .atomic import atomic_path
 from .field import Field, ValueScale, as_scale, encode
 from .grid import Grid
 
@@ -90,12 +89,6 @@ def readmap(path, scale=None) -> Field:
     return Field(encoded, grid, vs)
 
 
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
 _NODATA = {np.dtype(np.float64): -9999.0, np.dtype(np.int32): -2147483648, np.dtype(np.uint8): 255}
 
 
@@ -137,18 +130,9 @@ def report(field: Field, path, tags: dict | None = None, overwrite: bool = True)
         profile.update(tiled=True, blockxsize=tile, blockysize=tile)
     all_tags = {"MAPLANG_VERSION": _version(), "MAPLANG_VALUESCALE": field.scale.value}
     all_tags.update({str(k): str(v) for k, v in (tags or {}).items()})
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; outputs get normal file modes
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", NotGeoreferencedWarning)
-            with rasterio.open(tmp, "w", **profile) as dst:
-                dst.write(data, 1)
-                dst.update_tags(**all_tags)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_path(path) as tmp, warnings.catch_warnings():
+        warnings.simplefilter("ignore", NotGeoreferencedWarning)
+        with rasterio.open(tmp, "w", **profile) as dst:
+            dst.write(data, 1)
+            dst.update_tags(**all_tags)
     return path
