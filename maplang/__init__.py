@@ -7,6 +7,7 @@
 
 __version__ = "0.1.0"
 
+from .compile import FusedTraceError, fused
 from .field import (
     Field,
     ValueScale,

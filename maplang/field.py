@@ -28,6 +28,7 @@ import enum
 
 import numpy as np
 
+from .compile.node import full_node, tracing_graph
 from .grid import Grid
 
 MV_INT32 = np.int32(np.iinfo(np.int32).min)
@@ -190,6 +191,8 @@ class Field:
         """Field of one value everywhere (PCRaster's ``spatial``)."""
         grid = like.grid if isinstance(like, Field) else like
         vs = as_scale(scale)
+        if tracing_graph() is not None:  # inside a @fused function: a constant-map node
+            return cls(full_node(value, vs.dtype), grid, vs)
         return cls(np.full(grid.shape, value, dtype=vs.dtype), grid, vs)
 
     # -- data access ------------------------------------------------------------------------

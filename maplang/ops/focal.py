@@ -30,6 +30,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from ..compile.node import Node, eager_node, focal_node, shift_node
 from ..field import Field, ValueScale, ValueScaleError
 from ._checks import field_arg
 from ._kernel import is_mv, mv_of
@@ -479,6 +480,8 @@ def slope(dem: Field) -> Field:
     """
     _field(dem, "slope", "dem", (S,))
     h = _derivative_cellsize(dem.grid, "slope")
+    if isinstance(dem._data, Node):  # tracing @fused
+        return Field(focal_node("slope", dem._data, (8.0 * h,)), dem.grid, S)
     out = np.empty(dem.shape, dtype=np.float64)
     _k_slope(dem._data, 8.0 * h, out)
     return Field(out, dem.grid, S)
@@ -498,6 +501,8 @@ def aspect(dem: Field) -> Field:
     """
     _field(dem, "aspect", "dem", (S,))
     _derivative_cellsize(dem.grid, "aspect")
+    if isinstance(dem._data, Node):
+        return Field(focal_node("aspect", dem._data), dem.grid, D)
     out = np.empty(dem.shape, dtype=np.float64)
     _k_aspect(dem._data, out)
     return Field(out, dem.grid, D)
@@ -513,6 +518,8 @@ def gradx(expression: Field) -> Field:
     """
     _field(expression, "gradx", "expression", (S,))
     h = _derivative_cellsize(expression.grid, "gradx")
+    if isinstance(expression._data, Node):
+        return Field(focal_node("grad", expression._data, (h, 0, 1)), expression.grid, S)
     out = np.empty(expression.shape, dtype=np.float64)
     _k_grad(expression._data, h, 0, 1, out)  # east minus west
     return Field(out, expression.grid, S)
@@ -529,6 +536,8 @@ def grady(expression: Field) -> Field:
     """
     _field(expression, "grady", "expression", (S,))
     h = _derivative_cellsize(expression.grid, "grady")
+    if isinstance(expression._data, Node):
+        return Field(focal_node("grad", expression._data, (h, -1, 0)), expression.grid, S)
     out = np.empty(expression.shape, dtype=np.float64)
     _k_grad(expression._data, h, -1, 0, out)  # north minus south (y points north)
     return Field(out, expression.grid, S)
@@ -547,6 +556,8 @@ def laplacian(expression: Field) -> Field:
     """
     _field(expression, "laplacian", "expression", (S,))
     h = _derivative_cellsize(expression.grid, "laplacian")
+    if isinstance(expression._data, Node):
+        return Field(focal_node("laplacian", expression._data, (h * h,)), expression.grid, S)
     out = np.empty(expression.shape, dtype=np.float64)
     _k_laplacian(expression._data, h * h, out)
     return Field(out, expression.grid, S)
@@ -583,6 +594,9 @@ def hillshade(dem: Field, azimuth=315.0, altitude=45.0, zfactor=1.0) -> Field:
     zf = _number(zfactor, "hillshade", "zfactor")
     if not zf > 0:
         raise ValueError(f"hillshade: zfactor must be > 0, got {zfactor!r}")
+    if isinstance(dem._data, Node):  # no fused form: runs as today between kernels
+        args = (dem, azimuth, altitude, zfactor)
+        return Field(eager_node(hillshade, args, np.float64), dem.grid, S)
     kx = zf * math.cos(alt) * math.sin(az)
     ky = zf * math.cos(alt) * math.cos(az)
     out = np.empty(dem.shape, dtype=np.float64)
@@ -602,10 +616,23 @@ _WINDOW_RULES = """
     """
 
 
+def _traced_window(expression, windowlength, wl, h, op, flag, eager, scale):
+    """Tracing @fused: a 3x3 window (one number, exactly 3 cells) fuses; others run eagerly."""
+    if isinstance(expression._data, Node) and not isinstance(wl, Node | np.ndarray):
+        if _window_extent(wl / h) == (1, 0.0):
+            kind = "wsum" if eager is _window_sum else "wext"
+            node = focal_node(kind, expression._data, (flag,), scale.dtype)
+            return Field(node, expression.grid, scale)
+    node = eager_node(lambda e, w: eager(e, w, op, flag), (expression, windowlength), scale.dtype)
+    return Field(node, expression.grid, scale)
+
+
 def _window_sum(expression, windowlength, op, average):
     _field(expression, op, "expression", (S,))
     h = _cellsize(expression.grid, op)
     wl = _windowlength(expression, windowlength, op)
+    if isinstance(expression._data, Node) or isinstance(wl, Node):
+        return _traced_window(expression, windowlength, wl, h, op, average, _window_sum, S)
     out = np.empty(expression.shape, dtype=np.float64)
     if isinstance(wl, np.ndarray):
         _k_window_sum_spatial(expression._data, wl, 1.0 / h, average, out)
@@ -619,6 +646,10 @@ def _window_extreme(expression, windowlength, op, want_max):
     _field(expression, op, "expression", (O, S))
     h = _cellsize(expression.grid, op)
     wl = _windowlength(expression, windowlength, op)
+    if isinstance(expression._data, Node) or isinstance(wl, Node):
+        return _traced_window(
+            expression, windowlength, wl, h, op, want_max, _window_extreme, expression.scale
+        )
     out = np.empty(expression.shape, dtype=expression.dtype)
     if isinstance(wl, np.ndarray):
         _k_window_extreme_spatial(expression._data, wl, 1.0 / h, want_max, out)
@@ -682,6 +713,9 @@ def _shift(expression, northing, westing, op, zero):
             f"{op}: 0 is not a legal ldd code; use shift (fills with MV) on an ldd Field"
         )
     fill = expression.dtype.type(0) if zero else expression.scale.mv
+    if isinstance(expression._data, Node):  # tracing @fused
+        node = shift_node(expression._data, dr, dc, fill, zero)
+        return Field(node, expression.grid, expression.scale)
     out = np.empty(expression.shape, dtype=expression.dtype)
     _k_shift(expression._data, dr, dc, fill, zero, out)
     return Field(out, expression.grid, expression.scale)

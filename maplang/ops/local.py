@@ -30,6 +30,7 @@ import math
 import numpy as np
 from numba import vectorize
 
+from ..compile.node import Node, SymNumber, call_node, symcall
 from ..field import Field, ValueScale, ValueScaleError
 from ._kernel import is_mv
 
@@ -339,7 +340,7 @@ def _k_to_ldd(a):
 # wrappers: scale checks, grid checks, broadcasting of Python numbers
 # ---------------------------------------------------------------------------------------------
 def _is_number(x) -> bool:
-    return isinstance(x, int | float | np.integer | np.floating | bool | np.bool_)
+    return isinstance(x, int | float | np.integer | np.floating | bool | np.bool_ | SymNumber)
 
 
 def _check_operand(x, opname: str, argno: int):
@@ -360,6 +361,8 @@ def _as_storage(x, scale: ValueScale, opname: str):
     """A Python number as a NumPy scalar of ``scale``'s dtype (PCRaster's non-spatial)."""
     if isinstance(x, Field):
         return x._data
+    if isinstance(x, SymNumber):  # traced number (@fused): converted the same way at run time
+        return symcall(_as_storage, x, scale, opname, dtype=scale.dtype).node
     if scale.is_float:
         return np.float64(x)
     if scale in (B, L) and not (x == int(x) and 0 <= x <= 254):
@@ -403,6 +406,8 @@ def _operands(opname: str, args, accepted, same_scale: bool = True):
 
 def _call(ufunc, *args, **kwargs) -> np.ndarray:
     """Run a kernel; FP warnings are silenced because domain errors are mapped to MV inside."""
+    if any(isinstance(a, Node) for a in args):  # tracing a @fused function: record the call
+        return call_node(ufunc, args)
     with np.errstate(all="ignore"):
         return np.asarray(ufunc(*args, **kwargs))
 
@@ -498,6 +503,8 @@ atan = _unary(_k_atan, "atan", "Arc tangent " + _ATRIG, (S,), D)
 
 
 def _trig(kernel, name, x):
+    if isinstance(x, SymNumber):
+        return symcall(_trig, kernel, name, x, pytype=float)
     if _is_number(x):  # a plain number is degrees, like PCRaster's non-spatial literal
         return float(kernel(np.float64(x)))
     return _apply(kernel, name, (x,), (D,), S)
@@ -529,8 +536,8 @@ def _fold(kernel, name, args, accepted):
     grid, scale, data = _operands(name, args, accepted)
     out = _call(kernel, data[0], data[1])
     for d in data[2:]:
-        _call(kernel, out, d, out=out)
-    return Field(np.asarray(out), grid, scale)
+        out = _call(kernel, out, d, out=out)
+    return Field(out, grid, scale)
 
 
 def max(*args, **kwargs):  # noqa: A001 - PCRaster's name
@@ -539,6 +546,8 @@ def max(*args, **kwargs):  # noqa: A001 - PCRaster's name
     With no Field among the arguments this is Python's builtin ``max``.
     """
     if kwargs or not any(isinstance(a, Field) for a in args):
+        if not kwargs and any(isinstance(a, SymNumber) for a in args):
+            return symcall(builtins.max, *args)
         return builtins.max(*args, **kwargs)
     return _fold(_k_max, "max", args, (O, S))
 
@@ -549,6 +558,8 @@ def min(*args, **kwargs):  # noqa: A001 - PCRaster's name
     With no Field among the arguments this is Python's builtin ``min``.
     """
     if kwargs or not any(isinstance(a, Field) for a in args):
+        if not kwargs and any(isinstance(a, SymNumber) for a in args):
+            return symcall(builtins.min, *args)
         return builtins.min(*args, **kwargs)
     return _fold(_k_min, "min", args, (O, S))
 
@@ -570,7 +581,8 @@ def ifthenelse(condition, true_expr, false_expr) -> Field:
     grid, scale, (a, b) = _operands("ifthenelse", (true_expr, false_expr), ALL)
     condition.grid.check_same(grid, "ifthenelse condition and expressions")
     out = _call(_k_ifthenelse, condition._data, a, b)
-    out[condition._data == 255] = scale.mv
+    if not isinstance(out, Node):  # traced: the generated code applies the same MV rule
+        out[condition._data == 255] = scale.mv
     return Field(out, grid, scale)
 
 
@@ -582,7 +594,11 @@ def ifthen(condition, expr) -> Field:
         scale = expr.scale
     else:
         _check_operand(expr, "ifthen", 2)
-        scale = S if isinstance(expr, float | np.floating) else N
+        if isinstance(expr, SymNumber):
+            is_float = expr.is_float
+        else:
+            is_float = isinstance(expr, float | np.floating)
+        scale = S if is_float else N
     fill = Field.full(scale.mv, condition, scale)
     return ifthenelse(condition, expr, fill)
 
@@ -596,7 +612,7 @@ def cover(expr, *alternatives) -> Field:
     if out.ndim == 0:
         out = np.full(grid.shape, out, dtype=scale.dtype)
     for d in data[2:]:
-        _call(_k_cover, out, d, out=out)
+        out = _call(_k_cover, out, d, out=out)
     return Field(out, grid, scale)
 
 

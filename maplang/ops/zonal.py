@@ -34,6 +34,7 @@ import math
 import numpy as np
 from numba import njit
 
+from ..compile.node import Node, eager_node, reduce_node, symcall
 from ..field import Field, ValueScale, ValueScaleError
 from ._kernel import I4_MV, is_mv, mv_of
 
@@ -125,6 +126,25 @@ def _finite_or_nan(x: float) -> float:
     return x if math.isfinite(x) else math.nan
 
 
+# results of the fused per-row reductions ((value, count) pairs), as the eager operators give
+def _total_of(r) -> float:
+    return _finite_or_nan(float(r[0])) if r[1] else math.nan
+
+
+def _average_of(r) -> float:
+    return _finite_or_nan(float(r[0]) / r[1]) if r[1] else math.nan
+
+
+def _extreme_of(r, is_scalar):
+    if not r[1]:
+        return math.nan
+    return float(r[0]) if is_scalar else int(r[0])
+
+
+def _count_of(r) -> int:
+    return int(r[1])
+
+
 def maptotal(expr) -> float:
     """Sum of the non-MV cells of a scalar Field (PCRaster ``maptotal``); ``nan`` if all MV.
 
@@ -132,6 +152,8 @@ def maptotal(expr) -> float:
     cellarea``. A sum that overflows to ±inf is returned as ``nan`` (MV).
     """
     f = _field(expr, "maptotal", "expression", (S,))
+    if isinstance(f._data, Node):  # tracing @fused: per-row partial sums in the kernel
+        return symcall(_total_of, reduce_node("sum", f._data), pytype=float)
     total, n = _k_map_sum(f._data)
     return _finite_or_nan(float(total)) if n else math.nan
 
@@ -142,12 +164,17 @@ def mapaverage(expr) -> float:
     Equation: sum(x) / count(x) over the non-MV cells.
     """
     f = _field(expr, "mapaverage", "expression", (S,))
+    if isinstance(f._data, Node):
+        return symcall(_average_of, reduce_node("sum", f._data), pytype=float)
     total, n = _k_map_sum(f._data)
     return _finite_or_nan(float(total) / n) if n else math.nan
 
 
 def _extreme(expr, op, want_max):
     f = _field(expr, op, "expression", (O, S))
+    if isinstance(f._data, Node):
+        red = reduce_node("max" if want_max else "min", f._data)
+        return symcall(_extreme_of, red, f.scale is S, pytype=float if f.scale is S else int)
     best, n = _k_map_extreme(f._data, want_max)
     if not n:
         return math.nan
@@ -173,6 +200,8 @@ def mapminimum(expr):
 def mapnrcells(expr) -> int:
     """Number of non-MV cells of a Field of any scale (maplang helper; PCRaster has none)."""
     f = _field(expr, "mapnrcells", "expression", tuple(ValueScale))
+    if isinstance(f._data, Node):
+        return symcall(_count_of, reduce_node("count", f._data), pytype=int)
     return int(_k_map_count(f._data))
 
 
@@ -182,6 +211,9 @@ def maparea(expr) -> float:
     Equation: count(non-MV cells) * cell width * cell height.
     """
     f = _field(expr, "maparea", "expression", tuple(ValueScale))
+    if isinstance(f._data, Node):
+        count = symcall(_count_of, reduce_node("count", f._data), pytype=int)
+        return symcall(float, count) * f.grid.cellarea
     return float(_k_map_count(f._data)) * f.grid.cellarea
 
 
@@ -339,6 +371,9 @@ def _zonal_fill(stat, counts, labels, zmin, grid, scale) -> Field:
 
 def _zonal_sum(expr, zones, op, average):
     f, zf = _zonal_args(expr, zones, op, (S,))
+    if isinstance(f._data, Node) or isinstance(zf._data, Node):  # no fused form: run as today
+        node = eager_node(lambda e, z: _zonal_sum(e, z, op, average), (f, zf), np.float64)
+        return Field(node, f.grid, S)
     labels, zmin, nbins = _zone_bins(zf)
     sums, counts = _k_zone_sum(f._data, labels, np.int64(zmin), nbins)
     if average:
@@ -349,6 +384,9 @@ def _zonal_sum(expr, zones, op, average):
 
 def _zonal_extreme(expr, zones, op, want_max):
     f, zf = _zonal_args(expr, zones, op, (O, S))
+    if isinstance(f._data, Node) or isinstance(zf._data, Node):
+        node = eager_node(lambda e, z: _zonal_extreme(e, z, op, want_max), (f, zf), f.dtype)
+        return Field(node, f.grid, f.scale)
     labels, zmin, nbins = _zone_bins(zf)
     ext, counts = _k_zone_extreme(f._data, labels, np.int64(zmin), nbins, want_max)
     return _zonal_fill(ext, counts, labels, zmin, f.grid, f.scale)

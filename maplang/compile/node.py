@@ -1,0 +1,345 @@
+"""Symbolic values recorded while a ``@fused`` function is traced.
+
+A traced Field is an ordinary :class:`~maplang.field.Field` whose ``_data`` is a :class:`Node`
+instead of an array, so every operator runs its usual scale and grid checks and only the last
+step (running the kernel) is replaced by recording a node. A traced Python number is a
+:class:`SymNumber`; arithmetic on it records a node evaluated in Python at run time, exactly
+as the eager code would.
+
+Node kinds (``Node.kind``); field nodes have ``is_field`` True:
+
+==========  ======  ==================================================================
+kind        field?  meaning / ``attrs``
+==========  ======  ==================================================================
+input       yes     argument Field ``attrs['index']``
+call        yes     scalar kernel ``attrs['kernel']`` of maplang.ops.local on ``args``
+shift       yes     ``args[0]`` read at (row + dr, col + dc); off map: ``fill``
+focal       yes     3x3 focal cell function ``attrs['op']`` on ``args[0]``
+full        yes     one value everywhere (``args[0]`` scalar or constant)
+eager       yes     an operator with no fused form, run as today between kernels
+param       no      argument number ``attrs['index']``
+const       no      literal ``attrs['value']`` of ``dtype``
+pyfn        no      ``attrs['fn'](*values of args)``, run in Python between kernels
+reduce      no      map reduction ``attrs['op']`` of ``args[0]`` (per-row partials)
+==========  ======  ==================================================================
+
+This module imports nothing from maplang, so :mod:`maplang.field` and the operator modules
+can import it for their tracing hooks.
+"""
+
+from __future__ import annotations
+
+import operator
+import sys
+import threading
+
+import numpy as np
+
+
+class FusedTraceError(TypeError):
+    """An operation inside a ``@fused`` function that has no fused form."""
+
+
+_STATE = threading.local()
+
+
+def tracing_graph():
+    """The graph being traced in this thread, or None."""
+    return getattr(_STATE, "graph", None)
+
+
+def _caller_op() -> str:
+    """Name of the outermost maplang function on the stack below user code (the operator)."""
+    f = sys._getframe(1)
+    name = None
+    while f is not None:
+        mod = f.f_globals.get("__name__", "")
+        if mod.startswith("maplang.") and not mod.startswith("maplang.compile"):
+            name = f.f_code.co_qualname
+        elif name is not None and not mod.startswith("maplang"):
+            break  # reached the user's code
+        f = f.f_back
+    return name or "an operation"
+
+
+def trace_error(what: str) -> FusedTraceError:
+    return FusedTraceError(f"fused: {what} has no fused form (inside a @fused function)")
+
+
+class Graph:
+    """The nodes of one trace, in creation (= topological) order."""
+
+    def __init__(self):
+        self.nodes: list[Node] = []
+
+    def add(self, node: Node) -> Node:
+        node.id = len(self.nodes)
+        self.nodes.append(node)
+        return node
+
+
+def _graph() -> Graph:
+    g = tracing_graph()
+    if g is None:
+        raise FusedTraceError(
+            "fused: a traced value was used outside its @fused function (do not keep "
+            "Fields or numbers from inside the trace)"
+        )
+    return g
+
+
+class Node:
+    """One operation of a traced graph (see the module docstring for the kinds)."""
+
+    _maplang_node = True
+    __array_priority__ = 2000
+
+    def __init__(self, kind: str, args=(), dtype=None, is_field=True, **attrs):
+        self.kind = kind
+        self.args = tuple(args)
+        self.dtype = None if dtype is None else np.dtype(dtype)
+        self.is_field = is_field
+        self.attrs = attrs
+        self.id = -1
+        _graph().add(self)
+
+    # -- used by operator hooks ---------------------------------------------------------------
+    @property
+    def ndim(self) -> int:
+        return 2 if self.is_field else 0
+
+    def copy(self) -> Node:
+        return self  # nodes are immutable values
+
+    def __repr__(self) -> str:
+        return f"<traced {self.kind} #{self.id} {self.dtype}>"
+
+    # -- anything that treats the node as an array is an error naming the operator ------------
+    def __array__(self, *args, **kwargs):
+        raise trace_error(_caller_op())
+
+    def __array_ufunc__(self, *args, **kwargs):
+        raise trace_error(_caller_op())
+
+    def __bool__(self):
+        raise trace_error(_caller_op())
+
+    def __getattr__(self, name):
+        if name.startswith("__"):
+            raise AttributeError(name)
+        raise trace_error(_caller_op())
+
+    def __getitem__(self, key):
+        raise trace_error(_caller_op())
+
+    def __setitem__(self, key, value):
+        raise trace_error(_caller_op())
+
+    def __len__(self):
+        raise trace_error(_caller_op())
+
+    def __iter__(self):
+        raise trace_error(_caller_op())
+
+    def _cmp(self, other):
+        raise trace_error(_caller_op())
+
+    __eq__ = __ne__ = __lt__ = __le__ = __gt__ = __ge__ = _cmp
+    __add__ = __sub__ = __mul__ = __truediv__ = __pow__ = __and__ = __or__ = _cmp
+    __radd__ = __rsub__ = __rmul__ = __rtruediv__ = __rpow__ = __rand__ = __ror__ = _cmp
+    __hash__ = object.__hash__
+
+
+def is_symbolic(x) -> bool:
+    return isinstance(x, Node | SymNumber)
+
+
+def const(value, dtype=None) -> Node:
+    """A literal scalar node (dtype from the value unless given)."""
+    if dtype is None:
+        if isinstance(value, bool | np.bool_):
+            dtype = np.uint8
+        elif isinstance(value, np.generic):
+            dtype = value.dtype
+        elif isinstance(value, float):
+            dtype = np.float64
+        else:
+            dtype = np.int64
+    return Node("const", (), dtype, is_field=False, value=value)
+
+
+def as_node(x) -> Node:
+    """A Node for a traced value, a NumPy scalar or a Python number (constant)."""
+    if isinstance(x, Node):
+        return x
+    if isinstance(x, SymNumber):
+        return x.node
+    if isinstance(x, np.ndarray):
+        if x.ndim == 0:
+            return const(x[()])
+        raise FusedTraceError(
+            f"fused: {_caller_op()} got a Field that is not an argument of the @fused function "
+            "(captured from outside it); pass it as an argument, or make a constant map with "
+            "spatial(value, like=<argument Field>)"
+        )
+    return const(x)
+
+
+def _pytype_of(values) -> type | None:
+    types = [v.pytype if isinstance(v, SymNumber) else type(v) for v in values]
+    if any(t is None for t in types):
+        return None
+    if any(issubclass(t, float | np.floating) for t in types):
+        return float
+    return int
+
+
+def symcall(fn, *args, pytype=None, dtype=None) -> SymNumber:
+    """A traced number ``fn(*args)`` evaluated in Python at run time (args may be traced)."""
+    nodes = tuple(as_node(a) for a in args)
+    if pytype is None:
+        pytype = _pytype_of([a for a in args if isinstance(a, SymNumber | int | float)])
+    node = Node("pyfn", nodes, dtype, is_field=False, fn=fn)
+    return SymNumber(node, pytype)
+
+
+class SymNumber:
+    """A traced Python number: an argument, a map reduction, or arithmetic on those.
+
+    Arithmetic gives another traced number; anything that needs its value now (``if``,
+    ``float()``, ``math.*``) is a trace-time error, since the value exists only at run time.
+    """
+
+    _maplang_symbolic_number = True
+    __array_priority__ = 500  # below Field, so Field's reflected operators win
+
+    def __init__(self, node: Node, pytype=None):
+        self.node = node
+        self.pytype = pytype  # float or int (Python rules), None if unknown
+
+    @property
+    def is_float(self) -> bool:
+        return self.pytype is float
+
+    def _bin(fn, reflected=False):
+        def method(self, other):
+            if isinstance(other, SymNumber) or _plain_number(other):
+                pair = (other, self) if reflected else (self, other)
+                pytype = float if fn is operator.truediv else None
+                return symcall(fn, *pair, pytype=pytype)
+            return NotImplemented
+
+        return method
+
+    __add__ = _bin(operator.add)
+    __radd__ = _bin(operator.add, True)
+    __sub__ = _bin(operator.sub)
+    __rsub__ = _bin(operator.sub, True)
+    __mul__ = _bin(operator.mul)
+    __rmul__ = _bin(operator.mul, True)
+    __truediv__ = _bin(operator.truediv)
+    __rtruediv__ = _bin(operator.truediv, True)
+    __floordiv__ = _bin(operator.floordiv)
+    __rfloordiv__ = _bin(operator.floordiv, True)
+    __mod__ = _bin(operator.mod)
+    __rmod__ = _bin(operator.mod, True)
+    __pow__ = _bin(operator.pow)
+    __rpow__ = _bin(operator.pow, True)
+    __lt__ = _bin(operator.lt)
+    __le__ = _bin(operator.le)
+    __gt__ = _bin(operator.gt)
+    __ge__ = _bin(operator.ge)
+    __eq__ = _bin(operator.eq)
+    __ne__ = _bin(operator.ne)
+    del _bin
+    __hash__ = object.__hash__
+
+    def __neg__(self):
+        return symcall(operator.neg, self)
+
+    def __pos__(self):
+        return self
+
+    def __abs__(self):
+        return symcall(abs, self)
+
+    def _needs_value(self, *args):
+        raise FusedTraceError(
+            "fused: Python control flow or conversion (if/while/and/or/not, bool(), float(), "
+            "int(), math.*) on a traced number; its value exists only when the kernel runs. "
+            "Use ifthenelse for cellwise choices, or compute it outside the @fused function"
+        )
+
+    __bool__ = __float__ = __int__ = __index__ = __complex__ = _needs_value
+
+    def __array__(self, *args, **kwargs):
+        self._needs_value()
+
+    def __repr__(self) -> str:
+        return f"<traced number #{self.node.id}>"
+
+
+def _plain_number(x) -> bool:
+    return isinstance(x, int | float | np.integer | np.floating | bool | np.bool_)
+
+
+def _parse_sig(sig: str):
+    out, ins = sig.split("(", 1)
+    return np.dtype(out.strip()), [np.dtype(t.strip()) for t in ins.rstrip(")").split(",")]
+
+
+def call_node(ufunc, args) -> Node:
+    """Record the scalar kernel ``ufunc`` (a ``_LazyUfunc`` of maplang.ops.local) on ``args``.
+
+    The loop is chosen as NumPy chooses a ufunc loop: the first signature every argument
+    casts to safely; arguments of another dtype are cast to it in the generated code.
+    """
+    nodes = [as_node(a) for a in args]
+    for sig in ufunc._sigs:
+        out, ins = _parse_sig(sig)
+        if len(ins) == len(nodes) and all(
+            np.can_cast(n.dtype, t, "safe") for n, t in zip(nodes, ins, strict=True)
+        ):
+            break
+    else:
+        got = ", ".join(str(n.dtype) for n in nodes)
+        raise FusedTraceError(f"fused: no loop of {ufunc.__name__} takes ({got})")
+    is_field = any(n.is_field for n in nodes)
+    if not is_field:  # numbers only: evaluate with the eager ufunc at run time
+        return Node("pyfn", nodes, out, is_field=False, fn=ufunc)
+    return Node("call", nodes, out, kernel=ufunc.__name__, in_dtypes=tuple(ins))
+
+
+def full_node(value, dtype) -> Node:
+    """A map of one value (``Field.full`` / ``spatial`` inside a trace)."""
+    return Node("full", (as_node(value),), dtype)
+
+
+def shift_node(arg: Node, dr: int, dc: int, fill, mv_to_fill: bool) -> Node:
+    """``arg`` read at (row + dr, col + dc); ``fill`` off the map (and for MV if mv_to_fill)."""
+    return Node("shift", (arg,), arg.dtype, offset=(int(dr), int(dc)), fill=fill,
+                mv_to_fill=bool(mv_to_fill))
+
+
+def focal_node(op: str, arg: Node, consts=(), dtype=np.float64) -> Node:
+    """A 3x3 focal operator ``op`` of maplang.compile.cells at each cell; ``consts`` literal."""
+    return Node("focal", (arg,), dtype, op=op, consts=tuple(float(c) for c in consts))
+
+
+def reduce_node(op: str, arg: Node) -> Node:
+    """Map reduction ``op`` ('sum', 'max', 'min', 'count'): value (result, count of non-MV)."""
+    return Node("reduce", (arg,), arg.dtype, is_field=False, op=op)
+
+
+def eager_node(fn, args, dtype) -> Node:
+    """An operator with no fused form: ``fn(*args)`` (a Field) run as today between kernels.
+
+    ``args`` are the operator's arguments; traced Fields among them are computed first.
+    """
+    deps = []
+    for a in args:
+        if isinstance(getattr(a, "_data", None), Node):
+            deps.append(a._data)
+        elif isinstance(a, SymNumber):
+            deps.append(a.node)
+    return Node("eager", deps, dtype, fn=fn, call_args=tuple(args))
