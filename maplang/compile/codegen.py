@@ -22,6 +22,7 @@ import math
 import numpy as np
 
 from .cells import REACH
+from .inline import inline_lines
 from .plan import FULL, Plan
 
 HASH = "@@HASH@@"  # replaced by the source hash (unique function names)
@@ -56,6 +57,7 @@ class CellCode:
         self.n = 0
         self.reads: set = set()  # (node id, offset) array reads
         self.guards: set = set()  # offsets whose in-map test a shift needs
+        self.deferred: set = set()  # temporaries whose "non-finite -> MV" test is deferred
 
     def emit(self, line: str) -> None:
         self.lines.append("    " * self.depth + line)
@@ -64,14 +66,33 @@ class CellCode:
         self.n += 1
         return f"t{self.n}"
 
-    def val(self, n, off=(0, 0)) -> str:
-        key = (n.id, off)
+    def _lookup(self, key):
         for m in reversed(self.memo):
             if key in m:
                 return m[key]
-        v = self._val(n, off)
-        self.memo[-1][key] = v
+        return None
+
+    def raw(self, n, off=(0, 0)) -> str:
+        """The value of node n at offset off; a deferred arithmetic result may be ±inf."""
+        key = (n.id, off)
+        v = self._lookup(key)
+        if v is None:
+            v = self._val(n, off)
+            self.memo[-1][key] = v
         return v
+
+    def val(self, n, off=(0, 0)) -> str:
+        """The value of node n at offset off, exactly as the eager operator gives it."""
+        v = self.raw(n, off)
+        if v not in self.deferred:
+            return v
+        key = ("finite", v)
+        t = self._lookup(key)
+        if t is None:
+            t = self.tmp()
+            self.emit(f"{t} = {v} if math.isfinite({v}) else np.nan")
+            self.memo[-1][key] = t
+        return t
 
     def _val(self, n, off) -> str:
         plan = self.plan
@@ -85,13 +106,16 @@ class CellCode:
             self.emit(f"{t} = {self.b.read(f'a{n.id}', off)}")
             return t
         kind = n.kind
+        if kind == "call" and n.attrs["kernel"] in _DEFERRED:
+            return self._deferred(n, off)
         if kind == "call":
             args = []
             for d, want in zip(n.args, n.attrs["in_dtypes"], strict=True):
                 v = self.val(d, off)
                 args.append(v if d.dtype == want else f"{_NP[want.name]}({v})")
             t = self.tmp()
-            self.emit(f"{t} = K.{n.attrs['kernel']}({', '.join(args)})")
+            for line in inline_lines(n.attrs["kernel"], args, n.attrs["in_dtypes"], t, t):
+                self.emit(line)
             if n.attrs["kernel"] == "_k_ifthenelse":  # the wrapper's rule: MV condition -> MV
                 mv = literal(np.nan if n.dtype.kind == "f" else _int_mv(n.dtype), n.dtype)
                 self.emit(f"{t} = {mv} if {args[0]} == np.uint8(255) else {t}")
@@ -111,7 +135,7 @@ class CellCode:
                 self.depth += 1
                 self.memo.append({})
                 v = self.val(n.args[0], o2)
-                self._shifted(t, v, fill, n.attrs["mv_to_fill"])
+                self._shifted(t, v, fill, n.attrs["mv_to_fill"], n.dtype)
                 self.memo.pop()
                 self.depth -= 1
                 self.emit("else:")
@@ -119,7 +143,7 @@ class CellCode:
             else:
                 self.guards.add(o2)
                 v = self.val(n.args[0], o2)
-                self._shifted(t, v, fill, n.attrs["mv_to_fill"])
+                self._shifted(t, v, fill, n.attrs["mv_to_fill"], n.dtype)
             return t
         if kind == "focal":
             a = n.args[0]
@@ -134,11 +158,38 @@ class CellCode:
             return t
         raise AssertionError(f"no code for node kind {kind}")
 
-    def _shifted(self, t, v, fill, mv_to_fill):
+    def _deferred(self, n, off) -> str:
+        # _k_add/_k_sub/_k_mul/_k_div/_k_neg with the "non-finite result -> NaN (MV)" test
+        # moved to where a value leaves a chain of these operators. Exact: a non-finite
+        # operand gives a non-finite result of + - * and of the numerator of /, and NaN
+        # stays NaN, so the test at the end of the chain maps to MV exactly the cells the
+        # eager per-operator tests do; a denominator is always tested first (x / inf = 0).
+        k = n.attrs["kernel"]
+        t = self.tmp()
+        if k == "_k_neg":
+            a = self.raw(n.args[0], off)
+            self.emit(f"{t} = -{a}")
+            if a in self.deferred:
+                self.deferred.add(t)
+            return t
+        a = self.raw(n.args[0], off)
+        if k == "_k_div":
+            b = self.val(n.args[1], off)
+            self.emit(f"{t} = np.nan if {b} == 0.0 else {a} / {b}")
+        else:
+            b = self.raw(n.args[1], off)
+            self.emit(f"{t} = {a} {_DEFERRED[k]} {b}")
+        self.deferred.add(t)
+        return t
+
+    def _shifted(self, t, v, fill, mv_to_fill, dtype):
         if mv_to_fill:
-            self.emit(f"{t} = {fill} if is_mv({v}) else {v}")
+            self.emit(f"{t} = {fill} if {mv_test(v, dtype)} else {v}")
         else:
             self.emit(f"{t} = {v}")
+
+
+_DEFERRED = {"_k_add": "+", "_k_sub": "-", "_k_mul": "*", "_k_div": "/", "_k_neg": "-"}
 
 
 def _int_mv(dtype) -> int:
@@ -149,17 +200,20 @@ class Backend:
     """CPU backend: rows in ``prange``, columns in three runs (checked, interior, checked)."""
 
     decorator = '@njit(parallel=True, cache=True, error_model="numpy", nogil=True)'
+    row_decorator = '@njit(cache=True, error_model="numpy", nogil=True)'
     header = (
+        "import math\n\n"
         "import numpy as np\n"
         "from numba import njit, prange\n\n"
         "from maplang.compile.cells import (cell_aspect, cell_grad, cell_laplacian, cell_slope,\n"
         "                                   cell_wext, cell_wsum)\n"
-        "from maplang.compile import kernels as K\n"
-        "from maplang.ops._kernel import is_mv\n"
+        "from maplang.ops._kernel import is_mv, mv_of  # noqa: F401 - used by inlined code\n"
     )
 
     def read(self, array: str, off) -> str:
-        return f"{array}[{_idx('r', off[0])}, {_idx('c', off[1])}]"
+        # unsigned indices: Numba adds negative-index wraparound to signed ones, which keeps
+        # LLVM from vectorising the interior loop (4x slower); reads are always in the map
+        return f"{array}[np.uint64({_idx('r', off[0])}), np.uint64({_idx('c', off[1])})]"
 
     def inmap(self, off) -> str:
         tests = []
@@ -209,8 +263,9 @@ class Backend:
         for red in st.reductions:
             args += [f"pv{red.id}", f"pn{red.id}"]
         args += [f"s{i}" for i in scal]
-        src = [self.decorator, f"def stage_{HASH}_{k}({', '.join(args)}):"]
-        src.append("    for r in prange(er0, er1):")
+        # the cell code lives in a serial per-row function; the parallel kernel only loops
+        # over rows (Numba's parfor passes on a large loop body cost minutes of compile time)
+        src = [self.row_decorator, f"def row_{HASH}_{k}(r, {', '.join(args)}):"]
         body = ["c0 = ejlo[r]", "c1 = ejhi[r]"]
         if guarded:
             body += ["g0 = jlo[r]", "g1 = jhi[r]", "rowin = rr0 <= r < rr1"]
@@ -225,18 +280,20 @@ class Backend:
                 "else:",
                 "    ca = c1",
                 "    cb = c1",
-                "for c in range(c0, ca):",
+                "na = ca - c0",
+                "for q in range(na + c1 - cb):  # edge columns, bounds-checked",
+                "    c = c0 + q if q < na else cb + q - na",
                 *["    " + s for s in checked_lines],
-                "for c in range(ca, cb):",
+                "for c in range(ca, cb):  # interior columns",
                 *["    " + s for s in unchecked],
-                "for c in range(cb, c1):",
-                *["    " + s for s in checked_lines],
             ]
         else:
             body += ["for c in range(c0, c1):", *["    " + s for s in unchecked]]
         for red in st.reductions:
             body += [f"pv{red.id}[r] = b{red.id}", f"pn{red.id}[r] = n{red.id}"]
-        src += ["        " + s for s in body]
+        src += ["    " + s for s in body]
+        src += ["", "", self.decorator, f"def stage_{HASH}_{k}({', '.join(args)}):"]
+        src += ["    for r in prange(er0, er1):", f"        row_{HASH}_{k}(r, {', '.join(args)})"]
         return "\n".join(src) + "\n", args, reads
 
 
@@ -249,15 +306,24 @@ def _names(lines, prefix):
     return out
 
 
+def mv_test(v: str, dtype) -> str:
+    """Source of "v is MV" for a value of ``dtype`` (as maplang.ops._kernel.is_mv)."""
+    dtype = np.dtype(dtype)
+    if dtype.kind == "f":
+        return f"{v} != {v}"
+    return f"{v} == {literal(_int_mv(dtype), dtype)}"
+
+
 def _reduce_lines(red, v):
     op, i = red.attrs["op"], red.id
+    defined = f"not ({mv_test(v, red.args[0].dtype)})"
     if op == "count":
-        return [f"if not is_mv({v}):", f"    n{i} += 1"]
+        return [f"if {defined}:", f"    n{i} += 1"]
     if op == "sum":
-        return [f"if not is_mv({v}):", f"    b{i} += {v}", f"    n{i} += 1"]
+        return [f"if {defined}:", f"    b{i} += {v}", f"    n{i} += 1"]
     cmp = ">" if op == "max" else "<"
     return [
-        f"if not is_mv({v}):",
+        f"if {defined}:",
         f"    if n{i} == 0 or {v} {cmp} b{i}:",
         f"        b{i} = {v}",
         f"    n{i} += 1",

@@ -18,7 +18,7 @@ from ..ops import _kernel, focal, local
 from . import cells
 
 KERNELS = {
-    name: njit(inline="always")(obj._py)
+    name: njit(error_model="numpy")(obj._py)
     for name, obj in vars(local).items()
     if isinstance(obj, local._LazyUfunc)
 }

@@ -1,0 +1,101 @@
+"""Source-level inlining of the scalar kernels of :mod:`maplang.ops.local`.
+
+Numba calls another jitted function through a pointer that LLVM cannot inline, and its own
+``inline='always'`` (IR-level) makes large fused kernels take minutes to compile. So the
+generated code contains each kernel's *own source*, read with :mod:`inspect` and rewritten
+with :mod:`ast`: parameters replaced by the argument expressions, locals renamed apart,
+``return`` turned into an assignment to the result (an ``if`` whose body returns gets the
+rest of the function as its ``else``), and ``is_mv(x)`` / ``mv_of(x)`` replaced by the test
+or sentinel for x's dtype. The law is the kernel's text, so eager and fused evaluation
+perform the same operations (an edited kernel changes the generated source and its hash).
+"""
+
+from __future__ import annotations
+
+import ast
+import copy
+import functools
+import inspect
+import textwrap
+
+import numpy as np
+
+from ..ops import local
+
+_MV_TEST = {"f": "({x} != {x})", "int32": "({x} == np.int32(-2147483648))",
+            "uint8": "({x} == np.uint8(255))"}
+_MV_VALUE = {"f": "np.nan", "int32": "np.int32(-2147483648)", "uint8": "np.uint8(255)"}
+
+
+def _key(dtype) -> str:
+    dtype = np.dtype(dtype)
+    return "f" if dtype.kind == "f" else dtype.name
+
+
+@functools.cache
+def _parsed(name: str):
+    src = textwrap.dedent(inspect.getsource(getattr(local, name)._py))
+    fn = ast.parse(src).body[0]
+    body = [s for s in fn.body
+            if not (isinstance(s, ast.Expr) and isinstance(s.value, ast.Constant))]
+    params = [a.arg for a in fn.args.args]
+    assigned = sorted({t.id for node in ast.walk(fn) for t in getattr(node, "targets", [])
+                       if isinstance(t, ast.Name)})
+    return params, assigned, body
+
+
+class _Rewrite(ast.NodeTransformer):
+    def __init__(self, subst, dtypes):
+        self.subst, self.dtypes = subst, dtypes
+
+    def visit_Name(self, node):
+        if node.id in self.subst:
+            return ast.copy_location(ast.parse(self.subst[node.id], mode="eval").body, node)
+        return node
+
+    def visit_Call(self, node):
+        f = node.func
+        if isinstance(f, ast.Name) and f.id in ("is_mv", "mv_of") and len(node.args) == 1:
+            arg = node.args[0]
+            if isinstance(arg, ast.Name) and arg.id in self.dtypes:
+                key = _key(self.dtypes[arg.id])
+                x = ast.unparse(self.visit(arg))
+                text = (_MV_TEST[key].format(x=x) if f.id == "is_mv" else _MV_VALUE[key])
+                return ast.parse(text, mode="eval").body
+        self.generic_visit(node)
+        return node
+
+
+def _returns(stmts) -> bool:
+    return bool(stmts) and isinstance(stmts[-1], ast.Return)
+
+
+def inline_lines(name: str, args: list[str], dtypes: list, result: str, suffix: str):
+    """Lines (no indentation at depth 0) computing ``result = name(*args)``.
+
+    ``args`` are simple expressions (names or literals), ``dtypes`` their NumPy dtypes,
+    ``suffix`` makes the kernel's local names unique.
+    """
+    params, assigned, body = _parsed(name)
+    subst = dict(zip(params, args, strict=True))
+    subst.update({v: f"{v}_{suffix}" for v in assigned if v not in params})
+    rw = _Rewrite(subst, dict(zip(params, dtypes, strict=True)))
+
+    def block(stmts, depth):
+        out = []
+        pad = "    " * depth
+        for i, st in enumerate(stmts):
+            if isinstance(st, ast.Return):
+                out.append(f"{pad}{result} = {ast.unparse(rw.visit(st.value))}")
+                return out
+            if isinstance(st, ast.If) and _returns(st.body):
+                out.append(f"{pad}if {ast.unparse(rw.visit(st.test))}:")
+                out += block(st.body, depth + 1)
+                out.append(f"{pad}else:")
+                out += block(st.orelse + stmts[i + 1:], depth + 1)
+                return out
+            text = ast.unparse(rw.visit(st))
+            out += [pad + line for line in text.splitlines()]
+        return out
+
+    return block([copy.deepcopy(s) for s in body], 0)
