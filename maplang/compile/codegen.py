@@ -58,6 +58,7 @@ class CellCode:
         self.reads: set = set()  # (node id, offset) array reads
         self.guards: set = set()  # offsets whose in-map test a shift needs
         self.deferred: set = set()  # temporaries whose "non-finite -> MV" test is deferred
+        self.compares: dict = {}  # uint8 temporaries of float comparisons: (MV test, test)
 
     def emit(self, line: str) -> None:
         self.lines.append("    " * self.depth + line)
@@ -114,6 +115,18 @@ class CellCode:
                 v = self.val(d, off)
                 args.append(v if d.dtype == want else f"{_NP[want.name]}({v})")
             t = self.tmp()
+            kern = n.attrs["kernel"]
+            if kern == "_k_ifthenelse" and args[0] in self.compares:
+                # ifthenelse on a float comparison: choose on the comparison itself (same
+                # result as the uint8 condition: MV where an operand is MV, else a or b)
+                nan, true = self.compares[args[0]]
+                mv = literal(np.nan if n.dtype.kind == "f" else _int_mv(n.dtype), n.dtype)
+                self.emit(f"{t} = {mv} if {nan} else ({args[1]} if {true} else {args[2]})")
+                return t
+            if kern in ("_k_lt", "_k_le") and n.attrs["in_dtypes"][0].kind == "f":
+                a, b = args
+                op = "<" if kern == "_k_lt" else "<="
+                self.compares[t] = (f"({a} != {a} or {b} != {b})", f"{a} {op} {b}")
             for line in inline_lines(n.attrs["kernel"], args, n.attrs["in_dtypes"], t, t):
                 self.emit(line)
             if n.attrs["kernel"] == "_k_ifthenelse":  # the wrapper's rule: MV condition -> MV
@@ -128,22 +141,29 @@ class CellCode:
             dr, dc = n.attrs["offset"]
             o2 = (off[0] + dr, off[1] + dc)
             fill = literal(n.attrs["fill"], n.dtype)
-            t = self.tmp()
+            mv0 = n.attrs["mv_to_fill"]
+            # a deferred value passes through a shift (fills are 0 or MV, never ±inf)
+            get = self.val if mv0 else self.raw
+            self.guards.add(o2)
             if self.checked and o2 != (0, 0):
-                self.guards.add(o2)
+                t = self.tmp()
                 self.emit(f"if {self.b.inmap(o2)}:")
                 self.depth += 1
                 self.memo.append({})
-                v = self.val(n.args[0], o2)
-                self._shifted(t, v, fill, n.attrs["mv_to_fill"], n.dtype)
+                v = get(n.args[0], o2)
+                self._shifted(t, v, fill, mv0, n.dtype)
                 self.memo.pop()
                 self.depth -= 1
                 self.emit("else:")
                 self.emit(f"    {t} = {fill}")
             else:
-                self.guards.add(o2)
-                v = self.val(n.args[0], o2)
-                self._shifted(t, v, fill, n.attrs["mv_to_fill"], n.dtype)
+                v = get(n.args[0], o2)
+                if not mv0:
+                    return v
+                t = self.tmp()
+                self._shifted(t, v, fill, mv0, n.dtype)
+            if v in self.deferred:
+                self.deferred.add(t)
             return t
         if kind == "focal":
             a = n.args[0]
