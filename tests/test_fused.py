@@ -298,3 +298,17 @@ def test_disk_cache_loads_in_a_new_process(tmp_path):
     assert runs[0][1] == runs[1][1]
     assert int(runs[0][0]) == 0 and int(runs[1][0]) >= 1
     assert list(Path(tmp_path, "fused").glob("mlf_*.py"))
+
+
+@fused
+def _module_level_step(a, k):
+    return shift0(a, 1, 0) * k
+
+
+def test_fused_function_pickles_by_name(maps):
+    import pickle
+
+    a, _ = maps
+    f = pickle.loads(pickle.dumps(_module_level_step))
+    assert f is _module_level_step
+    assert same(f(a, 2.0), shift0(a, 1, 0) * 2.0)

@@ -21,6 +21,7 @@ trace is compiled. ``step.n_traces`` counts traces, ``step.n_compiles`` kernel c
 from __future__ import annotations
 
 import functools
+import importlib
 import inspect
 import os
 import sys
@@ -127,6 +128,11 @@ class FusedFunction:
             print(f"fused {self.__name__}: generated {path}", file=sys.stderr)
         return exe
 
+    def __reduce__(self):
+        # pickled by name (process pools): the worker imports the module and gets its own
+        # FusedFunction, with its own traces and (disk-cached) kernels
+        return _by_name, (self.__module__, self.__qualname__)
+
     @property
     def source(self) -> str:
         """Generated source of the most recently called signature."""
@@ -142,6 +148,13 @@ class FusedFunction:
     def n_compiles(self) -> int:
         """Kernel compilations (or Numba disk-cache loads) over all signatures."""
         return sum(len(k.signatures) for e in self._exes.values() for k in e.kernels.values())
+
+
+def _by_name(module: str, qualname: str):
+    obj = importlib.import_module(module)
+    for part in qualname.split("."):
+        obj = getattr(obj, part)
+    return obj
 
 
 def fused(fn=None):
