@@ -2,7 +2,8 @@
 
 Modules: :mod:`.node` (symbolic values and nodes recorded while tracing), :mod:`.trace`
 (running the user's function on symbolic Fields), :mod:`.plan` (stages, inlining and
-scratch buffers), :mod:`.codegen` (Python/Numba source for the CPU backend), :mod:`.cache`
+scratch buffers), :mod:`.inline` (kernel source inlining), :mod:`.codegen` (Python/Numba
+source for the CPU backend), :mod:`.cells` (3x3 focal cell functions), :mod:`.cache`
 (the generated-source file cache), :mod:`.runtime` (running a compiled plan) and
 :mod:`.api` (the decorator). See docs/fused.md.
 

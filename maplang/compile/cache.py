@@ -4,7 +4,7 @@ Numba can cache only functions defined in a file, so the generated source is wri
 ``<cache dir>/mlf_<hash>.py`` and imported from there, with ``cache=True`` kernels: Numba
 stores their machine code next to it (``__pycache__``), and a later process with the same
 graph loads that instead of compiling. The hash covers the generated source, the source of
-the kernels it calls (:data:`maplang.compile.kernels.SOURCE_HASH`) and the Numba version, so
+the kernels it calls (:data:`maplang.compile.inline.SOURCE_HASH`) and the Numba version, so
 an edited kernel or another Numba gives a new file. Function names embed the hash.
 
 Cache dir: ``$MAPLANG_CACHE_DIR`` if set, else ``~/.cache/maplang/fused``; if that is not
@@ -23,7 +23,7 @@ from pathlib import Path
 import numba
 
 from .codegen import HASH
-from .kernels import SOURCE_HASH
+from .inline import SOURCE_HASH
 
 _MODULES: dict[str, object] = {}
 

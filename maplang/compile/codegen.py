@@ -8,8 +8,9 @@ One ``@njit(parallel=True)`` function per non-empty stage. Its loop nest is::
         for c in <checked columns>:
         <per-row reduction partials>
 
-Cell code is produced by :class:`CellCode` as straight-line assignments ``tN = ...`` calling
-the scalar kernels of :mod:`maplang.compile.kernels` (shared with eager evaluation). The
+Cell code is produced by :class:`CellCode` as straight-line assignments ``tN = ...``: the
+scalar kernels of :mod:`maplang.ops.local` inlined from their source (:mod:`.inline`), so
+eager and fused evaluation share one implementation of each law. The
 ``Backend`` class owns everything that is specific to the loop nest and the target
 (decorator, loop headers, array indexing), so a batch axis (a leading sample index) or a
 ``numba.cuda`` backend (one thread per cell) subclasses it and reuses :class:`CellCode`.

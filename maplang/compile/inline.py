@@ -15,12 +15,14 @@ from __future__ import annotations
 import ast
 import copy
 import functools
+import hashlib
 import inspect
 import textwrap
 
 import numpy as np
 
-from ..ops import local
+from ..ops import _kernel, focal, local
+from . import cells
 
 _MV_TEST = {"f": "({x} != {x})", "int32": "({x} == np.int32(-2147483648))",
             "uint8": "({x} == np.uint8(255))"}
@@ -99,3 +101,14 @@ def inline_lines(name: str, args: list[str], dtypes: list, result: str, suffix: 
         return out
 
     return block([copy.deepcopy(s) for s in body], 0)
+
+
+def _source_hash() -> str:
+    h = hashlib.sha256()
+    for mod in (local, focal, _kernel, cells):
+        h.update(inspect.getsource(mod).encode())
+    return h.hexdigest()[:16]
+
+
+#: hash of the source the generated code depends on (kernels inlined, focal cells, MV rules)
+SOURCE_HASH = _source_hash()

@@ -56,6 +56,7 @@ class Plan:
     stages: list  # Stage per level (possibly empty)
     steps: list  # execution order: (what, node or stage index)
     live: set = field(default_factory=set)
+    full_margin: set = field(default_factory=set)  # scratch computed over the whole map
 
     def is_array(self, node: Node, stage: int, off) -> bool:
         """Is ``node`` read from an array (input, eager result, earlier scratch) here?"""
@@ -174,6 +175,5 @@ def build_plan(graph, outputs: list[Output], n_inputs: int, n_params: int) -> Pl
         if st.outputs or st.scratch or st.reductions:
             steps.append(("kernel", k))
             steps += [("reduce", n) for n in st.reductions]
-    plan = Plan(nodes, outputs, n_inputs, n_params, scratch, level0, avail, stages, steps, live)
-    plan.full_margin = full_margin
-    return plan
+    return Plan(nodes, outputs, n_inputs, n_params, scratch, level0, avail, stages, steps, live,
+                full_margin)
