@@ -255,12 +255,12 @@ class Backend:
             cc = CellCode(self, plan, k, checked)
             stores = []
             for j, n in st.outputs:
-                stores.append(f"o{j}[r, c] = {cc.val(n)}")
+                stores.append(f"{self.read(f'o{j}', (0, 0))} = {cc.val(n)}")
             red_lines = []
             for red in st.reductions:
                 v = cc.val(red.args[0])
                 red_lines += _reduce_lines(red, v)
-            scratch = [f"a{n.id}[r, c] = {cc.val(n)}" for n in st.scratch]
+            scratch = [f"{self.read(f'a{n.id}', (0, 0))} = {cc.val(n)}" for n in st.scratch]
             lines = cc.lines + scratch
             if guarded and (stores or red_lines):
                 lines.append("if rowin and g0 <= c < g1:")
@@ -284,16 +284,29 @@ class Backend:
         for red in st.reductions:
             args += [f"pv{red.id}", f"pn{red.id}"]
         args += [f"s{i}" for i in scal]
-        # the cell code lives in a serial per-row function; the parallel kernel only loops
-        # over rows (Numba's parfor passes on a large loop body cost minutes of compile time)
-        src = [self.row_decorator, f"def row_{HASH}_{k}(r, {', '.join(args)}):"]
-        body = ["c0 = ejlo[r]", "c1 = ejhi[r]"]
+        # the cell code lives in serial per-row functions; the parallel kernel only loops
+        # over rows (Numba's parfor passes on a large loop body cost minutes of compile
+        # time), and the bounds-checked edge columns have their own function (in the same
+        # function as the interior loop they slow it down by a third)
+        row_head = ["c0 = ejlo[r]", "c1 = ejhi[r]"]
         if guarded:
-            body += ["g0 = jlo[r]", "g1 = jhi[r]", "rowin = rr0 <= r < rr1"]
+            row_head += ["g0 = jlo[r]", "g1 = jhi[r]", "rowin = rr0 <= r < rr1"]
+        init = []
         for red in st.reductions:
-            zero = literal(0, red.dtype)
-            body += [f"b{red.id} = {zero}", f"n{red.id} = 0"]
+            init += [f"b{red.id} = {literal(0, red.dtype)}", f"n{red.id} = 0"]
+        accs = ", ".join(f"b{red.id}, n{red.id}" for red in st.reductions)
+        src = []
+        body = list(row_head)
         if guards:
+            edge = row_head + init + [
+                "na = ca - c0",
+                "for q in range(na + c1 - cb):",
+                "    c = c0 + q if q < na else cb + q - na",
+                *["    " + s for s in checked_lines],
+                f"return ({accs},)" if accs else "return 0",
+            ]
+            src += [self.row_decorator, f"def edge_{HASH}_{k}(r, ca, cb, {', '.join(args)}):"]
+            src += ["    " + s for s in edge] + ["", ""]
             body += [
                 f"if {rlo} <= r < nr - {rhi}:",
                 f"    ca = min(max(c0, {clo}), c1)",
@@ -301,17 +314,17 @@ class Backend:
                 "else:",
                 "    ca = c1",
                 "    cb = c1",
-                "na = ca - c0",
-                "for q in range(na + c1 - cb):  # edge columns, bounds-checked",
-                "    c = c0 + q if q < na else cb + q - na",
-                *["    " + s for s in checked_lines],
-                "for c in range(ca, cb):  # interior columns",
-                *["    " + s for s in unchecked],
+                f"e = edge_{HASH}_{k}(r, ca, cb, {', '.join(args)})  # edge columns, checked",
             ]
+            for i, red in enumerate(st.reductions):
+                body += [f"b{red.id} = e[{2 * i}]", f"n{red.id} = e[{2 * i + 1}]"]
+            body += ["for c in range(ca, cb):  # interior columns",
+                     *["    " + s for s in unchecked]]
         else:
-            body += ["for c in range(c0, c1):", *["    " + s for s in unchecked]]
+            body += init + ["for c in range(c0, c1):", *["    " + s for s in unchecked]]
         for red in st.reductions:
             body += [f"pv{red.id}[r] = b{red.id}", f"pn{red.id}[r] = n{red.id}"]
+        src += [self.row_decorator, f"def row_{HASH}_{k}(r, {', '.join(args)}):"]
         src += ["    " + s for s in body]
         src += ["", "", self.decorator, f"def stage_{HASH}_{k}({', '.join(args)}):"]
         src += ["    for r in prange(er0, er1):", f"        row_{HASH}_{k}(r, {', '.join(args)})"]
