@@ -26,8 +26,11 @@ import inspect
 import os
 import sys
 
+import numpy as np
+
 from ..field import Field
 from ..ops.local import _is_number
+from .batch import BatchBackend, BatchExecutable, FieldBatch, batched_names
 from .cache import load
 from .codegen import generate
 from .node import SymNumber
@@ -42,24 +45,45 @@ class FusedFunction:
     def __init__(self, fn):
         self.fn = fn
         self._sig = inspect.signature(fn)
+        plain = inspect.Parameter.POSITIONAL_OR_KEYWORD
+        params = list(self._sig.parameters.values())
+        self._simple = [p.name for p in params] if all(p.kind is plain for p in params) else []
         self._exes: dict = {}
         self._last = None
         self.n_traces = 0
         functools.update_wrapper(self, fn)
 
-    def __call__(self, *args, out=None, region=None, **kwargs):
+    def __call__(self, *args, out=None, region=None, active=None, **kwargs):
         """Run the compiled kernels; ``out``: Field or tuple of Fields to write the Field
         results into (any may be an argument: in place); ``region``: (r0, r1, c0, c1) box or
-        (r0, r1, jlo, jhi) per-row column spans (see maplang.compile.runtime)."""
-        try:
-            bound = self._sig.bind(*args, **kwargs)
-        except TypeError as exc:
-            raise TypeError(f"{self.__name__}: {exc}") from None
-        bound.apply_defaults()
+        (r0, r1, jlo, jhi) per-row column spans (see maplang.compile.runtime).
+
+        With :class:`~maplang.compile.batch.FieldBatch` arguments (and 1-D arrays as
+        per-sample numbers) every sample runs in the same kernels; ``active`` (length S)
+        skips samples. See maplang.compile.batch."""
+        if not kwargs and len(args) == len(self._simple):  # positional call: no bind()
+            items = zip(self._simple, args, strict=True)
+        else:
+            try:
+                bound = self._sig.bind(*args, **kwargs)
+            except TypeError as exc:
+                raise TypeError(f"{self.__name__}: {exc}") from None
+            bound.apply_defaults()
+            items = bound.arguments.items()
         fields, numbers, names, key = [], [], {}, []
         grid = None
-        for name, v in bound.arguments.items():
-            if isinstance(v, Field):
+        samples = None
+        for name, v in items:
+            if isinstance(v, FieldBatch | np.ndarray):
+                n = v.samples if isinstance(v, FieldBatch) else len(v)
+                if isinstance(v, np.ndarray) and v.ndim != 1:
+                    raise TypeError(f"{self.__name__}: argument {name}: per-sample numbers "
+                                    "must be a 1-D array")
+                if samples is not None and n != samples:
+                    raise ValueError(f"{self.__name__}: argument {name} has {n} samples, "
+                                     f"others {samples}")
+                samples = n
+            if isinstance(v, Field | FieldBatch):
                 if isinstance(v._data, SymNumber) or not hasattr(v._data, "shape"):
                     raise TypeError(f"{self.__name__}: argument {name} is a traced Field")
                 if grid is None:
@@ -68,8 +92,12 @@ class FusedFunction:
                     grid.check_same(v.grid, f"{self.__name__} arguments {name} and others")
                 names[name] = ("F", len(fields))
                 fields.append(v)
-                key.append((name, "F", v.scale, v.grid))
-            elif _is_number(v) and not isinstance(v, SymNumber):
+                key.append((name, "F", v.scale, v.grid, isinstance(v, FieldBatch)))
+            elif isinstance(v, np.ndarray):
+                names[name] = ("N", len(numbers))
+                numbers.append(v)
+                key.append((name, "A", v.dtype))
+            elif type(v) in (float, int) or (_is_number(v) and not isinstance(v, SymNumber)):
                 names[name] = ("N", len(numbers))
                 numbers.append(v)
                 key.append((name, "N", type(v)))
@@ -83,16 +111,24 @@ class FusedFunction:
         key = tuple(key)
         exe = self._exes.get(key)
         if exe is None:
-            exe = self._exes[key] = self._build(fields, numbers, names, grid)
+            exe = self._exes[key] = self._build(fields, numbers, names, grid, samples)
         self._last = exe
         single = exe.single
         if out is not None:
-            out = (out,) if isinstance(out, Field) else tuple(out)
-            self._check_out(exe, out, grid)
-        results = exe.run([f._data for f in fields], numbers, out, region)
+            out = (out,) if isinstance(out, Field | FieldBatch) else tuple(out)
+            self._check_out(exe, out, grid, samples)
+        if samples is None:
+            if active is not None:
+                raise ValueError(f"{self.__name__}: active= needs FieldBatch arguments")
+            results = exe.run([f._data for f in fields], numbers, out, region)
+        else:
+            numbers = [np.asarray(v, dtype=np.float64) if isinstance(v, np.ndarray)
+                       and v.dtype.kind != "f" and v.dtype.kind != "i" else v for v in numbers]
+            results = exe.run_batch([f._data for f in fields], numbers, samples, active, out,
+                                    region)
         return results[0] if single else tuple(results)
 
-    def _check_out(self, exe, out, grid):
+    def _check_out(self, exe, out, grid, samples=None):
         outs = exe.plan.outputs
         if len(out) != len(outs):
             raise ValueError(
@@ -104,8 +140,12 @@ class FusedFunction:
                 if t is not None:
                     raise ValueError(f"{self.__name__}: out[{j}] must be None (a number result)")
                 continue
-            if not isinstance(t, Field):
-                raise TypeError(f"{self.__name__}: out[{j}] must be a Field")
+            want = Field if samples is None else FieldBatch
+            if not isinstance(t, want):
+                raise TypeError(f"{self.__name__}: out[{j}] must be a {want.__name__}")
+            if samples is not None and t.samples != samples:
+                raise ValueError(f"{self.__name__}: out[{j}] has {t.samples} samples, not "
+                                 f"{samples}")
             grid.check_same(t.grid, f"{self.__name__} out[{j}] and the arguments")
             if t.scale is not o.scale or t.dtype != o.node.dtype:
                 raise ValueError(
@@ -115,13 +155,19 @@ class FusedFunction:
                 raise ValueError(f"{self.__name__}: out[{j}] is also another entry of out=")
             seen.append(t._data)
 
-    def _build(self, fields, numbers, names, grid):
+    def _build(self, fields, numbers, names, grid, samples=None):
         graph, outputs, single = trace(self.fn, fields, numbers, names)
         self.n_traces += 1
         plan = build_plan(graph, outputs, len(fields), len(numbers))
-        source, meta = generate(plan)
-        module, path = load(source)
-        exe = Executable(plan, module, meta, grid, [f.scale for f in fields])
+        if samples is None:
+            source, meta = generate(plan)
+            module, path = load(source)
+            exe = Executable(plan, module, meta, grid, [f.scale for f in fields])
+        else:
+            batched = {i for i, f in enumerate(fields) if isinstance(f, FieldBatch)}
+            source, meta = generate(plan, BatchBackend(batched_names(plan, batched)))
+            module, path = load(source)
+            exe = BatchExecutable(plan, module, meta, grid, [f.scale for f in fields])
         exe.single = single
         exe.source_path = path
         if os.environ.get("MAPLANG_FUSED_DEBUG"):

@@ -101,7 +101,7 @@ class CellCode:
         if not n.is_field:
             if n.kind == "const":
                 return literal(n.attrs["value"], n.dtype)
-            return f"s{n.id}"
+            return self.b.scalar(f"s{n.id}")
         if plan.is_array(n, self.stage, off):
             self.reads.add((n.id, off))
             t = self.tmp()
@@ -231,6 +231,15 @@ class Backend:
         "from maplang.ops._kernel import is_mv, mv_of  # noqa: F401 - used by inlined code\n"
     )
 
+    row_index = "r"  # the row function's leading parameters
+    extra_args: list = []  # kernel arguments the backend adds
+
+    def scalar(self, name: str) -> str:
+        return name
+
+    def stage_loop(self, row: str, args) -> list[str]:
+        return ["for r in prange(er0, er1):", f"    {row}(r, {', '.join(args)})"]
+
     def read(self, array: str, off) -> str:
         # unsigned indices: Numba adds negative-index wraparound to signed ones, which keeps
         # LLVM from vectorising the interior loop (4x slower); reads are always in the map
@@ -283,7 +292,8 @@ class Backend:
         args += [f"a{i}" for i in arrays] + [f"o{j}" for j, _ in st.outputs]
         for red in st.reductions:
             args += [f"pv{red.id}", f"pn{red.id}"]
-        args += [f"s{i}" for i in scal]
+        args += [f"s{i}" for i in scal] + self.extra_args
+        ri = self.row_index
         # the cell code lives in serial per-row functions; the parallel kernel only loops
         # over rows (Numba's parfor passes on a large loop body cost minutes of compile
         # time), and the bounds-checked edge columns have their own function (in the same
@@ -305,7 +315,7 @@ class Backend:
                 *["    " + s for s in checked_lines],
                 f"return ({accs},)" if accs else "return 0",
             ]
-            src += [self.row_decorator, f"def edge_{HASH}_{k}(r, ca, cb, {', '.join(args)}):"]
+            src += [self.row_decorator, f"def edge_{HASH}_{k}({ri}, ca, cb, {', '.join(args)}):"]
             src += ["    " + s for s in edge] + ["", ""]
             body += [
                 f"if {rlo} <= r < nr - {rhi}:",
@@ -314,7 +324,7 @@ class Backend:
                 "else:",
                 "    ca = c1",
                 "    cb = c1",
-                f"e = edge_{HASH}_{k}(r, ca, cb, {', '.join(args)})  # edge columns, checked",
+                f"e = edge_{HASH}_{k}({ri}, ca, cb, {', '.join(args)})  # edge columns, checked",
             ]
             for i, red in enumerate(st.reductions):
                 body += [f"b{red.id} = e[{2 * i}]", f"n{red.id} = e[{2 * i + 1}]"]
@@ -323,11 +333,11 @@ class Backend:
         else:
             body += init + ["for c in range(c0, c1):", *["    " + s for s in unchecked]]
         for red in st.reductions:
-            body += [f"pv{red.id}[r] = b{red.id}", f"pn{red.id}[r] = n{red.id}"]
-        src += [self.row_decorator, f"def row_{HASH}_{k}(r, {', '.join(args)}):"]
+            body += [f"pv{red.id}[{ri}] = b{red.id}", f"pn{red.id}[{ri}] = n{red.id}"]
+        src += [self.row_decorator, f"def row_{HASH}_{k}({ri}, {', '.join(args)}):"]
         src += ["    " + s for s in body]
         src += ["", "", self.decorator, f"def stage_{HASH}_{k}({', '.join(args)}):"]
-        src += ["    for r in prange(er0, er1):", f"        row_{HASH}_{k}(r, {', '.join(args)})"]
+        src += ["    " + s for s in self.stage_loop(f"row_{HASH}_{k}", args)]
         return "\n".join(src) + "\n", args, reads
 
 

@@ -71,6 +71,7 @@ class Graph:
 
     def __init__(self):
         self.nodes: list[Node] = []
+        self.pyfn: dict = {}  # (fn, argument ids) -> node, to compute a number once
 
     def add(self, node: Node) -> Node:
         node.id = len(self.nodes)
@@ -199,7 +200,15 @@ def symcall(fn, *args, pytype=None, dtype=None) -> SymNumber:
     nodes = tuple(as_node(a) for a in args)
     if pytype is None:
         pytype = _pytype_of([a for a in args if isinstance(a, SymNumber | int | float)])
+    key = None
+    if all(isinstance(a, SymNumber) for a in args):  # the same number computed once
+        key = (fn, tuple(n.id for n in nodes))
+        known = _graph().pyfn.get(key)
+        if known is not None:
+            return SymNumber(known, pytype)
     node = Node("pyfn", nodes, dtype, is_field=False, fn=fn)
+    if key is not None:
+        _graph().pyfn[key] = node
     return SymNumber(node, pytype)
 
 

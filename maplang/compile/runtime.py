@@ -114,6 +114,9 @@ def _extent(r0, r1, jlo, jhi, margin, nr, nc):
     return er0, er1, lo, hi
 
 
+_ENV_NAMES = {"er0", "er1", "ejlo", "ejhi", "rr0", "rr1", "jlo", "jhi"}
+
+
 class Executable:
     """One traced signature: the plan, its kernels and reusable scratch buffers."""
 
@@ -136,6 +139,11 @@ class Executable:
                     if d.kind == "input":
                         lv = plan.level0[n.id]
                         self.input_reads.setdefault(d.attrs["index"], []).append((lv, (1, 1)))
+        self._inputs = [(f"a{n.id}", n.attrs["index"]) for n in plan.nodes if n.kind == "input"]
+        self._params = [(n.id, n.attrs["index"]) for n in plan.nodes if n.kind == "param"]
+        self._consts = {n.id: n.attrs["value"] for n in plan.nodes if n.kind == "const"}
+        self._fetch = {k: [(a in _ENV_NAMES or not a.startswith("s"), a if a[0] != "s" else
+                            int(a[1:])) for a in args[2:]] for k, (args, _, _) in meta.items()}
         self.out_stage = {j: plan.level0[o.node.id] for j, o in enumerate(plan.outputs)
                           if o.kind == "field"}
 
@@ -162,15 +170,11 @@ class Executable:
         nr, nc = grid.shape
         r0, r1, jlo, jhi, full = _spans(region, nr, nc)
         env = dict(self._buffers(nr, nc))
-        for n in plan.nodes:
-            if n.kind == "input":
-                env[f"a{n.id}"] = arrays[n.attrs["index"]]
-        vals = {}
-        for n in plan.nodes:
-            if n.kind == "param":
-                vals[n.id] = numbers[n.attrs["index"]]
-            elif n.kind == "const":
-                vals[n.id] = n.attrs["value"]
+        for name, i in self._inputs:
+            env[name] = arrays[i]
+        vals = dict(self._consts)
+        for nid, i in self._params:
+            vals[nid] = numbers[i]
         # outputs
         field_outs = [(j, o) for j, o in enumerate(plan.outputs) if o.kind == "field"]
         copy_back = []
@@ -202,7 +206,7 @@ class Executable:
                     ext = _extent(r0, r1, jlo, jhi, margin, nr, nc)
                 env.update(er0=ext[0], er1=ext[1], ejlo=ext[2], ejhi=ext[3],
                            rr0=r0, rr1=r1, jlo=jlo, jhi=jhi)
-                call = base + [env[a] if a in env else vals[int(a[1:])] for a in args[2:]]
+                call = base + [env[a] if from_env else vals[a] for from_env, a in self._fetch[n]]
                 self.kernels[n](*call)
             elif what == "reduce":
                 pv, pn = env[f"pv{n.id}"], env[f"pn{n.id}"]

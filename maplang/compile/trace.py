@@ -57,7 +57,10 @@ def trace(fn, fields: list, numbers: list, names: dict):
         ]
         sym_numbers = []
         for j, v in enumerate(numbers):
-            pytype = float if isinstance(v, float | np.floating) else int
+            is_float = isinstance(v, float | np.floating) or (
+                isinstance(v, np.ndarray) and v.dtype.kind == "f"
+            )
+            pytype = float if is_float else int
             dtype = np.float64 if pytype is float else np.int64
             sym_numbers.append(SymNumber(Node("param", (), dtype, False, index=j), pytype))
         kwargs = {

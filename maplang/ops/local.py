@@ -362,6 +362,8 @@ def _as_storage(x, scale: ValueScale, opname: str):
     if isinstance(x, Field):
         return x._data
     if isinstance(x, SymNumber):  # traced number (@fused): converted the same way at run time
+        if scale.is_float:
+            return symcall(float, x, dtype=np.float64).node  # == np.float64(x)
         return symcall(_as_storage, x, scale, opname, dtype=scale.dtype).node
     if scale.is_float:
         return np.float64(x)
