@@ -17,6 +17,8 @@ Python: cheap next to the kernels for grids of thousands of cells and more.
 
 from __future__ import annotations
 
+import operator
+
 import numpy as np
 
 from ..field import Field, ValueScale, as_scale
@@ -172,6 +174,10 @@ class BatchExecutable(Executable):
         for what, n in plan.steps:
             if what == "number":
                 fn, args = n.attrs["fn"], [vals[d.id] for d in n.args]
+                if fn in _ELEMENTWISE:  # the same IEEE operation on every sample at once
+                    with np.errstate(all="ignore"):
+                        vals[n.id] = _ELEMENTWISE[fn](*args)
+                    continue
                 res = np.empty(S, dtype=object)
                 for s in on:
                     res[s] = fn(*[a[s] for a in args])
@@ -225,6 +231,13 @@ class BatchExecutable(Executable):
             else:
                 results.append(o.value)
         return results
+
+
+_ELEMENTWISE = {
+    float: lambda a: np.asarray(a, dtype=np.float64),
+    operator.add: np.add, operator.sub: np.subtract, operator.mul: np.multiply,
+    operator.neg: np.negative, abs: np.abs,
+}
 
 
 def _typed(res, on, dtype):
