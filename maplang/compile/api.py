@@ -42,8 +42,11 @@ from .trace import trace
 class FusedFunction:
     """A ``@fused`` function: call it like the original (plus ``out=`` and ``region=``)."""
 
-    def __init__(self, fn):
+    def __init__(self, fn, device: str = "cpu"):
+        if device not in ("cpu", "cuda"):
+            raise ValueError(f"fused: device must be 'cpu' or 'cuda', got {device!r}")
         self.fn = fn
+        self.device = device
         self._sig = inspect.signature(fn)
         plain = inspect.Parameter.POSITIONAL_OR_KEYWORD
         params = list(self._sig.parameters.values())
@@ -159,7 +162,15 @@ class FusedFunction:
         graph, outputs, single = trace(self.fn, fields, numbers, names)
         self.n_traces += 1
         plan = build_plan(graph, outputs, len(fields), len(numbers))
-        if samples is None:
+        if samples is not None and self.device == "cuda":
+            raise ValueError(f"{self.__name__}: the sample axis is CPU-only (device='cuda')")
+        if self.device == "cuda":
+            from .cuda import CudaBackend, CudaExecutable
+
+            source, meta = generate(plan, CudaBackend())
+            module, path = load(source)
+            exe = CudaExecutable(plan, module, meta, grid, [f.scale for f in fields])
+        elif samples is None:
             source, meta = generate(plan)
             module, path = load(source)
             exe = Executable(plan, module, meta, grid, [f.scale for f in fields])
@@ -193,7 +204,8 @@ class FusedFunction:
     @property
     def n_compiles(self) -> int:
         """Kernel compilations (or Numba disk-cache loads) over all signatures."""
-        return sum(len(k.signatures) for e in self._exes.values() for k in e.kernels.values())
+        return sum(len(getattr(k, "signatures", getattr(k, "overloads", ())))
+                   for e in self._exes.values() for k in e.kernels.values())
 
 
 def _by_name(module: str, qualname: str):
@@ -203,11 +215,12 @@ def _by_name(module: str, qualname: str):
     return obj
 
 
-def fused(fn=None):
+def fused(fn=None, *, device: str = "cpu"):
     """Decorator: compile ``fn`` (maplang operators on Fields and numbers) into fused kernels.
 
-    See :mod:`maplang.compile.api` and docs/fused.md.
+    ``@fused`` or ``@fused(device="cuda")`` (numba.cuda, see maplang.compile.cuda). See
+    :mod:`maplang.compile.api` and docs/fused.md.
     """
     if fn is None:
-        return fused
-    return FusedFunction(fn)
+        return lambda f: FusedFunction(f, device)
+    return FusedFunction(fn, device)

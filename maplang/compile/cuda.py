@@ -1,0 +1,162 @@
+"""``numba.cuda`` backend of the fused graph: ``@fused(device="cuda")``, one thread per cell.
+
+The planner and the cell code (:class:`~maplang.compile.codegen.CellCode`) are the CPU
+backend's; only the loop nest differs: each stage is a ``@cuda.jit`` kernel on a 2-D grid
+of threads over the stage's extent (every cell takes the bounds-checked path). A map
+reduction stores its argument inside the region into a buffer, and the per-row partials
+are summed on the host in row and column order, so results do not depend on the launch
+configuration (they can differ from the CPU path in the last bits: 1e-12 relative).
+
+Limits of this first version: arrays are copied to the device before and back after each
+kernel (correct, not fast); 3x3 focal operators and the sample axis are CPU-only (a clear
+error when traced for CUDA). Tested under Numba's CUDA simulator
+(``NUMBA_ENABLE_CUDASIM=1``) against the CPU path.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .codegen import HASH, Backend, CellCode, _names
+from .node import FusedTraceError
+from ..field import Field
+from .runtime import Executable, _combine_extreme, _combine_sum, _copy_spans, _extent, _spans
+
+BLOCK = (16, 16)
+
+
+class CudaBackend(Backend):
+    decorator = "@cuda.jit"
+    header = (
+        "import math\n\n"
+        "import numpy as np\n"
+        "from numba import cuda\n"
+    )
+
+    def cell(self, op, array, off):
+        raise FusedTraceError(f"fused(device='cuda'): the focal operator {op} is CPU-only")
+
+    def stage_source(self, plan, k: int, guarded: bool):
+        st = plan.stages[k]
+        cc = CellCode(self, plan, k, checked=True)
+        stores = [f"{self.read(f'o{j}', (0, 0))} = {cc.val(n)}" for j, n in st.outputs]
+        stores += [f"rb{red.id}[r, c] = {cc.val(red.args[0])}" for red in st.reductions]
+        scratch = [f"{self.read(f'a{n.id}', (0, 0))} = {cc.val(n)}" for n in st.scratch]
+        lines = cc.lines + scratch
+        if guarded and stores:
+            lines.append("if rr0 <= r < rr1 and jlo[r] <= c < jhi[r]:")
+            lines += ["    " + s for s in stores]
+        else:
+            lines += stores
+        scal = sorted({int(t[1:]) for t in _names(lines, "s")})
+        arrays = sorted({i for i, _ in cc.reads} | {n.id for n in st.scratch})
+        args = ["nr", "nc", "er0", "er1", "ejlo", "ejhi", "rr0", "rr1", "jlo", "jhi"]
+        args += [f"a{i}" for i in arrays] + [f"o{j}" for j, _ in st.outputs]
+        args += [f"rb{red.id}" for red in st.reductions] + [f"s{i}" for i in scal]
+        src = [self.decorator, f"def stage_{HASH}_{k}({', '.join(args)}):"]
+        body = [
+            "r, c = cuda.grid(2)",
+            "r += er0",
+            "if r >= er1:",
+            "    return",
+            "if c < ejlo[r] or c >= ejhi[r]:",
+            "    return",
+            *lines,
+        ]
+        src += ["    " + s for s in body]
+        return "\n".join(src) + "\n", args, cc.reads
+
+
+@njit(cache=True)
+def _row_partials(buf, r0, r1, jlo, jhi, op, pv, pn):
+    """Per-row (value, count) of the non-MV cells of ``buf`` in the region, in column order;
+    op 0 sum/count, 1 max, 2 min."""
+    for r in range(r0, r1):
+        b = 0.0
+        n = 0
+        for c in range(jlo[r], jhi[r]):
+            v = buf[r, c]
+            if v != v:
+                continue
+            if op == 0:
+                b += v
+            elif n == 0 or (v > b if op == 1 else v < b):
+                b = v
+            n += 1
+        pv[r] = b
+        pn[r] = n
+
+
+class CudaExecutable(Executable):
+    """Runs a plan's stages as CUDA kernels (see the module docstring)."""
+
+    def run(self, arrays, numbers, out=None, region=None):
+        from numba import cuda
+
+        plan, grid = self.plan, self.grid
+        for n in plan.nodes:
+            if n.kind == "reduce" and n.id in plan.live and n.args[0].dtype.kind != "f":
+                raise FusedTraceError("fused(device='cuda'): reductions need scalar maps")
+        nr, nc = grid.shape
+        r0, r1, jlo, jhi, full = _spans(region, nr, nc)
+        env = dict(self._buffers(nr, nc))
+        for name, i in self._inputs:
+            env[name] = arrays[i]
+        vals = dict(self._consts)
+        for nid, i in self._params:
+            vals[nid] = numbers[i]
+        results_arrays = {}
+        for j, o in enumerate(plan.outputs):
+            if o.kind == "field":
+                dt = o.node.dtype
+                # fresh arrays (copied into out= at the end): arguments stay intact meanwhile
+                arr = np.empty((nr, nc), dt) if full else np.full((nr, nc), o.scale.mv, dt)
+                env[f"o{j}"] = results_arrays[j] = arr
+        for n in plan.nodes:
+            if n.kind == "reduce" and n.id in plan.live:
+                env[f"rb{n.id}"] = np.empty((nr, nc), dtype=n.dtype)
+        for what, n in plan.steps:
+            if what == "number":
+                vals[n.id] = n.attrs["fn"](*[vals[d.id] for d in n.args])
+            elif what == "kernel":
+                args, margin, _ = self.meta[n]
+                ext = ((r0, r1, jlo, jhi) if margin == (0, 0, 0, 0)
+                       else _extent(r0, r1, jlo, jhi, margin, nr, nc))
+                env.update(er0=ext[0], er1=ext[1], ejlo=ext[2], ejhi=ext[3],
+                           rr0=r0, rr1=r1, jlo=jlo, jhi=jhi)
+                host = [nr, nc] + [env[a] if e else vals[a] for e, a in self._fetch[n]]
+                dev = [cuda.to_device(np.ascontiguousarray(a)) if isinstance(a, np.ndarray)
+                       else a for a in host]
+                blocks = (max(1, -(-(ext[1] - ext[0]) // BLOCK[0])), max(1, -(-nc // BLOCK[1])))
+                self.kernels[n][blocks, BLOCK](*dev)
+                for name, h, d in zip(args[2:], host[2:], dev[2:], strict=True):
+                    if isinstance(h, np.ndarray) and (name.startswith(("o", "rb")) or (
+                            name[0] == "a" and int(name[1:]) in plan.scratch)):
+                        h[...] = d.copy_to_host()
+            elif what == "reduce":
+                pv = np.zeros(nr, dtype=n.dtype)
+                pn = np.zeros(nr, dtype=np.int64)
+                op = n.attrs["op"]
+                code = {"sum": 0, "count": 0, "max": 1, "min": 2}[op]
+                _row_partials(env[f"rb{n.id}"], r0, r1, jlo, jhi, code, pv, pn)
+                if code == 0:
+                    vals[n.id] = _combine_sum(pv.astype(np.float64), pn, r0, r1)
+                else:
+                    vals[n.id] = _combine_extreme(pv, pn, r0, r1, op == "max")
+            elif what == "eager":
+                raise FusedTraceError("fused(device='cuda'): operators with no fused form are "
+                                      "CPU-only")
+        if out is not None:
+            for j, arr in results_arrays.items():
+                _copy_spans(arr, out[j]._data, r0, r1, jlo, jhi)
+        results = []
+        for j, o in enumerate(plan.outputs):
+            if o.kind == "field":
+                results.append(out[j] if out is not None
+                               else Field(results_arrays[j], grid, o.scale))
+            elif o.kind == "number":
+                results.append(vals[o.node.id])
+            else:
+                results.append(o.value)
+        return results
