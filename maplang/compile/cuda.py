@@ -18,9 +18,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..field import Field
 from .codegen import HASH, Backend, CellCode, _names
 from .node import FusedTraceError
-from ..field import Field
 from .runtime import Executable, _combine_extreme, _combine_sum, _copy_spans, _extent, _spans
 
 BLOCK = (16, 16)
