@@ -14,7 +14,7 @@ modules can import :mod:`.node` for their tracing hooks.
 
 from .node import FusedTraceError
 
-__all__ = ["FusedTraceError", "fused"]
+__all__ = ["FieldBatch", "FusedTraceError", "fused"]
 
 
 def __getattr__(name):
@@ -22,4 +22,8 @@ def __getattr__(name):
         from .api import fused
 
         return fused
+    if name == "FieldBatch":
+        from .batch import FieldBatch
+
+        return FieldBatch
     raise AttributeError(f"module 'maplang.compile' has no attribute {name!r}")
