@@ -312,3 +312,45 @@ def test_fused_function_pickles_by_name(maps):
     f = pickle.loads(pickle.dumps(_module_level_step))
     assert f is _module_level_step
     assert same(f(a, 2.0), shift0(a, 1, 0) * 2.0)
+
+
+def test_region_with_materialised_intermediates(maps, grid):
+    a, b = maps
+
+    def halo(a, b):
+        x = a
+        for k in range(12):  # expensive: materialised, not recomputed at 3 offsets
+            x = ml.sqrt(abs(x * 1.01 + b * k) + 0.5)
+        y = shift(x, 0, 1) + shift(x, 0, -1) + shift(x, -1, 0)
+        return y, slope(a + b), maptotal(shift0(x, 1, 1))
+
+    f = fused(halo)
+    want = halo(a, b)
+    got = f(a, b)
+    assert same(got[0], want[0]) and same(got[1], want[1])
+    assert got[2] == pytest.approx(want[2], rel=1e-12)
+    assert len(f._last.plan.scratch) == 2  # x (offsets) and a + b (focal argument)
+    jlo = np.array([0, 2, 3, 1, 4, 4, 0, 2, 0])
+    jhi = np.array([0, 9, 8, 11, 7, 10, 5, 3, 11])
+    for region in ((2, 7, 3, 9), (0, grid.nrows, jlo, jhi)):
+        outs = (Field.full(5.0, grid), Field.full(5.0, grid), None)
+        _, _, tot = f(a, b, out=outs, region=region)
+        if np.ndim(region[2]) == 0:
+            inside = np.zeros(grid.shape, bool)
+            inside[2:7, 3:9] = True
+        else:
+            cols = np.arange(grid.ncols)
+            inside = (cols[None, :] >= jlo[:, None]) & (cols[None, :] < jhi[:, None])
+        for o, w in zip(outs[:2], want[:2], strict=True):
+            assert np.array_equal(o.values[inside], w.values[inside], equal_nan=True)
+            assert (o.values[~inside] == 5.0).all()
+        mask = Field.from_numpy(inside, grid)
+        assert tot == pytest.approx(maptotal(ifthen(mask, shift0(halo_x(a, b), 1, 1))),
+                                    rel=1e-12)
+
+
+def halo_x(a, b):
+    x = a
+    for k in range(12):
+        x = ml.sqrt(abs(x * 1.01 + b * k) + 0.5)
+    return x
