@@ -22,7 +22,7 @@ import operator
 import numpy as np
 
 from ..field import Field, ValueScale, as_scale
-from .codegen import Backend
+from .codegen import Backend, index
 from .runtime import Executable, _combine_extreme, _combine_sum, _copy_spans, _extent, _spans
 
 
@@ -87,12 +87,11 @@ class BatchBackend(Backend):
     def scalar(self, name: str) -> str:
         return f"{name}[smp]"
 
-    def read(self, array: str, off) -> str:
+    def read(self, array: str, off, clamp: bool = False) -> str:
         if array in self.batched or array.startswith("o"):
-            r = f"np.uint64({_idx('r', off[0])})"
-            c = f"np.uint64({_idx('c', off[1])})"
+            r, c = index("r", off[0], "nr", clamp), index("c", off[1], "nc", clamp)
             return f"{array}[smp, {r}, {c}]"
-        return super().read(array, off)
+        return super().read(array, off, clamp)
 
     def cell(self, op: str, array: str, off) -> str:
         a = f"{array}[smp]" if array in self.batched else array

@@ -22,6 +22,7 @@ import math
 
 import numpy as np
 
+from .branchless import branchless
 from .cells import REACH
 from .inline import inline_lines
 from .plan import FULL, Plan
@@ -45,6 +46,13 @@ def literal(value, dtype) -> str:
 
 def _idx(var: str, d: int) -> str:
     return var if d == 0 else f"{var} + {d}" if d > 0 else f"{var} - {-d}"
+
+
+def index(var: str, d: int, n: str, clamp: bool) -> str:
+    """Unsigned index source of ``var + d``; clamped into ``[0, n)`` when ``clamp``."""
+    if clamp and d:
+        return f"np.uint64(min(max({_idx(var, d)}, 0), {n} - 1))"
+    return f"np.uint64({_idx(var, d)})"
 
 
 class CellCode:
@@ -105,7 +113,7 @@ class CellCode:
         if plan.is_array(n, self.stage, off):
             self.reads.add((n.id, off))
             t = self.tmp()
-            self.emit(f"{t} = {self.b.read(f'a{n.id}', off)}")
+            self.emit(f"{t} = {self.b.read(f'a{n.id}', off, clamp=self.checked)}")
             return t
         kind = n.kind
         if kind == "call" and n.attrs["kernel"] in _DEFERRED:
@@ -229,9 +237,11 @@ class Backend:
         "from maplang.compile.cells import (cell_aspect, cell_grad, cell_laplacian, cell_slope,\n"
         "                                   cell_wext, cell_wsum)\n"
         "from maplang.ops._kernel import is_mv, mv_of  # noqa: F401 - used by inlined code\n"
+        "from maplang.compile.branchless import select as _sel  # noqa: F401\n"
     )
 
     row_index = "r"  # the row function's leading parameters
+    branch_free = True  # cell functions through maplang.compile.branchless
     extra_args: list = []  # kernel arguments the backend adds
 
     def scalar(self, name: str) -> str:
@@ -240,10 +250,13 @@ class Backend:
     def stage_loop(self, row: str, args) -> list[str]:
         return ["for r in prange(er0, er1):", f"    {row}(r, {', '.join(args)})"]
 
-    def read(self, array: str, off) -> str:
+    def read(self, array: str, off, clamp: bool = False) -> str:
         # unsigned indices: Numba adds negative-index wraparound to signed ones, which keeps
         # LLVM from vectorising the interior loop (4x slower); reads are always in the map
-        return f"{array}[np.uint64({_idx('r', off[0])}), np.uint64({_idx('c', off[1])})]"
+        # (``clamp``: bounds-checked code reads an off-map neighbour at the nearest edge cell,
+        # and the shift's select discards the value)
+        r, c = index("r", off[0], "nr", clamp), index("c", off[1], "nc", clamp)
+        return f"{array}[{r}, {c}]"
 
     def inmap(self, off) -> str:
         tests = []
@@ -414,4 +427,8 @@ def generate(plan: Plan, backend: Backend | None = None):
         src, args, reads = backend.stage_source(plan, k, guarded) if guarded else info[k]
         parts.append("\n\n" + src)
         meta[k] = (args, marg[k], reads)
-    return "".join(parts), meta
+    source = "".join(parts)
+    if backend.branch_free:  # the hash placeholder is no identifier: swap it for the parser
+        token = "mlfhashtoken"
+        source = branchless(source.replace(HASH, token)).replace(token, HASH)
+    return source, meta

@@ -27,6 +27,7 @@ BLOCK = (16, 16)
 
 
 class CudaBackend(Backend):
+    branch_free = False  # numba.cuda kernels keep their branches (the simulator runs Python)
     decorator = "@cuda.jit"
     header = (
         "import math\n\n"
