@@ -54,6 +54,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--workers", type=int, help="worker processes for the samples (default 1)")
     p.add_argument(
+        "--batch",
+        type=int,
+        metavar="B",
+        help="samples per job; a batch-capable model advances them together (default: chosen "
+        "from the grid size and the memory)",
+    )
+    p.add_argument(
         "--executor",
         choices=("serial", "processes", "dask"),
         help="where samples run (default: serial for 1 worker, processes for more, "
@@ -176,6 +183,7 @@ def main(argv=None) -> int:
         samples=args.samples,
         seed=args.seed,
         workers=args.workers,
+        batch=args.batch,
         executor=args.executor,
         scheduler=args.scheduler,
         out=args.out,

@@ -96,6 +96,8 @@ class RunContext:
         self.timeseries = []  # TimeoutputTimeseries objects of the current pass
         self.stats = {}  # name -> FieldStats, in postmcloop
         self.rng = None
+        self.batch = None  # sample numbers of the running batch (batch-capable models)
+        self.batch_size = 1  # samples per job in this Monte Carlo run
         self.quiet = False
         self.progress = None  # tqdm bar of the time loop, when shown
 
@@ -207,6 +209,11 @@ class ModelBase:
             raise FrameworkError(
                 f"report({name!r}) called outside a run; run the model through a framework "
                 f"(python -m maplang model.py, or DynamicFramework(model, ...).run())"
+            )
+        if ctx.batch is not None and ctx.phase in ("initial", "dynamic"):
+            raise FrameworkError(
+                f"report({name!r}) inside a batch of samples: a batch-capable model collects "
+                f"its per-sample maps with collect(); run with --batch 1 for per-sample reports"
             )
         if (
             ctx.in_mc

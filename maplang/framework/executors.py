@@ -1,10 +1,11 @@
 """Where Monte Carlo samples run: in this process, in local worker processes, or on Dask.
 
-Every executor runs :func:`maplang.framework.montecarlo.run_sample` on jobs ``(sample,
-params)`` with one *payload* (the pickled model after ``premcloop`` plus how to import its
-module) and yields :class:`~maplang.framework.resume.SampleResult` objects as samples finish,
-in any order; the Monte Carlo framework folds them in sample order, so results do not depend
-on the executor.
+Every executor runs :func:`maplang.framework.montecarlo.run_batch` on jobs ``(batch,
+together)`` -- ``batch`` a list of ``(sample, params)``, ``together`` whether a batch-capable
+model advances them in one pass -- with one *payload* (the pickled model after ``premcloop``
+plus how to import its module) and yields one :class:`~maplang.framework.resume.SampleResult`
+per sample as batches finish, in any order; the Monte Carlo framework folds them in sample
+order, so results do not depend on the executor or the batch size.
 
 * ``serial``: one sample after the other in this process.
 * ``processes``: a pool of ``workers`` local processes (``forkserver`` start method on POSIX,
@@ -85,8 +86,9 @@ def _no_main_reimport():
         main.__file__ = path
 
 
-def _failed(sample, params, message) -> SampleResult:
-    return SampleResult(sample=sample, params=params, status="failed", error=message)
+def _failed(job, message) -> list[SampleResult]:
+    batch, _ = job
+    return [SampleResult(sample=s, params=p, status="failed", error=message) for s, p in batch]
 
 
 class SerialExecutor:
@@ -101,14 +103,14 @@ class SerialExecutor:
     def run(self, payload, jobs):
         import numba
 
-        from .montecarlo import run_sample
+        from .montecarlo import run_batch
 
         threads = numba.get_num_threads()
         try:
-            for sample, params in jobs:
+            for batch, together in jobs:
                 if self._cancelled:
                     return
-                yield run_sample(payload, sample, params)
+                yield from run_batch(payload, batch, together)
         finally:
             numba.set_num_threads(threads)
 
@@ -130,10 +132,9 @@ def _init_worker(payload):
 
 
 def _process_job(job):
-    from .montecarlo import run_sample
+    from .montecarlo import run_batch
 
-    sample, params = job
-    return run_sample(_WORKER_PAYLOAD, sample, params)
+    return run_batch(_WORKER_PAYLOAD, *job)
 
 
 def _mp_context():
@@ -170,15 +171,16 @@ class ProcessExecutor:
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for fut in done:
-                sample, params = self._futures.pop(fut)
+                job = self._futures.pop(fut)
                 if fut.cancelled():
                     continue
                 try:
-                    yield fut.result()
+                    results = fut.result()
                 except BrokenProcessPool as exc:
-                    yield _failed(sample, params, f"worker process died ({exc})")
+                    results = _failed(job, f"worker process died ({exc})")
                 except Exception as exc:  # e.g. a result that cannot be unpickled
-                    yield _failed(sample, params, f"{type(exc).__name__}: {exc}")
+                    results = _failed(job, f"{type(exc).__name__}: {exc}")
+                yield from results
 
     def cancel(self):
         """Drop the samples not yet started; running ones finish and are still yielded."""
@@ -192,10 +194,10 @@ class ProcessExecutor:
 
 
 # -- Dask -----------------------------------------------------------------------------------------
-def _dask_job(payload, sample, params):
-    from .montecarlo import run_sample
+def _dask_job(payload, batch, together):
+    from .montecarlo import run_batch
 
-    return run_sample(payload, sample, params)
+    return run_batch(payload, batch, together)
 
 
 class DaskExecutor:
@@ -245,22 +247,21 @@ class DaskExecutor:
         token = uuid.uuid4().hex[:8]
         [remote] = client.scatter([payload], broadcast=True)
         self._futures = {
-            client.submit(_dask_job, remote, s, p, key=f"maplang-sample-{s}-{token}", pure=False): (
-                s,
-                p,
-            )
-            for s, p in jobs
+            client.submit(
+                _dask_job, remote, *job, key=f"maplang-batch-{job[0][0][0]}-{token}", pure=False
+            ): job
+            for job in jobs
         }
         for fut in self._distributed.as_completed(list(self._futures)):
-            sample, params = self._futures.pop(fut)
+            job = self._futures.pop(fut)
             if fut.cancelled():
                 continue
             try:
-                result = fut.result()
+                results = fut.result()
             except Exception as exc:  # a worker died or the task could not run
-                result = _failed(sample, params, f"dask task failed: {type(exc).__name__}: {exc}")
+                results = _failed(job, f"dask task failed: {type(exc).__name__}: {exc}")
             fut.release()
-            yield result
+            yield from results
 
     def cancel(self):
         if self._client is not None and self._futures:

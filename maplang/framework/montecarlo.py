@@ -61,7 +61,14 @@ from .sampling import distribution_from_spec, sample_parameters
 from .static import StaticFramework, StaticModel
 from .table import SampleTable
 
-__all__ = ["MonteCarloModel", "MonteCarloFramework", "SampleError", "run_sample"]
+__all__ = [
+    "MonteCarloModel",
+    "MonteCarloFramework",
+    "SampleError",
+    "run_sample",
+    "run_batch",
+    "choose_batch",
+]
 
 ON_ERROR = ("stop", "continue")
 
@@ -86,6 +93,15 @@ class MonteCarloModel(ModelBase):
 
     default_samples: int | None = None
     report_aggregates = True
+    batch_capable = False
+
+    def batch_bytes_per_sample(self) -> int | None:
+        """Memory one sample of a batch needs, in bytes (override in a batch-capable model).
+
+        Called after ``premcloop``; the framework sizes the default ``--batch`` from it and
+        refuses a batch that would not fit. None: unknown.
+        """
+        return None
 
     def premcloop(self):
         """Before the samples (override)."""
@@ -108,6 +124,18 @@ class MonteCarloModel(ModelBase):
         ctx = context(self)
         return range(ctx.first_sample, ctx.first_sample + ctx.nr_samples)
 
+    def batchSamples(self) -> list[int] | None:
+        """Numbers of the samples the running batch advances together (batch-capable models
+        under ``--batch``), else None."""
+        return context(self).batch
+
+    def batchRngs(self) -> list[np.random.Generator]:
+        """One generator per sample of the running batch, ``default_rng([seed, sample])``."""
+        ctx = context(self)
+        if ctx.batch is None:
+            return [self.rng]
+        return [np.random.default_rng([ctx.seed, s]) for s in ctx.batch]
+
     def readDeterministic(self, name) -> Field:
         """Read a map from the current directory (never the sample folder); see readmap."""
         return self._read(name, deterministic=True, what="readDeterministic")
@@ -117,6 +145,10 @@ class MonteCarloModel(ModelBase):
     def rng(self) -> np.random.Generator:
         """This sample's random generator, ``default_rng([seed, sample])``."""
         ctx = context(self)
+        if ctx.batch is not None:
+            raise FrameworkError(
+                "self.rng is one sample's generator; in a batch use self.batchRngs()"
+            )
         if ctx.rng is None:
             ctx.rng = np.random.default_rng([ctx.seed, ctx.sample or 0])
         return ctx.rng
@@ -134,18 +166,38 @@ class MonteCarloModel(ModelBase):
         probabilities; percentiles (0..100) with range=(lo, hi) and nbins for the histogram.
         Call it any time in the sample; the last Field given for ``name`` counts. Every
         sample must give the same keywords. Outside a Monte Carlo sample it does nothing.
+        In a batch (:meth:`batchSamples`) give a sequence of Fields, one per sample of the
+        batch, or one Field that holds for all of them.
         """
         ctx = context(self)
-        if not isinstance(field, Field):
-            raise TypeError(f"collect({name!r}): expected a Field, got {type(field).__name__}")
+        fields = list(field) if isinstance(field, list | tuple) else [field]
+        for f in fields:
+            if not isinstance(f, Field):
+                raise TypeError(f"collect({name!r}): expected a Field, got {type(f).__name__}")
+        if ctx.batch is None and len(fields) != 1:
+            raise TypeError(f"collect({name!r}): expected one Field outside a batch")
+        if ctx.batch is not None and len(fields) not in (1, len(ctx.batch)):
+            raise TypeError(
+                f"collect({name!r}): got {len(fields)} Fields for a batch of {len(ctx.batch)}"
+            )
         cfg = StatsConfig(str(name), thresholds, bins, percentiles, range, nbins)
-        if ctx.in_mc and ctx.sample is not None:
-            ctx.collected[str(name)] = (field, cfg)
+        if ctx.in_mc and (ctx.sample is not None or ctx.batch is not None):
+            ctx.collected[str(name)] = (field if ctx.batch is None else fields, cfg)
 
     def record(self, **scalars) -> None:
-        """Record numbers of this sample (``self.record(volume=v)``) in OUT/samples.csv."""
+        """Record numbers of this sample (``self.record(volume=v)``) in OUT/samples.csv.
+
+        In a batch each value is a number for all samples or a sequence with one per sample.
+        """
         ctx = context(self)
         for k, v in scalars.items():
+            if ctx.batch is not None and np.ndim(v) == 1:
+                if len(v) != len(ctx.batch):
+                    raise TypeError(
+                        f"record({k}=...): {len(v)} values for a batch of {len(ctx.batch)}"
+                    )
+                ctx.scalars[k] = [float(x) for x in v]
+                continue
             try:
                 ctx.scalars[k] = float(v)
             except (TypeError, ValueError):
@@ -198,19 +250,49 @@ def _seed_globals(seed: int, sample: int) -> None:
     np.random.seed(int(state[0]))  # noqa: NPY002 - PCRaster-style scripts use the global RNG
 
 
+def _unpack(payload):
+    import numba
+
+    loader, model_bytes, spec = payload
+    numba.set_num_threads(1)
+    _ensure_module(loader)
+    return pickle.loads(model_bytes), spec
+
+
+def _collected_arrays(ctx, k=None) -> dict:
+    fields = {}
+    for name, (f, cfg) in ctx.collected.items():
+        if k is not None:
+            f = f[k] if len(f) > 1 else f[0]
+        fields[name] = (
+            as_float_array(f).reshape(f.grid.shape),
+            f.scale.value,
+            _grid_meta(f.grid),
+            cfg.as_dict(),
+        )
+    return fields
+
+
+def _failed_result(sample, params, exc, seconds) -> SampleResult:
+    return SampleResult(
+        sample,
+        dict(params),
+        "failed",
+        error=f"{type(exc).__name__}: {exc}",
+        traceback=traceback.format_exc(),
+        seconds=seconds,
+    )
+
+
 def run_sample(payload, sample: int, params: dict) -> SampleResult:
     """Run sample ``sample`` of a Monte Carlo (in whatever process); never raises for an
     exception of the model, which comes back as a failed result."""
-    import numba
-
     t0 = time.perf_counter()
-    loader, model_bytes, spec = payload
-    numba.set_num_threads(1)
     try:
-        _ensure_module(loader)
-        model = pickle.loads(model_bytes)
+        model, spec = _unpack(payload)
         ctx = context(model)
         ctx.sample = sample
+        ctx.batch = None
         ctx.sample_params = dict(params)
         ctx.collected, ctx.scalars, ctx.stats = {}, {}, {}
         ctx.rng = None
@@ -218,31 +300,113 @@ def run_sample(payload, sample: int, params: dict) -> SampleResult:
         for name, value in params.items():
             model.__dict__[name] = value
         run_pass(model, spec)
-        fields = {}
-        for name, (f, cfg) in ctx.collected.items():
-            fields[name] = (
-                as_float_array(f).reshape(f.grid.shape),
-                f.scale.value,
-                _grid_meta(f.grid),
-                cfg.as_dict(),
-            )
-        return SampleResult(
-            sample, dict(params), "ok", dict(ctx.scalars), fields, seconds=time.perf_counter() - t0
-        )
-    except Exception as exc:
         return SampleResult(
             sample,
             dict(params),
-            "failed",
-            error=f"{type(exc).__name__}: {exc}",
-            traceback=traceback.format_exc(),
+            "ok",
+            dict(ctx.scalars),
+            _collected_arrays(ctx),
             seconds=time.perf_counter() - t0,
         )
+    except Exception as exc:
+        return _failed_result(sample, params, exc, time.perf_counter() - t0)
+
+
+def _run_together(payload, batch) -> list[SampleResult]:
+    """One pass of a batch-capable model over all samples of ``batch``; raises on error."""
+    t0 = time.perf_counter()
+    model, spec = _unpack(payload)
+    ctx = context(model)
+    samples = [s for s, _ in batch]
+    ctx.sample = None
+    ctx.batch = samples
+    ctx.sample_params = {}
+    ctx.collected, ctx.scalars, ctx.stats = {}, {}, {}
+    ctx.rng = None
+    _seed_globals(ctx.seed, samples[0])
+    for name in batch[0][1]:
+        model.__dict__[name] = np.array([p[name] for _, p in batch], dtype=np.float64)
+    run_pass(model, spec)
+    seconds = (time.perf_counter() - t0) / len(batch)
+    results = []
+    for k, (sample, params) in enumerate(batch):
+        scalars = {n: (v[k] if isinstance(v, list) else v) for n, v in ctx.scalars.items()}
+        results.append(
+            SampleResult(
+                sample, dict(params), "ok", scalars, _collected_arrays(ctx, k), seconds=seconds
+            )
+        )
+    return results
+
+
+def run_batch(payload, batch, together: bool = False) -> list[SampleResult]:
+    """Run the samples ``batch`` (a list of ``(sample, params)``) in this process.
+
+    together: the model is batch-capable (``batch_capable = True``): one pass advances all the
+    samples, its uncertain parameters given as arrays with one value per sample. When that pass
+    fails, each sample is run again alone (a batch of one) so that only the failing sample is
+    reported failed. Otherwise the samples run one after the other. Never raises for an
+    exception of the model: it comes back as a failed result.
+    """
+    if not together:
+        return [run_sample(payload, s, p) for s, p in batch]
+    t0 = time.perf_counter()
+    try:
+        return _run_together(payload, batch)
+    except Exception as exc:
+        if len(batch) == 1:
+            return [_failed_result(*batch[0], exc, time.perf_counter() - t0)]
+    return [r for job in batch for r in run_batch(payload, [job], True)]
 
 
 # ---------------------------------------------------------------------------------------------
 # parent side
 # ---------------------------------------------------------------------------------------------
+def _available_memory() -> int:
+    """Bytes of memory available to new allocations (MemAvailable; 4 GiB if unknown)."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:  # pragma: no cover - non-Linux
+        pass
+    return 4 << 30
+
+
+def _gib(n: float) -> str:
+    return f"{n / 2**30:.2f} GiB"
+
+
+def choose_batch(n_todo: int, workers: int, bytes_per_sample, requested=None) -> int:
+    """Samples per job.
+
+    Default: 1 for a model that is not batch-capable (``bytes_per_sample`` None); else the
+    largest of 64 or fewer that still gives every worker at least two jobs and keeps all
+    workers' batches within half the available memory. A ``requested`` batch (``--batch``) is
+    used as given, unless ``workers x batch x bytes_per_sample`` exceeds 80 % of the available
+    memory: then FrameworkError names ``--batch`` and the largest batch that fits.
+    """
+    avail = _available_memory()
+    workers = max(1, int(workers))
+    if requested is not None:
+        if bytes_per_sample:
+            need = requested * bytes_per_sample * workers
+            if need > 0.8 * avail:
+                fits = max(1, int(0.8 * avail / (bytes_per_sample * workers)))
+                raise FrameworkError(
+                    f"--batch {requested} needs about {_gib(need)} ({workers} workers x "
+                    f"{requested} samples x {_gib(bytes_per_sample)}), more than 80 % of the "
+                    f"{_gib(avail)} available; use --batch {fits} or less"
+                )
+        return int(requested)
+    if bytes_per_sample is None:
+        return 1
+    size = max(1, min(64, -(-n_todo // (2 * workers))))
+    by_memory = int(0.5 * avail / (max(1, bytes_per_sample) * workers))
+    return max(1, min(size, by_memory))
+
+
 def _dumps(model) -> bytes:
     try:
         import cloudpickle  # pickles classes defined in __main__ by value
@@ -278,6 +442,8 @@ class MonteCarloFramework:
     on_error: ``"stop"`` or ``"continue"``. checkpoint_every: seconds between checkpoints (0:
     after every sample). sample_reports: names of per-sample reports to keep (None: all).
     out: output folder (default: the inner framework's, i.e. the current directory).
+    batch: samples per job (``--batch``); None picks it (see :func:`choose_batch`). A
+    batch-capable model advances a job's samples together; others run them one by one.
     remove_dirs: a fresh (not resumed) run first deletes sample folders ``OUT/1 .. OUT/n``
     left by an earlier run, as PCRaster does; ``premcloop`` may then write sample input there.
     """
@@ -299,6 +465,7 @@ class MonteCarloFramework:
         quiet=None,
         out=None,
         remove_dirs=True,
+        batch=None,
     ):
         if isinstance(userModel, DynamicFramework | StaticFramework):
             inner = userModel
@@ -342,6 +509,11 @@ class MonteCarloFramework:
         self._on_error = on_error
         self._checkpoint_every = float(checkpoint_every)
         self._remove_dirs = bool(remove_dirs)
+        if batch is not None and (
+            not isinstance(batch, int) or isinstance(batch, bool) or batch < 1
+        ):
+            raise FrameworkError(f"--batch must be an int >= 1, got {batch!r}")
+        self._batch = batch
         ctx = context(model)
         if out is not None:
             ctx.out_dir = Path(out)
@@ -640,9 +812,18 @@ class MonteCarloFramework:
                 next_sample += 1
                 folded_since_save += 1
 
+        together = bool(getattr(model, "batch_capable", False))
+        size = choose_batch(
+            len(todo), self._workers, model.batch_bytes_per_sample() if together else None,
+            self._batch,
+        )
+        ctx.batch_size = size
         try:
             fold_ready()
-            jobs = [(s, params_of(s)) for s in todo]
+            jobs = [
+                ([(s, params_of(s)) for s in todo[i : i + size]], together)
+                for i in range(0, len(todo), size)
+            ]
             for result in executor.run(payload, jobs):
                 bar.update(1)
                 if not result.ok:

@@ -6,6 +6,7 @@ A case file (``--config case.toml``, read with :mod:`tomllib`) may hold::
     [run]                     # defaults for the command-line options
     steps = 200               # --steps        samples = 100        # --samples
     seed = 1                  # --seed         workers = 2          # --workers
+    batch = 64                # --batch
     executor = "processes"    # --executor     scheduler = "tcp://host:8786"
     out = "out/case1"         # --out          on_error = "continue"
     checkpoint_every = 30.0   # seconds        sample_reports = ["hmax"]
@@ -139,6 +140,7 @@ _RUN_KEYS = {
     "samples": int,
     "seed": int,
     "workers": int,
+    "batch": int,
     "executor": str,
     "scheduler": str,
     "out": str,
@@ -220,6 +222,7 @@ class RunOptions:
     samples: int | None = None
     seed: int | None = None
     workers: int | None = None
+    batch: int | None = None
     executor: str | None = None
     scheduler: str | None = None
     out: str | None = None
@@ -295,6 +298,7 @@ def prepare(model_file, opts: RunOptions):
     samples = _positive("--samples", _pick(opts, run, "samples"))
     seed = _positive("--seed", _pick(opts, run, "seed"), 0)
     workers = _positive("--workers", _pick(opts, run, "workers"))
+    batch = _positive("--batch", _pick(opts, run, "batch"))
     executor = _pick(opts, run, "executor")
     scheduler = _pick(opts, run, "scheduler")
     on_error = _pick(opts, run, "on_error", "stop")
@@ -333,6 +337,7 @@ def prepare(model_file, opts: RunOptions):
         "--samples": samples,
         "--seed": seed,
         "--workers": workers,
+        "--batch": batch,
         "--executor": executor,
         "--scheduler": scheduler,
     }
@@ -367,6 +372,7 @@ def prepare(model_file, opts: RunOptions):
             sample_reports=sample_reports,
             quiet=quiet,
             out=out,
+            batch=batch,
         )
     from .. import __version__
 
@@ -386,6 +392,7 @@ def prepare(model_file, opts: RunOptions):
             "executor": executor
             or ("dask" if scheduler else ("processes" if (workers or 1) > 1 else "serial")),
             "workers": int(workers or 1),
+            "batch": batch,
             "on_error": on_error,
         },
         "config": str(case.path) if case.path else None,
