@@ -21,7 +21,7 @@ from .aggregation import FieldStats
 from .base import FrameworkError, generateNameS, generateNameST, generateNameT
 from .dynamic import DynamicFramework, DynamicModel
 from .montecarlo import MonteCarloFramework, MonteCarloModel, SampleError
-from .parameters import Parameter, ParameterError
+from .parameters import List, MapOrNumber, Parameter, ParameterError, Path, Points
 from .pcraster_compat import mcaveragevariance, mcpercentiles
 from .sampling import LogNormal, Normal, Triangular, TruncNormal, Uniform
 from .static import StaticFramework, StaticModel
@@ -32,12 +32,15 @@ __all__ = [
     "DynamicModel",
     "FieldStats",
     "FrameworkError",
+    "List",
     "LogNormal",
+    "MapOrNumber",
     "MonteCarloFramework",
     "MonteCarloModel",
     "Normal",
     "Parameter",
     "ParameterError",
+    "Points",
     "SampleError",
     "StaticFramework",
     "StaticModel",

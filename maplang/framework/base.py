@@ -31,7 +31,7 @@ from pathlib import Path
 from ..field import Field
 from ..io import readmap as _readmap
 from ..io import report as _report
-from .parameters import resolved_values
+from .parameters import check_run_parameters, parameters_of, resolved_values
 
 __all__ = ["FrameworkError", "ModelBase", "generateNameT", "generateNameS", "generateNameST"]
 
@@ -167,6 +167,30 @@ class ModelBase:
         """Read a map (see the module doc for how ``name`` is looked up)."""
         return self._read(name, deterministic=False, what="readmap")
 
+    def readparameter(self, name: str, like):
+        """The value of parameter ``name`` read onto the grid of ``like`` (a Field).
+
+        For a :class:`~maplang.framework.parameters.MapOrNumber` a Field (the raster, or the
+        number filling ``like``'s grid; None for ``""`` or a keyword), checked against the
+        parameter's range and grid; for :class:`~maplang.framework.parameters.Points` the
+        points, checked to lie on the grid. Raises ParameterError naming the parameter.
+
+        Parameters
+        ----------
+        name : str
+            A declared parameter of the model.
+        like : Field
+            Gives the grid.
+
+        Returns
+        -------
+        Field, tuple or None
+        """
+        params = parameters_of(type(self))
+        if name not in params or not hasattr(params[name], "field"):
+            raise FrameworkError(f"readparameter({name!r}): not a MapOrNumber or Points parameter")
+        return params[name].field(self, getattr(self, name), like)
+
     def _read(self, name, deterministic: bool, what: str) -> Field:
         cands = self._candidates(name, deterministic)
         for c in cands:
@@ -249,6 +273,7 @@ def run_pass(model, spec: dict, progress: bool = False) -> None:
     spec: ``{"kind": "static"}`` or ``{"kind": "dynamic", "first": f, "last": l}``.
     """
     ctx = context(model)
+    check_run_parameters(model)
     ctx.timeseries = []
     ctx.stopped = False
     ctx.step = 0

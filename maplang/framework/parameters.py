@@ -7,18 +7,39 @@ either bound may be ``None`` (unbounded); ``choices`` lists the legal values. A 
 raises :class:`ParameterError` naming the parameter, where the value came from and what was
 expected. ``dist=`` declares the parameter uncertain in a Monte Carlo run (see
 :mod:`maplang.framework.sampling`).
+
+Parameter kinds beyond the scalars, each shown in ``--help`` with its form:
+
+* :class:`MapOrNumber` -- a raster path or a number; ``self.readparameter(name, like)`` gives a
+  Field either way (a number fills ``like``'s grid), checked against ``range``.
+* :class:`Points` -- named map coordinates, ``"D:x:y;R:x:y"`` on ``--set`` or a TOML table
+  ``{ D = [x, y] }``; ``self.readparameter(name, like)`` checks them against the grid.
+* ``List[float]``, ``List[str]`` -- a TOML array in ``--config``, a comma list on ``--set``.
+* :class:`Path` -- a file or folder that must exist when the run starts.
 """
 
 from __future__ import annotations
 
 import difflib
 import math
+import os
 from dataclasses import dataclass
 
-__all__ = ["Parameter", "ParameterError", "parameters_of", "apply_parameters"]
+from ..errors import InputError
+
+__all__ = [
+    "Parameter",
+    "ParameterError",
+    "MapOrNumber",
+    "Points",
+    "List",
+    "Path",
+    "parameters_of",
+    "apply_parameters",
+]
 
 
-class ParameterError(ValueError):
+class ParameterError(InputError):
     """A parameter value is unknown, of the wrong type, out of range or not a legal choice."""
 
 
@@ -31,13 +52,38 @@ _TYPES = {bool: "boolean", int: "integer", float: "number", str: "string"}
 class Parameter:
     """A model parameter declared as a class attribute (see the module doc).
 
-    default: the value used when nothing else sets it; its type fixes the parameter's type.
-    unit: unit string shown in ``--help`` (e.g. ``"m/s2"``).
-    range: ``(lo, hi)`` inclusive bounds for numbers; ``None`` for an open side.
-    choices: legal values (any type).
-    help: one line shown in ``--help``.
-    dist: a distribution (:class:`~maplang.framework.sampling.Normal`, ...) making the
-    parameter uncertain in a Monte Carlo run; fixed again by an explicit ``--set``.
+    Parameters
+    ----------
+    default : bool, int, float or str
+        The value used when nothing else sets it; its type fixes the parameter's type.
+    unit : str, optional
+        Unit shown in ``--help`` (e.g. ``"m/s2"``).
+    range : tuple, optional
+        ``(lo, hi)`` inclusive bounds for numbers; ``None`` for an open side.
+    choices : tuple, optional
+        Legal values.
+    help : str
+        One line shown in ``--help``.
+    dist : distribution, optional
+        A :class:`~maplang.framework.sampling.Normal` (...) making the parameter uncertain in
+        a Monte Carlo run; an explicit ``--set`` fixes it again.
+
+    Examples
+    --------
+    >>> from maplang import Parameter, StaticModel
+    >>> class M(StaticModel):
+    ...     xi = Parameter(500.0, unit="m/s2", range=(0.0, None), help="turbulence")
+    >>> m = M()
+    >>> m.xi
+    500.0
+    >>> m.xi = "250"
+    >>> m.xi
+    250.0
+    >>> m.xi = -1.0
+    Traceback (most recent call last):
+    ...
+    maplang.framework.parameters.ParameterError: parameter 'xi' (assignment): -1.0 is outside \
+the allowed range [0, inf) m/s2
     """
 
     default: object
@@ -49,6 +95,11 @@ class Parameter:
     name: str = ""
 
     def __post_init__(self):
+        self._init_type()
+        # a bad declaration fails at class creation; the default is kept in converted form
+        self.default = self.validate(self.default, "default")
+
+    def _init_type(self):
         if isinstance(self.default, bool):
             self.type = bool
         elif isinstance(self.default, int):
@@ -73,7 +124,6 @@ class Parameter:
             self.choices = tuple(self.choices)
         if self.dist is not None and self.type is not float:
             raise TypeError("Parameter dist= (an uncertain parameter) needs a float default")
-        self.validate(self.default, "default")  # a bad declaration fails at class creation
 
     # -- descriptor protocol -----------------------------------------------------------------
     def __set_name__(self, owner, name):
@@ -93,6 +143,7 @@ class Parameter:
         return what + (f" ({source})" if source else "")
 
     def describe_range(self) -> str:
+        """The allowed values as ``--help`` shows them (e.g. ``[0, inf)``)."""
         if self.range is None:
             return ""
         lo, hi = self.range
@@ -157,17 +208,349 @@ class Parameter:
         where = self._where(source)
         if self.type is float and not math.isfinite(v):
             raise ParameterError(f"{where}: {v!r} is not a finite number")
-        if self.range is not None:
-            lo, hi = self.range
-            if (lo is not None and v < lo) or (hi is not None and v > hi):
-                unit = f" {self.unit}" if self.unit else ""
-                raise ParameterError(
-                    f"{where}: {v!r} is outside the allowed range {self.describe_range()}{unit}"
-                )
+        self._check_range(v, where)
         if self.choices is not None and v not in self.choices:
             legal = ", ".join(repr(c) for c in self.choices)
             raise ParameterError(f"{where}: {v!r} is not one of {legal}")
         return v
+
+    def _check_range(self, v, where, what=None):
+        if self.range is None:
+            return
+        lo, hi = self.range
+        if (lo is not None and v < lo) or (hi is not None and v > hi):
+            unit = f" {self.unit}" if self.unit else ""
+            raise ParameterError(
+                f"{where}: {what or repr(v)} is outside the allowed range "
+                f"{Parameter.describe_range(self)}{unit}"
+            )
+
+    def check_run(self, value, source: str = "") -> None:
+        """Checks that need the run's environment (files); nothing for plain parameters."""
+
+
+def _number(text: str) -> float | None:
+    try:
+        return float(text)
+    except ValueError:
+        return None
+
+
+@dataclass(eq=False)
+class MapOrNumber(Parameter):
+    """A raster path or a number, read as a Field by ``self.readparameter(name, like)``.
+
+    The value is kept as given (a float, or a path string; ``keywords`` are further legal
+    words such as ``"catani"``, and ``""`` means "not given" when it is the default).
+    ``range`` bounds the number, and every value of a raster when it is read.
+
+    Parameters
+    ----------
+    default : float or str
+        A number, a raster path, a keyword or ``""``.
+    unit, range, help
+        As for :class:`Parameter`.
+    keywords : tuple of str
+        Words accepted besides numbers and paths; the model interprets them.
+
+    Examples
+    --------
+    >>> from maplang import MapOrNumber, StaticModel
+    >>> class M(StaticModel):
+    ...     depth = MapOrNumber(2.0, unit="m", range=(0.0, None), help="soil depth")
+    >>> m = M()
+    >>> m.depth = "1.5"
+    >>> m.depth
+    1.5
+    >>> m.depth = "depth.tif"
+    >>> m.depth
+    'depth.tif'
+    """
+
+    keywords: tuple = ()
+    form = "raster|number"
+
+    def _init_type(self):
+        if isinstance(self.default, bool) or not isinstance(self.default, int | float | str):
+            raise TypeError(f"MapOrNumber default must be a number or a string, got "
+                            f"{self.default!r}")
+        self.type = object
+        self.keywords = tuple(self.keywords)
+        if self.range is not None:
+            self.range = tuple(self.range)
+
+    def describe_range(self) -> str:
+        kw = "".join(f"|{k}" for k in self.keywords)
+        rng = Parameter.describe_range(self)
+        return self.form + kw + (f" in {rng}" if rng else "")
+
+    def convert(self, value, source: str = ""):
+        where = self._where(source)
+        if isinstance(value, os.PathLike):
+            value = os.fspath(value)
+        if isinstance(value, bool) or not isinstance(value, int | float | str):
+            raise ParameterError(f"{where}: expected a raster path or a number, got {value!r}")
+        if isinstance(value, str):
+            text = value.strip()
+            num = _number(text)
+            if num is None:
+                return text
+            value = num
+        return float(value)
+
+    def validate(self, value, source: str = ""):
+        v = self.convert(value, source)
+        where = self._where(source)
+        if isinstance(v, float):
+            if not math.isfinite(v):
+                raise ParameterError(f"{where}: {v!r} is not a finite number")
+            self._check_range(v, where)
+        elif v == "" and self.default != "":
+            raise ParameterError(f"{where}: give a raster path or a number")
+        return v
+
+    def field(self, model, value, like):
+        """``value`` as a Field on ``like``'s grid (None for ``""``); range-checked."""
+        import numpy as np
+
+        from ..field import Field
+
+        where = self._where("")
+        if isinstance(value, float):
+            return Field.full(value, like)
+        if value == "" or value in self.keywords:
+            return None
+        try:
+            f = model.readmap(value)
+        except FileNotFoundError as exc:
+            raise ParameterError(f"{where}: {exc}") from None
+        like.grid.check_same(f.grid, f"{where} ({value}) and the model's grid")
+        if self.range is not None:
+            v = f.values[~f.mask]
+            if v.size:
+                lo, hi = float(np.min(v)), float(np.max(v))
+                self._check_range(lo, where, f"raster {value} (minimum {lo:.4g})")
+                self._check_range(hi, where, f"raster {value} (maximum {hi:.4g})")
+        return f
+
+
+@dataclass(eq=False)
+class Points(Parameter):
+    """Named points in map coordinates (the model's CRS), e.g. time-series gauges.
+
+    On ``--set``: ``"D:x:y;R:x:y"`` (a bare ``x:y`` is named by its position, 1, 2, ...); in a
+    case file also a table ``{ D = [x, y], R = [x, y] }`` or an array ``[[x, y], ...]``. The
+    value is a tuple of ``(name, x, y)``; ``self.readparameter(name, like)`` checks that every
+    point lies on ``like``'s grid.
+
+    Examples
+    --------
+    >>> from maplang import Points, StaticModel
+    >>> class M(StaticModel):
+    ...     gauges = Points("", help="time-series points")
+    >>> m = M()
+    >>> m.gauges = "D:105.0:95.0;R:5:5"
+    >>> m.gauges
+    (('D', 105.0, 95.0), ('R', 5.0, 5.0))
+    >>> m.gauges = {"top": [1, 2]}
+    >>> m.gauges
+    (('top', 1.0, 2.0),)
+    """
+
+    form = "name:x:y;..."
+
+    def _init_type(self):
+        self.type = tuple
+        if self.range is not None or self.choices is not None or self.dist is not None:
+            raise TypeError("Points takes no range=, choices= or dist=")
+
+    def describe_range(self) -> str:
+        return self.form
+
+    def convert(self, value, source: str = ""):
+        where = self._where(source)
+        items = []
+        if isinstance(value, str):
+            for n, item in enumerate(filter(None, (t.strip() for t in value.split(";"))), 1):
+                parts = [p.strip() for p in item.split(":")]
+                if len(parts) == 2:
+                    parts.insert(0, str(n))
+                if len(parts) != 3 or not parts[0]:
+                    raise ParameterError(f"{where}: expected 'name:x:y', got {item!r}")
+                items.append(parts)
+        elif isinstance(value, dict):
+            items = [[k, *(v if isinstance(v, list | tuple) else [v])] for k, v in value.items()]
+        elif isinstance(value, list | tuple):
+            for n, v in enumerate(value, 1):
+                v = list(v) if isinstance(v, list | tuple) else [v]
+                items.append(v if len(v) == 3 else [str(n), *v])
+        else:
+            raise ParameterError(f"{where}: expected points 'name:x:y;...', got {value!r}")
+        out = []
+        for item in items:
+            if len(item) != 3:
+                raise ParameterError(f"{where}: point {item[0]!r} needs two coordinates x, y")
+            name, x, y = item
+            try:
+                x, y = float(x), float(y)
+            except (TypeError, ValueError):
+                raise ParameterError(
+                    f"{where}: point {name!r}: coordinates must be numbers, got {x!r}, {y!r}"
+                ) from None
+            if not (math.isfinite(x) and math.isfinite(y)):
+                raise ParameterError(f"{where}: point {name!r}: coordinates must be finite")
+            out.append((str(name), x, y))
+        names = [p[0] for p in out]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise ParameterError(f"{where}: point names must be unique, repeated: {dup}")
+        return tuple(out)
+
+    def validate(self, value, source: str = ""):
+        return self.convert(value, source)
+
+    def field(self, model, value, like):
+        """``value`` checked against ``like``'s grid; returns it (a tuple of (name, x, y))."""
+        grid = like.grid if hasattr(like, "grid") else like
+        where = self._where("")
+        w, s, e, n = grid.bounds
+        for name, x, y in value:
+            if not (w <= x < e and s < y <= n):
+                raise ParameterError(
+                    f"{where}: point {name!r} ({x:g}, {y:g}) lies outside the grid "
+                    f"(x {w:g}..{e:g}, y {s:g}..{n:g})"
+                )
+        return value
+
+
+@dataclass(eq=False)
+class List(Parameter):
+    """A list of numbers or strings: ``List[float]((50.0, 100.0), unit="mm/day")``.
+
+    A TOML array in a case file, a comma-separated list on ``--set``. ``range`` bounds every
+    element; ``min_items`` the length. The value is a tuple.
+
+    Examples
+    --------
+    >>> from maplang import List, StaticModel
+    >>> class M(StaticModel):
+    ...     bounds = List[float]((50.0, 100.0), unit="mm/day", range=(0.0, None))
+    >>> m = M()
+    >>> m.bounds = "10, 20,40"
+    >>> m.bounds
+    (10.0, 20.0, 40.0)
+    >>> m.bounds = [1, 2]
+    >>> m.bounds
+    (1.0, 2.0)
+    """
+
+    item: type = float
+    min_items: int = 0
+
+    def __class_getitem__(cls, item):
+        if item not in (float, int, str):
+            raise TypeError(f"List[{item!r}]: the element type must be float, int or str")
+        import functools
+
+        return functools.partial(cls, item=item)
+
+    def _init_type(self):
+        self.type = tuple
+        if self.range is not None:
+            self.range = tuple(self.range)
+        self._elem = Parameter(self.item(), unit=self.unit)
+        self._elem.range = self.range
+        if self.dist is not None:
+            raise TypeError("List takes no dist=")
+
+    def describe_range(self) -> str:
+        rng = Parameter.describe_range(self)
+        return f"list of {_TYPES[self.item]}" + (f" in {rng}" if rng else "")
+
+    def convert(self, value, source: str = ""):
+        where = self._where(source)
+        if isinstance(value, str):
+            value = [t.strip() for t in value.split(",")] if value.strip() else []
+        if not isinstance(value, list | tuple):
+            raise ParameterError(
+                f"{where}: expected a list of {_TYPES[self.item]}s, got {value!r}"
+            )
+        self._elem.name = f"{self.name}[]"
+        return tuple(self._elem.validate(v, source) for v in value)
+
+    def validate(self, value, source: str = ""):
+        v = self.convert(value, source)
+        if len(v) < self.min_items:
+            raise ParameterError(
+                f"{self._where(source)}: needs at least {self.min_items} values, got {len(v)}"
+            )
+        if self.choices is not None:
+            bad = [x for x in v if x not in self.choices]
+            if bad:
+                raise ParameterError(f"{self._where(source)}: {bad!r} not among {self.choices}")
+        return v
+
+
+@dataclass(eq=False)
+class Path(Parameter):
+    """A file or folder path that must exist when the run starts (``must_exist``).
+
+    ``kind`` is ``"file"``, ``"dir"`` or ``"any"``. ``""`` means "not given" when it is the
+    default. A relative path is relative to the current directory. (Import it as
+    ``maplang.framework.Path``; it is left out of ``from maplang import *`` so as not to shadow
+    :class:`pathlib.Path`.)
+
+    Examples
+    --------
+    >>> from maplang import StaticModel
+    >>> from maplang.framework import Path
+    >>> class M(StaticModel):
+    ...     table = Path("", help="soil table (TOML)")
+    >>> M().table = "no/such/file.toml"
+    Traceback (most recent call last):
+    ...
+    maplang.framework.parameters.ParameterError: parameter 'table' (assignment): no such file: \
+no/such/file.toml
+    """
+
+    must_exist: bool = True
+    kind: str = "file"
+
+    def _init_type(self):
+        if not isinstance(self.default, str):
+            raise TypeError(f"Path default must be a string, got {self.default!r}")
+        if self.kind not in ("file", "dir", "any"):
+            raise TypeError(f"Path kind must be 'file', 'dir' or 'any', got {self.kind!r}")
+        self.type = str
+
+    def describe_range(self) -> str:
+        what = {"file": "file", "dir": "folder", "any": "path"}[self.kind]
+        return f"existing {what}" if self.must_exist else what
+
+    def validate(self, value, source: str = ""):
+        v = self.convert(value, source)
+        if source != "default":  # the default is checked when the run starts
+            self.check_run(v, source)
+        return v
+
+    def check_run(self, value, source: str = "") -> None:
+        """Raise ParameterError when the path must exist and does not."""
+        if not self.must_exist or value == "" and self.default == "":
+            return
+        where = self._where(source)
+        if value == "":
+            raise ParameterError(f"{where}: give a path")
+        ok = {"file": os.path.isfile, "dir": os.path.isdir, "any": os.path.exists}[self.kind]
+        if not ok(value):
+            what = {"file": "file", "dir": "folder", "any": "file or folder"}[self.kind]
+            raise ParameterError(f"{where}: no such {what}: {value}")
+
+
+def check_run_parameters(model) -> None:
+    """Run-time checks of every declared parameter (e.g. that a :class:`Path` exists)."""
+    for name, p in parameters_of(type(model)).items():
+        source = "default" if name not in model.__dict__ else ""
+        p.check_run(getattr(model, name), source)
 
 
 def parameters_of(cls) -> dict[str, Parameter]:
