@@ -9,8 +9,8 @@ from maplang import Field, List, MapOrNumber, Parameter, ParameterError, Points,
 from maplang.__main__ import main, parameter_help
 from maplang.errors import InputError
 from maplang.framework import Path
-from maplang.grid import Grid, GridMismatchError
 from maplang.framework.runner import RunOptions, load_case, prepare, run_model
+from maplang.grid import Grid, GridMismatchError
 from maplang.io import readmap, report
 from tests.conftest import make_grid
 
@@ -82,7 +82,8 @@ def test_points_forms_and_grid_check():
     assert m.gauges == (("D", 15.0, 25.0),)
     m.gauges = [[1, 2], ["X", 3, 4]]
     assert m.gauges == (("1", 1.0, 2.0), ("X", 3.0, 4.0))
-    for bad, match in (("D:1:2:3", "name:x:y"), ("D:1", "numbers"), ("D:a:2", "numbers"), ("D:1:2;D:3:4", "unique")):
+    for bad, match in (("D:1:2:3", "name:x:y"), ("D:1", "numbers"), ("D:a:2", "numbers"),
+                       ("D:1:2;D:3:4", "unique")):
         with pytest.raises(ParameterError, match=f"'gauges'.*{match}"):
             m.gauges = bad
     g = Grid.from_origin(0.0, 30.0, 10.0, (3, 4))  # x 0..40, y 0..30
