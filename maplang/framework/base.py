@@ -98,6 +98,7 @@ class RunContext:
         self.rng = None
         self.quiet = False
         self.progress = None  # tqdm bar of the time loop, when shown
+        self.dry = False  # an evaluation pass (fosm): report() and time series write nothing
 
     def __getstate__(self):
         state = self.__dict__.copy()
@@ -232,7 +233,7 @@ class ModelBase:
                 f"report({name!r}) called outside a run; run the model through a framework "
                 f"(python -m maplang model.py, or DynamicFramework(model, ...).run())"
             )
-        if (
+        if ctx.dry or (
             ctx.in_mc
             and ctx.sample is not None
             and ctx.phase in ("initial", "dynamic")

@@ -1,15 +1,24 @@
-"""Time series at points, written as CSV (PCRaster's ``TimeoutputTimeseries``, CSV instead of
-.tss), and values of a Field at map coordinates.
+"""Time series at points, written as CSV (PCRaster's ``TimeoutputTimeseries``), and values of
+a Field at map coordinates.
 
 ``TimeoutputTimeseries("h_gauges", self, idMap)`` in ``initial()``, then ``ts.sample(field)`` in
-every ``dynamic()``: one row per time step, one column per location id. The locations are a
-nominal/ordinal/boolean Field (``idMap``: cells with id ``k`` form location ``k``; boolean true
-cells form location 1), a path to such a map, or a list of ``(x, y)`` map coordinates (ids
-1, 2, ... in order). As in PCRaster, a scalar/directional variable gives the mean of the
-location's cells with a value, other scales the most frequent value (ties: the smallest);
-without locations the column is the map mean (scalar) or majority. The file
-``OUT/[<sample>/]<name>.csv`` has a header ``timestep,1,2,...`` and ``nan`` for a missing value;
-it is written when the time loop ends (also after ``stop()``).
+every ``dynamic()``: one row per time step, one column per location. The locations are
+
+* a nominal/ordinal/boolean Field (``idMap``: cells with id ``k`` form location ``k``; boolean
+  true cells form location 1), or a path to such a map;
+* a :class:`~maplang.framework.parameters.Points` value, ``(("D", x, y), ...)``: one cell per
+  point, columns named by the points;
+* a list of ``(x, y)`` map coordinates (locations 1, 2, ... in order);
+* None: the whole map is one location.
+
+As in PCRaster, a scalar/directional variable gives the mean of the location's cells with a
+value, other scales the most frequent value (ties: the smallest).
+
+The CSV convention (one for every model): file ``OUT/[<sample>/]<name>.csv``, header
+``timestep,<label>,<label>,...`` where a label is the location id (``1,2,...``) or the point's
+name; one row per time step from the first to the last (a step without a sample gives ``nan``;
+after ``stop()`` the rows end at the last sampled step); values as Python floats, ``nan`` for a
+missing value. It is written atomically when the time loop ends.
 """
 
 from __future__ import annotations
@@ -21,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..atomic import atomic_write_text
 from ..field import Field, ValueScale
 from .base import FrameworkError, context
 
@@ -28,10 +38,31 @@ __all__ = ["TimeoutputTimeseries", "values_at"]
 
 
 def values_at(field: Field, points) -> np.ndarray:
-    """Values of ``field`` at map coordinates ``points`` (sequence of (x, y)); NaN for MV.
+    """Values of ``field`` at map coordinates.
 
-    Raises ValueError naming the point when it lies outside the grid.
+    Parameters
+    ----------
+    field : Field
+    points : sequence of (x, y), or a Points value ((name, x, y), ...)
+        Map coordinates in the field's CRS.
+
+    Returns
+    -------
+    numpy.ndarray
+        float64, one value per point; NaN for a missing value. Raises ValueError naming the
+        point when it lies outside the grid.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 20.0, 10.0, (2, 2))
+    >>> f = Field.from_numpy(np.array([[1.0, 2.0], [3.0, np.nan]]), like=g)
+    >>> values_at(f, [(15.0, 15.0), (5.0, 5.0), (15.0, 5.0)])
+    array([ 2.,  3., nan])
     """
+    if _is_named(points):
+        points = [(x, y) for _, x, y in points]
     rows, cols = _cells(field.grid, points)
     data = field.values[rows, cols]
     out = data.astype(np.float64)
@@ -39,6 +70,15 @@ def values_at(field: Field, points) -> np.ndarray:
         return out
     out[data == field.scale.mv] = np.nan
     return out
+
+
+def _is_named(points) -> bool:
+    return (
+        isinstance(points, list | tuple)
+        and len(points) > 0
+        and all(isinstance(p, list | tuple) and len(p) == 3 and isinstance(p[0], str)
+                for p in points)
+    )
 
 
 def _cells(grid, points):
@@ -52,6 +92,8 @@ def _cells(grid, points):
 
 def _ids_from(id_map, grid) -> tuple[np.ndarray, int]:
     """Flat int array of location ids (0 = none) and the number of locations."""
+    if _is_named(id_map):
+        id_map = [(x, y) for _, x, y in id_map]
     if isinstance(id_map, Field):
         grid.check_same(id_map.grid, "TimeoutputTimeseries idMap and sampled Field")
         if id_map.scale not in (ValueScale.NOMINAL, ValueScale.ORDINAL, ValueScale.BOOLEAN):
@@ -72,10 +114,37 @@ def _ids_from(id_map, grid) -> tuple[np.ndarray, int]:
 class TimeoutputTimeseries:
     """Collect a variable at locations every time step; write ``<name>.csv`` at the end.
 
-    tssFilename: output name (a suffix such as ``.tss`` is replaced by ``.csv``).
-    model: the running DynamicModel (``self``).
-    idMap: locations (see module doc): a Field, a map path, a list of (x, y), or None.
-    noHeader: write no header row.
+    Parameters
+    ----------
+    tssFilename : str
+        Output name relative to the output folder (a suffix such as ``.tss`` becomes
+        ``.csv``).
+    model : DynamicModel
+        The running model (``self``).
+    idMap : Field, str, Points value, list of (x, y), or None
+        The locations (see the module doc).
+    noHeader : bool
+        Write no header row.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import DynamicFramework, DynamicModel, Field, Grid
+    >>> class Rise(DynamicModel):
+    ...     def initial(self):
+    ...         g = Grid.from_origin(0.0, 20.0, 10.0, (2, 2))
+    ...         self.h = Field.from_numpy(np.array([[1.0, 2.0], [3.0, 4.0]]), like=g)
+    ...         self.ts = TimeoutputTimeseries("h", self, (("top", 5.0, 15.0), ("low", 15, 5)))
+    ...     def dynamic(self):
+    ...         self.ts.sample(self.h * self.currentTimeStep())
+    >>> import tempfile, pathlib
+    >>> out = pathlib.Path(tempfile.mkdtemp())
+    >>> DynamicFramework(Rise(), 2, out=out, quiet=True).run()
+    0
+    >>> print((out / "h.csv").read_text().strip())
+    timestep,top,low
+    1,1.0,4.0
+    2,2.0,8.0
     """
 
     def __init__(self, tssFilename, model, idMap=None, noHeader=False):
@@ -91,6 +160,7 @@ class TimeoutputTimeseries:
         self._header = not noHeader
         if isinstance(idMap, str | os.PathLike):
             idMap = model.readmap(idMap)
+        self._labels = [p[0] for p in idMap] if _is_named(idMap) else None
         self._locations = idMap
         self._ids = None
         self._nloc = 1
@@ -121,16 +191,16 @@ class TimeoutputTimeseries:
 
     def write(self) -> Path | None:
         """Write the CSV (atomically); called by the framework when the time loop ends."""
-        if self._written:
+        ctx = context(self._model)
+        if self._written or ctx.dry:
             return None
         self._written = True
-        ctx = context(self._model)
         sdir = self._model._sample_dir()
         path = (sdir if sdir is not None else ctx.out_dir) / self._name
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
         if self._header:
-            w.writerow(["timestep", *range(1, self._nloc + 1)])
+            w.writerow(["timestep", *(self._labels or range(1, self._nloc + 1))])
         for step in range(ctx.first_step, ctx.last_step + 1):
             if step not in self._rows:
                 if ctx.stopped and step > max(self._rows, default=0):
@@ -139,8 +209,6 @@ class TimeoutputTimeseries:
             else:
                 vals = self._rows[step]
             w.writerow([step, *(repr(float(v)) for v in vals)])
-        from .resume import atomic_write_text
-
         atomic_write_text(path, buf.getvalue())
         return path
 
