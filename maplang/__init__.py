@@ -24,6 +24,7 @@ from .io import RasterReadError, readmap, report
 from .ops.flow import *
 from .ops.focal import *
 from .ops.infiltration import *
+from .ops.lookup import lookupnominal, lookupscalar, read_table
 from .ops.local import (
     abs,
     acos,
