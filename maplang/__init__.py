@@ -24,7 +24,6 @@ from .io import RasterReadError, readmap, report
 from .ops.flow import *
 from .ops.focal import *
 from .ops.infiltration import *
-from .ops.lookup import lookupnominal, lookupscalar, read_table
 from .ops.local import (
     abs,
     acos,
@@ -59,6 +58,7 @@ from .ops.local import (
     sqrt,
     tan,
 )
+from .ops.lookup import lookupnominal, lookupscalar, read_table
 from .ops.stability import *
 from .ops.zonal import *
 
