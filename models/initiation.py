@@ -1,31 +1,33 @@
 """Rainfall-induced shallow landslide initiation: infiltration + infinite-slope stability, PoF.
 
-Methods (``--set method=...``), all on an infinite slope, per cell (thesis 4.1-4.3; SCIENCE.md 3):
+Methods (``--set method=...``), all on an infinite slope, cell by cell:
 
 * ``iverson`` — TRIGRS's saturated Iverson (2000) solution (finite depth with an impermeable
   base at the soil depth, or ``finite=false`` for infinite depth); rain above K_s is routed to
-  the downslope cell along an ldd (``runon=true``, TRIGRS's TopoIndex step done with maplang's
-  ``lddcreate``; see :mod:`maplang.ops.infiltration`). FS by the TRIGRS formula.
+  the downslope cell along an ldd (``runon=true``, TRIGRS's TopoIndex step done with
+  ``lddcreate`` and :func:`~maplang.ops.infiltration.routeexcess`). FS by the TRIGRS formula.
 * ``greenampt`` — Green–Ampt wetting front on the slope (Chen & Young 2006); the wetted zone
   loses its suction (psi = 0), the soil below keeps the initial suction, whose strength counts
   by Fredlund et al. (1978) ``phi_b`` or Vanapalli et al. (1996) with the Fredlund–Xing SWCC.
 * ``shalstab`` — Montgomery & Dietrich (1994) critical steady recharge and classes.
 * ``sinmap`` — Pack et al. (1998) stability index.
 
-Inputs: ``dem`` (slope from it by ``slope()``, Horn) or a ``slope`` raster in degrees, ``depth``
-(raster or number, m, vertical), ``zones`` raster (nominal) with per-zone soil parameters in
-the ``zone_table`` TOML (``[zones.<id>]`` tables; keys listed in ``ZONE_KEYS``), rainfall as a
+Inputs: ``dem`` (slope from it by ``slope()``, Horn) or a ``slope_map`` in degrees, ``depth``
+(raster or number, m, vertical, or ``catani``: Catani et al. 2010 from the slope), ``zones``
+raster (nominal) with per-zone soil parameters in the ``zone_table`` TOML (``[zones.<id>]``
+tables, keys in ``ZONE_KEYS``/``OPTIONAL_KEYS``, read by ``lookupscalar``), rainfall as a
 constant ``rain`` or a ``rain_series`` CSV (``start_h,end_h,intensity`` rows, contiguous) in
 ``rain_unit`` mm/h or fraction of K_s, initial water-table depth ``depthwt`` (iverson) or
 initial suction ``suction0`` kPa (greenampt).
 
 Outputs (GeoTIFF under the output folder): per step ``fs`` (minimum FS over depth), ``zfs``
 (its depth, m), ``psi`` (pressure head there, m), ``unstable`` (FS < 1); at the end ``ttf``
-(time to failure, h; MV where it never fails). SHALSTAB writes ``qcrit`` (mm/day) and
+(time to failure, h; MV where it never fails); with ``gauges`` the time series
+``fs_gauges.csv`` and ``psi_gauges.csv``. SHALSTAB writes ``qcrit`` (mm/day) and
 ``shalstab_class``; SINMAP writes ``si``.
 
-Probability of failure (a maplang Monte Carlo; thesis 4.3): ``--samples N`` with uncertain
-parameters in the case file's ``[uncertain]`` table, Latin-hypercube sampled by the framework::
+Probability of failure (a Monte Carlo): ``--samples N`` with uncertain parameters in the case
+file's ``[uncertain]`` table, Latin-hypercube sampled by the framework::
 
     python -m maplang models/initiation.py --config CASE.toml --samples 1000 --out OUT
 
@@ -33,36 +35,61 @@ parameters in the case file's ``[uncertain]`` table, Latin-hypercube sampled by 
     suction0 = { dist = "truncnormal", mean = 60.0, sd = 18.0, min = 0.5, max = 300.0 }
     cohesion_factor = { dist = "normal", mean = 1.0, sd = 0.2 }
 
-The sampled quantities are scalar Parameters: ``suction0`` (kPa), ``cohesion_factor`` and
+The sampled quantities are scalar Parameters: ``suction0`` (kPa), ``cohesion_factor``,
 ``ks_factor`` and ``depth_factor`` (multipliers of every zone's c', K_s and of the soil depth),
-``phi_shift`` (degrees added to every zone's phi'). Each sample runs the whole model (a sampled
-suction also changes theta_i and the Green–Ampt front speed) and collects the final step's FS
-(``fs`` with threshold 1) and unstable mask; the framework writes ``unstable_prob.tif``
+``phi_shift`` (degrees added to every zone's phi'). Each sample runs the whole model and
+collects the final step's ``fs`` and ``unstable``; the framework writes ``unstable_prob.tif``
 (P(FS < 1)), ``fs_mean``, ``fs_std``, ``fs_p_gt_1``, ... and ``samples.csv``; ``postmcloop``
 writes ``pof.tif`` (= P(FS < 1)) and, for iverson/greenampt, the FOSM cross-check
-``pof_fosm.tif`` = Phi((1 - FS(mu))/sigma_FS) and ``fs_fosm_sd.tif``, with sigma_FS from
-central differences (+-1 sd) of the final FS in each sampled parameter, whose means and sds are
-taken from the drawn design (``samples.csv``). Without ``--samples`` the model runs
-deterministically at the parameters' values. Per-sample rasters are written only with
-``sample_maps=true``.
+``pof_fosm.tif`` = Phi((1 - FS(mu))/sigma_FS) and ``fs_fosm_sd.tif``
+(:func:`maplang.framework.fosm.fosm`: central differences at +-1 sd of the design). Without
+``--samples`` the model runs once at the parameters' values. Per-sample rasters are written
+only with ``sample_maps=true``.
 """
 
 from __future__ import annotations
 
+import bisect
 import csv
 import math
-import tomllib
-from pathlib import Path
+from pathlib import Path as FilePath
 
-import numpy as np
-from scipy import stats
-
-from maplang import Field, ValueScale, accuflux, lddcreate, slope
-from maplang.framework import DynamicModel, MonteCarloModel, Parameter
-from maplang.framework.base import context
+from maplang import (
+    Field,
+    List,
+    MapOrNumber,
+    Parameter,
+    Points,
+    TimeoutputTimeseries,
+    ValueScale,
+    abs,
+    accuflux,
+    atan,
+    cos,
+    cover,
+    directional,
+    ifthen,
+    ifthenelse,
+    lddcreate,
+    mapaverage,
+    mapmaximum,
+    mapminimum,
+    max,
+    min,
+    nominal,
+    roundoff,
+    scalar,
+    slope,
+    tan,
+)
+from maplang.errors import InputError
+from maplang.framework import DynamicModel, MonteCarloModel, Path
+from maplang.framework.fosm import design_moments, fosm
 from maplang.ops.infiltration import routeexcess
+from maplang.ops.lookup import LookupError_, lookupscalar, read_table
 from maplang.ops.stability import (
     GAMMA_W,
+    GRAVITY,
     fredlund_xing,
     greenampt_front,
     greenampt_fs,
@@ -75,42 +102,41 @@ from maplang.ops.stability import (
 ZONE_KEYS = {
     "common": ("cohesion", "phi", "gamma_s", "ks"),  # Pa, deg, N/m3, m/s
     "iverson": ("d0",),  # m2/s
-    "greenampt": ("theta_s", "theta_i"),  # or swcc_a/n/m for theta_i from the SWCC
+    "greenampt": ("theta_s",),  # and theta_i, or swcc_a/n/m for theta_i from the SWCC
     "shalstab": (),
     "sinmap": (),
 }
-OPTIONAL_KEYS = ("phi_b", "sf", "swcc_a", "swcc_n", "swcc_m", "swcc_psi_r", "theta_r", "iz")
+OPTIONAL_KEYS = ("phi_b", "sf", "swcc_a", "swcc_n", "swcc_m", "swcc_psi_r", "theta_r", "iz",
+                 "theta_i")
 KNOWN_KEYS = set(OPTIONAL_KEYS).union(*ZONE_KEYS.values())
-
-
-class InputError(ValueError):
-    """Bad model input: names the file/parameter and what was expected."""
+MM_DAY = 86.4e6  # (mm/day) / (m/s)
 
 
 # ----------------------------------------------------------------------------- inputs
 
 
 def read_zone_table(path, method: str) -> dict[int, dict[str, float]]:
-    """Per-zone soil parameters from a TOML file with ``[zones.<id>]`` tables."""
-    path = Path(path)
+    """Per-zone soil parameters from a TOML file with ``[zones.<id>]`` tables, checked.
+
+    Parameters
+    ----------
+    path : str or Path
+        The TOML file.
+    method : str
+        The model's method; fixes the required keys (``ZONE_KEYS``).
+
+    Returns
+    -------
+    dict
+        zone id -> {key: float}. Raises InputError naming the file, zone and key.
+    """
     try:
-        doc = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise InputError(f"zone_table: no such file: {path}") from None
-    except tomllib.TOMLDecodeError as e:
-        raise InputError(f"zone_table: {path} is not valid TOML: {e}") from None
-    zones = doc.get("zones")
-    if not isinstance(zones, dict) or not zones:
-        raise InputError(f"zone_table: {path} has no [zones.<id>] tables")
+        zones = read_table(path, "zones")
+    except LookupError_ as exc:
+        raise InputError(f"zone_table: {exc}") from None
     need = ZONE_KEYS["common"] + ZONE_KEYS[method]
-    if method == "greenampt":
-        need = ZONE_KEYS["common"] + ("theta_s",)
     out = {}
-    for zid, table in zones.items():
-        try:
-            key = int(zid)
-        except ValueError:
-            raise InputError(f"zone_table: {path}: zone id {zid!r} is not an integer") from None
+    for key, table in zones.items():
         missing = [k for k in need if k not in table]
         if missing:
             raise InputError(f"zone_table: {path}: zone {key} lacks {', '.join(missing)}")
@@ -118,7 +144,7 @@ def read_zone_table(path, method: str) -> dict[int, dict[str, float]]:
         for k, v in table.items():
             if k not in KNOWN_KEYS:
                 raise InputError(f"zone_table: {path}: zone {key}: unknown key {k!r}")
-            if not isinstance(v, (int, float)) or not math.isfinite(v):
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
                 raise InputError(f"zone_table: {path}: zone {key}: {k} must be a number")
             vals[k] = float(v)
         for k in ("ks", "gamma_s", "d0", "theta_s"):
@@ -133,37 +159,28 @@ def read_zone_table(path, method: str) -> dict[int, dict[str, float]]:
 
 
 def zone_fields(zones: Field, table: dict, keys, source="zone_table") -> dict[str, Field]:
-    """One scalar Field per parameter key, looked up from the zone map (MV zone -> MV)."""
-    z = zones.values
-    valid = ~zones.mask
-    present = np.unique(z[valid])
-    absent = [int(v) for v in present if int(v) not in table]
-    if absent:
-        raise InputError(
-            f"{source}: zones {absent} occur in the zone map but have no parameters "
-            f"(tables present: {sorted(table)})"
-        )
-    out = {}
-    for k in keys:
-        a = np.full(z.shape, np.nan)
-        for zid in present:
-            zid = int(zid)
-            if k not in table[zid]:
-                raise InputError(f"{source}: zone {zid} lacks {k}")
-            a[valid & (z == zid)] = table[zid][k]
-        out[k] = Field.from_numpy(a, like=zones)
-    return out
+    """One scalar Field per parameter key, looked up from the zone map (MV zone -> MV).
+
+    Raises InputError when a zone of the map has no row, or lacks a key another zone has.
+    """
+    try:
+        return {k: lookupscalar(table, k, zones, missing="error", label="zones") for k in keys}
+    except LookupError_ as exc:
+        raise InputError(f"{source}: {exc}") from None
 
 
-def read_rain_series(path) -> tuple[np.ndarray, np.ndarray]:
-    """Rain periods from a CSV with header ``start_h,end_h,intensity``; returns (bounds_s, rates).
+def read_rain_series(path) -> tuple[list[float], list[float]]:
+    """Rain periods from a CSV with header ``start_h,end_h,intensity``.
 
     Periods must be contiguous (each starts where the previous ended, the first at 0), with
     end > start and finite, non-negative intensity: a gap, overlap or blank value is an error.
+
+    Returns
+    -------
+    (bounds, rates)
+        Period boundaries in seconds (one more than the rates) and the intensities.
     """
-    path = Path(path)
-    if not path.exists():
-        raise InputError(f"rain_series: no such file: {path}")
+    path = FilePath(path)
     with path.open(newline="") as fh:
         rows = list(csv.DictReader(fh))
     if not rows or set(rows[0]) != {"start_h", "end_h", "intensity"}:
@@ -190,58 +207,52 @@ def read_rain_series(path) -> tuple[np.ndarray, np.ndarray]:
             bounds.append(a)
         bounds.append(b)
         rates.append(i)
-    return np.asarray(bounds) * 3600.0, np.asarray(rates)
+    return [b * 3600.0 for b in bounds], rates
 
 
 def slope_degrees(dem: Field | None, slope_map: Field | None) -> Field:
     """Slope angle (deg) from a slope raster or from the DEM (Horn); checks 0 <= slope < 90."""
     if slope_map is not None:
-        s = slope_map
-        what = "slope raster"
+        s, what = slope_map, "slope raster"
     else:
-        s = Field.from_numpy(np.degrees(np.arctan(slope(dem).values)), like=dem)
-        what = "slope from the DEM"
-    v = s.values[~s.mask]
-    if v.size and (v.min() < 0 or v.max() >= 90):
+        s, what = scalar(atan(slope(dem))), "slope from the DEM"
+    lo, hi = mapminimum(s), mapmaximum(s)
+    if lo < 0 or hi >= 90:
         raise InputError(
-            f"{what}: angles must be in [0, 90) degrees, found {v.min():.3g}..{v.max():.3g} "
+            f"{what}: angles must be in [0, 90) degrees, found {lo:.3g}..{hi:.3g} "
             "(a slope raster in percent or radians, or a DEM in the wrong units?)"
         )
     return s
 
 
 def catani_depth(slope_deg: Field, h_min=0.2, h_max=4.5) -> Field:
-    """Catani et al. (2010) soil depth from slope (as the ``shalstab`` package uses)."""
-    t = np.tan(np.radians(slope_deg.values))
-    tmin, tmax = np.nanmin(t), np.nanmax(t)
-    h = h_max * (1 - (t - tmin) / (tmax - tmin) * (1 - h_min / h_max))
-    return Field.from_numpy(h, like=slope_deg)
+    """Catani et al. (2010) soil depth (m) from slope, as the ``shalstab`` package uses.
+
+    h = h_max (1 - (tan b - tan b_min)/(tan b_max - tan b_min) (1 - h_min/h_max)).
+    """
+    t = tan(directional(slope_deg))
+    tmin, tmax = mapminimum(t), mapmaximum(t)
+    return h_max * (1 - (t - tmin) / (tmax - tmin) * (1 - h_min / h_max))
 
 
 # ----------------------------------------------------------------------------- physics drivers
 
 
-def rain_rates(bounds_s, rates, unit: str, ks: Field) -> list[Field]:
+def rain_rates(rates, unit: str, ks: Field) -> list[Field]:
     """Rain per period as Fields in m/s (``unit`` "mm/h" or "ksat": fraction of K_s)."""
     if unit == "mm/h":
         return [Field.full(r / 1000.0 / 3600.0, ks) for r in rates]
-    if unit == "ksat":
-        return [Field.from_numpy(ks.values * r, like=ks) for r in rates]
-    raise InputError(f"rain_unit: expected 'mm/h' or 'ksat', got {unit!r}")
+    return [ks * r for r in rates]
 
 
 def route_infiltration(ldd, rain: Field, ks: Field, depthwt: Field, iz: Field) -> Field:
     """TRIGRS's infiltration with run-on: min(rain + run-on, K_s), 0 where the table is at
     the surface (which also exfiltrates a negative background flux)."""
-    d = depthwt.values
-    cap = np.where(d > 0, ks.values, 0.0)
-    supply = rain.values + np.where((d <= 0) & (iz.values < 0), -iz.values, 0.0)
-    like = ks
+    cap = ifthenelse(depthwt > 0, ks, 0.0)
+    supply = rain + ifthenelse((depthwt <= 0) & (iz < 0), -iz, 0.0)
     if ldd is None:
-        return Field.from_numpy(np.minimum(supply, cap), like=like)
-    return routeexcess(ldd, Field.from_numpy(supply, like=like), Field.from_numpy(cap, like=like))[
-        0
-    ]
+        return min(supply, cap)
+    return routeexcess(ldd, supply, cap)[0]
 
 
 def initial_theta(p: dict[str, Field], suction_kpa: Field) -> Field:
@@ -256,31 +267,9 @@ def initial_theta(p: dict[str, Field], suction_kpa: Field) -> Field:
 
 
 def effective_saturation(theta: Field, p: dict[str, Field]) -> Field:
-    tr = p["theta_r"].values if "theta_r" in p else 0.0
-    se = (theta.values - tr) / (p["theta_s"].values - tr)
-    return Field.from_numpy(np.clip(se, 0.0, 1.0), like=theta)
-
-
-def fosm_pof(fs_fn, means: dict, sds: dict) -> tuple[Field, Field]:
-    """FOSM: FS mean at the means, variance from central differences (+-1 sd) per variable.
-
-    Returns (P(FS < 1) = Phi((1 - mu)/sigma), sigma_FS). Variables independent.
-    """
-    f0 = fs_fn(**means).values
-    var = np.zeros_like(f0)
-    for k, sd in sds.items():
-        up = dict(means)
-        dn = dict(means)
-        up[k] = means[k] + sd
-        dn[k] = means[k] - sd
-        g = (fs_fn(**up).values - fs_fn(**dn).values) / 2.0
-        var += g * g
-    sig = np.sqrt(var)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        p = np.where(sig > 0, stats.norm.cdf((1.0 - f0) / np.where(sig > 0, sig, 1)), f0 < 1)
-    p = np.where(np.isnan(f0), np.nan, p)
-    like = fs_fn(**means)
-    return Field.from_numpy(p.astype(float), like=like), Field.from_numpy(sig, like=like)
+    """Se = (theta - theta_r)/(theta_s - theta_r), clipped to [0, 1] (theta_r default 0)."""
+    tr = p.get("theta_r", 0.0)
+    return min(max((theta - tr) / (p["theta_s"] - tr), 0.0), 1.0)
 
 
 # ----------------------------------------------------------------------------- the model
@@ -294,17 +283,21 @@ class Initiation(DynamicModel, MonteCarloModel):
     method = Parameter(
         "iverson", choices=("iverson", "greenampt", "shalstab", "sinmap"), help="method"
     )
-    dem = Parameter("dem.tif", help="DEM raster (m); slope and flow directions from it")
-    slope_map = Parameter("", help="slope raster in degrees (overrides the DEM's slope)")
-    depth = Parameter("2.0", help="soil depth: raster path or number (m, vertical); 'catani'")
-    zones = Parameter("", help="zone raster (nominal); empty: one zone with id 1")
-    zone_table = Parameter("zones.toml", help="TOML with [zones.<id>] soil parameters")
+    dem = Path("dem.tif", help="DEM raster (m); slope and flow directions from it")
+    slope_map = Path("", help="slope raster in degrees (overrides the DEM's slope)")
+    depth = MapOrNumber(2.0, unit="m", range=(0.0, None), keywords=("catani",),
+                        help="soil depth (vertical); 'catani': from the slope")
+    zones = Path("", help="zone raster (nominal); empty: one zone with id 1")
+    zone_table = Path("zones.toml", help="TOML with [zones.<id>] soil parameters")
     rain = Parameter(10.0, unit="rain_unit", range=(0.0, None), help="constant rain intensity")
-    rain_series = Parameter("", help="CSV start_h,end_h,intensity (overrides rain)")
+    rain_series = Path("", help="CSV start_h,end_h,intensity (overrides rain)")
     rain_unit = Parameter("mm/h", choices=("mm/h", "ksat"), help="unit of rain intensities")
     dt = Parameter(3600.0, unit="s", range=(1e-6, None), help="time step length")
-    depthwt = Parameter("", help="initial water-table depth (m): raster or number; default depth")
-    iz_map = Parameter("", help="iverson: raster of steady background infiltration I_ZLT (m/s)")
+    depthwt = MapOrNumber("", unit="m", range=(0.0, None),
+                          help="iverson: initial water-table depth; default the soil depth")
+    iz_map = MapOrNumber("", unit="m/s",
+                         help="iverson: steady background infiltration I_ZLT; default the "
+                         "zone table's iz, else 0")
     suction0 = Parameter(60.0, unit="kPa", range=(0.0, None), help="initial matric suction")
     strength = Parameter("phib", choices=("ignore", "phib", "vanapalli"), help="suction strength")
     finite = Parameter(True, help="iverson: impermeable base at the soil depth (finite depth)")
@@ -317,25 +310,15 @@ class Initiation(DynamicModel, MonteCarloModel):
     ks_factor = Parameter(1.0, range=(1e-6, None), help="multiplier of every zone's K_s")
     depth_factor = Parameter(1.0, range=(1e-6, None), help="multiplier of the soil depth")
     sample_maps = Parameter(False, help="Monte Carlo: also write every sample's rasters")
-    qcrit_bounds = Parameter("50,100,200,400", help="SHALSTAB class bounds (mm/day)")
+    qcrit_bounds = List[float]((50.0, 100.0, 200.0, 400.0), unit="mm/day", range=(0.0, None),
+                               min_items=1, help="SHALSTAB class bounds")
     recharge = Parameter(50.0, unit="mm/day", range=(0.0, None), help="SINMAP/SHALSTAB recharge")
+    gauges = Points("", help="points 'name:x:y;...' for the fs/psi time series (CSV)")
 
     # -------------------------------------------------------------- setup
-    def _raster_or_number(self, value, name, like):
-        try:
-            return Field.full(float(value), like)
-        except ValueError:
-            f = self.readmap(value)
-            like.grid.check_same(f.grid, f"{name} ({value}) vs the DEM")
-            return f
-
-    def _in_sample(self) -> bool:
-        ctx = context(self)
-        return ctx.in_mc and ctx.sample is not None
-
     def _report(self, field, name):
         """report(), except inside Monte Carlo samples unless ``sample_maps``."""
-        if self.sample_maps or not self._in_sample():
+        if self.sample_maps or self.nrSamples() == 0:
             self.report(field, name)
 
     def initial(self):
@@ -344,15 +327,15 @@ class Initiation(DynamicModel, MonteCarloModel):
             self._report(self.infil[0], "infil")
         elif self.method in ("shalstab", "sinmap"):
             self._steady()
+        self.series = {}
+        if self.gauges and (self.sample_maps or self.nrSamples() == 0):
+            points = self.readparameter("gauges", self.z)
+            self.series = {n: TimeoutputTimeseries(f"{n}_gauges", self, points)
+                           for n in ("fs", "psi")}
 
     def _setup(self):
         """Read and check the inputs, apply the sampled factors, set the t = 0 state."""
-        self.z = self.readmap(self.dem)
-        if self.z.scale is not ValueScale.SCALAR:  # e.g. an integer ASCII grid
-            self.z = Field.from_numpy(
-                self.z.to_numpy(mv=0).astype(np.float64), like=self.z, scale="scalar",
-                mask=self.z.mask,
-            )
+        self.z = scalar(self.readmap(self.dem))  # an integer ASCII grid is a DEM too
         if self.z.grid.is_geographic:
             raise InputError(f"dem: {self.dem} has a geographic CRS; the model needs metres")
         smap = None
@@ -363,77 +346,55 @@ class Initiation(DynamicModel, MonteCarloModel):
         if self.depth == "catani":
             self.soil = catani_depth(self.slope_deg)
         else:
-            self.soil = self._raster_or_number(self.depth, "depth", self.slope_deg)
-        v = self.soil.values[~self.soil.mask]
-        if v.size and v.min() <= 0:
-            raise InputError(f"depth: soil depth must be > 0 m, found minimum {v.min():.3g}")
-        if self.depth_factor != 1.0:
-            self.soil = Field.from_numpy(self.soil.values * self.depth_factor, like=self.soil)
+            self.soil = self.readparameter("depth", self.slope_deg)
+        if mapminimum(self.soil) <= 0:
+            raise InputError(
+                f"depth: soil depth must be > 0 m, found minimum {mapminimum(self.soil):.3g}"
+            )
+        self.soil = self.soil * self.depth_factor
         if self.zones:
             zmap = self.readmap(self.zones)
             self.z.grid.check_same(zmap.grid, f"zones ({self.zones}) vs dem")
             if zmap.scale not in (ValueScale.NOMINAL, ValueScale.ORDINAL):
-                v = zmap.values
-                if np.any(v[~zmap.mask] != np.round(v[~zmap.mask])):
+                if mapmaximum(abs(zmap - roundoff(zmap))) > 0:
                     raise InputError(f"zones: {self.zones} must hold integer zone ids")
-                zmap = Field.from_numpy(
-                    np.where(zmap.mask, 0, v).astype(np.int32),
-                    like=zmap,
-                    scale="nominal",
-                    mask=zmap.mask,
-                )
+                zmap = nominal(zmap)
         else:
             zmap = Field.full(1, self.z, ValueScale.NOMINAL)
         table = read_zone_table(self.zone_table, self.method)
-        keys = set().union(*[set(t) for t in table.values()])
-        self.p = zone_fields(zmap, table, sorted(keys), source=f"zone_table {self.zone_table}")
-        for key, fn in (
-            ("cohesion", lambda a: a * self.cohesion_factor),
-            ("phi", lambda a: np.clip(a + self.phi_shift, 0.1, 89.0)),
-            ("ks", lambda a: a * self.ks_factor),
-        ):
-            if (key != "phi" and fn(1.0) != 1.0) or (key == "phi" and self.phi_shift != 0.0):
-                self.p[key] = Field.from_numpy(fn(self.p[key].values), like=self.p[key])
+        keys = sorted(set().union(*table.values()))
+        self.p = zone_fields(zmap, table, keys, source=f"zone_table {self.zone_table}")
+        self.p["cohesion"] = self.p["cohesion"] * self.cohesion_factor
+        if self.phi_shift != 0.0:
+            self.p["phi"] = min(max(self.p["phi"] + self.phi_shift, 0.1), 89.0)
+        self.p["ks"] = self.p["ks"] * self.ks_factor
         self.t = 0.0
-        self.ttf = np.full(self.z.shape, np.nan)
+        self.ttf = Field.full(math.nan, self.soil)  # time to failure, h: MV until a cell fails
         if self.rain_series:
             self.bounds, self.rates = read_rain_series(self.rain_series)
         else:
-            horizon = self.dt * max(self.nrTimeSteps(), 1)
-            self.bounds, self.rates = np.array([0.0, horizon]), np.array([self.rain])
-        self.rain_fields = rain_rates(self.bounds, self.rates, self.rain_unit, self.p["ks"])
+            self.bounds, self.rates = [0.0, self.dt * max(self.nrTimeSteps(), 1)], [self.rain]
+        self.rain_fields = rain_rates(self.rates, self.rain_unit, self.p["ks"])
         getattr(self, f"_init_{self.method}")()
 
     def _init_iverson(self):
-        self.dwt = (
-            self._raster_or_number(self.depthwt, "depthwt", self.soil)
-            if self.depthwt
-            else self.soil
-        )
-        v = self.dwt.values[~self.dwt.mask]
-        if v.size and v.min() < 0:
-            raise InputError("depthwt: water-table depth must be >= 0 m")
-        if self.iz_map:
-            self.iz = self.readmap(self.iz_map)
-            self.z.grid.check_same(self.iz.grid, f"iz_map ({self.iz_map}) vs dem")
-        else:
-            self.iz = self.p.get("iz", Field.full(0.0, self.soil))
+        self.dwt = self.readparameter("depthwt", self.soil) if self.depthwt != "" else self.soil
+        iz = self.readparameter("iz_map", self.soil)
+        self.iz = iz if iz is not None else self.p.get("iz", Field.full(0.0, self.soil))
         ldd = lddcreate(self.z) if self.runon else None
         self.infil = [
             route_infiltration(ldd, r, self.p["ks"], self.dwt, self.iz) for r in self.rain_fields
         ]
 
     def _init_greenampt(self):
-        self.psi0 = Field.full(-self.suction0 * 1000.0 / self.gamma_w, self.soil)
-        suction = Field.full(self.suction0, self.soil)
-        self.theta_i = initial_theta(self.p, suction)
-        self.dtheta = Field.from_numpy(
-            self.p["theta_s"].values - self.theta_i.values, like=self.soil
-        )
-        if np.any(self.dtheta.values[~self.dtheta.mask] <= 0):
+        head0 = self.suction0 * 1000.0 / self.gamma_w  # initial suction head, m
+        self.psi0 = Field.full(-head0, self.soil)
+        self.theta_i = initial_theta(self.p, Field.full(self.suction0, self.soil))
+        self.dtheta = self.p["theta_s"] - self.theta_i
+        if mapminimum(self.dtheta) <= 0:
             raise InputError("zone_table: theta_s must exceed the initial water content")
         self.se0 = effective_saturation(self.theta_i, self.p)
-        self.sf = self.p.get("sf", Field.full(self.suction0 * 1000.0 / self.gamma_w, self.soil))
+        self.sf = self.p.get("sf", Field.full(head0, self.soil))
         self.F = Field.full(0.0, self.soil)
 
     def _init_shalstab(self):
@@ -443,56 +404,30 @@ class Initiation(DynamicModel, MonteCarloModel):
         pass
 
     # -------------------------------------------------------------- steady-state methods
-    def _area(self):
-        ldd = lddcreate(self.z)
-        return accuflux(ldd, Field.full(self.z.grid.cellarea, self.z))
-
     def _steady(self):
-        area = self._area()
+        area = accuflux(lddcreate(self.z), Field.full(self.z.grid.cellarea, self.z))
         p = self.p
-        rho_s = Field.from_numpy(p["gamma_s"].values / 9.81, like=self.soil)
-        t = Field.from_numpy(
-            p["ks"].values * self.soil.values * np.cos(np.radians(self.slope_deg.values)),
-            like=self.soil,
-        )
+        t = p["ks"] * self.soil * cos(directional(self.slope_deg))  # transmissivity, m2/s
         if self.method == "shalstab":
             q, unc = shalstab_qcrit(
-                self.slope_deg,
-                area,
-                self.z.grid.cellsize,
-                self.soil,
-                p["cohesion"],
-                p["phi"],
-                rho_s,
-                t,
+                self.slope_deg, area, self.z.grid.cellsize, self.soil, p["cohesion"], p["phi"],
+                p["gamma_s"] / GRAVITY, t,
             )
-            bounds = tuple(float(b) for b in self.qcrit_bounds.split(","))
-            self._report(Field.from_numpy(q.values * 86.4e6, like=q), "qcrit")
-            self._report(shalstab_class(q, unc, bounds), "shalstab_class")
-            unstable = Field.from_numpy(
-                ((q.values * 86.4e6 < self.recharge) | (unc.values == 1)).astype(np.uint8),
-                like=q,
-                scale="boolean",
-                mask=q.mask,
-            )
+            self._report(q * MM_DAY, "qcrit")
+            self._report(shalstab_class(q, unc, self.qcrit_bounds), "shalstab_class")
+            unstable = (q * MM_DAY < self.recharge) | (unc == 1)
             self._report(unstable, "unstable")
             self.collect(unstable, "unstable")
         else:
-            c_dim = p["cohesion"].values / (self.soil.values * p["gamma_s"].values)
-            x = self.recharge / 1000.0 / 86400.0 / t.values
+            c_dim = p["cohesion"] / (self.soil * p["gamma_s"])
+            x = self.recharge / 1000.0 / 86400.0 / t
             si = sinmap_si(
                 self.slope_deg,
-                Field.from_numpy(area.values / self.z.grid.cellsize, like=area),
-                (
-                    Field.from_numpy(0.8 * c_dim, like=area),
-                    Field.from_numpy(1.2 * c_dim, like=area),
-                ),
-                (
-                    Field.from_numpy(p["phi"].values - 2, like=area),
-                    Field.from_numpy(p["phi"].values + 2, like=area),
-                ),
-                (Field.from_numpy(0.5 * x, like=area), Field.from_numpy(1.5 * x, like=area)),
-                r=1000.0 * 9.81 / float(np.nanmean(p["gamma_s"].values)),
+                area / self.z.grid.cellsize,
+                (0.8 * c_dim, 1.2 * c_dim),
+                (p["phi"] - 2, p["phi"] + 2),
+                (0.5 * x, 1.5 * x),
+                r=GAMMA_W / mapaverage(p["gamma_s"]),
             )
             self._report(si, "si")
             self.collect(si, "si", thresholds=[1.0])
@@ -501,54 +436,26 @@ class Initiation(DynamicModel, MonteCarloModel):
     # -------------------------------------------------------------- transient methods
     def _fs_now(self):
         p = self.p
-        c = p["cohesion"]
-        ph = p["phi"]
         if self.method == "iverson":
             return iverson_fs(
-                self.slope_deg,
-                self.soil,
-                self.dwt,
-                p["ks"],
-                p["d0"],
-                c,
-                ph,
-                p["gamma_s"],
-                self.infil,
-                self.bounds,
-                self.t,
-                iz=self.iz,
-                nz=self.nz,
-                gamma_w=self.gamma_w,
-                finite=self.finite,
+                self.slope_deg, self.soil, self.dwt, p["ks"], p["d0"], p["cohesion"], p["phi"],
+                p["gamma_s"], self.infil, self.bounds, self.t, iz=self.iz, nz=self.nz,
+                gamma_w=self.gamma_w, finite=self.finite,
             )
-        psi0 = self.psi0
-        zw = Field.from_numpy(
-            self.F.values / (self.dtheta.values * np.cos(np.radians(self.slope_deg.values))),
-            like=self.F,
-        )
+        zw = self.F / (self.dtheta * cos(directional(self.slope_deg)))  # front, vertical m
         return greenampt_fs(
-            self.slope_deg,
-            self.soil,
-            zw,
-            psi0,
-            c,
-            ph,
-            p["gamma_s"],
-            gamma_w=self.gamma_w,
-            strength=self.strength,
-            phi_b=p.get("phi_b"),
-            se0=self.se0,
+            self.slope_deg, self.soil, zw, self.psi0, p["cohesion"], p["phi"], p["gamma_s"],
+            gamma_w=self.gamma_w, strength=self.strength, phi_b=p.get("phi_b"), se0=self.se0,
             nz=self.nz,
         )
 
     def _advance_front(self, t0, t1):
-        k = np.searchsorted(self.bounds, t0, side="right") - 1
+        """Green–Ampt front from t0 to t1 (s), split at the rain periods' bounds."""
+        k = bisect.bisect_right(self.bounds, t0) - 1
         t = t0
         while t < t1 - 1e-9:
             hi = min(t1, self.bounds[k + 1]) if k + 1 < len(self.bounds) else t1
-            rain = (
-                self.rain_fields[k] if 0 <= k < len(self.rain_fields) else Field.full(0.0, self.F)
-            )
+            rain = self.rain_fields[k] if 0 <= k < len(self.rain_fields) else 0.0
             self.F = greenampt_front(
                 self.slope_deg, self.F, hi - t, rain, self.p["ks"], self.dtheta, self.sf
             )
@@ -560,71 +467,34 @@ class Initiation(DynamicModel, MonteCarloModel):
             self.stop()
             return
         t1 = self.currentTimeStep() * self.dt
-        fs, zfs, psi = self._advance(t1)
-        unstable = fs.values < 1.0
-        self.ttf[unstable & np.isnan(self.ttf)] = self.t / 3600.0
+        if self.method == "greenampt":
+            self._advance_front(self.t, t1)
+        self.t = t1
+        fs, zfs, psi = self._fs_now()
+        unstable = fs < 1.0
+        self.ttf = cover(self.ttf, ifthen(unstable, self.t / 3600.0))
         self._report(fs, "fs")
         self._report(zfs, "zfs")
         self._report(psi, "psi")
-        unstable = Field.from_numpy(
-            unstable.astype(np.uint8), like=fs, scale="boolean", mask=fs.mask
-        )
         self._report(unstable, "unstable")
+        for name, series in self.series.items():
+            series.sample({"fs": fs, "psi": psi}[name])
         # Monte Carlo: the last call of a sample counts, i.e. the final step
         self.collect(fs, "fs", thresholds=[1.0], percentiles=[5, 50, 95], range=(0.0, 10.0))
         self.collect(unstable, "unstable")
         if self.currentTimeStep() == self.nrTimeSteps():
-            self._report(Field.from_numpy(self.ttf, like=fs), "ttf")
-
-    def _advance(self, t1):
-        """Advance the state to time t1 (s); returns (fs, zfs, psi) there."""
-        if self.method == "greenampt":
-            self._advance_front(self.t, t1)
-        self.t = t1
-        return self._fs_now()
+            self._report(self.ttf, "ttf")
 
     # -------------------------------------------------------------- probability of failure
     def postmcloop(self):
-        p = self.stats("unstable").probability()
-        self.report(p, "pof")
+        self.report(self.stats("unstable").probability(), "pof")
         if self.method not in ("iverson", "greenampt"):
             return
-        moments = self._design_moments()
-        if not moments:
-            return
-        means = {k: m for k, (m, _) in moments.items()}
-        sds = {k: sd for k, (_, sd) in moments.items() if sd > 0}
-        t_end = self.nrTimeSteps() * self.dt
-        pof, sig = fosm_pof(lambda **kw: self._final_fs(kw, t_end), means, sds)
-        self.report(pof, "pof_fosm")
-        self.report(sig, "fs_fosm_sd")
-
-    def _design_moments(self) -> dict[str, tuple[float, float]]:
-        """Mean and sd of every sampled parameter over the drawn design (OUT/samples.csv)."""
-        with open(self.out_dir / "samples.csv", newline="") as fh:
-            rows = list(csv.DictReader(fh))
-        names = [k for k in (rows[0] if rows else {}) if k in type(self).__dict__
-                 and isinstance(type(self).__dict__[k], Parameter)]
-        out = {}
-        for k in names:
-            v = np.array([float(r[k]) for r in rows if r[k] not in ("", None)])
-            out[k] = (float(v.mean()), float(v.std(ddof=1)) if v.size > 1 else 0.0)
-        return out
-
-    def _final_fs(self, values: dict, t_end: float) -> Field:
-        """Final-step FS with the given parameter values (deterministic re-run of the state)."""
-        saved = {k: self.__dict__.get(k) for k in values}
-        try:
-            for k, v in values.items():
-                self.__dict__[k] = type(getattr(self, k))(v)
-            self._setup()
-            return self._advance(t_end)[0]
-        finally:
-            for k, v in saved.items():
-                if v is None:
-                    self.__dict__.pop(k, None)
-                else:
-                    self.__dict__[k] = v
+        moments = {k: m for k, m in design_moments(self).items() if m[1] > 0}
+        if moments:
+            res = fosm(self, "fs", moments)
+            self.report(res.probability_below(1.0), "pof_fosm")
+            self.report(res.sd, "fs_fosm_sd")
 
 
 MODEL = Initiation

@@ -83,7 +83,7 @@ def read_table(path, section: str | None = None) -> dict[int, dict]:
     return out
 
 
-def _lookup(table: dict, key: str, ids: Field, op: str, missing: str, convert):
+def _lookup(table: dict, key: str, ids: Field, op: str, missing: str, convert, label="ids"):
     field_arg(ids, op, "ids", _ID_SCALES)
     if missing not in ("mv", "error"):
         raise ValueError(f"{op}: missing must be 'mv' or 'error', got {missing!r}")
@@ -93,8 +93,8 @@ def _lookup(table: dict, key: str, ids: Field, op: str, missing: str, convert):
     absent = [int(v) for v in present if int(v) not in have]
     lacking = [int(v) for v in present if int(v) in have and key not in table[int(v)]]
     if missing == "error" and (absent or lacking):
-        what = (f"ids {absent} have no row" if absent else "") + (
-            ("; " if absent else "") + f"ids {lacking} have no {key!r}" if lacking else ""
+        what = (f"{label} {absent} have no row" if absent else "") + (
+            ("; " if absent else "") + f"{label} {lacking} have no {key!r}" if lacking else ""
         )
         raise LookupError_(f"{op}({key!r}): {what} in the table (rows: {sorted(have)})")
     known = [v for v in present if int(v) not in absent and int(v) not in lacking]
@@ -107,7 +107,9 @@ def _lookup(table: dict, key: str, ids: Field, op: str, missing: str, convert):
     return values, out_index, hit
 
 
-def lookupscalar(table: dict, key: str, ids: Field, *, missing: str = "mv") -> Field:
+def lookupscalar(
+    table: dict, key: str, ids: Field, *, missing: str = "mv", label: str = "ids"
+) -> Field:
     """Scalar value of ``table[id][key]`` in every cell (PCRaster's ``lookupscalar``).
 
     Parameters
@@ -121,6 +123,8 @@ def lookupscalar(table: dict, key: str, ids: Field, *, missing: str = "mv") -> F
     missing : {"mv", "error"}
         For an id without a row (or without ``key``): MV in those cells, or raise
         :class:`LookupError_` naming the ids.
+    label : str
+        What the ids are called in that error (e.g. ``"zones"``).
 
     Returns
     -------
@@ -148,19 +152,21 @@ def lookupscalar(table: dict, key: str, ids: Field, *, missing: str = "mv") -> F
             raise LookupError_(f"lookupscalar({key!r}): id {zid}: {v!r} is not a finite number")
         return float(v)
 
-    values, idx, hit = _lookup(table, key, ids, "lookupscalar", missing, num)
+    values, idx, hit = _lookup(table, key, ids, "lookupscalar", missing, num, label)
     out = np.full(ids.shape, np.nan)
     if values.size:
         out[hit] = values[idx[hit]]
     return Field.from_numpy(out, like=ids)
 
 
-def lookupnominal(table: dict, key: str, ids: Field, *, missing: str = "mv") -> Field:
+def lookupnominal(
+    table: dict, key: str, ids: Field, *, missing: str = "mv", label: str = "ids"
+) -> Field:
     """Nominal value of ``table[id][key]`` in every cell (PCRaster's ``lookupnominal``).
 
     Parameters
     ----------
-    table, key, ids, missing
+    table, key, ids, missing, label
         As for :func:`lookupscalar`; the values must be integers.
 
     Returns
@@ -183,7 +189,7 @@ def lookupnominal(table: dict, key: str, ids: Field, *, missing: str = "mv") -> 
             raise LookupError_(f"lookupnominal({key!r}): id {zid}: {v!r} is not an integer")
         return v
 
-    values, idx, hit = _lookup(table, key, ids, "lookupnominal", missing, integer)
+    values, idx, hit = _lookup(table, key, ids, "lookupnominal", missing, integer, label)
     data = np.zeros(ids.shape, dtype=np.int32)
     if values.size:
         data[hit] = values[idx[hit]]

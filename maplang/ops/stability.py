@@ -71,10 +71,14 @@ __all__ = [
     "sinmap_si",
     "fredlund_xing",
     "routeexcess",
+    "GAMMA_W",
+    "GRAVITY",
 ]
 
 GAMMA_W = 9.81e3
 """Unit weight of water used by default, N/m3 (TRIGRS's tutorial uses 9.8e3: pass ``gamma_w``)."""
+GRAVITY = 9.81
+"""Gravitational acceleration, m/s2 (densities from unit weights: rho = gamma / GRAVITY)."""
 FS_CAP = 10.0
 """Upper limit of reported factors of safety (TRIGRS's convention)."""
 
