@@ -212,3 +212,37 @@ def test_shalstab_and_sinmap_modes_run(tmp_path):
         a = readmap(out / name)
         assert a.shape == (10, 10) and np.count_nonzero(~a.mask) == 100
     shutil.rmtree(tmp_path)
+
+
+def test_gauges_time_series_match_the_rasters(tmp_path):
+    """``gauges`` points give fs/psi CSVs (the framework's CSV convention) equal to the rasters."""
+    g = make_grid((3, 3), cellsize=10.0)
+    dem = Field.from_numpy(100.0 - 10.0 * np.arange(3)[:, None] * np.ones((1, 3)), like=g)
+    report(dem, tmp_path / "dem.tif")
+    (tmp_path / "zones.toml").write_text(
+        "[zones.1]\ncohesion = 2000.0\nphi = 27.0\ngamma_s = 16000.0\nks = 1e-5\n"
+        "theta_s = 0.45\ntheta_i = 0.25\n"
+    )
+    # a different soil depth in every cell, so every cell has its own FS
+    report(Field.from_numpy(2.0 + 0.25 * np.arange(9.0).reshape(3, 3), like=g), tmp_path / "d.tif")
+    xs, ys = g.xcoords(), g.ycoords()  # cell centres, ys[0] the north row
+    sets = ["method=greenampt", f"dem={tmp_path / 'dem.tif'}", f"depth={tmp_path / 'd.tif'}",
+            "rain=20.0",
+            f"zone_table={tmp_path / 'zones.toml'}",
+            f"gauges=mid:{xs[1]}:{ys[1]};corner:{xs[0]}:{ys[2]}"]
+    out = tmp_path / "out"
+    run_model(MODEL, RunOptions(out=str(out), quiet=True, steps=3, set=sets))
+    import csv
+
+    for name in ("fs", "psi"):
+        with open(out / f"{name}_gauges.csv", newline="") as fh:
+            rows = list(csv.reader(fh))
+        assert rows[0] == ["timestep", "mid", "corner"]
+        assert [r[0] for r in rows[1:]] == ["1", "2", "3"]
+        for r in rows[1:]:
+            a = readmap(out / f"{name}_{int(r[0]):04d}.tif").values
+            assert float(r[1]) == a[1, 1] and float(r[2]) == a[2, 0]
+            assert np.count_nonzero(a == a[1, 1]) == 1 and np.count_nonzero(a == a[2, 0]) == 1
+    with pytest.raises(Exception, match="'gauges'.*outside the grid"):
+        run_model(MODEL, RunOptions(out=str(tmp_path / "o2"), quiet=True, steps=1,
+                                    set=sets[:-1] + ["gauges=far:0:0"]))
