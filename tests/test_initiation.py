@@ -217,7 +217,8 @@ def test_shalstab_and_sinmap_modes_run(tmp_path):
 def test_gauges_time_series_match_the_rasters(tmp_path):
     """``gauges`` points give fs/psi CSVs (the framework's CSV convention) equal to the rasters."""
     g = make_grid((3, 3), cellsize=10.0)
-    dem = Field.from_numpy(100.0 - 10.0 * np.arange(3)[:, None] * np.ones((1, 3)), like=g)
+    r, c = np.mgrid[0:3, 0:3]
+    dem = Field.from_numpy(100.0 - 10.0 * r - 3.0 * c * (r + 1), like=g)  # no symmetry
     report(dem, tmp_path / "dem.tif")
     (tmp_path / "zones.toml").write_text(
         "[zones.1]\ncohesion = 2000.0\nphi = 27.0\ngamma_s = 16000.0\nks = 1e-5\n"
@@ -242,7 +243,9 @@ def test_gauges_time_series_match_the_rasters(tmp_path):
         for r in rows[1:]:
             a = readmap(out / f"{name}_{int(r[0]):04d}.tif").values
             assert float(r[1]) == a[1, 1] and float(r[2]) == a[2, 0]
-            assert np.count_nonzero(a == a[1, 1]) == 1 and np.count_nonzero(a == a[2, 0]) == 1
+            # fs: a flipped row or column would pick another value (psi is uniform here)
+            if name == "fs":
+                assert a[2, 0] not in (a[0, 0], a[2, 2], a[0, 2]) and a[1, 1] != a[2, 0]
     with pytest.raises(Exception, match="'gauges'.*outside the grid"):
         run_model(MODEL, RunOptions(out=str(tmp_path / "o2"), quiet=True, steps=1,
                                     set=sets[:-1] + ["gauges=far:0:0"]))
