@@ -82,6 +82,7 @@ from maplang import (
     slope,
     tan,
 )
+from maplang.compile import fused
 from maplang.errors import InputError
 from maplang.framework import DynamicModel, MonteCarloModel, Path
 from maplang.framework.fosm import design_moments, fosm
@@ -272,6 +273,20 @@ def effective_saturation(theta: Field, p: dict[str, Field]) -> Field:
     return min(max((theta - tr) / (p["theta_s"] - tr), 0.0), 1.0)
 
 
+@fused
+def failure_step(fs, ttf, t_h):
+    """(FS < 1, time to failure): ``ttf`` (h, MV until failure) takes ``t_h`` where a cell is
+    unstable for the first time."""
+    unstable = fs < 1.0
+    return unstable, cover(ttf, ifthen(unstable, t_h))
+
+
+@fused
+def front_depth(cumulative, dtheta, slope_deg):
+    """Vertical depth (m) of a Green–Ampt front: Z_w = F / (dtheta cos(slope))."""
+    return cumulative / (dtheta * cos(directional(slope_deg)))
+
+
 # ----------------------------------------------------------------------------- the model
 
 
@@ -442,7 +457,7 @@ class Initiation(DynamicModel, MonteCarloModel):
                 p["gamma_s"], self.infil, self.bounds, self.t, iz=self.iz, nz=self.nz,
                 gamma_w=self.gamma_w, finite=self.finite,
             )
-        zw = self.F / (self.dtheta * cos(directional(self.slope_deg)))  # front, vertical m
+        zw = front_depth(self.F, self.dtheta, self.slope_deg)
         return greenampt_fs(
             self.slope_deg, self.soil, zw, self.psi0, p["cohesion"], p["phi"], p["gamma_s"],
             gamma_w=self.gamma_w, strength=self.strength, phi_b=p.get("phi_b"), se0=self.se0,
@@ -471,8 +486,7 @@ class Initiation(DynamicModel, MonteCarloModel):
             self._advance_front(self.t, t1)
         self.t = t1
         fs, zfs, psi = self._fs_now()
-        unstable = fs < 1.0
-        self.ttf = cover(self.ttf, ifthen(unstable, self.t / 3600.0))
+        unstable, self.ttf = failure_step(fs, self.ttf, self.t / 3600.0)
         self._report(fs, "fs")
         self._report(zfs, "zfs")
         self._report(psi, "psi")
