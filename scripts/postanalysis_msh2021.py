@@ -32,11 +32,12 @@ from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
+from maplang import Field, readmap, report
+from maplang.atomic import atomic_write_json
+from maplang.framework.runner import RunOptions, run_model
 
-from maplang import Field, readmap, report  # noqa: E402
-from maplang.analysis.postanalysis import analyse_case  # noqa: E402
+REPO = Path(__file__).resolve().parents[1]
+MODEL = REPO / "models" / "postanalysis.py"
 
 DATA = REPO.parent / "shared" / "data" / "msh2021"
 
@@ -48,6 +49,13 @@ def make_zones(out: Path) -> Path:
     pre.grid.check_same(poly.grid, "pre_runout_DEM.asc and landslide_polygon.asc")
     z = np.where(~poly.mask, 1, 2).astype(np.int32)
     return report(Field.from_numpy(z, like=pre, mask=pre.mask), out / "zones.tif")
+
+
+def analyse_case(out: Path, **inputs) -> dict:
+    """Run models/postanalysis.py into ``out`` with ``inputs`` as parameters; its scores."""
+    sets = [f"{k}={v}" for k, v in inputs.items() if v is not None]
+    run_model(MODEL, RunOptions(out=str(out), set=sets, quiet=True))
+    return json.loads((out / "scores.json").read_text())
 
 
 def main(argv=None) -> int:
@@ -102,7 +110,7 @@ def main(argv=None) -> int:
             **extra,
             **common,
         )
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
+    atomic_write_json(out / "summary.json", summary)
     _print(summary)
     return 0
 

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from conftest import shared_path
 
-from maplang import Field, Grid, GridMismatchError, readmap, report
-from maplang.analysis.postanalysis import analyse_case, parse_vertices
+from maplang import Field, Grid, GridMismatchError, StaticFramework, readmap, report
+from maplang.analysis.postanalysis import parse_vertices
 
 CELL = 10.0
 REPO = Path(__file__).resolve().parents[1]
@@ -151,6 +151,15 @@ def test_thalweg_path_with_ldd_file(case):
     )
     # travel angle on the 0.3 m/m plane: atan(0.3)
     assert p["observed"]["travel_angle_deg"] == pytest.approx(math.degrees(math.atan(0.3)))
+
+
+def analyse_case(out, **inputs) -> dict:
+    """Run models/postanalysis.py with ``inputs`` as parameters; its scores."""
+    model = _load_model()()
+    for k, v in inputs.items():
+        setattr(model, k, str(v) if isinstance(v, Path) else v)
+    StaticFramework(model, out=out, quiet=True).run()
+    return model.scores
 
 
 def _load_model():
