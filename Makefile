@@ -7,12 +7,12 @@ OUT ?= out/demo
 export NUMBA_THREADING_LAYER ?= omp
 export OMP_WAIT_POLICY ?= passive
 
-.PHONY: demo test lint bench venv clean
+.PHONY: demo test lint docs bench venv clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[test,dask,vector]'
+	$(PY) -m pip install -q -e '.[test,dask,vector,docs]'
 	touch $(STAMP)
 
 venv: $(STAMP)
@@ -27,6 +27,10 @@ test: $(STAMP)
 
 lint: $(STAMP)
 	$(PY) -m ruff check maplang models scripts tests
+
+# API reference (Sphinx + numpydoc) in out/docs/html; any warning fails the build
+docs: $(STAMP)
+	$(PY) -m sphinx -E -W --keep-going -q -b html docs/api out/docs/html
 
 bench: $(STAMP)
 	$(PY) scripts/bench_operators.py

@@ -5,7 +5,7 @@ of grains released at x = ``x_wall`` (the back wall) onto a horizontal bed at z 
 flowing towards +x; y may be periodic (quasi-2-D slab). Quantities and the rules used:
 
 * mass m = (4/3) pi R^3 rho (or the dump's ``mass`` column); moment of inertia I = (2/5) m R^2.
-* translational kinetic energy  E_t = 1/2 sum m |v|^2;  rotational  E_r = 1/2 sum I |omega|^2.
+* translational kinetic energy  ``E_t = 1/2 sum m |v|^2``;  rotational  ``E_r = 1/2 sum I |omega|^2``.
 * potential energy  E_p = sum m g (z - z_floor)  (the thesis's E_p = sum m g H_i).
 * dissipated energy  E_d = E_0 - E_p - E_t - E_r, with E_0 the total at the first snapshot
   (thesis: E_diss = E_0 - E_p - E_k). Energies are summed over the mobile grains (column and
@@ -29,7 +29,7 @@ flowing towards +x; y may be periodic (quasi-2-D slab). Quantities and the rules
   are ignored (Zenit 2005: the edge is where the flowing grains are still in contact).
 * final height H_f: the largest surface height over the continuous deposit, final snapshot.
 * normalised time T = t / sqrt(H_i / g), normalised mean speed V / sqrt(g H_i) with V the
-  mean |v| of the column grains.
+  mean ``|v|`` of the column grains.
 * entrained bed grains: bed grains displaced by more than one mean diameter from their
   first-snapshot position (minimum image across periodic directions).
 * rest: t_rest is the first time after the kinetic-energy peak from which the total kinetic
@@ -99,13 +99,13 @@ def grain_mass(radius, density: float) -> np.ndarray:
 
 
 def kinetic_energy_translational(mass, velocity) -> float:
-    """1/2 sum m |v|^2 (J). mass (N,), velocity (N, 3) in m/s."""
+    """``1/2 sum m |v|^2`` (J). mass (N,), velocity (N, 3) in m/s."""
     v = np.asarray(velocity, dtype=np.float64)
     return float(0.5 * np.sum(np.asarray(mass) * np.einsum("ij,ij->i", v, v)))
 
 
 def kinetic_energy_rotational(mass, radius, omega) -> float:
-    """1/2 sum I |omega|^2 with I = (2/5) m R^2 for solid spheres (J). omega in rad/s."""
+    """``1/2 sum I |omega|^2`` with I = (2/5) m R^2 for solid spheres (J). omega in rad/s."""
     w = np.asarray(omega, dtype=np.float64)
     inertia = 0.4 * np.asarray(mass) * np.asarray(radius) ** 2
     return float(0.5 * np.sum(inertia * np.einsum("ij,ij->i", w, w)))
@@ -124,7 +124,7 @@ def coordination_number(contacts) -> float:
 
 def contact_counts(positions, radius, box_lo, box_hi, periodic=(False, False, False),
                    skin: float = 0.0) -> np.ndarray:
-    """Number of grains touching each grain: |x_i - x_j| <= R_i + R_j + skin.
+    """Number of grains touching each grain: ``|x_i - x_j| <= R_i + R_j + skin``.
 
     Periodic directions use the minimum image (LIGGGHTS ``compute contact/atom``, which counts
     pairs closer than the sum of radii, plus an optional skin). Returns int64 counts.

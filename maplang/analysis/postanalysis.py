@@ -111,7 +111,7 @@ def affected(f: Field, threshold: float, domain: Field, name: str = "map") -> Fi
     f : Field
         Scalar DoD or thickness (m), or a boolean footprint.
     threshold : float
-        |change| (m) above which a cell is affected.
+        ``|change|`` (m) above which a cell is affected.
     domain : Field
         Boolean study domain; MV in ``f`` inside it counts as not affected.
     name : str

@@ -116,7 +116,7 @@ def derivative(model, output: str, parameter: str, h: float | None = None,
         A declared float parameter.
     h : float, optional
         The step, in the parameter's unit; default the design's standard deviation when the
-        parameter was sampled, else 1e-3 max(|p|, 1).
+        parameter was sampled, else ``1e-3 max(|p|, 1)``.
     at : dict, optional
         Parameter values of the base point (default the model's current values).
 
