@@ -5,7 +5,8 @@ of grains released at x = ``x_wall`` (the back wall) onto a horizontal bed at z 
 flowing towards +x; y may be periodic (quasi-2-D slab). Quantities and the rules used:
 
 * mass m = (4/3) pi R^3 rho (or the dump's ``mass`` column); moment of inertia I = (2/5) m R^2.
-* translational kinetic energy  ``E_t = 1/2 sum m |v|^2``;  rotational  ``E_r = 1/2 sum I |omega|^2``.
+* translational kinetic energy ``E_t = 1/2 sum m |v|^2``; rotational
+  ``E_r = 1/2 sum I |omega|^2``.
 * potential energy  E_p = sum m g (z - z_floor)  (the thesis's E_p = sum m g H_i).
 * dissipated energy  E_d = E_0 - E_p - E_t - E_r, with E_0 the total at the first snapshot
   (thesis: E_diss = E_0 - E_p - E_k). Energies are summed over the mobile grains (column and

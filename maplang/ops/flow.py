@@ -646,6 +646,28 @@ def lddcreate(
     * The core is the 8-connected set of catchment cells below the level reached from the pit
       (PCRaster walks the ldd upstream); the catchment area in the precipitation criterion is
       that of the catchment when it reaches the saddle.
+
+    Parameters
+    ----------
+    dem : Field
+        Scalar elevations.
+    outflowdepth, corevolume, corearea, catchmentprecipitation : float or Field
+        Pit-removal thresholds (see above); default 1e31 (remove every pit).
+
+    Returns
+    -------
+    Field
+        Ldd.
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid, lddcreate
+        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))
+        >>> dem = Field.from_numpy(np.array([[3.0, 2, 1], [3, 2, 1], [3, 2, 1]]), like=g)
+        >>> ldd = lddcreate(dem)  # every row drains east (6) to a pit (5) on the east edge
+        >>> ldd.values[0]
+        array([6, 6, 5], dtype=uint8)
     """
     dem = _field(dem, "lddcreate", "elevation (dem)", (S,))
     grid = dem.grid
@@ -784,6 +806,26 @@ def lddcheck(ldd) -> Field:
     error names the first offending cell (0-based row/col), its code and the reason (flow off
     the map, into an MV cell, or a cycle and its length). maplang helper: PCRaster repairs such
     ldds with ``lddrepair`` instead, which maplang does not provide.
+
+    Parameters
+    ----------
+    ldd : Field
+        Ldd.
+
+    Returns
+    -------
+    Field
+        ``ldd`` itself.
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid, lddcreate
+        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))
+        >>> dem = Field.from_numpy(np.array([[3.0, 2, 1], [3, 2, 1], [3, 2, 1]]), like=g)
+        >>> ldd = lddcreate(dem)  # every row drains east (6) to a pit (5) on the east edge
+        >>> lddcheck(ldd) is ldd
+        True
     """
     f = _ldd_arg(ldd, "lddcheck")
     _sound_order(f, "lddcheck")
@@ -819,6 +861,28 @@ def accuflux(ldd, material) -> Field:
     runoff, or cells when material is 1). ldd: ldd Field, must be sound (see ``lddcheck``);
     material: scalar Field or number, >= 0 as PCRaster requires. MV on ldd or material gives
     MV, and MV material also makes every cell downstream of it MV.
+
+    Parameters
+    ----------
+    ldd : Field
+        Sound ldd.
+    material : Field or float
+        Scalar, >= 0.
+
+    Returns
+    -------
+    Field
+        Scalar, units of ``material``.
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid, lddcreate
+        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))
+        >>> dem = Field.from_numpy(np.array([[3.0, 2, 1], [3, 2, 1], [3, 2, 1]]), like=g)
+        >>> ldd = lddcreate(dem)  # every row drains east (6) to a pit (5) on the east edge
+        >>> accuflux(ldd, 1.0).values[0]  # cells upstream, the cell included
+        array([1., 2., 3.])
     """
     lddf = _ldd_arg(ldd, "accuflux")
     m = np.ascontiguousarray(_scalar_arg(material, "accuflux", "material", lddf.grid))
@@ -868,6 +932,28 @@ def upstream(ldd, material) -> Field:
     ldd: ldd Field; material: scalar Field or number. Result: scalar, 0 where nothing drains
     in; MV where ldd or material is MV, or where a cell draining in has MV material. The ldd
     need not be sound: a cell pointing off the map simply drains into no cell.
+
+    Parameters
+    ----------
+    ldd : Field
+        Ldd.
+    material : Field or float
+        Scalar.
+
+    Returns
+    -------
+    Field
+        Scalar.
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid, lddcreate
+        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))
+        >>> dem = Field.from_numpy(np.array([[3.0, 2, 1], [3, 2, 1], [3, 2, 1]]), like=g)
+        >>> ldd = lddcreate(dem)  # every row drains east (6) to a pit (5) on the east edge
+        >>> upstream(ldd, 1.0).values[0]
+        array([0., 1., 1.])
     """
     lddf = _ldd_arg(ldd, "upstream")
     m = _scalar_arg(material, "upstream", "material", lddf.grid)
@@ -903,6 +989,28 @@ def downstream(ldd, expr) -> Field:
     ldd: ldd Field; expr: Field of any scale on the same grid. Result: the scale of expr; MV
     where ldd or expr is MV, where the downstream cell is MV on either, or where the ldd points
     off the map.
+
+    Parameters
+    ----------
+    ldd : Field
+        Ldd.
+    expr : Field
+        Any value scale.
+
+    Returns
+    -------
+    Field
+        The scale of ``expr``.
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid, lddcreate
+        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))
+        >>> dem = Field.from_numpy(np.array([[3.0, 2, 1], [3, 2, 1], [3, 2, 1]]), like=g)
+        >>> ldd = lddcreate(dem)  # every row drains east (6) to a pit (5) on the east edge
+        >>> downstream(ldd, dem).values[0]
+        array([2., 1., 1.])
     """
     lddf = _ldd_arg(ldd, "downstream")
     if not isinstance(expr, Field):

@@ -477,6 +477,25 @@ def slope(dem: Field) -> Field:
     ``gdaldem slope``, which leaves the edge ring and cells next to nodata as nodata (or,
     with ``-compute_edges``, extrapolates linearly off the map).
     Needs square cells on a north-up grid in a projected CRS.
+
+    Parameters
+    ----------
+    dem : Field
+        Scalar elevations (map units).
+
+    Returns
+    -------
+    Field
+        Scalar rise/run (dimensionless).
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+        >>> dem = Field.from_numpy(np.array([[3.0, 2, 1], [3, 2, 1], [3, 2, 1]]), like=g)
+        >>> slope(dem).values[1, 1]  # 1 m drop per 10 m eastwards
+        np.float64(0.1)
     """
     _field(dem, "slope", "dem", (S,))
     h = _derivative_cellsize(dem.grid, "slope")
@@ -498,6 +517,25 @@ def aspect(dem: Field) -> Field:
 
     so a surface falling towards the east has aspect 90, towards the south 180. MV on
     ``dem`` gives MV. Needs square cells on a north-up grid in a projected CRS.
+
+    Parameters
+    ----------
+    dem : Field
+        Scalar elevations (map units).
+
+    Returns
+    -------
+    Field
+        Directional, degrees clockwise from north; -1 on flats.
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+        >>> dem = Field.from_numpy(np.array([[3.0, 2, 1], [3, 2, 1], [3, 2, 1]]), like=g)
+        >>> float(aspect(dem).values[1, 1])  # the surface falls towards the east
+        90.0
     """
     _field(dem, "aspect", "dem", (S,))
     _derivative_cellsize(dem.grid, "aspect")
@@ -515,6 +553,25 @@ def gradx(expression: Field) -> Field:
     defined; a one-sided difference ``(z[c+1] - z) / h`` or ``(z - z[c-1]) / h`` where only
     one is (MV or off the map); 0 where neither is. MV on ``expression`` gives MV.
     Units: expression units per map unit. Needs square cells on a north-up projected grid.
+
+    Parameters
+    ----------
+    expression : Field
+        Scalar.
+
+    Returns
+    -------
+    Field
+        Scalar, expression units per map unit.
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+        >>> dem = Field.from_numpy(np.array([[3.0, 2, 1], [3, 2, 1], [3, 2, 1]]), like=g)
+        >>> gradx(dem).values[0]
+        array([-0.1, -0.1, -0.1])
     """
     _field(expression, "gradx", "expression", (S,))
     h = _derivative_cellsize(expression.grid, "gradx")
@@ -533,6 +590,25 @@ def grady(expression: Field) -> Field:
     are defined; one-sided ``(z[north] - z) / h`` or ``(z - z[south]) / h`` where only one
     is; 0 where neither is. MV gives MV. A surface rising northward has ``grady > 0``.
     Needs square cells on a north-up projected grid.
+
+    Parameters
+    ----------
+    expression : Field
+        Scalar.
+
+    Returns
+    -------
+    Field
+        Scalar, expression units per map unit (positive rising northwards).
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+        >>> dem = Field.from_numpy(np.array([[3.0, 2, 1], [3, 2, 1], [3, 2, 1]]), like=g)
+        >>> grady(dem).values[0]
+        array([0., 0., 0.])
     """
     _field(expression, "grady", "expression", (S,))
     h = _derivative_cellsize(expression.grid, "grady")
@@ -553,6 +629,25 @@ def laplacian(expression: Field) -> Field:
     Scale: for a smooth field this is ``7 * (d2z/dx2 + d2z/dy2)`` (the weights are not
     normalised in PCRaster); divide by 7 for the Laplacian proper. We keep PCRaster's value.
     Needs square cells on a north-up projected grid.
+
+    Parameters
+    ----------
+    expression : Field
+        Scalar.
+
+    Returns
+    -------
+    Field
+        Scalar, expression units per map unit squared (PCRaster's weights).
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+        >>> dem = Field.from_numpy(np.array([[3.0, 2, 1], [3, 2, 1], [3, 2, 1]]), like=g)
+        >>> laplacian(dem).values[1, 1]  # a plane has none
+        np.float64(0.0)
     """
     _field(expression, "laplacian", "expression", (S,))
     h = _derivative_cellsize(expression.grid, "laplacian")
@@ -583,6 +678,29 @@ def hillshade(dem: Field, azimuth=315.0, altitude=45.0, zfactor=1.0) -> Field:
     interpolator as in :func:`slope`. gdaldem differs there: without ``-compute_edges`` it
     writes nodata on the outer ring and next to nodata; with it, it extrapolates linearly
     off the map and replaces nodata neighbours by the centre value.
+
+    Parameters
+    ----------
+    dem : Field
+        Scalar elevations.
+    azimuth, altitude : float
+        Light direction and elevation, degrees.
+    zfactor : float
+        Vertical exaggeration.
+
+    Returns
+    -------
+    Field
+        Scalar brightness 1..255.
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+        >>> dem = Field.from_numpy(np.array([[3.0, 2, 1], [3, 2, 1], [3, 2, 1]]), like=g)
+        >>> bool(1 <= hillshade(dem).values.min() and hillshade(dem).values.max() <= 255)
+        True
     """
     _field(dem, "hillshade", "dem", (S,))
     h = _derivative_cellsize(dem.grid, "hillshade")
@@ -664,6 +782,27 @@ def windowaverage(expression: Field, windowlength) -> Field:
 
     ``sum(fraction(i) * x(i)) / sum(fraction(i))`` over the defined cells in the window, so
     at the map edge and around MV the average is renormalised over the cells present.
+
+    Parameters
+    ----------
+    expression : Field
+        Scalar.
+    windowlength : float
+        Side of the square window in map units (e.g. 30.0 for 3x3 cells of 10 m).
+
+    Returns
+    -------
+    Field
+        Scalar.
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+        >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+        >>> windowaverage(x, 30.0).values[1, 1]  # the 8 defined neighbours
+        np.float64(5.0)
     """
     return _window_sum(expression, windowlength, "windowaverage", True)
 
@@ -674,6 +813,27 @@ def windowtotal(expression: Field, windowlength) -> Field:
     ``sum(fraction(i) * x(i))`` over the defined cells in the window; cells off the map and
     MV cells add nothing (no renormalisation: ``windowtotal`` of ones is the in-map,
     defined window area in cells).
+
+    Parameters
+    ----------
+    expression : Field
+        Scalar.
+    windowlength : float
+        Side of the square window in map units.
+
+    Returns
+    -------
+    Field
+        Scalar.
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+        >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+        >>> windowtotal(x, 30.0).values[0, 0]  # 1 + 2 + 4 (the centre is MV)
+        np.float64(7.0)
     """
     return _window_sum(expression, windowlength, "windowtotal", False)
 
@@ -683,6 +843,27 @@ def windowmaximum(expression: Field, windowlength) -> Field:
 
     expression: ordinal or scalar; the result has its scale. Every cell entirely or partly
     inside the window counts (no weights).
+
+    Parameters
+    ----------
+    expression : Field
+        Ordinal or scalar.
+    windowlength : float
+        Side of the square window in map units.
+
+    Returns
+    -------
+    Field
+        The scale of ``expression``.
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+        >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+        >>> windowmaximum(x, 30.0).values[0]
+        array([4., 6., 6.])
     """
     return _window_extreme(expression, windowlength, "windowmaximum", True)
 
@@ -692,6 +873,27 @@ def windowminimum(expression: Field, windowlength) -> Field:
 
     expression: ordinal or scalar; the result has its scale. Every cell entirely or partly
     inside the window counts (no weights).
+
+    Parameters
+    ----------
+    expression : Field
+        Ordinal or scalar.
+    windowlength : float
+        Side of the square window in map units.
+
+    Returns
+    -------
+    Field
+        The scale of ``expression``.
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+        >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+        >>> windowminimum(x, 30.0).values[2]
+        array([4., 4., 6.])
     """
     return _window_extreme(expression, windowlength, "windowminimum", False)
 
@@ -730,6 +932,29 @@ def shift(expression: Field, northing, westing) -> Field:
     westing moves them left; negative values move south/east. northing and westing are
     numbers rounded down to whole cells (PCRaster). Cells shifted in from off the map are
     MV. Any value scale; the result keeps it.
+
+    Parameters
+    ----------
+    expression : Field
+        Any value scale.
+    northing, westing : int or float
+        Cells to move north and west (rounded down).
+
+    Returns
+    -------
+    Field
+        The scale of ``expression``.
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+        >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+        >>> shift(x, 1, 0).values  # one row north: the south row is new (MV)
+        array([[ 4., nan,  6.],
+               [ 7.,  8.,  9.],
+               [nan, nan, nan]])
     """
     return _shift(expression, northing, westing, "shift", False)
 
@@ -739,5 +964,26 @@ def shift0(expression: Field, northing, westing) -> Field:
     ``expression`` become 0 too (PCRaster's ``shift0``).
 
     Deliberate difference: an ldd Field raises ValueScaleError (0 is not an ldd code).
+
+    Parameters
+    ----------
+    expression : Field
+        Any value scale but ldd.
+    northing, westing : int or float
+        Cells to move north and west (rounded down).
+
+    Returns
+    -------
+    Field
+        The scale of ``expression``; 0 where a cell comes from off the map or from MV.
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+        >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+        >>> shift0(x, 0, 1).values[1]  # one column west
+        array([0., 6., 0.])
     """
     return _shift(expression, northing, westing, "shift0", True)

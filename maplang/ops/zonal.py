@@ -150,6 +150,25 @@ def maptotal(expr) -> float:
 
     Result: a Python float (PCRaster's non-spatial), e.g. total volume = ``maptotal(h) *
     cellarea``. A sum that overflows to ±inf is returned as ``nan`` (MV).
+
+    Parameters
+    ----------
+    expr : Field
+        Scalar.
+
+    Returns
+    -------
+    float
+        ``nan`` when every cell is MV.
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+        >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+        >>> maptotal(x)
+        40.0
     """
     f = _field(expr, "maptotal", "expression", (S,))
     if isinstance(f._data, Node):  # tracing @fused: per-row partial sums in the kernel
@@ -162,6 +181,24 @@ def mapaverage(expr) -> float:
     """Mean of the non-MV cells of a scalar Field (PCRaster ``mapaverage``); ``nan`` if all MV.
 
     Equation: sum(x) / count(x) over the non-MV cells.
+
+    Parameters
+    ----------
+    expr : Field
+        Scalar.
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+        >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+        >>> mapaverage(x)
+        5.0
     """
     f = _field(expr, "mapaverage", "expression", (S,))
     if isinstance(f._data, Node):
@@ -185,6 +222,24 @@ def mapmaximum(expr):
     """Largest non-MV value of an ordinal or scalar Field (PCRaster ``mapmaximum``).
 
     Returns a float for scalar, an int for ordinal, ``nan`` when every cell is MV.
+
+    Parameters
+    ----------
+    expr : Field
+        Ordinal or scalar.
+
+    Returns
+    -------
+    float or int
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+        >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+        >>> mapmaximum(x)
+        9.0
     """
     return _extreme(expr, "mapmaximum", True)
 
@@ -193,12 +248,49 @@ def mapminimum(expr):
     """Smallest non-MV value of an ordinal or scalar Field (PCRaster ``mapminimum``).
 
     Returns a float for scalar, an int for ordinal, ``nan`` when every cell is MV.
+
+    Parameters
+    ----------
+    expr : Field
+        Ordinal or scalar.
+
+    Returns
+    -------
+    float or int
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+        >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+        >>> mapminimum(x)
+        1.0
     """
     return _extreme(expr, "mapminimum", False)
 
 
 def mapnrcells(expr) -> int:
-    """Number of non-MV cells of a Field of any scale (maplang helper; PCRaster has none)."""
+    """Number of non-MV cells of a Field of any scale (maplang helper; PCRaster has none).
+
+    Parameters
+    ----------
+    expr : Field
+        Any value scale.
+
+    Returns
+    -------
+    int
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+        >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+        >>> mapnrcells(x)
+        8
+    """
     f = _field(expr, "mapnrcells", "expression", tuple(ValueScale))
     if isinstance(f._data, Node):
         return symcall(_count_of, reduce_node("count", f._data), pytype=int)
@@ -209,6 +301,25 @@ def maparea(expr) -> float:
     """Total area of the non-MV cells, in map units squared (PCRaster ``maparea``, --unittrue).
 
     Equation: count(non-MV cells) * cell width * cell height.
+
+    Parameters
+    ----------
+    expr : Field
+        Any value scale.
+
+    Returns
+    -------
+    float
+        Map units squared.
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+        >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+        >>> maparea(x)  # 8 cells of 100 m2
+        800.0
     """
     f = _field(expr, "maparea", "expression", tuple(ValueScale))
     if isinstance(f._data, Node):
@@ -225,6 +336,29 @@ def cellvalue(expr, row, col=None):
     0-based ``(r, c)`` from ``grid.index(x, y)`` is ``cellvalue(field, r + 1, c + 1)``.)
     ``value`` is a float (scalar, directional), int (nominal, ordinal, ldd) or bool (boolean);
     for an MV cell the result is ``(None, False)``.
+
+    Parameters
+    ----------
+    expr : Field
+        Any value scale.
+    row, col : int
+        1-based row and column, or ``row`` alone as a 1-based linear index.
+
+    Returns
+    -------
+    (value, valid)
+        ``(None, False)`` for an MV cell.
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+        >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+        >>> cellvalue(x, 1, 2)
+        (2.0, True)
+        >>> cellvalue(x, 5)
+        (None, False)
     """
     if not isinstance(expr, Field):
         raise TypeError(f"cellvalue: expression must be a Field, got {type(expr).__name__}")
@@ -397,6 +531,28 @@ def areatotal(expr, zones) -> Field:
 
     expr: scalar Field; zones: boolean, nominal or ordinal Field on the same grid. Result:
     scalar; MV where the zone is MV or the zone has no non-MV expr cell.
+
+    Parameters
+    ----------
+    expr : Field
+        Scalar.
+    zones : Field
+        Boolean, nominal or ordinal classes on the same grid.
+
+    Returns
+    -------
+    Field
+        Scalar.
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+        >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+        >>> zones = Field.from_numpy(np.array([[1, 1, 2], [1, 2, 2], [3, 3, 3]]), like=g)
+        >>> areatotal(x, zones).values[0]  # zone 1: 1 + 2 + 4; zone 2: 3 + 6
+        array([7., 7., 9.])
     """
     return _zonal_sum(expr, zones, "areatotal", average=False)
 
@@ -406,6 +562,28 @@ def areaaverage(expr, zones) -> Field:
 
     expr: scalar Field; zones: boolean, nominal or ordinal Field. Result: scalar, MV where the
     zone is MV or has no non-MV expr cell.
+
+    Parameters
+    ----------
+    expr : Field
+        Scalar.
+    zones : Field
+        Boolean, nominal or ordinal classes on the same grid.
+
+    Returns
+    -------
+    Field
+        Scalar.
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+        >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+        >>> zones = Field.from_numpy(np.array([[1, 1, 2], [1, 2, 2], [3, 3, 3]]), like=g)
+        >>> areaaverage(x, zones).values[2]
+        array([8., 8., 8.])
     """
     return _zonal_sum(expr, zones, "areaaverage", average=True)
 
@@ -415,6 +593,28 @@ def areamaximum(expr, zones) -> Field:
 
     expr: ordinal or scalar Field; zones: boolean, nominal or ordinal Field. Result: the scale
     of expr; MV where the zone is MV or has no non-MV expr cell.
+
+    Parameters
+    ----------
+    expr : Field
+        Ordinal or scalar.
+    zones : Field
+        Boolean, nominal or ordinal classes on the same grid.
+
+    Returns
+    -------
+    Field
+        The scale of ``expr``.
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+        >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+        >>> zones = Field.from_numpy(np.array([[1, 1, 2], [1, 2, 2], [3, 3, 3]]), like=g)
+        >>> areamaximum(x, zones).values[0]
+        array([4., 4., 6.])
     """
     return _zonal_extreme(expr, zones, "areamaximum", want_max=True)
 
@@ -424,5 +624,27 @@ def areaminimum(expr, zones) -> Field:
 
     expr: ordinal or scalar Field; zones: boolean, nominal or ordinal Field. Result: the scale
     of expr; MV where the zone is MV or has no non-MV expr cell.
+
+    Parameters
+    ----------
+    expr : Field
+        Ordinal or scalar.
+    zones : Field
+        Boolean, nominal or ordinal classes on the same grid.
+
+    Returns
+    -------
+    Field
+        The scale of ``expr``.
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+        >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+        >>> zones = Field.from_numpy(np.array([[1, 1, 2], [1, 2, 2], [3, 3, 3]]), like=g)
+        >>> areaminimum(x, zones).values[0]
+        array([1., 1., 3.])
     """
     return _zonal_extreme(expr, zones, "areaminimum", want_max=False)
