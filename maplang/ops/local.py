@@ -450,22 +450,106 @@ _rxor = _binop(_k_xor, "^", (B,), reflected=True)
 
 
 def pcrand(a, b) -> Field:
-    """Cellwise boolean AND (operator ``&``); MV if either operand is MV."""
+    """Cellwise boolean AND (operator ``&``); MV if either operand is MV.
+
+    Parameters
+    ----------
+    a, b : Field
+        Boolean (a Python bool adopts the Field's scale).
+
+    Returns
+    -------
+    Field
+        Boolean.
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+        >>> b = x > 0.0  # boolean: 0 false, 1 true, 255 MV
+        >>> pcrand(b, defined(x)).values
+        array([[  0,   1, 255]], dtype=uint8)
+    """
     return _apply(_k_and, "pcrand", (a, b), (B,))
 
 
 def pcror(a, b) -> Field:
-    """Cellwise boolean OR (operator ``|``); MV if either operand is MV."""
+    """Cellwise boolean OR (operator ``|``); MV if either operand is MV.
+
+    Parameters
+    ----------
+    a, b : Field
+        Boolean (a Python bool adopts the Field's scale).
+
+    Returns
+    -------
+    Field
+        Boolean.
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+        >>> b = x > 0.0  # boolean: 0 false, 1 true, 255 MV
+        >>> (b | ~defined(x)).values
+        array([[  0,   1, 255]], dtype=uint8)
+    """
     return _apply(_k_or, "pcror", (a, b), (B,))
 
 
 def pcrxor(a, b) -> Field:
-    """Cellwise boolean exclusive OR (operator ``^``); MV if either operand is MV."""
+    """Cellwise boolean exclusive OR (operator ``^``); MV if either operand is MV.
+
+    Parameters
+    ----------
+    a, b : Field
+        Boolean (a Python bool adopts the Field's scale).
+
+    Returns
+    -------
+    Field
+        Boolean.
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+        >>> b = x > 0.0  # boolean: 0 false, 1 true, 255 MV
+        >>> pcrxor(b, defined(x)).values
+        array([[  1,   0, 255]], dtype=uint8)
+    """
     return _apply(_k_xor, "pcrxor", (a, b), (B,))
 
 
 def pcrnot(a) -> Field:
-    """Cellwise boolean NOT (operator ``~``)."""
+    """Cellwise boolean NOT (operator ``~``).
+
+    Parameters
+    ----------
+    a : Field
+        Boolean.
+
+    Returns
+    -------
+    Field
+        Boolean.
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+        >>> b = x > 0.0  # boolean: 0 false, 1 true, 255 MV
+        >>> pcrnot(b).values
+        array([[  1,   0, 255]], dtype=uint8)
+    """
     return _apply(_k_not, "pcrnot", (a,), (B,))
 
 
@@ -487,19 +571,301 @@ def _unary(ufunc, name, doc, accepted=(S,), result=None):
     return op
 
 
-pcrabs = _unary(_k_abs, "abs", "Absolute value of a scalar Field.")
-sqrt = _unary(_k_sqrt, "sqrt", "Square root; MV where x < 0.")
-sqr = _unary(_k_sqr, "sqr", "Square, x*x.")
-exp = _unary(_k_exp, "exp", "e**x; MV on overflow.")
-ln = _unary(_k_ln, "ln", "Natural logarithm; MV where x <= 0.")
-log10 = _unary(_k_log10, "log10", "Base-10 logarithm; MV where x <= 0.")
-rounddown = _unary(_k_rounddown, "rounddown", "Largest whole number <= x (floor).")
-roundup = _unary(_k_roundup, "roundup", "Smallest whole number >= x (ceil).")
-roundoff = _unary(_k_roundoff, "roundoff", "Nearest whole number, halves away from zero.")
-_ATRIG = "of a scalar Field; directional result in degrees, [0, 360); MV outside the domain."
-asin = _unary(_k_asin, "asin", "Arc sine " + _ATRIG, (S,), D)
-acos = _unary(_k_acos, "acos", "Arc cosine " + _ATRIG, (S,), D)
-atan = _unary(_k_atan, "atan", "Arc tangent " + _ATRIG, (S,), D)
+pcrabs = _unary(
+    _k_abs,
+    "abs",
+    """Absolute value of a scalar Field.
+
+Parameters
+----------
+x : Field
+    Scalar.
+
+Returns
+-------
+Field
+    Scalar.
+
+Examples
+--------
+>>> import numpy as np
+>>> from maplang import Field, Grid
+>>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=Grid.from_origin(0, 10, 10, (1, 3)))
+>>> pcrabs(x).values
+array([[ 1.,  4., nan]])
+""",
+)
+sqrt = _unary(
+    _k_sqrt,
+    "sqrt",
+    """Square root; MV where x < 0.
+
+Parameters
+----------
+x : Field
+    Scalar.
+
+Returns
+-------
+Field
+    Scalar.
+
+Examples
+--------
+>>> import numpy as np
+>>> from maplang import Field, Grid
+>>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=Grid.from_origin(0, 10, 10, (1, 3)))
+>>> sqrt(x).values
+array([[nan,  2., nan]])
+""",
+)
+sqr = _unary(
+    _k_sqr,
+    "sqr",
+    """Square, x*x.
+
+Parameters
+----------
+x : Field
+    Scalar.
+
+Returns
+-------
+Field
+    Scalar.
+
+Examples
+--------
+>>> import numpy as np
+>>> from maplang import Field, Grid
+>>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=Grid.from_origin(0, 10, 10, (1, 3)))
+>>> sqr(x).values
+array([[ 1., 16., nan]])
+""",
+)
+exp = _unary(
+    _k_exp,
+    "exp",
+    """e**x; MV on overflow.
+
+Parameters
+----------
+x : Field
+    Scalar.
+
+Returns
+-------
+Field
+    Scalar.
+
+Examples
+--------
+>>> import numpy as np
+>>> from maplang import Field, Grid
+>>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=Grid.from_origin(0, 10, 10, (1, 3)))
+>>> exp(x * 0.0).values
+array([[ 1.,  1., nan]])
+""",
+)
+ln = _unary(
+    _k_ln,
+    "ln",
+    """Natural logarithm; MV where x <= 0.
+
+Parameters
+----------
+x : Field
+    Scalar.
+
+Returns
+-------
+Field
+    Scalar.
+
+Examples
+--------
+>>> import numpy as np
+>>> from maplang import Field, Grid
+>>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=Grid.from_origin(0, 10, 10, (1, 3)))
+>>> ln(x).values
+array([[       nan, 1.38629436,        nan]])
+""",
+)
+log10 = _unary(
+    _k_log10,
+    "log10",
+    """Base-10 logarithm; MV where x <= 0.
+
+Parameters
+----------
+x : Field
+    Scalar.
+
+Returns
+-------
+Field
+    Scalar.
+
+Examples
+--------
+>>> import numpy as np
+>>> from maplang import Field, Grid
+>>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=Grid.from_origin(0, 10, 10, (1, 3)))
+>>> log10(x * 25.0).values
+array([[nan,  2., nan]])
+""",
+)
+rounddown = _unary(
+    _k_rounddown,
+    "rounddown",
+    """Largest whole number <= x (floor).
+
+Parameters
+----------
+x : Field
+    Scalar.
+
+Returns
+-------
+Field
+    Scalar.
+
+Examples
+--------
+>>> import numpy as np
+>>> from maplang import Field, Grid
+>>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=Grid.from_origin(0, 10, 10, (1, 3)))
+>>> rounddown(x * 0.5 - 0.2).values
+array([[-1.,  1., nan]])
+""",
+)
+roundup = _unary(
+    _k_roundup,
+    "roundup",
+    """Smallest whole number >= x (ceil).
+
+Parameters
+----------
+x : Field
+    Scalar.
+
+Returns
+-------
+Field
+    Scalar.
+
+Examples
+--------
+>>> import numpy as np
+>>> from maplang import Field, Grid
+>>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=Grid.from_origin(0, 10, 10, (1, 3)))
+>>> roundup(x * 0.5 - 0.2).values
+array([[-0.,  2., nan]])
+""",
+)
+roundoff = _unary(
+    _k_roundoff,
+    "roundoff",
+    """Nearest whole number, halves away from zero.
+
+Parameters
+----------
+x : Field
+    Scalar.
+
+Returns
+-------
+Field
+    Scalar.
+
+Examples
+--------
+>>> import numpy as np
+>>> from maplang import Field, Grid
+>>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=Grid.from_origin(0, 10, 10, (1, 3)))
+>>> roundoff(x * 0.5 + 0.5).values
+array([[ 0.,  3., nan]])
+""",
+)
+_ATRIG = "of a scalar Field: directional degrees in [0, 360); MV off the domain."
+asin = _unary(
+    _k_asin,
+    "asin",
+    """Arc sine of a scalar Field: directional degrees in [0, 360); MV off the domain.
+
+Parameters
+----------
+x : Field
+    Scalar.
+
+Returns
+-------
+Field
+    Directional (degrees).
+
+Examples
+--------
+>>> import numpy as np
+>>> from maplang import Field, Grid
+>>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=Grid.from_origin(0, 10, 10, (1, 3)))
+>>> asin(x * 0.25).values
+array([[345.52248781,  90.        ,          nan]])
+""",
+    (S,),
+    D,
+)
+acos = _unary(
+    _k_acos,
+    "acos",
+    """Arc cosine of a scalar Field: directional degrees in [0, 360); MV off the domain.
+
+Parameters
+----------
+x : Field
+    Scalar.
+
+Returns
+-------
+Field
+    Directional (degrees).
+
+Examples
+--------
+>>> import numpy as np
+>>> from maplang import Field, Grid
+>>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=Grid.from_origin(0, 10, 10, (1, 3)))
+>>> acos(x * 0.25).values[0, 1]
+np.float64(0.0)
+""",
+    (S,),
+    D,
+)
+atan = _unary(
+    _k_atan,
+    "atan",
+    """Arc tangent of a scalar Field: directional degrees in [0, 360); MV off the domain.
+
+Parameters
+----------
+x : Field
+    Scalar.
+
+Returns
+-------
+Field
+    Directional (degrees).
+
+Examples
+--------
+>>> import numpy as np
+>>> from maplang import Field, Grid
+>>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=Grid.from_origin(0, 10, 10, (1, 3)))
+>>> atan(x * 0.25).values
+array([[345.96375653,  45.        ,          nan]])
+""",
+    (S,),
+    D,
+)
 
 
 def _trig(kernel, name, x):
@@ -511,22 +877,111 @@ def _trig(kernel, name, x):
 
 
 def sin(x):
-    """Sine of a directional Field in degrees (MV for -1, no direction); scalar result."""
+    """Sine of a directional Field in degrees (MV for -1, no direction); scalar result.
+
+    Parameters
+    ----------
+    x : Field or float
+        Directional Field, degrees (a number is read as degrees).
+
+    Returns
+    -------
+    Field or float
+        Scalar (a float for a number).
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+        >>> from maplang import directional
+        >>> d = directional(Field.from_numpy(np.array([[0.0, 90.0, 30.0]]), like=g))
+        >>> sin(d).values
+        array([[0. , 1. , 0.5]])
+        >>> sin(30.0)
+        0.49999999999999994
+    """
     return _trig(_k_sin, "sin", x)
 
 
 def cos(x):
-    """Cosine of a directional Field in degrees (MV for -1, no direction); scalar result."""
+    """Cosine of a directional Field in degrees (MV for -1, no direction); scalar result.
+
+    Parameters
+    ----------
+    x : Field or float
+        Directional Field, degrees (a number is read as degrees).
+
+    Returns
+    -------
+    Field or float
+        Scalar (a float for a number).
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+        >>> from maplang import directional
+        >>> d = directional(Field.from_numpy(np.array([[0.0, 90.0, 30.0]]), like=g))
+        >>> cos(d).values[0, 0]
+        np.float64(1.0)
+    """
     return _trig(_k_cos, "cos", x)
 
 
 def tan(x):
-    """Tangent of a directional Field in degrees; MV at 90/270 and for -1; scalar result."""
+    """Tangent of a directional Field in degrees; MV at 90/270 and for -1; scalar result.
+
+    Parameters
+    ----------
+    x : Field or float
+        Directional Field, degrees (a number is read as degrees).
+
+    Returns
+    -------
+    Field or float
+        Scalar (a float for a number).
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+        >>> from maplang import directional
+        >>> d = directional(Field.from_numpy(np.array([[0.0, 90.0, 30.0]]), like=g))
+        >>> tan(d).values  # MV at 90 degrees
+        array([[0.        ,        nan, 0.57735027]])
+    """
     return _trig(_k_tan, "tan", x)
 
 
 def abs(x):  # noqa: A001 - PCRaster's name; falls back to the builtin for non-Fields
-    """Absolute value of a scalar Field (PCRaster ``abs``); builtin ``abs`` otherwise."""
+    """Absolute value of a scalar Field (PCRaster ``abs``); builtin ``abs`` otherwise.
+
+    Parameters
+    ----------
+    x : Field or number
+        Scalar Field, or anything the builtin ``abs`` takes.
+
+    Returns
+    -------
+    Field or number
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+        >>> abs(x).values
+        array([[ 1.,  4., nan]])
+        >>> abs(-2)
+        2
+    """
     return pcrabs(x) if isinstance(x, Field) else builtins.abs(x)
 
 
@@ -544,6 +999,25 @@ def max(*args, **kwargs):  # noqa: A001 - PCRaster's name
     """Cellwise maximum of several ordinal/scalar Fields (MV where any is MV).
 
     With no Field among the arguments this is Python's builtin ``max``.
+
+    Parameters
+    ----------
+    *args : Field or number
+        Ordinal or scalar Fields (numbers adopt the Fields' scale); with no Field among them
+        the builtin ``max``.
+
+    Returns
+    -------
+    Field
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+        >>> max(x, 0.0).values
+        array([[ 0.,  4., nan]])
     """
     if kwargs or not any(isinstance(a, Field) for a in args):
         if not kwargs and any(isinstance(a, SymNumber) for a in args):
@@ -556,6 +1030,25 @@ def min(*args, **kwargs):  # noqa: A001 - PCRaster's name
     """Cellwise minimum of several ordinal/scalar Fields (MV where any is MV).
 
     With no Field among the arguments this is Python's builtin ``min``.
+
+    Parameters
+    ----------
+    *args : Field or number
+        Ordinal or scalar Fields (numbers adopt the Fields' scale); with no Field among them
+        the builtin ``min``.
+
+    Returns
+    -------
+    Field
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+        >>> min(x, 1.0).values
+        array([[-1.,  1., nan]])
     """
     if kwargs or not any(isinstance(a, Field) for a in args):
         if not kwargs and any(isinstance(a, SymNumber) for a in args):
@@ -576,7 +1069,30 @@ def _cond(condition, opname):
 
 
 def ifthenelse(condition, true_expr, false_expr) -> Field:
-    """``true_expr`` where condition is true, ``false_expr`` where false, MV where MV."""
+    """``true_expr`` where condition is true, ``false_expr`` where false, MV where MV.
+
+    Parameters
+    ----------
+    condition : Field
+        Boolean.
+    true_expr, false_expr : Field or number
+        Of one value scale (a number adopts the other's).
+
+    Returns
+    -------
+    Field
+        The scale of the expressions.
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+        >>> b = x > 0.0  # boolean: 0 false, 1 true, 255 MV
+        >>> ifthenelse(b, x, 0.0).values
+        array([[ 0.,  4., nan]])
+    """
     _cond(condition, "ifthenelse")
     grid, scale, (a, b) = _operands("ifthenelse", (true_expr, false_expr), ALL)
     condition.grid.check_same(grid, "ifthenelse condition and expressions")
@@ -587,7 +1103,29 @@ def ifthenelse(condition, true_expr, false_expr) -> Field:
 
 
 def ifthen(condition, expr) -> Field:
-    """``expr`` where condition is true; MV elsewhere (and where condition is MV)."""
+    """``expr`` where condition is true; MV elsewhere (and where condition is MV).
+
+    Parameters
+    ----------
+    condition : Field
+        Boolean.
+    expr : Field or number
+
+    Returns
+    -------
+    Field
+        The scale of ``expr`` (scalar for a float, nominal for an int).
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+        >>> b = x > 0.0  # boolean: 0 false, 1 true, 255 MV
+        >>> ifthen(b, x).values
+        array([[nan,  4., nan]])
+    """
     _cond(condition, "ifthen")
     if isinstance(expr, Field):
         condition.grid.check_same(expr.grid, "ifthen condition and expression")
@@ -604,7 +1142,27 @@ def ifthen(condition, expr) -> Field:
 
 
 def cover(expr, *alternatives) -> Field:
-    """First non-MV value of ``expr`` and then each alternative, cell by cell."""
+    """First non-MV value of ``expr`` and then each alternative, cell by cell.
+
+    Parameters
+    ----------
+    expr : Field
+    *alternatives : Field or number
+        Of the same value scale.
+
+    Returns
+    -------
+    Field
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+        >>> cover(x, 0.0).values
+        array([[-1.,  4.,  0.]])
+    """
     if not alternatives:
         raise TypeError("cover needs an expression and at least one alternative")
     grid, scale, data = _operands("cover", (expr, *alternatives), ALL)
@@ -617,7 +1175,27 @@ def cover(expr, *alternatives) -> Field:
 
 
 def defined(expr) -> Field:
-    """Boolean Field: 1 where ``expr`` has a value, 0 where it is MV (never MV itself)."""
+    """Boolean Field: 1 where ``expr`` has a value, 0 where it is MV (never MV itself).
+
+    Parameters
+    ----------
+    expr : Field
+        Any value scale.
+
+    Returns
+    -------
+    Field
+        Boolean, never MV.
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+        >>> defined(x).values
+        array([[1, 1, 0]], dtype=uint8)
+    """
     _operands("defined", (expr,), ALL)
     return Field(_call(_k_defined, expr._data), expr.grid, B)
 
@@ -630,31 +1208,152 @@ def _convert(x, target: ValueScale, kernel, name):
 
 
 def boolean(x) -> Field:
-    """Boolean Field: 1 where x != 0, 0 where x == 0, MV where MV."""
+    """Boolean Field: 1 where x != 0, 0 where x == 0, MV where MV.
+
+    Parameters
+    ----------
+    x : Field
+        Any value scale (or a number).
+
+    Returns
+    -------
+    Field
+        Boolean: true where x is non-zero.
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+        >>> boolean(x).values
+        array([[  1,   1, 255]], dtype=uint8)
+    """
     return _convert(x, B, _k_to_boolean, "boolean")
 
 
 def nominal(x) -> Field:
-    """Nominal Field; scalar values are truncated toward zero (PCRaster)."""
+    """Nominal Field; scalar values are truncated toward zero (PCRaster).
+
+    Parameters
+    ----------
+    x : Field
+        Any value scale (or a number).
+
+    Returns
+    -------
+    Field
+        Nominal (int32; scalars truncated toward zero).
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+        >>> nominal(x).values[0, :2]
+        array([-1,  4], dtype=int32)
+    """
     return _convert(x, N, _k_to_int, "nominal")
 
 
 def ordinal(x) -> Field:
-    """Ordinal Field; scalar values are truncated toward zero (PCRaster)."""
+    """Ordinal Field; scalar values are truncated toward zero (PCRaster).
+
+    Parameters
+    ----------
+    x : Field
+        Any value scale (or a number).
+
+    Returns
+    -------
+    Field
+        Ordinal (int32; scalars truncated toward zero).
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+        >>> ordinal(x * 1.5).values[0, :2]
+        array([-1,  6], dtype=int32)
+    """
     return _convert(x, O, _k_to_int, "ordinal")
 
 
 def scalar(x) -> Field:
-    """Scalar Field (float64); directional input gives its degrees, -1 stays -1."""
+    """Scalar Field (float64); directional input gives its degrees, -1 stays -1.
+
+    Parameters
+    ----------
+    x : Field
+        Any value scale (or a number).
+
+    Returns
+    -------
+    Field
+        Scalar (float64).
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+        >>> scalar(nominal(x)).values
+        array([[-1.,  4., nan]])
+    """
     return _convert(x, S, _k_to_float, "scalar")
 
 
 def directional(x) -> Field:
-    """Directional Field: values read as degrees, wrapped to [0, 360); -1 = no direction."""
+    """Directional Field: values read as degrees, wrapped to [0, 360); -1 = no direction.
+
+    Parameters
+    ----------
+    x : Field
+        Scalar (degrees) or another scale converted through scalar.
+
+    Returns
+    -------
+    Field
+        Directional, degrees in [0, 360); -1 no direction.
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+        >>> directional(Field.from_numpy(np.array([[370.0, -1.0, 45.0]]), like=g)).values
+        array([[10., -1., 45.]])
+    """
     f = scalar(x) if x.scale is not S and x.scale is not D else x
     return Field(_call(_k_to_directional, f._data), x.grid, D)
 
 
 def ldd(x) -> Field:
-    """Ldd Field: codes 1..9 kept, anything else MV (no repair; see lddcreate)."""
+    """Ldd Field: codes 1..9 kept, anything else MV (no repair; see lddcreate).
+
+    Parameters
+    ----------
+    x : Field
+        Any value scale (or a number).
+
+    Returns
+    -------
+    Field
+        Ldd; codes other than 1..9 become MV.
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+        >>> from maplang import nominal
+        >>> ldd(nominal(Field.from_numpy(np.array([[5, 10, 2]]), like=g))).values
+        array([[  5, 255,   2]], dtype=uint8)
+    """
     return _convert(x, L, _k_to_ldd, "ldd")
