@@ -196,8 +196,45 @@ def infinite_slope_fs(
 ) -> Field:
     """Infinite-slope factor of safety (TRIGRS form), see the module doc.
 
-    slope, phi, phi_b in degrees; depth Z (vertical, m); psi pressure head (m); cohesion (Pa);
-    gamma_s, gamma_w (N/m3); se effective saturation for ``strength="vanapalli"``.
+    ``FS = tan(phi)/tan(delta) + [c - psi gamma_w tan(phi)] / (gamma_s Z sin(delta) cos(delta))``
+    plus the unsaturated-strength term of ``strength`` where psi < 0; capped at 10.
+
+    Parameters
+    ----------
+    slope : Field or float
+        Slope angle delta, degrees.
+    depth : Field or float
+        Depth Z below the surface, m (vertical).
+    psi : Field or float
+        Pressure head at Z, m of water.
+    cohesion : Field or float
+        Effective cohesion c', Pa.
+    phi : Field or float
+        Friction angle phi', degrees.
+    gamma_s : Field or float
+        Soil unit weight, N/m3.
+    gamma_w : float
+        Water unit weight, N/m3.
+    strength : {"ignore", "phib", "vanapalli"}
+        Strength of suction (psi < 0).
+    phi_b : Field or float
+        Fredlund et al. (1978) angle, degrees (``"phib"``).
+    se : Field or float
+        Effective saturation (``"vanapalli"``).
+
+    Returns
+    -------
+    Field
+        Scalar FS (at least one argument must be a Field; it gives the grid).
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 2))
+        >>> slope_deg = Field.from_numpy(np.array([[35.0, 20.0]]), like=g)
+        >>> infinite_slope_fs(slope_deg, 2.0, 0.0, 3000.0, 30.0, 18000.0).values
+        array([[1.0019046 , 1.84554413]])
     """
     grid = _grid_of(slope, depth, psi, cohesion, phi, gamma_s)
     out = np.empty(grid.shape)
@@ -383,22 +420,62 @@ def iverson_fs(
 ):
     """Minimum factor of safety over depth with TRIGRS's Iverson (2000) pressure head.
 
-    slope, phi: degrees; zmax soil depth = depth of the impermeable base (m, vertical);
-    depthwt initial water-table depth (m); ks (m/s); d0 saturated diffusivity (m2/s);
-    cohesion (Pa); gamma_s, gamma_w (N/m3); ``rates``: sequence of infiltration-rate Fields or
-    numbers (m/s), ``rates[n]`` acting on ``[times[n], times[n+1])`` (``len(times) ==
-    len(rates) + 1``, seconds); ``t`` evaluation time (s); ``iz`` steady background
-    infiltration I_ZLT (m/s). FS is evaluated at Z = k zmax / nz, k = 0..nz (TRIGRS's nzs) and
-    the minimum is returned with its depth and pressure head (ties: the deepest, as TRIGRS).
-    ``finite=False`` uses the infinite-depth solution; ``nterms`` bounds the finite series.
-    ``series``: ``"auto"`` (default) sums the finite-depth response as TRIGRS's erfc image series
-    while ``t* = D1 tau / zmax^2 < 0.02`` and in its eigenfunction (Fourier) form above, where the
-    image series would need ~3.3 sqrt(t*) terms (hundreds for thin, permeable soils over hours,
-    more than ``nterms``: TRIGRS's image series is then truncated); ``"images"`` or
-    ``"fourier"`` force one form (both are the same exact solution).
+    FS is evaluated at Z = k zmax / nz, k = 0..nz (TRIGRS's nzs) and the minimum is returned
+    with its depth and pressure head (ties: the deepest, as TRIGRS).
 
-    Returns ``(fs_min, z_at_fs_min, psi_at_fs_min)`` Fields, plus ``(psi, fs)`` arrays of shape
-    ``(nz+1, rows, cols)`` when ``profile=True``.
+    Parameters
+    ----------
+    slope : Field
+        Slope angle, degrees.
+    zmax : Field or float
+        Soil depth = depth of the impermeable base, m (vertical).
+    depthwt : Field or float
+        Initial water-table depth, m.
+    ks : Field or float
+        Saturated hydraulic conductivity, m/s.
+    d0 : Field or float
+        Saturated diffusivity, m2/s.
+    cohesion, phi, gamma_s : Field or float
+        c' (Pa), phi' (degrees), soil unit weight (N/m3).
+    rates : sequence of Field or float
+        Infiltration rates, m/s; ``rates[n]`` acts on ``[times[n], times[n+1])``.
+    times : sequence of float
+        Period boundaries, s (``len(rates) + 1`` of them).
+    t : float
+        Evaluation time, s.
+    iz : Field or float
+        Steady background infiltration I_ZLT, m/s.
+    nz : int
+        Depth increments.
+    gamma_w : float
+        Water unit weight, N/m3.
+    finite : bool
+        Impermeable base at ``zmax`` (else infinite depth).
+    nterms : int
+        Bound on the terms of the finite-depth series.
+    profile : bool
+        Also return the (nz+1, rows, cols) arrays of psi and FS.
+    series : {"auto", "images", "fourier"}
+        Form of the finite-depth response: TRIGRS's erfc image series below ``t* = D1 tau /
+        zmax^2 = 0.02`` and the eigenfunction form above (``"auto"``), or one form forced
+        (both are the same exact solution).
+
+    Returns
+    -------
+    (Field, Field, Field)
+        ``fs_min``, its depth (m) and the pressure head there (m); plus ``(psi, fs)`` arrays
+        when ``profile=True``.
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 2))
+        >>> slope_deg = Field.from_numpy(np.array([[35.0, 20.0]]), like=g)
+        >>> fs, z, psi = iverson_fs(slope_deg, 2.0, 2.0, 1e-5, 1e-4, 3000.0, 30.0, 18000.0,
+        ...                         [1e-6], [0.0, 86400.0], 43200.0)
+        >>> fs.values, z.values
+        (array([[0.90527718, 1.74211817]]), array([[2., 2.]]))
     """
     grid = _grid_of(slope, zmax, depthwt, ks, d0, cohesion, phi, gamma_s, *list(rates))
     times = np.asarray(times, dtype=np.float64)
@@ -506,10 +583,40 @@ def _ga_front_kernel(slope_deg, f0, dt, rain, ks, dtheta, sf, out_f):
 def greenampt_front(slope, cumulative, dt, rain, ks, dtheta, sf) -> Field:
     """Advance Green–Ampt cumulative infiltration F (m, normal to the slope) by ``dt`` seconds.
 
-    slope (deg); rain vertical intensity (m/s, constant over dt); ks (m/s); dtheta = theta_s -
-    theta_i (-); sf wetting-front suction head (m, >= 0). Chen & Young (2006): no ponding while
-    ``rain <= ks``; otherwise exact ponding time, then the implicit GA equation. The wetting
-    front's vertical depth is ``F / (dtheta cos(slope))``.
+    Chen & Young (2006): no ponding while ``rain <= ks``; otherwise exact ponding time, then the
+    implicit Green–Ampt equation. The wetting front's vertical depth is
+    ``F / (dtheta cos(slope))``.
+
+    Parameters
+    ----------
+    slope : Field
+        Slope angle, degrees.
+    cumulative : Field or float
+        F at the start, m.
+    dt : float
+        Time step, s.
+    rain : Field or float
+        Vertical rain intensity, m/s (constant over dt).
+    ks : Field or float
+        Saturated hydraulic conductivity, m/s.
+    dtheta : Field or float
+        theta_s - theta_i (> 0).
+    sf : Field or float
+        Wetting-front suction head, m (>= 0).
+
+    Returns
+    -------
+    Field
+        F after ``dt``, m.
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 2))
+        >>> slope_deg = Field.from_numpy(np.array([[35.0, 20.0]]), like=g)
+        >>> greenampt_front(slope_deg, 0.0, 3600.0, 1e-6, 1e-5, 0.2, 0.5).values
+        array([[0.00294895, 0.00338289]])
     """
     grid = _grid_of(slope, cumulative, rain, ks, dtheta, sf)
     dth = _arr(dtheta, grid, "dtheta")
@@ -580,10 +687,46 @@ def greenampt_fs(
     """Minimum FS over depth with a Green–Ampt front at vertical depth ``front_depth`` (m).
 
     Above the front (wetted, saturated) psi = 0; below it the initial pressure head ``psi0``
-    (m, <= 0 for suction) with unsaturated strength by ``strength`` ("phib": Fredlund et al.
-    1978 with ``phi_b`` degrees, default phi_b = phi; "vanapalli": Vanapalli et al. 1996 with
-    effective saturation ``se0`` of the unwetted soil; "ignore"). FS is evaluated at Z =
-    k zmax/nz and at the front. Returns ``(fs_min, z_at_fs_min, psi_at_fs_min)``.
+    with unsaturated strength by ``strength``. FS is evaluated at Z = k zmax/nz and at the front.
+
+    Parameters
+    ----------
+    slope : Field
+        Slope angle, degrees.
+    zmax : Field or float
+        Soil depth, m (vertical).
+    front_depth : Field or float
+        Vertical depth of the wetting front, m.
+    psi0 : Field or float
+        Initial pressure head below the front, m (<= 0 for suction).
+    cohesion, phi, gamma_s : Field or float
+        c' (Pa), phi' (degrees), soil unit weight (N/m3).
+    gamma_w : float
+        Water unit weight, N/m3.
+    strength : {"phib", "vanapalli", "ignore"}
+        "phib": Fredlund et al. (1978) with ``phi_b`` (default phi_b = phi); "vanapalli":
+        Vanapalli et al. (1996) with ``se0``.
+    phi_b : Field or float, optional
+        Degrees.
+    se0 : Field or float
+        Effective saturation of the unwetted soil.
+    nz : int
+        Depth increments.
+
+    Returns
+    -------
+    (Field, Field, Field)
+        ``fs_min``, its depth (m) and the pressure head there (m).
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 2))
+        >>> slope_deg = Field.from_numpy(np.array([[35.0, 20.0]]), like=g)
+        >>> fs, z, psi = greenampt_fs(slope_deg, 2.0, 0.5, -3.0, 3000.0, 30.0, 18000.0)
+        >>> fs.values, z.values  # the minimum is at the front, where the suction is lost
+        (array([[1.53399348, 2.62340605]]), array([[0.5, 0.5]]))
     """
     grid = _grid_of(slope, zmax, front_depth, psi0, cohesion, phi, gamma_s)
     if phi_b is None:
@@ -613,10 +756,36 @@ def _fx_kernel(psi_kpa, theta_s, a, n, m, psi_r, out):
 
 
 def fredlund_xing(suction_kpa, theta_s, a, n, m, psi_r=1500.0) -> Field:
-    """Fredlund & Xing (1994) water content at matric suction (kPa, >= 0; 0 gives theta_s).
+    """Fredlund & Xing (1994) water content at a matric suction.
 
     ``theta = C(psi) theta_s / ln(e + (psi/a)^n)^m``, ``C = 1 - ln(1 + psi/psi_r) /
-    ln(1 + 1e6/psi_r)``; a (kPa), n, m fitting parameters, psi_r residual suction (kPa).
+    ln(1 + 1e6/psi_r)``.
+
+    Parameters
+    ----------
+    suction_kpa : Field or float
+        Matric suction, kPa (>= 0; 0 gives theta_s).
+    theta_s : Field or float
+        Saturated water content.
+    a, n, m : Field or float
+        Fitting parameters (a in kPa).
+    psi_r : Field or float
+        Residual suction, kPa.
+
+    Returns
+    -------
+    Field
+        Volumetric water content.
+
+    Examples
+    --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 2))
+        >>> slope_deg = Field.from_numpy(np.array([[35.0, 20.0]]), like=g)
+        >>> s = Field.from_numpy(np.array([[0.0, 30.0]]), like=g)
+        >>> fredlund_xing(s, 0.45, 30.0, 1.5, 1.0).values
+        array([[0.45      , 0.34161497]])
     """
     grid = _grid_of(suction_kpa, theta_s, a, n, m, psi_r)
     out = np.empty(grid.shape)
@@ -677,6 +846,30 @@ def shalstab_qcrit(slope, area, cellwidth, depth, cohesion, phi, rho_s, transmis
     stable: ``tan(theta) <= tan(phi)(1 - rho_w/rho_s) + c'/(rho_s g z cos^2)``.
     Returns ``(q_crit Field, class Field)`` with classes 1 unconditionally unstable,
     9 unconditionally stable, 0/-1 (to be graded by ``shalstab_class``).
+
+    Parameters
+    ----------
+    slope : Field
+        Slope angle theta, degrees.
+    area : Field
+        Contributing area a, m2.
+    cellwidth : float
+        Contour width b, m.
+    depth : Field or float
+        Soil depth z, m (vertical).
+    cohesion, phi : Field or float
+        c' (Pa), phi (degrees).
+    rho_s : Field or float
+        Soil density, kg/m3.
+    transmissivity : Field or float
+        T, m2/s.
+    rho_w : float
+        Water density, kg/m3.
+
+    Returns
+    -------
+    (Field, Field)
+        q_crit (m/s) and the unconditional class (nominal).
     """
     grid = _grid_of(slope, area, depth, cohesion, phi, rho_s, transmissivity)
     q = np.empty(grid.shape)
@@ -695,6 +888,20 @@ def shalstab_class(qcrit: Field, uncond: Field, bounds_mm_day=(50, 100, 200, 400
 
     Class 1 unconditionally unstable, 2 q_c < bounds[0], 3 bounds[0] <= q_c < bounds[1], ...,
     len(bounds)+2 q_c >= bounds[-1], 9 unconditionally stable.
+
+    Parameters
+    ----------
+    qcrit : Field
+        Critical recharge, m/s (from :func:`shalstab_qcrit`).
+    uncond : Field
+        Its class Field.
+    bounds_mm_day : sequence of float
+        Class bounds, mm/day.
+
+    Returns
+    -------
+    Field
+        Nominal classes.
     """
     q = qcrit.values * 86400.0 * 1000.0
     u = uncond.values
@@ -767,6 +974,24 @@ def sinmap_si(slope, area_per_width, c_range, phi_range, rt_range, r=0.5, nq=24)
     0–0.5 upper threshold, 0 defended. We evaluate the probability by exact integration over
     C and an ``nq x nq`` midpoint rule over tan(phi) and x, instead of Pack et al.'s piecewise
     closed forms (same quantity; quadrature error < 1/nq^2 relative).
+
+    Parameters
+    ----------
+    slope : Field
+        Slope angle, degrees.
+    area_per_width : Field
+        Specific catchment area, m2/m.
+    c_range, phi_range, rt_range : (Field or float, Field or float)
+        Lower and upper bounds of C (dimensionless), phi (degrees) and x = R/T (1/m).
+    r : float
+        rho_w / rho_s.
+    nq : int
+        Quadrature points per dimension.
+
+    Returns
+    -------
+    Field
+        Scalar stability index.
     """
     grid = _grid_of(slope, area_per_width)
     out = np.empty(grid.shape)
