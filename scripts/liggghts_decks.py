@@ -1,6 +1,6 @@
 """Generate LIGGGHTS input decks for the granular column collapse of thesis chapter 3.
 
-Setup (thesis Table 3.2, SCIENCE.md section 4), scaled so that one run takes minutes on one core:
+Setup (thesis Table 3.2), scaled so that one run takes minutes on one core:
 
 * grains: spheres of mean diameter ``d`` = 3 mm (the thesis's size), density 2650 kg/m3,
   Hertz-Mindlin contacts (``pair_style gran model hertz tangential history``), E = 5e7 Pa,

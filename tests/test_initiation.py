@@ -87,7 +87,7 @@ def test_greenampt_fs_uses_suction_below_front_only():
     t = math.tan(math.radians(27.0))
     at_base = t / math.tan(b) + (3e3 + 60e3 * t) / (16e3 * 5 * math.sin(b) * math.cos(b))
     assert fs.values[0, 0] == pytest.approx(min(at_front, at_base), rel=1e-12)
-    # dry FS with the thesis soil at 5 m (SCIENCE.md: 0.81 / 0.68 / 0.58)
+    # dry FS with the thesis soil at 5 m (the thesis study: 0.81 / 0.68 / 0.58)
     for deg, ref in ((35, 0.81), (40, 0.68), (45, 0.58)):
         f = infinite_slope_fs(Field.full(float(deg), g), 5.0, 0.0, **kw).values[0, 0]
         assert f == pytest.approx(ref, abs=0.006)

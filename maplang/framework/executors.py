@@ -11,7 +11,7 @@ on the executor.
   ``spawn`` elsewhere), each with one compute thread: ``NUMBA_NUM_THREADS``,
   ``OMP_NUM_THREADS``, ``MKL_NUM_THREADS`` and ``OPENBLAS_NUM_THREADS`` are set to 1 for the
   workers, and each sample calls ``numba.set_num_threads(1)``; two processes with one thread
-  each scale best on this machine class (see PERFORMANCE.md). A worker that dies (killed,
+  each scale best (measured on a 2-core machine). A worker that dies (killed,
   out of memory, segfault) fails its sample with that message.
 * ``dask``: ``dask.distributed`` (the optional extra ``maplang[dask]``): a ``LocalCluster`` of
   ``workers`` single-threaded worker processes by default, or an existing cluster given by

@@ -1,7 +1,7 @@
 """Focal (neighbourhood) operators with PCRaster names and semantics.
 
 Every operator is a Numba kernel with explicit loops over rows and columns (faster than
-``numba.stencil`` here, see PERFORMANCE.md); the heavy neighbourhood kernels run rows in
+``numba.stencil`` for these kernels, as measured); the heavy neighbourhood kernels run rows in
 parallel with ``prange``. Window operators with one window length for the whole map sum
 separably (rows, then columns: O(window) work per cell); a per-cell ``windowlength`` Field
 uses the direct O(window**2) loop. Wrappers check value scales, grids and parameters and

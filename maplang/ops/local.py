@@ -18,7 +18,7 @@ Directional -1 ("no direction") gives MV in trigonometry. Use ``directional(x)``
 scalar Field as degrees, ``scalar(d)`` to get the degrees back as numbers.
 
 ``parallel``: these kernels are memory bound (one read per operand, one write); a second thread
-adds little on this machine class (see PERFORMANCE.md), so they run single-threaded and leave
+adds little (measured on a 2-core machine), so they run single-threaded and leave
 cores to Monte Carlo workers. Focal and flow kernels, which do more work per byte, use prange.
 """
 
