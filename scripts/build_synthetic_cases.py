@@ -2,8 +2,8 @@
 
 The DEMs of the thesis's two Kerala debris flows (Peringalam 2004, Kaipalli 2009; thesis 4.5,
 Table 4.2) are not public. These cases are **synthetic** terrains of the same scale and kind,
-built so the runout Monte Carlo (``models/runout_mc.py``) has something thesis-like to run on; nothing in them is
-surveyed. Each case is a straight hillslope valley draining east:
+built so the runout Monte Carlo (``models/runout_mc.py``) has something thesis-like to run
+on; nothing in them is surveyed. Each case is a straight hillslope valley draining east:
 
 * **initiation** zone: a steep source slope (``slope_source`` degrees) holding the release, a
   smooth dome whose volume is exactly the thesis's initial volume (437 m^3 / 2276.25 m^3);
