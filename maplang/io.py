@@ -61,6 +61,17 @@ def readmap(path, scale=None) -> Field:
 
     Raises FileNotFoundError for a missing file and RasterReadError (naming the file) for
     one GDAL cannot read or one with more than one band.
+
+    Parameters
+    ----------
+    path : str or Path
+        Raster file (GeoTIFF, PCRaster .map, ASCII grid, anything GDAL reads).
+    scale : str or ValueScale, optional
+        Value scale to read as (default from the file's data type and PCRaster metadata).
+
+    Returns
+    -------
+    Field
     """
     path = Path(path)
     if not path.exists():
@@ -97,6 +108,31 @@ def report(field: Field, path, tags: dict | None = None, overwrite: bool = True)
 
     A path without suffix gets ``.tif``. Float MV is written as nodata -9999 (values keep
     full float64 precision); integer scales use their sentinel as nodata. Returns the path.
+
+    Parameters
+    ----------
+    field : Field
+    path : str or Path
+        Output file.
+    tags : dict, optional
+        GeoTIFF metadata tags.
+    overwrite : bool
+        Replace an existing file.
+
+    Returns
+    -------
+    Path
+        The path written.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> import numpy as np
+    >>> from maplang import Field, Grid, readmap
+    >>> f = Field.from_numpy(np.array([[1.0, np.nan]]), like=Grid.from_origin(0, 10, 10, (1, 2)))
+    >>> p = report(f, pathlib.Path(tempfile.mkdtemp()) / "h")
+    >>> p.name, readmap(p).values
+    ('h.tif', array([[ 1., nan]]))
     """
     if not isinstance(field, Field):
         raise TypeError(f"report: expected a Field for {path}, got {type(field).__name__}")

@@ -81,6 +81,22 @@ def lod_from_errors(sigma_pre, sigma_post, t: float = 1.96):
     2010): a change smaller than LoD is not distinguishable from noise at the confidence that
     ``t`` gives (1.96 for 95 % with normal errors). The sigmas may be numbers or scalar Fields
     (spatially variable error); the result has the same kind.
+
+    Parameters
+    ----------
+    sigma_pre, sigma_post : float or Field
+        Vertical errors (one standard deviation) of the two surfaces.
+    t : float
+        Confidence factor.
+
+    Returns
+    -------
+    float or Field
+
+    Examples
+    --------
+    >>> round(lod_from_errors(0.3, 0.4), 6)
+    0.98
     """
     if not t > 0:
         raise ValueError(f"lod_from_errors: t must be > 0, got {t}")
@@ -100,6 +116,29 @@ def dod(post: Field, pre: Field, lod=0.0) -> Field:
     ``lod`` (level of detection, >= 0) is a number or a scalar Field on the same grid (see
     :func:`lod_from_errors`). Changes below it are set to 0, not MV, so they count as
     "no change" in areas and footprints; MV in either surface gives MV.
+
+    Parameters
+    ----------
+    post, pre : Field
+        Scalar surfaces after and before the event.
+    lod : float or Field
+        Level of detection (>= 0).
+
+    Returns
+    -------
+    Field
+        Scalar DoD.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 4))  # 10 m cells
+    >>> pre = Field.from_numpy(np.array([[10.0, 10, 10, 10]]), like=g)
+    >>> post = Field.from_numpy(np.array([[9.0, 10.05, 11.5, 10]]), like=g)
+    >>> d = dod(post, pre, lod=0.1)
+    >>> d.values  # the 0.05 m change is below the level of detection
+    array([[-1. ,  0. ,  1.5,  0. ]])
     """
     _need(post, "post", (S,), "dod")
     _need(pre, "pre", (S,), "dod")
@@ -148,6 +187,32 @@ def volumes(dod_map: Field, zones: Field | None = None, zone_ids=None) -> dict:
     so does a zones map with no zone at all.
 
     Returns ``{"total": {...}, "zones": {id: {...}}}`` (``zones`` empty without a zones map).
+
+    Parameters
+    ----------
+    dod_map : Field
+        Scalar DoD.
+    zones : Field, optional
+        Nominal or ordinal zones.
+    zone_ids : sequence of int, optional
+        Zones to report.
+
+    Returns
+    -------
+    dict
+        ``{"total": {...}, "zones": {id: {...}}}``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 4))  # 10 m cells
+    >>> pre = Field.from_numpy(np.array([[10.0, 10, 10, 10]]), like=g)
+    >>> post = Field.from_numpy(np.array([[9.0, 10.05, 11.5, 10]]), like=g)
+    >>> d = dod(post, pre, lod=0.1)
+    >>> v = volumes(d)["total"]
+    >>> v["eroded_volume"], v["deposited_volume"], v["net_volume"]  # m3 on 100 m2 cells
+    (100.0, 150.0, 50.0)
     """
     _need(dod_map, "dod", (S,), "volumes")
     area = dod_map.grid.cellarea
@@ -210,6 +275,31 @@ def thickness_stats(thickness: Field, where: Field | None = None, threshold=None
     ``area``, ``volume`` (sum of value x cell area), ``min``, ``max``, ``mean``, ``std``
     (population, ddof = 0), ``median``, ``p05``, ``p25``, ``p75``, ``p95``; the statistics
     are NaN when no cell is selected.
+
+    Parameters
+    ----------
+    thickness : Field
+        Scalar.
+    where : Field, optional
+        Boolean selection.
+    threshold : float, optional
+        Keep cells with value > threshold.
+
+    Returns
+    -------
+    dict
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 4))  # 10 m cells
+    >>> pre = Field.from_numpy(np.array([[10.0, 10, 10, 10]]), like=g)
+    >>> post = Field.from_numpy(np.array([[9.0, 10.05, 11.5, 10]]), like=g)
+    >>> h = Field.from_numpy(np.array([[0.0, 1, 2, 3]]), like=g)
+    >>> s = thickness_stats(h, threshold=0.0)
+    >>> s["n"], s["volume"], s["mean"]
+    (3, 600.0, 2.0)
     """
     _need(thickness, "thickness", (S,), "thickness_stats")
     v = thickness.values
@@ -250,6 +340,30 @@ def footprint(field_: Field, threshold: float = 0.0, absolute: bool = True) -> F
 
     For a DoD the absolute value makes erosion and deposition both "affected"; for a
     thickness map either form works. MV stays MV.
+
+    Parameters
+    ----------
+    field_ : Field
+        Scalar.
+    threshold : float
+    absolute : bool
+        Compare ``|x|`` (default) or ``x``.
+
+    Returns
+    -------
+    Field
+        Boolean.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 4))  # 10 m cells
+    >>> pre = Field.from_numpy(np.array([[10.0, 10, 10, 10]]), like=g)
+    >>> post = Field.from_numpy(np.array([[9.0, 10.05, 11.5, 10]]), like=g)
+    >>> d = dod(post, pre, lod=0.1)
+    >>> footprint(d).values
+    array([[1, 0, 1, 0]], dtype=uint8)
     """
     _need(field_, "field", (S,), "footprint")
     if not threshold >= 0 and absolute:
@@ -279,6 +393,32 @@ def confusion(simulated: Field, observed: Field, domain: Field | None = None) ->
 
     A score whose denominator is zero is NaN. TN, and so accuracy, depend on how much of the
     map lies outside both footprints; the other scores do not.
+
+    Parameters
+    ----------
+    simulated, observed : Field
+        Boolean footprints.
+    domain : Field, optional
+        Boolean cells to count.
+
+    Returns
+    -------
+    dict
+        Counts, areas and scores.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 4))  # 10 m cells
+    >>> pre = Field.from_numpy(np.array([[10.0, 10, 10, 10]]), like=g)
+    >>> post = Field.from_numpy(np.array([[9.0, 10.05, 11.5, 10]]), like=g)
+    >>> d = dod(post, pre, lod=0.1)
+    >>> obs = footprint(d)
+    >>> sim = Field.from_numpy(np.array([[True, False, True, True]]), like=g)
+    >>> c = confusion(sim, obs)
+    >>> c["TP"], c["FP"], c["FN"], c["TN"], c["f1"]
+    (2, 1, 0, 1, 0.8)
     """
     _need(simulated, "simulated", (B,), "confusion")
     _need(observed, "observed", (B,), "confusion")
@@ -321,6 +461,29 @@ def confusion_map(simulated: Field, observed: Field) -> Field:
     """Nominal map of the comparison: 0 TN, 1 TP, 2 FP (simulated only), 3 FN (observed only).
 
     MV where either input is MV.
+
+    Parameters
+    ----------
+    simulated, observed : Field
+        Boolean footprints.
+
+    Returns
+    -------
+    Field
+        Nominal codes 0..3.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 4))  # 10 m cells
+    >>> pre = Field.from_numpy(np.array([[10.0, 10, 10, 10]]), like=g)
+    >>> post = Field.from_numpy(np.array([[9.0, 10.05, 11.5, 10]]), like=g)
+    >>> d = dod(post, pre, lod=0.1)
+    >>> obs = footprint(d)
+    >>> sim = Field.from_numpy(np.array([[True, False, True, True]]), like=g)
+    >>> confusion_map(sim, obs).values
+    array([[1, 0, 1, 2]], dtype=int32)
     """
     _need(simulated, "simulated", (B,), "confusion_map")
     _need(observed, "observed", (B,), "confusion_map")
@@ -346,6 +509,33 @@ def roc(probability: Field, observed: Field, domain: Field | None = None) -> dic
 
     Returns ``{"fpr", "tpr", "thresholds"}`` (NumPy arrays; ``thresholds[0]`` is +inf for the
     (0, 0) point) and ``auc``, ``positives``, ``negatives``.
+
+    Parameters
+    ----------
+    probability : Field
+        Scalar in [0, 1].
+    observed : Field
+        Boolean footprint.
+    domain : Field, optional
+        Boolean cells to use.
+
+    Returns
+    -------
+    dict
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 4))  # 10 m cells
+    >>> pre = Field.from_numpy(np.array([[10.0, 10, 10, 10]]), like=g)
+    >>> post = Field.from_numpy(np.array([[9.0, 10.05, 11.5, 10]]), like=g)
+    >>> d = dod(post, pre, lod=0.1)
+    >>> obs = footprint(d)
+    >>> sim = Field.from_numpy(np.array([[True, False, True, True]]), like=g)
+    >>> p = Field.from_numpy(np.array([[0.9, 0.2, 0.7, 0.4]]), like=g)
+    >>> roc(p, obs)["auc"]  # both observed cells rank above both others
+    1.0
     """
     _need(probability, "probability", (S,), "roc")
     _need(observed, "observed", (B,), "roc")
@@ -432,6 +622,18 @@ def thalweg(ldd_map: Field, start) -> np.ndarray:
     MV cell or the map edge. Returns an (n, 2) array of cell-centre (x, y), first row the
     start cell. Raises ValueError when ``start`` is off the map or on an MV cell, and when
     the ldd holds a cycle (an unsound ldd).
+
+    Parameters
+    ----------
+    ldd_map : Field
+        Ldd.
+    start : (float, float)
+        Map coordinates of the start.
+
+    Returns
+    -------
+    numpy.ndarray
+        (n, 2) cell centres.
     """
     _need(ldd_map, "ldd", (L,), "thalweg")
     g = ldd_map.grid
@@ -491,6 +693,18 @@ def read_polyline(path, layer=None, like=None) -> tuple[np.ndarray, str | None]:
     non-line geometry raises ValueError naming the file; a MultiLineString's parts must join
     end to start. With ``like`` (a Field or Grid) a CRS different from the grid's (both
     known) raises ValueError: reproject the line first.
+
+    Parameters
+    ----------
+    path : str or Path
+        Vector file.
+    layer : str or int, optional
+    like : Field or Grid, optional
+        Grid whose CRS the line must share.
+
+    Returns
+    -------
+    (numpy.ndarray, str or None)
     """
     from pyogrio.raw import read as _ogr_read
 
@@ -625,6 +839,21 @@ def profile(fields: dict, path_xy, spacing: float | None = None, width: float = 
     path, ``width`` long, at the same spacing, and ``cross_max`` holds the maximum across
     each such line (points off the map ignored), as AvaFrame's AIMEC does in its
     path-following coordinate system.
+
+    Parameters
+    ----------
+    fields : dict
+        name -> scalar Field.
+    path_xy : array_like
+        (n, 2) vertices.
+    spacing : float, optional
+        Sample step, map units.
+    width : float
+        Cross-section width, map units.
+
+    Returns
+    -------
+    Profile
     """
     if not fields:
         raise ValueError("profile: give at least one Field to sample")
@@ -679,6 +908,23 @@ def runout(
     Also ``max_thickness`` and where it occurs (``s_max_thickness``), ``max_velocity`` and
     ``s_max_velocity`` when a velocity Field was sampled, and with an ``elevation`` Field the
     travel angle ``alpha = atan((z(0) - z(runout)) / runout_length)`` in degrees.
+
+    Parameters
+    ----------
+    prof : Profile
+    thickness : str
+        Name of the sampled thickness.
+    threshold : float
+        Thickness that counts as reached.
+    velocity, elevation : str, optional
+        Names of sampled velocity and elevation.
+    cross : bool
+        Use the cross-section maxima.
+
+    Returns
+    -------
+    dict
+        ``runout_length``, ``reached``, ``max_thickness``, ... (see above).
     """
     src = prof.cross_max if cross else prof.values
     for nm in (thickness, velocity, elevation):

@@ -661,13 +661,13 @@ def lddcreate(
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid, lddcreate
-        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))
-        >>> dem = Field.from_numpy(np.array([[3.0, 2, 1], [3, 2, 1], [3, 2, 1]]), like=g)
-        >>> ldd = lddcreate(dem)  # every row drains east (6) to a pit (5) on the east edge
-        >>> ldd.values[0]
-        array([6, 6, 5], dtype=uint8)
+    >>> import numpy as np
+    >>> from maplang import Field, Grid, lddcreate
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))
+    >>> dem = Field.from_numpy(np.array([[3.0, 2, 1], [3, 2, 1], [3, 2, 1]]), like=g)
+    >>> ldd = lddcreate(dem)  # every row drains east (6) to a pit (5) on the east edge
+    >>> ldd.values[0]
+    array([6, 6, 5], dtype=uint8)
     """
     dem = _field(dem, "lddcreate", "elevation (dem)", (S,))
     grid = dem.grid
@@ -819,13 +819,13 @@ def lddcheck(ldd) -> Field:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid, lddcreate
-        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))
-        >>> dem = Field.from_numpy(np.array([[3.0, 2, 1], [3, 2, 1], [3, 2, 1]]), like=g)
-        >>> ldd = lddcreate(dem)  # every row drains east (6) to a pit (5) on the east edge
-        >>> lddcheck(ldd) is ldd
-        True
+    >>> import numpy as np
+    >>> from maplang import Field, Grid, lddcreate
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))
+    >>> dem = Field.from_numpy(np.array([[3.0, 2, 1], [3, 2, 1], [3, 2, 1]]), like=g)
+    >>> ldd = lddcreate(dem)  # every row drains east (6) to a pit (5) on the east edge
+    >>> lddcheck(ldd) is ldd
+    True
     """
     f = _ldd_arg(ldd, "lddcheck")
     _sound_order(f, "lddcheck")
@@ -876,13 +876,13 @@ def accuflux(ldd, material) -> Field:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid, lddcreate
-        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))
-        >>> dem = Field.from_numpy(np.array([[3.0, 2, 1], [3, 2, 1], [3, 2, 1]]), like=g)
-        >>> ldd = lddcreate(dem)  # every row drains east (6) to a pit (5) on the east edge
-        >>> accuflux(ldd, 1.0).values[0]  # cells upstream, the cell included
-        array([1., 2., 3.])
+    >>> import numpy as np
+    >>> from maplang import Field, Grid, lddcreate
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))
+    >>> dem = Field.from_numpy(np.array([[3.0, 2, 1], [3, 2, 1], [3, 2, 1]]), like=g)
+    >>> ldd = lddcreate(dem)  # every row drains east (6) to a pit (5) on the east edge
+    >>> accuflux(ldd, 1.0).values[0]  # cells upstream, the cell included
+    array([1., 2., 3.])
     """
     lddf = _ldd_arg(ldd, "accuflux")
     m = np.ascontiguousarray(_scalar_arg(material, "accuflux", "material", lddf.grid))
@@ -947,13 +947,13 @@ def upstream(ldd, material) -> Field:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid, lddcreate
-        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))
-        >>> dem = Field.from_numpy(np.array([[3.0, 2, 1], [3, 2, 1], [3, 2, 1]]), like=g)
-        >>> ldd = lddcreate(dem)  # every row drains east (6) to a pit (5) on the east edge
-        >>> upstream(ldd, 1.0).values[0]
-        array([0., 1., 1.])
+    >>> import numpy as np
+    >>> from maplang import Field, Grid, lddcreate
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))
+    >>> dem = Field.from_numpy(np.array([[3.0, 2, 1], [3, 2, 1], [3, 2, 1]]), like=g)
+    >>> ldd = lddcreate(dem)  # every row drains east (6) to a pit (5) on the east edge
+    >>> upstream(ldd, 1.0).values[0]
+    array([0., 1., 1.])
     """
     lddf = _ldd_arg(ldd, "upstream")
     m = _scalar_arg(material, "upstream", "material", lddf.grid)
@@ -1004,13 +1004,13 @@ def downstream(ldd, expr) -> Field:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid, lddcreate
-        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))
-        >>> dem = Field.from_numpy(np.array([[3.0, 2, 1], [3, 2, 1], [3, 2, 1]]), like=g)
-        >>> ldd = lddcreate(dem)  # every row drains east (6) to a pit (5) on the east edge
-        >>> downstream(ldd, dem).values[0]
-        array([2., 1., 1.])
+    >>> import numpy as np
+    >>> from maplang import Field, Grid, lddcreate
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))
+    >>> dem = Field.from_numpy(np.array([[3.0, 2, 1], [3, 2, 1], [3, 2, 1]]), like=g)
+    >>> ldd = lddcreate(dem)  # every row drains east (6) to a pit (5) on the east edge
+    >>> downstream(ldd, dem).values[0]
+    array([2., 1., 1.])
     """
     lddf = _ldd_arg(ldd, "downstream")
     if not isinstance(expr, Field):

@@ -490,12 +490,12 @@ def slope(dem: Field) -> Field:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
-        >>> dem = Field.from_numpy(np.array([[3.0, 2, 1], [3, 2, 1], [3, 2, 1]]), like=g)
-        >>> slope(dem).values[1, 1]  # 1 m drop per 10 m eastwards
-        np.float64(0.1)
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+    >>> dem = Field.from_numpy(np.array([[3.0, 2, 1], [3, 2, 1], [3, 2, 1]]), like=g)
+    >>> slope(dem).values[1, 1]  # 1 m drop per 10 m eastwards
+    np.float64(0.1)
     """
     _field(dem, "slope", "dem", (S,))
     h = _derivative_cellsize(dem.grid, "slope")
@@ -530,12 +530,12 @@ def aspect(dem: Field) -> Field:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
-        >>> dem = Field.from_numpy(np.array([[3.0, 2, 1], [3, 2, 1], [3, 2, 1]]), like=g)
-        >>> float(aspect(dem).values[1, 1])  # the surface falls towards the east
-        90.0
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+    >>> dem = Field.from_numpy(np.array([[3.0, 2, 1], [3, 2, 1], [3, 2, 1]]), like=g)
+    >>> float(aspect(dem).values[1, 1])  # the surface falls towards the east
+    90.0
     """
     _field(dem, "aspect", "dem", (S,))
     _derivative_cellsize(dem.grid, "aspect")
@@ -566,12 +566,12 @@ def gradx(expression: Field) -> Field:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
-        >>> dem = Field.from_numpy(np.array([[3.0, 2, 1], [3, 2, 1], [3, 2, 1]]), like=g)
-        >>> gradx(dem).values[0]
-        array([-0.1, -0.1, -0.1])
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+    >>> dem = Field.from_numpy(np.array([[3.0, 2, 1], [3, 2, 1], [3, 2, 1]]), like=g)
+    >>> gradx(dem).values[0]
+    array([-0.1, -0.1, -0.1])
     """
     _field(expression, "gradx", "expression", (S,))
     h = _derivative_cellsize(expression.grid, "gradx")
@@ -603,12 +603,12 @@ def grady(expression: Field) -> Field:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
-        >>> dem = Field.from_numpy(np.array([[3.0, 2, 1], [3, 2, 1], [3, 2, 1]]), like=g)
-        >>> grady(dem).values[0]
-        array([0., 0., 0.])
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+    >>> dem = Field.from_numpy(np.array([[3.0, 2, 1], [3, 2, 1], [3, 2, 1]]), like=g)
+    >>> grady(dem).values[0]
+    array([0., 0., 0.])
     """
     _field(expression, "grady", "expression", (S,))
     h = _derivative_cellsize(expression.grid, "grady")
@@ -642,12 +642,12 @@ def laplacian(expression: Field) -> Field:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
-        >>> dem = Field.from_numpy(np.array([[3.0, 2, 1], [3, 2, 1], [3, 2, 1]]), like=g)
-        >>> laplacian(dem).values[1, 1]  # a plane has none
-        np.float64(0.0)
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+    >>> dem = Field.from_numpy(np.array([[3.0, 2, 1], [3, 2, 1], [3, 2, 1]]), like=g)
+    >>> laplacian(dem).values[1, 1]  # a plane has none
+    np.float64(0.0)
     """
     _field(expression, "laplacian", "expression", (S,))
     h = _derivative_cellsize(expression.grid, "laplacian")
@@ -695,12 +695,12 @@ def hillshade(dem: Field, azimuth=315.0, altitude=45.0, zfactor=1.0) -> Field:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
-        >>> dem = Field.from_numpy(np.array([[3.0, 2, 1], [3, 2, 1], [3, 2, 1]]), like=g)
-        >>> bool(1 <= hillshade(dem).values.min() and hillshade(dem).values.max() <= 255)
-        True
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+    >>> dem = Field.from_numpy(np.array([[3.0, 2, 1], [3, 2, 1], [3, 2, 1]]), like=g)
+    >>> bool(1 <= hillshade(dem).values.min() and hillshade(dem).values.max() <= 255)
+    True
     """
     _field(dem, "hillshade", "dem", (S,))
     h = _derivative_cellsize(dem.grid, "hillshade")
@@ -797,12 +797,12 @@ def windowaverage(expression: Field, windowlength) -> Field:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
-        >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
-        >>> windowaverage(x, 30.0).values[1, 1]  # the 8 defined neighbours
-        np.float64(5.0)
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+    >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+    >>> windowaverage(x, 30.0).values[1, 1]  # the 8 defined neighbours
+    np.float64(5.0)
     """
     return _window_sum(expression, windowlength, "windowaverage", True)
 
@@ -828,12 +828,12 @@ def windowtotal(expression: Field, windowlength) -> Field:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
-        >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
-        >>> windowtotal(x, 30.0).values[0, 0]  # 1 + 2 + 4 (the centre is MV)
-        np.float64(7.0)
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+    >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+    >>> windowtotal(x, 30.0).values[0, 0]  # 1 + 2 + 4 (the centre is MV)
+    np.float64(7.0)
     """
     return _window_sum(expression, windowlength, "windowtotal", False)
 
@@ -858,12 +858,12 @@ def windowmaximum(expression: Field, windowlength) -> Field:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
-        >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
-        >>> windowmaximum(x, 30.0).values[0]
-        array([4., 6., 6.])
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+    >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+    >>> windowmaximum(x, 30.0).values[0]
+    array([4., 6., 6.])
     """
     return _window_extreme(expression, windowlength, "windowmaximum", True)
 
@@ -888,12 +888,12 @@ def windowminimum(expression: Field, windowlength) -> Field:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
-        >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
-        >>> windowminimum(x, 30.0).values[2]
-        array([4., 4., 6.])
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+    >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+    >>> windowminimum(x, 30.0).values[2]
+    array([4., 4., 6.])
     """
     return _window_extreme(expression, windowlength, "windowminimum", False)
 
@@ -947,14 +947,14 @@ def shift(expression: Field, northing, westing) -> Field:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
-        >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
-        >>> shift(x, 1, 0).values  # one row north: the south row is new (MV)
-        array([[ 4., nan,  6.],
-               [ 7.,  8.,  9.],
-               [nan, nan, nan]])
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+    >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+    >>> shift(x, 1, 0).values  # one row north: the south row is new (MV)
+    array([[ 4., nan,  6.],
+           [ 7.,  8.,  9.],
+           [nan, nan, nan]])
     """
     return _shift(expression, northing, westing, "shift", False)
 
@@ -979,11 +979,11 @@ def shift0(expression: Field, northing, westing) -> Field:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
-        >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
-        >>> shift0(x, 0, 1).values[1]  # one column west
-        array([0., 6., 0.])
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+    >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+    >>> shift0(x, 0, 1).values[1]  # one column west
+    array([0., 6., 0.])
     """
     return _shift(expression, northing, westing, "shift0", True)

@@ -464,13 +464,13 @@ def pcrand(a, b) -> Field:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
-        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
-        >>> b = x > 0.0  # boolean: 0 false, 1 true, 255 MV
-        >>> pcrand(b, defined(x)).values
-        array([[  0,   1, 255]], dtype=uint8)
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+    >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+    >>> b = x > 0.0  # boolean: 0 false, 1 true, 255 MV
+    >>> pcrand(b, defined(x)).values
+    array([[  0,   1, 255]], dtype=uint8)
     """
     return _apply(_k_and, "pcrand", (a, b), (B,))
 
@@ -490,13 +490,13 @@ def pcror(a, b) -> Field:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
-        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
-        >>> b = x > 0.0  # boolean: 0 false, 1 true, 255 MV
-        >>> (b | ~defined(x)).values
-        array([[  0,   1, 255]], dtype=uint8)
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+    >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+    >>> b = x > 0.0  # boolean: 0 false, 1 true, 255 MV
+    >>> (b | ~defined(x)).values
+    array([[  0,   1, 255]], dtype=uint8)
     """
     return _apply(_k_or, "pcror", (a, b), (B,))
 
@@ -516,13 +516,13 @@ def pcrxor(a, b) -> Field:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
-        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
-        >>> b = x > 0.0  # boolean: 0 false, 1 true, 255 MV
-        >>> pcrxor(b, defined(x)).values
-        array([[  1,   0, 255]], dtype=uint8)
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+    >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+    >>> b = x > 0.0  # boolean: 0 false, 1 true, 255 MV
+    >>> pcrxor(b, defined(x)).values
+    array([[  1,   0, 255]], dtype=uint8)
     """
     return _apply(_k_xor, "pcrxor", (a, b), (B,))
 
@@ -542,13 +542,13 @@ def pcrnot(a) -> Field:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
-        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
-        >>> b = x > 0.0  # boolean: 0 false, 1 true, 255 MV
-        >>> pcrnot(b).values
-        array([[  1,   0, 255]], dtype=uint8)
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+    >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+    >>> b = x > 0.0  # boolean: 0 false, 1 true, 255 MV
+    >>> pcrnot(b).values
+    array([[  1,   0, 255]], dtype=uint8)
     """
     return _apply(_k_not, "pcrnot", (a,), (B,))
 
@@ -891,16 +891,16 @@ def sin(x):
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
-        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
-        >>> from maplang import directional
-        >>> d = directional(Field.from_numpy(np.array([[0.0, 90.0, 30.0]]), like=g))
-        >>> sin(d).values
-        array([[0. , 1. , 0.5]])
-        >>> sin(30.0)
-        0.49999999999999994
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+    >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+    >>> from maplang import directional
+    >>> d = directional(Field.from_numpy(np.array([[0.0, 90.0, 30.0]]), like=g))
+    >>> sin(d).values
+    array([[0. , 1. , 0.5]])
+    >>> sin(30.0)
+    0.49999999999999994
     """
     return _trig(_k_sin, "sin", x)
 
@@ -920,14 +920,14 @@ def cos(x):
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
-        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
-        >>> from maplang import directional
-        >>> d = directional(Field.from_numpy(np.array([[0.0, 90.0, 30.0]]), like=g))
-        >>> cos(d).values[0, 0]
-        np.float64(1.0)
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+    >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+    >>> from maplang import directional
+    >>> d = directional(Field.from_numpy(np.array([[0.0, 90.0, 30.0]]), like=g))
+    >>> cos(d).values[0, 0]
+    np.float64(1.0)
     """
     return _trig(_k_cos, "cos", x)
 
@@ -947,14 +947,14 @@ def tan(x):
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
-        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
-        >>> from maplang import directional
-        >>> d = directional(Field.from_numpy(np.array([[0.0, 90.0, 30.0]]), like=g))
-        >>> tan(d).values  # MV at 90 degrees
-        array([[0.        ,        nan, 0.57735027]])
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+    >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+    >>> from maplang import directional
+    >>> d = directional(Field.from_numpy(np.array([[0.0, 90.0, 30.0]]), like=g))
+    >>> tan(d).values  # MV at 90 degrees
+    array([[0.        ,        nan, 0.57735027]])
     """
     return _trig(_k_tan, "tan", x)
 
@@ -973,14 +973,14 @@ def abs(x):  # noqa: A001 - PCRaster's name; falls back to the builtin for non-F
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
-        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
-        >>> abs(x).values
-        array([[ 1.,  4., nan]])
-        >>> abs(-2)
-        2
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+    >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+    >>> abs(x).values
+    array([[ 1.,  4., nan]])
+    >>> abs(-2)
+    2
     """
     return pcrabs(x) if isinstance(x, Field) else builtins.abs(x)
 
@@ -1012,12 +1012,12 @@ def max(*args, **kwargs):  # noqa: A001 - PCRaster's name
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
-        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
-        >>> max(x, 0.0).values
-        array([[ 0.,  4., nan]])
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+    >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+    >>> max(x, 0.0).values
+    array([[ 0.,  4., nan]])
     """
     if kwargs or not any(isinstance(a, Field) for a in args):
         if not kwargs and any(isinstance(a, SymNumber) for a in args):
@@ -1043,12 +1043,12 @@ def min(*args, **kwargs):  # noqa: A001 - PCRaster's name
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
-        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
-        >>> min(x, 1.0).values
-        array([[-1.,  1., nan]])
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+    >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+    >>> min(x, 1.0).values
+    array([[-1.,  1., nan]])
     """
     if kwargs or not any(isinstance(a, Field) for a in args):
         if not kwargs and any(isinstance(a, SymNumber) for a in args):
@@ -1085,13 +1085,13 @@ def ifthenelse(condition, true_expr, false_expr) -> Field:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
-        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
-        >>> b = x > 0.0  # boolean: 0 false, 1 true, 255 MV
-        >>> ifthenelse(b, x, 0.0).values
-        array([[ 0.,  4., nan]])
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+    >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+    >>> b = x > 0.0  # boolean: 0 false, 1 true, 255 MV
+    >>> ifthenelse(b, x, 0.0).values
+    array([[ 0.,  4., nan]])
     """
     _cond(condition, "ifthenelse")
     grid, scale, (a, b) = _operands("ifthenelse", (true_expr, false_expr), ALL)
@@ -1118,13 +1118,13 @@ def ifthen(condition, expr) -> Field:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
-        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
-        >>> b = x > 0.0  # boolean: 0 false, 1 true, 255 MV
-        >>> ifthen(b, x).values
-        array([[nan,  4., nan]])
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+    >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+    >>> b = x > 0.0  # boolean: 0 false, 1 true, 255 MV
+    >>> ifthen(b, x).values
+    array([[nan,  4., nan]])
     """
     _cond(condition, "ifthen")
     if isinstance(expr, Field):
@@ -1156,12 +1156,12 @@ def cover(expr, *alternatives) -> Field:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
-        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
-        >>> cover(x, 0.0).values
-        array([[-1.,  4.,  0.]])
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+    >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+    >>> cover(x, 0.0).values
+    array([[-1.,  4.,  0.]])
     """
     if not alternatives:
         raise TypeError("cover needs an expression and at least one alternative")
@@ -1189,12 +1189,12 @@ def defined(expr) -> Field:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
-        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
-        >>> defined(x).values
-        array([[1, 1, 0]], dtype=uint8)
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+    >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+    >>> defined(x).values
+    array([[1, 1, 0]], dtype=uint8)
     """
     _operands("defined", (expr,), ALL)
     return Field(_call(_k_defined, expr._data), expr.grid, B)
@@ -1222,12 +1222,12 @@ def boolean(x) -> Field:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
-        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
-        >>> boolean(x).values
-        array([[  1,   1, 255]], dtype=uint8)
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+    >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+    >>> boolean(x).values
+    array([[  1,   1, 255]], dtype=uint8)
     """
     return _convert(x, B, _k_to_boolean, "boolean")
 
@@ -1247,12 +1247,12 @@ def nominal(x) -> Field:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
-        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
-        >>> nominal(x).values[0, :2]
-        array([-1,  4], dtype=int32)
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+    >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+    >>> nominal(x).values[0, :2]
+    array([-1,  4], dtype=int32)
     """
     return _convert(x, N, _k_to_int, "nominal")
 
@@ -1272,12 +1272,12 @@ def ordinal(x) -> Field:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
-        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
-        >>> ordinal(x * 1.5).values[0, :2]
-        array([-1,  6], dtype=int32)
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+    >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+    >>> ordinal(x * 1.5).values[0, :2]
+    array([-1,  6], dtype=int32)
     """
     return _convert(x, O, _k_to_int, "ordinal")
 
@@ -1297,12 +1297,12 @@ def scalar(x) -> Field:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
-        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
-        >>> scalar(nominal(x)).values
-        array([[-1.,  4., nan]])
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+    >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+    >>> scalar(nominal(x)).values
+    array([[-1.,  4., nan]])
     """
     return _convert(x, S, _k_to_float, "scalar")
 
@@ -1322,12 +1322,12 @@ def directional(x) -> Field:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
-        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
-        >>> directional(Field.from_numpy(np.array([[370.0, -1.0, 45.0]]), like=g)).values
-        array([[10., -1., 45.]])
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+    >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+    >>> directional(Field.from_numpy(np.array([[370.0, -1.0, 45.0]]), like=g)).values
+    array([[10., -1., 45.]])
     """
     f = scalar(x) if x.scale is not S and x.scale is not D else x
     return Field(_call(_k_to_directional, f._data), x.grid, D)
@@ -1348,12 +1348,12 @@ def ldd(x) -> Field:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
-        >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
-        >>> from maplang import nominal
-        >>> ldd(nominal(Field.from_numpy(np.array([[5, 10, 2]]), like=g))).values
-        array([[  5, 255,   2]], dtype=uint8)
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+    >>> x = Field.from_numpy(np.array([[-1.0, 4.0, np.nan]]), like=g)  # the last cell is MV
+    >>> from maplang import nominal
+    >>> ldd(nominal(Field.from_numpy(np.array([[5, 10, 2]]), like=g))).values
+    array([[  5, 255,   2]], dtype=uint8)
     """
     return _convert(x, L, _k_to_ldd, "ldd")

@@ -229,12 +229,12 @@ def infinite_slope_fs(
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 2))
-        >>> slope_deg = Field.from_numpy(np.array([[35.0, 20.0]]), like=g)
-        >>> infinite_slope_fs(slope_deg, 2.0, 0.0, 3000.0, 30.0, 18000.0).values
-        array([[1.0019046 , 1.84554413]])
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 2))
+    >>> slope_deg = Field.from_numpy(np.array([[35.0, 20.0]]), like=g)
+    >>> infinite_slope_fs(slope_deg, 2.0, 0.0, 3000.0, 30.0, 18000.0).values
+    array([[1.0019046 , 1.84554413]])
     """
     grid = _grid_of(slope, depth, psi, cohesion, phi, gamma_s)
     out = np.empty(grid.shape)
@@ -468,14 +468,14 @@ def iverson_fs(
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 2))
-        >>> slope_deg = Field.from_numpy(np.array([[35.0, 20.0]]), like=g)
-        >>> fs, z, psi = iverson_fs(slope_deg, 2.0, 2.0, 1e-5, 1e-4, 3000.0, 30.0, 18000.0,
-        ...                         [1e-6], [0.0, 86400.0], 43200.0)
-        >>> fs.values, z.values
-        (array([[0.90527718, 1.74211817]]), array([[2., 2.]]))
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 2))
+    >>> slope_deg = Field.from_numpy(np.array([[35.0, 20.0]]), like=g)
+    >>> fs, z, psi = iverson_fs(slope_deg, 2.0, 2.0, 1e-5, 1e-4, 3000.0, 30.0, 18000.0,
+    ...                         [1e-6], [0.0, 86400.0], 43200.0)
+    >>> fs.values, z.values
+    (array([[0.90527718, 1.74211817]]), array([[2., 2.]]))
     """
     grid = _grid_of(slope, zmax, depthwt, ks, d0, cohesion, phi, gamma_s, *list(rates))
     times = np.asarray(times, dtype=np.float64)
@@ -611,12 +611,12 @@ def greenampt_front(slope, cumulative, dt, rain, ks, dtheta, sf) -> Field:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 2))
-        >>> slope_deg = Field.from_numpy(np.array([[35.0, 20.0]]), like=g)
-        >>> greenampt_front(slope_deg, 0.0, 3600.0, 1e-6, 1e-5, 0.2, 0.5).values
-        array([[0.00294895, 0.00338289]])
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 2))
+    >>> slope_deg = Field.from_numpy(np.array([[35.0, 20.0]]), like=g)
+    >>> greenampt_front(slope_deg, 0.0, 3600.0, 1e-6, 1e-5, 0.2, 0.5).values
+    array([[0.00294895, 0.00338289]])
     """
     grid = _grid_of(slope, cumulative, rain, ks, dtheta, sf)
     dth = _arr(dtheta, grid, "dtheta")
@@ -720,13 +720,13 @@ def greenampt_fs(
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 2))
-        >>> slope_deg = Field.from_numpy(np.array([[35.0, 20.0]]), like=g)
-        >>> fs, z, psi = greenampt_fs(slope_deg, 2.0, 0.5, -3.0, 3000.0, 30.0, 18000.0)
-        >>> fs.values, z.values  # the minimum is at the front, where the suction is lost
-        (array([[1.53399348, 2.62340605]]), array([[0.5, 0.5]]))
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 2))
+    >>> slope_deg = Field.from_numpy(np.array([[35.0, 20.0]]), like=g)
+    >>> fs, z, psi = greenampt_fs(slope_deg, 2.0, 0.5, -3.0, 3000.0, 30.0, 18000.0)
+    >>> fs.values, z.values  # the minimum is at the front, where the suction is lost
+    (array([[1.53399348, 2.62340605]]), array([[0.5, 0.5]]))
     """
     grid = _grid_of(slope, zmax, front_depth, psi0, cohesion, phi, gamma_s)
     if phi_b is None:
@@ -779,13 +779,13 @@ def fredlund_xing(suction_kpa, theta_s, a, n, m, psi_r=1500.0) -> Field:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 2))
-        >>> slope_deg = Field.from_numpy(np.array([[35.0, 20.0]]), like=g)
-        >>> s = Field.from_numpy(np.array([[0.0, 30.0]]), like=g)
-        >>> fredlund_xing(s, 0.45, 30.0, 1.5, 1.0).values
-        array([[0.45      , 0.34161497]])
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 2))
+    >>> slope_deg = Field.from_numpy(np.array([[35.0, 20.0]]), like=g)
+    >>> s = Field.from_numpy(np.array([[0.0, 30.0]]), like=g)
+    >>> fredlund_xing(s, 0.45, 30.0, 1.5, 1.0).values
+    array([[0.45      , 0.34161497]])
     """
     grid = _grid_of(suction_kpa, theta_s, a, n, m, psi_r)
     out = np.empty(grid.shape)

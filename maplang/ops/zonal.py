@@ -163,12 +163,12 @@ def maptotal(expr) -> float:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
-        >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
-        >>> maptotal(x)
-        40.0
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+    >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+    >>> maptotal(x)
+    40.0
     """
     f = _field(expr, "maptotal", "expression", (S,))
     if isinstance(f._data, Node):  # tracing @fused: per-row partial sums in the kernel
@@ -193,12 +193,12 @@ def mapaverage(expr) -> float:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
-        >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
-        >>> mapaverage(x)
-        5.0
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+    >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+    >>> mapaverage(x)
+    5.0
     """
     f = _field(expr, "mapaverage", "expression", (S,))
     if isinstance(f._data, Node):
@@ -234,12 +234,12 @@ def mapmaximum(expr):
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
-        >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
-        >>> mapmaximum(x)
-        9.0
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+    >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+    >>> mapmaximum(x)
+    9.0
     """
     return _extreme(expr, "mapmaximum", True)
 
@@ -260,12 +260,12 @@ def mapminimum(expr):
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
-        >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
-        >>> mapminimum(x)
-        1.0
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+    >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+    >>> mapminimum(x)
+    1.0
     """
     return _extreme(expr, "mapminimum", False)
 
@@ -284,12 +284,12 @@ def mapnrcells(expr) -> int:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
-        >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
-        >>> mapnrcells(x)
-        8
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+    >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+    >>> mapnrcells(x)
+    8
     """
     f = _field(expr, "mapnrcells", "expression", tuple(ValueScale))
     if isinstance(f._data, Node):
@@ -314,12 +314,12 @@ def maparea(expr) -> float:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
-        >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
-        >>> maparea(x)  # 8 cells of 100 m2
-        800.0
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+    >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+    >>> maparea(x)  # 8 cells of 100 m2
+    800.0
     """
     f = _field(expr, "maparea", "expression", tuple(ValueScale))
     if isinstance(f._data, Node):
@@ -351,14 +351,14 @@ def cellvalue(expr, row, col=None):
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
-        >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
-        >>> cellvalue(x, 1, 2)
-        (2.0, True)
-        >>> cellvalue(x, 5)
-        (None, False)
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+    >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+    >>> cellvalue(x, 1, 2)
+    (2.0, True)
+    >>> cellvalue(x, 5)
+    (None, False)
     """
     if not isinstance(expr, Field):
         raise TypeError(f"cellvalue: expression must be a Field, got {type(expr).__name__}")
@@ -546,13 +546,13 @@ def areatotal(expr, zones) -> Field:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
-        >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
-        >>> zones = Field.from_numpy(np.array([[1, 1, 2], [1, 2, 2], [3, 3, 3]]), like=g)
-        >>> areatotal(x, zones).values[0]  # zone 1: 1 + 2 + 4; zone 2: 3 + 6
-        array([7., 7., 9.])
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+    >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+    >>> zones = Field.from_numpy(np.array([[1, 1, 2], [1, 2, 2], [3, 3, 3]]), like=g)
+    >>> areatotal(x, zones).values[0]  # zone 1: 1 + 2 + 4; zone 2: 3 + 6
+    array([7., 7., 9.])
     """
     return _zonal_sum(expr, zones, "areatotal", average=False)
 
@@ -577,13 +577,13 @@ def areaaverage(expr, zones) -> Field:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
-        >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
-        >>> zones = Field.from_numpy(np.array([[1, 1, 2], [1, 2, 2], [3, 3, 3]]), like=g)
-        >>> areaaverage(x, zones).values[2]
-        array([8., 8., 8.])
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+    >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+    >>> zones = Field.from_numpy(np.array([[1, 1, 2], [1, 2, 2], [3, 3, 3]]), like=g)
+    >>> areaaverage(x, zones).values[2]
+    array([8., 8., 8.])
     """
     return _zonal_sum(expr, zones, "areaaverage", average=True)
 
@@ -608,13 +608,13 @@ def areamaximum(expr, zones) -> Field:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
-        >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
-        >>> zones = Field.from_numpy(np.array([[1, 1, 2], [1, 2, 2], [3, 3, 3]]), like=g)
-        >>> areamaximum(x, zones).values[0]
-        array([4., 4., 6.])
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+    >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+    >>> zones = Field.from_numpy(np.array([[1, 1, 2], [1, 2, 2], [3, 3, 3]]), like=g)
+    >>> areamaximum(x, zones).values[0]
+    array([4., 4., 6.])
     """
     return _zonal_extreme(expr, zones, "areamaximum", want_max=True)
 
@@ -639,12 +639,12 @@ def areaminimum(expr, zones) -> Field:
 
     Examples
     --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
-        >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
-        >>> zones = Field.from_numpy(np.array([[1, 1, 2], [1, 2, 2], [3, 3, 3]]), like=g)
-        >>> areaminimum(x, zones).values[0]
-        array([1., 1., 3.])
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+    >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+    >>> zones = Field.from_numpy(np.array([[1, 1, 2], [1, 2, 2], [3, 3, 3]]), like=g)
+    >>> areaminimum(x, zones).values[0]
+    array([1., 1., 3.])
     """
     return _zonal_extreme(expr, zones, "areaminimum", want_max=False)
