@@ -152,8 +152,30 @@ class Field:
     """A raster on a :class:`Grid` with a value scale; MV stored in-band (see module doc).
 
     Operators (``+ - * / ** < == & | ~`` ...) follow PCRaster's value-scale rules and require
-    equal grids; Python numbers broadcast. Build one with :meth:`from_numpy` or
+    equal grids; Python numbers broadcast. Build one with :meth:`from_numpy`, :meth:`full` or
     :func:`maplang.readmap`.
+
+    Parameters
+    ----------
+    data : numpy.ndarray
+        Stored array in the scale's dtype, MV as the scale's sentinel.
+    grid : Grid
+    scale : ValueScale
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 20.0, 10.0, (2, 2))
+    >>> h = Field.from_numpy(np.array([[1.0, np.nan], [3.0, 4.0]]), like=g)
+    >>> (h * 2 + 1).values
+    array([[ 3., nan],
+           [ 7.,  9.]])
+    >>> (h > 2).scale
+    <ValueScale.BOOLEAN: 'boolean'>
+    >>> h.mask
+    array([[False,  True],
+           [False, False]])
     """
 
     __slots__ = ("_data", "grid", "scale")

@@ -32,9 +32,24 @@ def _as_crs(crs) -> CRS | None:
 
 @dataclass(frozen=True, eq=False)
 class Grid:
-    """Raster georeference.
+    """Raster georeference: shape, affine transform and CRS.
 
-    shape: (nrows, ncols); transform: affine.Affine pixel->map; crs: pyproj.CRS or None.
+    Parameters
+    ----------
+    shape : (int, int)
+        (nrows, ncols).
+    transform : affine.Affine
+        Pixel -> map coordinates (row 0 is the north edge for a north-up grid).
+    crs : pyproj.CRS, str or None
+        Coordinate reference system.
+
+    Examples
+    --------
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))  # west, north, cell size, shape
+    >>> g.bounds, g.cellsize, g.cellarea
+    ((0.0, 0.0, 30.0, 10.0), 10.0, 100.0)
+    >>> g.index(15.0, 5.0)  # (row, col) of a map point
+    (0, 1)
     """
 
     shape: tuple[int, int]

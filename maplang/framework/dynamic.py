@@ -16,6 +16,22 @@ class DynamicModel(ModelBase):
     ``default_steps``: number of time steps when ``--steps`` is not given on the command line.
     ``currentTimeStep()`` is 1-based (``firstTimeStep()`` .. ``nrTimeSteps()``); ``stop()``
     ends the loop after the current step.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from maplang import DynamicFramework, DynamicModel, Field, Grid
+    >>> class Decay(DynamicModel):
+    ...     def initial(self):
+    ...         self.h = Field.full(8.0, Grid.from_origin(0, 10, 10, (1, 1)))
+    ...     def dynamic(self):
+    ...         self.h = self.h * 0.5
+    ...         self.report(self.h, "h")
+    >>> out = pathlib.Path(tempfile.mkdtemp())
+    >>> DynamicFramework(Decay(), lastTimeStep=3, out=out, quiet=True).run()
+    0
+    >>> sorted(p.name for p in out.iterdir())
+    ['h_0001.tif', 'h_0002.tif', 'h_0003.tif']
     """
 
     default_steps: int | None = None
@@ -47,8 +63,17 @@ class DynamicModel(ModelBase):
 class DynamicFramework:
     """Runs a :class:`DynamicModel`: ``DynamicFramework(model, lastTimeStep, firstTimestep).run()``.
 
-    out: output folder (default: the current directory, as PCRaster writes there).
-    quiet: no progress bar (tqdm on stderr otherwise).
+    Parameters
+    ----------
+    userModel : DynamicModel
+    lastTimeStep : int
+        The last time step.
+    firstTimestep : int
+        The first time step (>= 1).
+    out : str or Path, optional
+        Output folder (default: the current directory, as PCRaster writes there).
+    quiet : bool
+        No progress bar (tqdm on stderr otherwise).
     """
 
     kind = "dynamic"

@@ -81,7 +81,28 @@ class MonteCarloModel(ModelBase):
     Hooks: ``premcloop()`` (once, before the samples: read deterministic inputs here),
     ``postmcloop()`` (once, after them). ``default_samples``: number of samples when
     ``--samples`` is not given. ``report_aggregates``: write every aggregate map after the
-    samples (default True).
+    samples (default True). In a sample, ``collect(field, name, ...)`` keeps a Field for the
+    per-cell aggregates and ``record(**numbers)`` adds numbers to ``samples.csv``; in
+    ``postmcloop()``, ``stats(name)`` gives the aggregates.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from maplang import Field, Grid, MonteCarloFramework, MonteCarloModel, Normal, Parameter
+    >>> from maplang import StaticFramework, StaticModel
+    >>> class Depth(StaticModel, MonteCarloModel):
+    ...     d = Parameter(2.0, dist=Normal(2.0, 0.5))
+    ...     def initial(self):
+    ...         self.collect(Field.full(self.d, Grid.from_origin(0, 10, 10, (1, 1))), "d",
+    ...                      thresholds=[2.5])
+    >>> out = pathlib.Path(tempfile.mkdtemp())
+    >>> fw = MonteCarloFramework(StaticFramework(Depth(), out=out), 200, quiet=True)
+    >>> fw.run()
+    0
+    >>> from maplang import readmap
+    >>> p = float(readmap(out / "d_p_gt_2.5.tif").values[0, 0])  # P(d > 2.5) = 1 - Phi(1)
+    >>> abs(p - 0.1587) < 0.01
+    True
     """
 
     default_samples: int | None = None
@@ -268,18 +289,43 @@ def _fmt_params(params: dict) -> str:
 class MonteCarloFramework:
     """Runs a Monte Carlo: ``MonteCarloFramework(DynamicFramework(model, n), nrSamples).run()``.
 
-    userModel: a DynamicFramework or StaticFramework wrapping a model that also derives from
-    MonteCarloModel (as in PCRaster), or such a model itself.
-    seed: seed of the Latin-hypercube design and the per-sample generators (default 0).
-    executor: ``"serial"``, ``"processes"`` or ``"dask"`` (default: serial for one worker,
-    processes for more); workers: number of worker processes; scheduler: address of a Dask
-    scheduler. uncertain: name -> distribution (or TOML table) for the parameters to sample;
-    default: the Parameters declared with ``dist=``. resume: continue the run in ``out``.
-    on_error: ``"stop"`` or ``"continue"``. checkpoint_every: seconds between checkpoints (0:
-    after every sample). sample_reports: names of per-sample reports to keep (None: all).
-    out: output folder (default: the inner framework's, i.e. the current directory).
-    remove_dirs: a fresh (not resumed) run first deletes sample folders ``OUT/1 .. OUT/n``
-    left by an earlier run, as PCRaster does; ``premcloop`` may then write sample input there.
+    Parameters
+    ----------
+    userModel : DynamicFramework, StaticFramework or model
+        A framework wrapping a model that also derives from MonteCarloModel (as in PCRaster),
+        or such a static model itself.
+    nrSamples : int
+        Number of samples.
+    seed : int
+        Seed of the Latin-hypercube design and the per-sample generators.
+    executor : {"serial", "processes", "dask"}, optional
+        Default: serial for one worker, processes for more.
+    workers : int
+        Number of worker processes.
+    scheduler : str, optional
+        Address of an existing Dask scheduler.
+    uncertain : dict, optional
+        name -> distribution (or TOML table) of the parameters to sample; default the
+        Parameters declared with ``dist=``.
+    resume : bool
+        Continue the run in ``out``.
+    on_error : {"stop", "continue"}
+        What a failed sample does.
+    checkpoint_every : float
+        Seconds between checkpoints (0: after every sample).
+    sample_reports : list of str, optional
+        Names of per-sample reports to keep (None: all).
+    quiet : bool, optional
+        No progress bars.
+    out : str or Path, optional
+        Output folder (default: the inner framework's, i.e. the current directory).
+    remove_dirs : bool
+        A fresh (not resumed) run first deletes sample folders ``OUT/1 .. OUT/n`` left by an
+        earlier run, as PCRaster does; ``premcloop`` may then write sample input there.
+
+    Examples
+    --------
+    See :class:`MonteCarloModel`.
     """
 
     def __init__(

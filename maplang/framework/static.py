@@ -10,7 +10,21 @@ __all__ = ["StaticModel", "StaticFramework"]
 
 
 class StaticModel(ModelBase):
-    """A one-shot model: override ``initial()``; ``report()`` writes ``OUT/name.tif``."""
+    """A one-shot model: override ``initial()``; ``report()`` writes ``OUT/name.tif``.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from maplang import Field, Grid, StaticFramework, StaticModel
+    >>> class Flat(StaticModel):
+    ...     def initial(self):
+    ...         self.report(Field.full(1.0, Grid.from_origin(0, 10, 10, (1, 1))), "one")
+    >>> out = pathlib.Path(tempfile.mkdtemp())
+    >>> StaticFramework(Flat(), out=out).run()
+    0
+    >>> (out / "one.tif").is_file()
+    True
+    """
 
     def initial(self):
         """The model (override)."""
@@ -19,7 +33,13 @@ class StaticModel(ModelBase):
 class StaticFramework:
     """Runs a :class:`StaticModel` once: ``StaticFramework(model).run()``.
 
-    out: output folder (default: the current directory, as PCRaster writes there).
+    Parameters
+    ----------
+    userModel : StaticModel
+    out : str or Path, optional
+        Output folder (default: the current directory, as PCRaster writes there).
+    quiet : bool
+        No progress output.
     """
 
     kind = "static"

@@ -97,11 +97,30 @@ def _routeexcess_kernel(ldd, supply, capacity, dr, dc, infil, runoff, runon, out
 def routeexcess(ldd: Field, supply, capacity):
     """Route rain in excess of infiltration capacity down an ldd (see module doc).
 
-    ldd: Field of ldd scale; supply (rain + any exfiltration) and capacity (e.g. K_s; 0 where
-    the water table is at the surface) in m/s as scalar Fields or numbers. Returns
-    ``(infiltration, runoff, runon, outflow)``: three scalar Fields and the total runoff rate
-    (sum over cells, m/s x cells) leaving the map at pits, edges or MV cells. Raises
-    ValueError when the ldd has a cycle.
+    Parameters
+    ----------
+    ldd : Field
+        Ldd (must be free of cycles).
+    supply : Field or float
+        Rain plus any exfiltration, m/s.
+    capacity : Field or float
+        Infiltration capacity, m/s (e.g. K_s; 0 where the water table is at the surface).
+
+    Returns
+    -------
+    (Field, Field, Field, float)
+        ``(infiltration, runoff, runon, outflow)``: three scalar Fields (m/s) and the total
+        runoff rate leaving the map at pits, edges or MV cells (m/s x cells). Raises
+        ValueError when the ldd has a cycle.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid, lddcreate
+    >>> dem = Field.from_numpy(np.array([[3.0, 2, 1]]), like=Grid.from_origin(0, 10, 10, (1, 3)))
+    >>> inf, runoff, runon, out = routeexcess(lddcreate(dem), 2e-6, 1e-6)
+    >>> runoff.values  # each cell passes on 1e-6 m/s more than it received
+    array([[1.e-06, 2.e-06, 3.e-06]])
     """
     if not isinstance(ldd, Field) or ldd.scale is not ValueScale.LDD:
         raise TypeError("routeexcess: ldd must be a Field of ldd scale")
