@@ -21,20 +21,8 @@ from bed grains by type, and writes to DIR:
 The measures and their thresholds are documented in :mod:`maplang.analysis.granular`.
 """
 
-from maplang import Parameter, StaticModel
+from maplang import List, Parameter, StaticModel
 from maplang.analysis import analyse_collapse, read_dumps, write_collapse_outputs
-
-
-def _int_list(text: str, name: str) -> tuple[int, ...]:
-    try:
-        vals = tuple(int(t) for t in text.replace(",", " ").split())
-    except ValueError:
-        raise ValueError(
-            f"parameter '{name}': expected integers separated by commas, got {text!r}"
-        ) from None
-    if not vals:
-        raise ValueError(f"parameter '{name}': give at least one particle type")
-    return vals
 
 
 class ColumnCollapse(StaticModel):
@@ -46,8 +34,8 @@ class ColumnCollapse(StaticModel):
     )
     L_i = Parameter(0.0, unit="m", range=(0.0, None),
                     help="initial column width; 0 = measure from the first dump")
-    column_types = Parameter("1", help="particle types of the column grains (comma-separated)")
-    bed_types = Parameter("2", help="particle types of the erodible-bed grains (comma-separated)")
+    column_types = List[int]((1,), min_items=1, help="particle types of the column grains")
+    bed_types = List[int]((2,), min_items=1, help="particle types of the erodible-bed grains")
     dt = Parameter(1e-5, unit="s", range=(1e-12, None), help="DEM time step (dump timestep -> t)")
     z_floor = Parameter("auto", unit="m",
                         help="bed level under the column; 'auto' = estimate from the first dump")
@@ -78,8 +66,8 @@ class ColumnCollapse(StaticModel):
         result = analyse_collapse(
             snaps,
             L_i=self.L_i,
-            column_types=_int_list(self.column_types, "column_types"),
-            bed_types=_int_list(self.bed_types, "bed_types"),
+            column_types=self.column_types,
+            bed_types=self.bed_types,
             dt=self.dt,
             z_floor=z_floor,
             x_wall=self.x_wall,

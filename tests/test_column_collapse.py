@@ -136,9 +136,10 @@ def test_model_in_process_writes_outputs(tmp_path):
     f = readmap(tmp_path / "deposit_thickness.tif")
     assert f.grid.crs is not None and f.grid.crs.axis_info[0].unit_name == "metre"
     assert float(np.nanmax(f.values)) > 0
-    m.column_types = "1,x"
     with pytest.raises(ValueError, match="column_types"):
-        StaticFramework(m, out=tmp_path / "bad", quiet=True).run()
+        m.column_types = "1,x"
+    with pytest.raises(ValueError, match="column_types.*at least 1"):
+        m.column_types = ""
 
 
 def test_model_cli(tmp_path):

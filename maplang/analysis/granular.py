@@ -562,8 +562,9 @@ def write_collapse_outputs(result: CollapseResult, out_dir, report=None) -> list
     """Write summary.json, series.csv and profile.csv into ``out_dir``; the Fields go through
     ``report(field, name)`` (default: :func:`maplang.report` to out_dir/name.tif).
 
-    JSON has null for NaN. Files are written to a temporary name and renamed.
+    JSON has null for NaN. Files go through the atomic writer (:mod:`maplang.atomic`).
     """
+    from ..atomic import atomic_write_text
     from ..io import report as io_report
 
     out = Path(out_dir)
@@ -571,10 +572,7 @@ def write_collapse_outputs(result: CollapseResult, out_dir, report=None) -> list
     written = []
 
     def _atomic(path: Path, text: str):
-        tmp = path.with_name(f".{path.name}.tmp")
-        tmp.write_text(text)
-        tmp.replace(path)
-        written.append(path)
+        written.append(atomic_write_text(path, text))
 
     summ = {k: _jsonable(v) for k, v in result.summary.items()}
     _atomic(out / "summary.json", json.dumps(summ, indent=2) + "\n")
