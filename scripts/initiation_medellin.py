@@ -8,13 +8,9 @@ D0 = 100 K_s (m2/s per m/s), water table at the soil base, uniform rain. Runs th
 the framework and prints the wall time per time step, (T(N steps) - T(1 step)) / (N - 1), so
 the set-up (reading, slope, ldd, zone maps) and the JIT cache load cancel.
 
-Measured on the shared 2-core machine (load 7-10, so wall times are noisy; CPU time is the
-steadier figure), iverson, rain 20 mm/h, steps of 1 h, t = 1..3 h: the stability kernel alone,
-one thread, CPU s per step: 6.6 / 8.9 / 11.4 before (TRIGRS's image series to argument 27, up
-to 100 terms), 1.0 / 0.9 / 0.9 after (eigenfunction form above t* = 0.02). Whole step through
-this script (kernel + four GeoTIFFs), CPU time of both threads: 11.5 s per step before, 1.5 s
-after; wall in the same conditions 34 s before, 12 s after (the wall figure follows the
-machine's load: 163 s before in a busier moment).
+Measured on the shared 2-core machine (iverson, rain 20 mm/h, steps of 1 h, 4 steps; three
+runs): 0.21-0.30 s CPU time per step (stability kernel + four GeoTIFFs, all threads), 2.26 % of
+the cells with FS < 1 after 4 h; wall times follow the machine's load.
 
     python scripts/initiation_medellin.py [--method iverson] [--steps 6] [--rain 20] [--out DIR]
 """
