@@ -26,6 +26,7 @@ import numpy as np
 from rasterio import features
 
 from maplang import Field, readmap, report
+from maplang.atomic import atomic_write_text
 from maplang.framework.runner import RunOptions, run_model
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "shalstab-medellin"
@@ -47,7 +48,7 @@ def build_inputs(out: Path) -> tuple[Path, Path]:
                   f"ks = {r['Ks_m_s']}", f"d0 = {100.0 * r['Ks_m_s']}", "theta_s = 0.45",
                   "theta_i = 0.25", ""]
     tpath = out / "zones.toml"
-    tpath.write_text("\n".join(lines))
+    atomic_write_text(tpath, "\n".join(lines))
     return zpath, tpath
 
 

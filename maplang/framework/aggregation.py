@@ -241,6 +241,29 @@ class FieldStats:
     Build it with the grid and value scale of the per-sample Fields, then :meth:`add` one Field
     (or a float array with NaN as MV) per sample. In a model's ``postmcloop`` use
     ``self.stats("name")``.
+
+    Parameters
+    ----------
+    config : StatsConfig
+        The variable's name and what to aggregate (thresholds, bins, percentiles).
+    grid : Grid
+    scale : ValueScale
+        Of the per-sample Fields.
+    max_count : int, optional
+        Expected number of samples.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0, 10, 10, (1, 2))
+    >>> fs = FieldStats(StatsConfig("h", thresholds=[1.0]), g)
+    >>> for v in ([0.5, 2.0], [1.5, 4.0], [2.5, 6.0]):
+    ...     fs.add(Field.from_numpy(np.array([v]), like=g))
+    >>> fs.mean().values, fs.std().values
+    (array([[1.5, 4. ]]), array([[1., 2.]]))
+    >>> fs.exceedance(1.0).values  # P(h > 1)
+    array([[0.66666667, 1.        ]])
     """
 
     def __init__(self, config: StatsConfig, grid: Grid, scale=ValueScale.SCALAR, max_count=None):

@@ -86,7 +86,19 @@ def _finite(name, value, what):
 
 
 class Normal(Distribution):
-    """Normal distribution N(mean, sd)."""
+    """Normal distribution N(mean, sd).
+
+    Parameters
+    ----------
+    mean : float
+    sd : float
+        > 0.
+
+    Examples
+    --------
+    >>> float(Normal(2.0, 0.5).ppf(0.8413447460685429))  # mean + 1 sd
+    2.5
+    """
 
     kind, fields = "normal", ("mean", "sd")
 
@@ -99,7 +111,20 @@ class Normal(Distribution):
 
 
 class TruncNormal(Distribution):
-    """Normal N(mean, sd) truncated to [min, max]."""
+    """Normal N(mean, sd) truncated to [min, max].
+
+    Parameters
+    ----------
+    mean, sd : float
+        Of the normal before truncation (sd > 0).
+    min, max : float
+        Bounds, min < max.
+
+    Examples
+    --------
+    >>> bool(TruncNormal(2.0, 0.5, 0.0, 2.0).ppf(0.5) < 2.0)
+    True
+    """
 
     kind, fields = "truncnormal", ("mean", "sd", "min", "max")
 
@@ -118,7 +143,18 @@ class TruncNormal(Distribution):
 
 
 class Uniform(Distribution):
-    """Uniform distribution on [min, max]."""
+    """Uniform distribution on [min, max].
+
+    Parameters
+    ----------
+    min, max : float
+        min < max.
+
+    Examples
+    --------
+    >>> float(Uniform(1.0, 3.0).ppf(0.25))
+    1.5
+    """
 
     kind, fields = "uniform", ("min", "max")
 
@@ -133,7 +169,22 @@ class Uniform(Distribution):
 
 
 class LogNormal(Distribution):
-    """Log-normal: ln(X) ~ N(ln(median), sigma). Give ``median`` or ``mu`` (= ln median)."""
+    """Log-normal: ln(X) ~ N(ln(median), sigma). Give ``median`` or ``mu`` (= ln median).
+
+    Parameters
+    ----------
+    median : float, optional
+        > 0.
+    sigma : float
+        Standard deviation of ln(X), > 0.
+    mu : float, optional
+        ln(median).
+
+    Examples
+    --------
+    >>> float(LogNormal(median=2.0, sigma=0.3).ppf(0.5))
+    2.0
+    """
 
     kind, fields = "lognormal", ("median", "sigma")
 
@@ -150,7 +201,18 @@ class LogNormal(Distribution):
 
 
 class Triangular(Distribution):
-    """Triangular distribution on [min, max] with peak at ``mode``."""
+    """Triangular distribution on [min, max] with peak at ``mode``.
+
+    Parameters
+    ----------
+    min, mode, max : float
+        min <= mode <= max, min < max.
+
+    Examples
+    --------
+    >>> float(Triangular(0.0, 1.0, 2.0).ppf(0.5))
+    1.0
+    """
 
     kind, fields = "triangular", ("min", "mode", "max")
 
