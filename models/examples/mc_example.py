@@ -2,13 +2,14 @@
 # ruff: noqa: F403, F405 (the DSL is used through a star import)
 
 from maplang import *
+from maplang.framework import Path  # a file parameter (left out of the star import)
 
 
 class SlopeFailure(StaticModel, MonteCarloModel):
     """Infinite-slope factor of safety with uncertain friction angle and cohesion (dry)."""
 
     default_samples = 200
-    dem = Parameter("models/examples/data/hillside.tif", help="DEM, metres")
+    dem = Path("models/examples/data/hillside.tif", help="DEM, metres")
     depth = Parameter(1.5, unit="m", range=(0.1, 10.0), help="soil depth (vertical)")
     gamma = Parameter(19.0, unit="kN/m3", range=(10.0, 25.0), help="soil unit weight")
     phi = Parameter(32.0, unit="deg", range=(15, 45), help="friction angle",

@@ -22,12 +22,13 @@ from maplang import (
     spatial,
     windowaverage,
 )
+from maplang.framework import Path
 
 
 class TerrainDemo(StaticModel):
     """Slope, aspect, hillshade, ldd, upstream area and wetness index of a DEM."""
 
-    dem = Parameter("out/terrain/dem.tif", help="elevation raster (GeoTIFF, .asc or .map), metres")
+    dem = Path("out/terrain/dem.tif", help="elevation raster (GeoTIFF, .asc or .map), metres")
     steep = Parameter(30.0, unit="deg", range=(0.0, 90.0), help="slope angle of the steep mask")
     smooth = Parameter(30.0, unit="m", range=(0.0, None), help="window length for smoothing")
 
