@@ -69,7 +69,23 @@ def _as_field(values: np.ndarray, like: Field) -> Field:
 
 
 def mcaveragevariance(names, sampleNumbers, timeSteps, out=None) -> None:
-    """Per-cell mean, variance and relative error over samples (see the module doc)."""
+    """Per-cell mean, variance and relative error over samples (see the module doc).
+
+    Parameters
+    ----------
+    names : sequence of str
+        Variable names as reported in the samples (``"h"`` for ``OUT/<s>/h.tif``).
+    sampleNumbers : iterable of int
+    timeSteps : iterable of int
+        Time steps of the stacks (``[0]`` for static maps).
+    out : str or Path, optional
+        The run's output folder (default: the current directory).
+
+    Returns
+    -------
+    None
+        Writes ``<name>-ave``, ``<name>-var`` and ``<name>-err`` maps (PCRaster's names).
+    """
     out = Path.cwd() if out is None else Path(out)
     samples = list(sampleNumbers)
     if not samples:
@@ -101,7 +117,25 @@ def mcaveragevariance(names, sampleNumbers, timeSteps, out=None) -> None:
 
 
 def mcpercentiles(names, percentiles, sampleNumbers, timeSteps, out=None) -> None:
-    """Per-cell percentiles (levels in [0, 1]) over samples (see the module doc)."""
+    """Per-cell percentiles (levels in [0, 1]) over samples (see the module doc).
+
+    Parameters
+    ----------
+    names : sequence of str
+        Variable names as reported in the samples.
+    percentiles : sequence of float
+        Levels in [0, 1].
+    sampleNumbers : iterable of int
+    timeSteps : iterable of int
+        Time steps of the stacks (``[0]`` for static maps).
+    out : str or Path, optional
+        The run's output folder (default: the current directory).
+
+    Returns
+    -------
+    None
+        Writes one map per level (PCRaster's names, see the module doc).
+    """
     out = Path.cwd() if out is None else Path(out)
     samples = list(sampleNumbers)
     levels = [float(p) for p in percentiles]
