@@ -525,7 +525,8 @@ no/such/file.toml
 
     def describe_range(self) -> str:
         what = {"file": "file", "dir": "folder", "any": "path"}[self.kind]
-        return f"existing {what}" if self.must_exist else what
+        text = f"existing {what}" if self.must_exist else what
+        return text + (" or ''" if self.default == "" else "")
 
     def validate(self, value, source: str = ""):
         v = self.convert(value, source)
