@@ -496,7 +496,8 @@ class Path(Parameter):
     """A file or folder path that must exist when the run starts (``must_exist``).
 
     ``kind`` is ``"file"``, ``"dir"`` or ``"any"``. ``""`` means "not given" when it is the
-    default. A relative path is relative to the current directory. (Import it as
+    default. A relative path is relative to the current directory (not a Monte Carlo sample
+    folder: give per-sample inputs as a plain ``Parameter``). (Import it as
     ``maplang.framework.Path``; it is left out of ``from maplang import *`` so as not to shadow
     :class:`pathlib.Path`.)
 
