@@ -348,57 +348,87 @@ class Initiation(DynamicModel, MonteCarloModel):
             self.series = {n: TimeoutputTimeseries(f"{n}_gauges", self, points)
                            for n in ("fs", "psi")}
 
-    def _setup(self):
-        """Read and check the inputs, apply the sampled factors, set the t = 0 state."""
-        self.z = scalar(self.readmap(self.dem))  # an integer ASCII grid is a DEM too
-        if self.z.grid.is_geographic:
+    INPUTS = ("method", "dem", "slope_map", "depth", "zones", "zone_table", "rain_series",
+              "depthwt", "iz_map", "runon")  # the parameters the read inputs depend on
+
+    def premcloop(self):
+        # read the rasters and tables once: every sample and FOSM pass starts from here
+        self.inputs = self._read_inputs()
+
+    def _read_inputs(self) -> dict:
+        """The rasters, tables and flow directions, checked (no sampled quantity in them)."""
+        key = tuple(getattr(self, k) for k in self.INPUTS)
+        cached = getattr(self, "inputs", None)
+        if cached is not None and cached["key"] == key:
+            return cached
+        z = scalar(self.readmap(self.dem))  # an integer ASCII grid is a DEM too
+        if z.grid.is_geographic:
             raise InputError(f"dem: {self.dem} has a geographic CRS; the model needs metres")
         smap = None
         if self.slope_map:
             smap = self.readmap(self.slope_map)
-            self.z.grid.check_same(smap.grid, f"slope_map ({self.slope_map}) vs dem")
-        self.slope_deg = slope_degrees(self.z, smap)
+            z.grid.check_same(smap.grid, f"slope_map ({self.slope_map}) vs dem")
+        slope_deg = slope_degrees(z, smap)
         if self.depth == "catani":
-            self.soil = catani_depth(self.slope_deg)
+            soil = catani_depth(slope_deg)
         else:
-            self.soil = self.readparameter("depth", self.slope_deg)
-        if mapminimum(self.soil) <= 0:
+            soil = self.readparameter("depth", slope_deg)
+        if mapminimum(soil) <= 0:
             raise InputError(
-                f"depth: soil depth must be > 0 m, found minimum {mapminimum(self.soil):.3g}"
+                f"depth: soil depth must be > 0 m, found minimum {mapminimum(soil):.3g}"
             )
-        self.soil = self.soil * self.depth_factor
         if self.zones:
             zmap = self.readmap(self.zones)
-            self.z.grid.check_same(zmap.grid, f"zones ({self.zones}) vs dem")
+            z.grid.check_same(zmap.grid, f"zones ({self.zones}) vs dem")
             if zmap.scale not in (ValueScale.NOMINAL, ValueScale.ORDINAL):
                 if mapmaximum(abs(zmap - roundoff(zmap))) > 0:
                     raise InputError(f"zones: {self.zones} must hold integer zone ids")
                 zmap = nominal(zmap)
         else:
-            zmap = Field.full(1, self.z, ValueScale.NOMINAL)
+            zmap = Field.full(1, z, ValueScale.NOMINAL)
         table = read_zone_table(self.zone_table, self.method)
         keys = sorted(set().union(*table.values()))
-        self.p = zone_fields(zmap, table, keys, source=f"zone_table {self.zone_table}")
+        inputs = {
+            "key": key, "z": z, "slope_deg": slope_deg, "soil": soil,
+            "p": zone_fields(zmap, table, keys, source=f"zone_table {self.zone_table}"),
+            "series": read_rain_series(self.rain_series) if self.rain_series else None,
+        }
+        if self.method == "iverson":
+            inputs["depthwt"] = self.readparameter("depthwt", soil)  # None: the soil depth
+            inputs["iz"] = self.readparameter("iz_map", soil)
+            inputs["ldd"] = lddcreate(z) if self.runon else None
+        return inputs
+
+    def _setup(self):
+        """Take the inputs, apply the sampled factors, set the t = 0 state."""
+        inputs = self._read_inputs()
+        self.z, self.slope_deg = inputs["z"], inputs["slope_deg"]
+        self.soil = inputs["soil"] * self.depth_factor
+        self.p = dict(inputs["p"])
         self.p["cohesion"] = self.p["cohesion"] * self.cohesion_factor
         if self.phi_shift != 0.0:
             self.p["phi"] = min(max(self.p["phi"] + self.phi_shift, 0.1), 89.0)
         self.p["ks"] = self.p["ks"] * self.ks_factor
         self.t = 0.0
         self.ttf = Field.full(math.nan, self.soil)  # time to failure, h: MV until a cell fails
-        if self.rain_series:
-            self.bounds, self.rates = read_rain_series(self.rain_series)
+        if inputs["series"] is not None:
+            self.bounds, self.rates = inputs["series"]
         else:
             self.bounds, self.rates = [0.0, self.dt * max(self.nrTimeSteps(), 1)], [self.rain]
         self.rain_fields = rain_rates(self.rates, self.rain_unit, self.p["ks"])
-        getattr(self, f"_init_{self.method}")()
+        if self.method == "iverson":
+            self._init_iverson(inputs)
+        elif self.method == "greenampt":
+            self._init_greenampt()
 
-    def _init_iverson(self):
-        self.dwt = self.readparameter("depthwt", self.soil) if self.depthwt != "" else self.soil
-        iz = self.readparameter("iz_map", self.soil)
+    def _init_iverson(self, inputs):
+        dwt = inputs["depthwt"]
+        self.dwt = dwt if dwt is not None else self.soil
+        iz = inputs["iz"]
         self.iz = iz if iz is not None else self.p.get("iz", Field.full(0.0, self.soil))
-        ldd = lddcreate(self.z) if self.runon else None
         self.infil = [
-            route_infiltration(ldd, r, self.p["ks"], self.dwt, self.iz) for r in self.rain_fields
+            route_infiltration(inputs["ldd"], r, self.p["ks"], self.dwt, self.iz)
+            for r in self.rain_fields
         ]
 
     def _init_greenampt(self):
@@ -411,12 +441,6 @@ class Initiation(DynamicModel, MonteCarloModel):
         self.se0 = effective_saturation(self.theta_i, self.p)
         self.sf = self.p.get("sf", Field.full(head0, self.soil))
         self.F = Field.full(0.0, self.soil)
-
-    def _init_shalstab(self):
-        pass
-
-    def _init_sinmap(self):
-        pass
 
     # -------------------------------------------------------------- steady-state methods
     def _steady(self):
