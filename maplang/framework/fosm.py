@@ -13,7 +13,8 @@ Y below a threshold t as Phi((t - E[Y]) / sd[Y]) (a normal Y).
 
 Each evaluation re-runs the model once from the state ``premcloop()`` left (a deep copy of
 the model, ``initial()`` and the whole time loop) with the parameters set, as a *dry* pass:
-``report()`` and time series write nothing, ``collect`` keeps the Fields. Call these functions
+``report()`` and time series write nothing, ``collect`` keeps the Fields; inputs read in
+``premcloop()`` are not read again. Call these functions
 in ``postmcloop()``; the means and standard deviations default to those of the run's drawn
 design (``OUT/samples.csv``).
 """
