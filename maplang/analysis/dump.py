@@ -218,7 +218,19 @@ def _parse_atoms(lines, start, n, ncol, path) -> np.ndarray:
 
 
 def read_dump(path, allow_empty: bool = False) -> list[Snapshot]:
-    """All snapshots in one dump file, in file order. See the module doc for the errors."""
+    """All snapshots in one dump file, in file order. See the module doc for the errors.
+
+    Parameters
+    ----------
+    path : str or Path
+        LIGGGHTS/LAMMPS text dump.
+    allow_empty : bool
+        Accept a file without snapshots.
+
+    Returns
+    -------
+    list of Snapshot
+    """
     path = Path(path)
     try:
         text = path.read_text()
@@ -315,6 +327,15 @@ def expand_dump_paths(spec) -> list[Path]:
     """Paths from a glob pattern (``'RUN/dump_*.txt'``), a path, or a list of either.
 
     Raises FileNotFoundError naming the pattern when nothing matches.
+
+    Parameters
+    ----------
+    spec : str, Path or list
+        Glob pattern(s) or path(s).
+
+    Returns
+    -------
+    list of Path
     """
     items: Iterable = [spec] if isinstance(spec, (str, Path)) else spec
     out: list[Path] = []
@@ -339,6 +360,18 @@ def read_dumps(spec, allow_empty: bool = False) -> list[Snapshot]:
     """Snapshots from every file ``spec`` names (see :func:`expand_dump_paths`), by timestep.
 
     Two snapshots with the same timestep raise :class:`DumpFormatError` naming both files.
+
+    Parameters
+    ----------
+    spec : str, Path or list
+        As for :func:`expand_dump_paths`.
+    allow_empty : bool
+        Accept files without snapshots.
+
+    Returns
+    -------
+    list of Snapshot
+        Sorted by timestep.
     """
     snaps = [s for p in expand_dump_paths(spec) for s in read_dump(p, allow_empty=allow_empty)]
     snaps.sort(key=lambda s: s.timestep)

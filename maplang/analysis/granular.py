@@ -92,7 +92,26 @@ LOCAL_FRAME = CRS.from_wkt(
 
 # -- per-grain quantities --------------------------------------------------------------------
 def grain_mass(radius, density: float) -> np.ndarray:
-    """Mass of spheres (kg): (4/3) pi R^3 rho. radius in m, density in kg/m3."""
+    """Mass of spheres (kg): (4/3) pi R^3 rho. radius in m, density in kg/m3.
+
+    Parameters
+    ----------
+    radius : array_like
+        Radii, m.
+    density : float
+        kg/m3.
+
+    Returns
+    -------
+    numpy.ndarray
+        Masses, kg.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> grain_mass(np.array([0.001]), 2650.0)
+    array([1.1100294e-05])
+    """
     if not density > 0:
         raise ValueError(f"density must be > 0 kg/m3, got {density}")
     r = np.asarray(radius, dtype=np.float64)
@@ -100,25 +119,97 @@ def grain_mass(radius, density: float) -> np.ndarray:
 
 
 def kinetic_energy_translational(mass, velocity) -> float:
-    """``1/2 sum m |v|^2`` (J). mass (N,), velocity (N, 3) in m/s."""
+    """``1/2 sum m |v|^2`` (J). mass (N,), velocity (N, 3) in m/s.
+
+    Parameters
+    ----------
+    mass : array_like
+        (N,) kg.
+    velocity : array_like
+        (N, 3) m/s.
+
+    Returns
+    -------
+    float
+        J.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> kinetic_energy_translational([2.0, 1.0], np.array([[1.0, 0, 0], [0, 2.0, 0]]))
+    3.0
+    """
     v = np.asarray(velocity, dtype=np.float64)
     return float(0.5 * np.sum(np.asarray(mass) * np.einsum("ij,ij->i", v, v)))
 
 
 def kinetic_energy_rotational(mass, radius, omega) -> float:
-    """``1/2 sum I |omega|^2`` with I = (2/5) m R^2 for solid spheres (J). omega in rad/s."""
+    """``1/2 sum I |omega|^2`` with I = (2/5) m R^2 for solid spheres (J). omega in rad/s.
+
+    Parameters
+    ----------
+    mass, radius : array_like
+        (N,) kg and m.
+    omega : array_like
+        (N, 3) angular velocities, rad/s.
+
+    Returns
+    -------
+    float
+        J.
+
+    Examples
+    --------
+    >>> kinetic_energy_rotational([2.0], [0.5], [[0.0, 0.0, 2.0]])  # 1/2 (2/5 2 0.25) 4
+    0.4
+    """
     w = np.asarray(omega, dtype=np.float64)
     inertia = 0.4 * np.asarray(mass) * np.asarray(radius) ** 2
     return float(0.5 * np.sum(inertia * np.einsum("ij,ij->i", w, w)))
 
 
 def potential_energy(mass, z, z_ref: float = 0.0, g: float = G) -> float:
-    """sum m g (z - z_ref) (J); z the grain-centre heights (m)."""
+    """sum m g (z - z_ref) (J); z the grain-centre heights (m).
+
+    Parameters
+    ----------
+    mass, z : array_like
+        (N,) kg and m.
+    z_ref : float
+        Reference height, m.
+    g : float
+        m/s2.
+
+    Returns
+    -------
+    float
+        J.
+
+    Examples
+    --------
+    >>> potential_energy([1.0, 2.0], [1.0, 0.5], g=10.0)
+    20.0
+    """
     return float(np.sum(np.asarray(mass) * g * (np.asarray(z) - z_ref)))
 
 
 def coordination_number(contacts) -> float:
-    """Bulk coordination number: mean number of contacts per grain (NaN for no grains)."""
+    """Bulk coordination number: mean number of contacts per grain (NaN for no grains).
+
+    Parameters
+    ----------
+    contacts : array_like
+        Contacts per grain.
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> coordination_number([2, 4, 3])
+    3.0
+    """
     c = np.asarray(contacts, dtype=np.float64)
     return float(c.mean()) if c.size else math.nan
 
@@ -129,6 +220,23 @@ def contact_counts(positions, radius, box_lo, box_hi, periodic=(False, False, Fa
 
     Periodic directions use the minimum image (LIGGGHTS ``compute contact/atom``, which counts
     pairs closer than the sum of radii, plus an optional skin). Returns int64 counts.
+
+    Parameters
+    ----------
+    positions : array_like
+        (N, 3) grain centres, m.
+    radius : array_like
+        (N,) m.
+    box_lo, box_hi : array_like
+        Box bounds (3,), m.
+    periodic : (bool, bool, bool)
+    skin : float
+        m.
+
+    Returns
+    -------
+    numpy.ndarray
+        (N,) int64.
     """
     pos = np.asarray(positions, dtype=np.float64)
     rad = np.asarray(radius, dtype=np.float64)
@@ -186,6 +294,19 @@ def deposit_grid(x0: float, x1: float, y0: float, y1: float, cell: float, crs=LO
 
     The grid covers [x0, x0 + ncols*cell) x (y1 - nrows*cell, y1] with ncols = ceil((x1-x0)/cell)
     and nrows = max(1, round((y1-y0)/cell)).
+
+    Parameters
+    ----------
+    x0, x1, y0, y1 : float
+        Extent, m.
+    cell : float
+        Cell size, m.
+    crs : optional
+        CRS of the local frame.
+
+    Returns
+    -------
+    Grid
     """
     if not cell > 0:
         raise ValueError(f"cell size must be > 0 m, got {cell}")
@@ -229,6 +350,25 @@ def rasterize_grains(positions, radius, grid: Grid, z_floor: float = 0.0,
     count     = number of grain centres in the cell (nominal Field)
     A grain belongs to the cell holding its centre. ``periodic_y=(y_lo, y_hi)`` wraps y into
     the periodic box first. Returns three Fields on ``grid``.
+
+    Parameters
+    ----------
+    positions : array_like
+        (N, 3) grain centres, m.
+    radius : array_like
+        (N,) m.
+    grid : Grid
+    z_floor : float
+        Bed level, m.
+    solid_fraction : float
+        Of the deposit (1 - porosity).
+    periodic_y : (float, float), optional
+        Periodic extent across the flow.
+
+    Returns
+    -------
+    (Field, Field, Field)
+        thickness, surface, count.
     """
     if not 0 < solid_fraction <= 1:
         raise ValueError(f"solid_fraction must be in (0, 1], got {solid_fraction}")
@@ -264,6 +404,23 @@ def runout_front(x, radius, thickness_profile, grid: Grid, threshold: float,
     x, radius: the grains that built ``thickness_profile`` (a 1-row Field on ``grid``);
     threshold: minimum equivalent thickness (m) of a deposit cell. Returns NaN when no cell
     reaches the threshold.
+
+    Parameters
+    ----------
+    x, radius : array_like
+        Grain positions along the flow and radii, m.
+    thickness_profile : Field
+        1-row equivalent thickness on ``grid``.
+    grid : Grid
+    threshold : float
+        m.
+    x_wall : float
+        m.
+
+    Returns
+    -------
+    float
+        m from ``x_wall``, or NaN.
     """
     h = np.asarray(thickness_profile.values if isinstance(thickness_profile, Field)
                    else thickness_profile, dtype=np.float64).reshape(-1)
@@ -295,6 +452,21 @@ def lube2005_runout(a) -> dict:
     (L_f - L_i)/L_i = 1.2 a for a < 1.8 and 1.9 a^(2/3) for a > 2.8 (a transition between).
 
     Returns both branches and the one that applies (NaN inside the transition 1.8..2.8).
+
+    Parameters
+    ----------
+    a : float
+        Aspect ratio H_i / L_i.
+
+    Returns
+    -------
+    dict
+        ``linear``, ``power``, ``applies``.
+
+    Examples
+    --------
+    >>> lube2005_runout(1.0)
+    {'linear': 1.2, 'power': 1.9, 'applies': 1.2}
     """
     a = float(a)
     lin, pw = 1.2 * a, 1.9 * a ** (2.0 / 3.0)
@@ -303,7 +475,23 @@ def lube2005_runout(a) -> dict:
 
 
 def lube2005_height(a) -> dict:
-    """Lube et al. (2005) 2-D final height: H_f/L_i = a for a < 1.15, a^(2/5) above."""
+    """Lube et al. (2005) 2-D final height: H_f/L_i = a for a < 1.15, a^(2/5) above.
+
+    Parameters
+    ----------
+    a : float
+        Aspect ratio H_i / L_i.
+
+    Returns
+    -------
+    dict
+        ``linear``, ``power``, ``applies``.
+
+    Examples
+    --------
+    >>> lube2005_height(0.5)["applies"]
+    0.5
+    """
     a = float(a)
     return {"linear": a, "power": a**0.4, "applies": a if a < 1.15 else a**0.4}
 
@@ -355,6 +543,31 @@ def analyse_collapse(
     cell: raster cell (m); 0 = the mean grain diameter; it is adjusted so that a whole number
     of square cells spans the box width (y). contact_column: the per-grain contact
     count; when absent, contacts are computed from positions (:func:`contact_counts`).
+
+    Parameters
+    ----------
+    snaps : sequence of Snapshot
+        The run's snapshots, first = release.
+    L_i : float
+        m (0: measured).
+    column_types, bed_types : sequence of int
+        Particle types.
+    dt : float
+        DEM time step, s.
+    z_floor : float
+        m (NaN: estimated).
+    x_wall : float
+        m.
+    density : float
+        kg/m3 (without a mass column).
+    solid_fraction, front_threshold, cell, rest_fraction : float
+        See above.
+    contact_column : str
+        Dump column with the contacts per grain.
+
+    Returns
+    -------
+    CollapseResult
     """
     if len(snaps) < 2:
         raise ValueError(f"need at least two snapshots (release and later), got {len(snaps)}")
@@ -563,6 +776,18 @@ def write_collapse_outputs(result: CollapseResult, out_dir, report=None) -> list
     ``report(field, name)`` (default: :func:`maplang.report` to out_dir/name.tif).
 
     JSON has null for NaN. Files go through the atomic writer (:mod:`maplang.atomic`).
+
+    Parameters
+    ----------
+    result : CollapseResult
+    out_dir : str or Path
+    report : callable, optional
+        ``report(field, name)``.
+
+    Returns
+    -------
+    list of Path
+        The files written.
     """
     from ..atomic import atomic_write_text
     from ..io import report as io_report
