@@ -7,6 +7,7 @@
 
 __version__ = "0.1.0"
 
+from .compile import FusedTraceError, fused
 from .field import (
     Field,
     ValueScale,
@@ -58,6 +59,7 @@ from .ops.local import (
     sqrt,
     tan,
 )
+from .ops.lookup import lookupnominal, lookupscalar, read_table
 from .ops.stability import *
 from .ops.zonal import *
 

@@ -1,7 +1,7 @@
 """Focal (neighbourhood) operators with PCRaster names and semantics.
 
 Every operator is a Numba kernel with explicit loops over rows and columns (faster than
-``numba.stencil`` here, see PERFORMANCE.md); the heavy neighbourhood kernels run rows in
+``numba.stencil`` for these kernels, as measured); the heavy neighbourhood kernels run rows in
 parallel with ``prange``. Window operators with one window length for the whole map sum
 separably (rows, then columns: O(window) work per cell); a per-cell ``windowlength`` Field
 uses the direct O(window**2) loop. Wrappers check value scales, grids and parameters and
@@ -30,6 +30,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from ..compile.node import Node, eager_node, focal_node, shift_node
 from ..field import Field, ValueScale, ValueScaleError
 from ._checks import field_arg
 from ._kernel import is_mv, mv_of
@@ -476,9 +477,30 @@ def slope(dem: Field) -> Field:
     ``gdaldem slope``, which leaves the edge ring and cells next to nodata as nodata (or,
     with ``-compute_edges``, extrapolates linearly off the map).
     Needs square cells on a north-up grid in a projected CRS.
+
+    Parameters
+    ----------
+    dem : Field
+        Scalar elevations (map units).
+
+    Returns
+    -------
+    Field
+        Scalar rise/run (dimensionless).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+    >>> dem = Field.from_numpy(np.array([[3.0, 2, 1], [3, 2, 1], [3, 2, 1]]), like=g)
+    >>> slope(dem).values[1, 1]  # 1 m drop per 10 m eastwards
+    np.float64(0.1)
     """
     _field(dem, "slope", "dem", (S,))
     h = _derivative_cellsize(dem.grid, "slope")
+    if isinstance(dem._data, Node):  # tracing @fused
+        return Field(focal_node("slope", dem._data, (8.0 * h,)), dem.grid, S)
     out = np.empty(dem.shape, dtype=np.float64)
     _k_slope(dem._data, 8.0 * h, out)
     return Field(out, dem.grid, S)
@@ -495,9 +517,30 @@ def aspect(dem: Field) -> Field:
 
     so a surface falling towards the east has aspect 90, towards the south 180. MV on
     ``dem`` gives MV. Needs square cells on a north-up grid in a projected CRS.
+
+    Parameters
+    ----------
+    dem : Field
+        Scalar elevations (map units).
+
+    Returns
+    -------
+    Field
+        Directional, degrees clockwise from north; -1 on flats.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+    >>> dem = Field.from_numpy(np.array([[3.0, 2, 1], [3, 2, 1], [3, 2, 1]]), like=g)
+    >>> float(aspect(dem).values[1, 1])  # the surface falls towards the east
+    90.0
     """
     _field(dem, "aspect", "dem", (S,))
     _derivative_cellsize(dem.grid, "aspect")
+    if isinstance(dem._data, Node):
+        return Field(focal_node("aspect", dem._data), dem.grid, D)
     out = np.empty(dem.shape, dtype=np.float64)
     _k_aspect(dem._data, out)
     return Field(out, dem.grid, D)
@@ -510,9 +553,30 @@ def gradx(expression: Field) -> Field:
     defined; a one-sided difference ``(z[c+1] - z) / h`` or ``(z - z[c-1]) / h`` where only
     one is (MV or off the map); 0 where neither is. MV on ``expression`` gives MV.
     Units: expression units per map unit. Needs square cells on a north-up projected grid.
+
+    Parameters
+    ----------
+    expression : Field
+        Scalar.
+
+    Returns
+    -------
+    Field
+        Scalar, expression units per map unit.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+    >>> dem = Field.from_numpy(np.array([[3.0, 2, 1], [3, 2, 1], [3, 2, 1]]), like=g)
+    >>> gradx(dem).values[0]
+    array([-0.1, -0.1, -0.1])
     """
     _field(expression, "gradx", "expression", (S,))
     h = _derivative_cellsize(expression.grid, "gradx")
+    if isinstance(expression._data, Node):
+        return Field(focal_node("grad", expression._data, (h, 0, 1)), expression.grid, S)
     out = np.empty(expression.shape, dtype=np.float64)
     _k_grad(expression._data, h, 0, 1, out)  # east minus west
     return Field(out, expression.grid, S)
@@ -526,9 +590,30 @@ def grady(expression: Field) -> Field:
     are defined; one-sided ``(z[north] - z) / h`` or ``(z - z[south]) / h`` where only one
     is; 0 where neither is. MV gives MV. A surface rising northward has ``grady > 0``.
     Needs square cells on a north-up projected grid.
+
+    Parameters
+    ----------
+    expression : Field
+        Scalar.
+
+    Returns
+    -------
+    Field
+        Scalar, expression units per map unit (positive rising northwards).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+    >>> dem = Field.from_numpy(np.array([[3.0, 2, 1], [3, 2, 1], [3, 2, 1]]), like=g)
+    >>> grady(dem).values[0]
+    array([0., 0., 0.])
     """
     _field(expression, "grady", "expression", (S,))
     h = _derivative_cellsize(expression.grid, "grady")
+    if isinstance(expression._data, Node):
+        return Field(focal_node("grad", expression._data, (h, -1, 0)), expression.grid, S)
     out = np.empty(expression.shape, dtype=np.float64)
     _k_grad(expression._data, h, -1, 0, out)  # north minus south (y points north)
     return Field(out, expression.grid, S)
@@ -544,9 +629,30 @@ def laplacian(expression: Field) -> Field:
     Scale: for a smooth field this is ``7 * (d2z/dx2 + d2z/dy2)`` (the weights are not
     normalised in PCRaster); divide by 7 for the Laplacian proper. We keep PCRaster's value.
     Needs square cells on a north-up projected grid.
+
+    Parameters
+    ----------
+    expression : Field
+        Scalar.
+
+    Returns
+    -------
+    Field
+        Scalar, expression units per map unit squared (PCRaster's weights).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+    >>> dem = Field.from_numpy(np.array([[3.0, 2, 1], [3, 2, 1], [3, 2, 1]]), like=g)
+    >>> laplacian(dem).values[1, 1]  # a plane has none
+    np.float64(0.0)
     """
     _field(expression, "laplacian", "expression", (S,))
     h = _derivative_cellsize(expression.grid, "laplacian")
+    if isinstance(expression._data, Node):
+        return Field(focal_node("laplacian", expression._data, (h * h,)), expression.grid, S)
     out = np.empty(expression.shape, dtype=np.float64)
     _k_laplacian(expression._data, h * h, out)
     return Field(out, expression.grid, S)
@@ -572,6 +678,29 @@ def hillshade(dem: Field, azimuth=315.0, altitude=45.0, zfactor=1.0) -> Field:
     interpolator as in :func:`slope`. gdaldem differs there: without ``-compute_edges`` it
     writes nodata on the outer ring and next to nodata; with it, it extrapolates linearly
     off the map and replaces nodata neighbours by the centre value.
+
+    Parameters
+    ----------
+    dem : Field
+        Scalar elevations.
+    azimuth, altitude : float
+        Light direction and elevation, degrees.
+    zfactor : float
+        Vertical exaggeration.
+
+    Returns
+    -------
+    Field
+        Scalar brightness 1..255.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+    >>> dem = Field.from_numpy(np.array([[3.0, 2, 1], [3, 2, 1], [3, 2, 1]]), like=g)
+    >>> bool(1 <= hillshade(dem).values.min() and hillshade(dem).values.max() <= 255)
+    True
     """
     _field(dem, "hillshade", "dem", (S,))
     h = _derivative_cellsize(dem.grid, "hillshade")
@@ -583,6 +712,9 @@ def hillshade(dem: Field, azimuth=315.0, altitude=45.0, zfactor=1.0) -> Field:
     zf = _number(zfactor, "hillshade", "zfactor")
     if not zf > 0:
         raise ValueError(f"hillshade: zfactor must be > 0, got {zfactor!r}")
+    if isinstance(dem._data, Node):  # no fused form: runs as today between kernels
+        args = (dem, azimuth, altitude, zfactor)
+        return Field(eager_node(hillshade, args, np.float64), dem.grid, S)
     kx = zf * math.cos(alt) * math.sin(az)
     ky = zf * math.cos(alt) * math.cos(az)
     out = np.empty(dem.shape, dtype=np.float64)
@@ -602,10 +734,23 @@ _WINDOW_RULES = """
     """
 
 
+def _traced_window(expression, windowlength, wl, h, op, flag, eager, scale):
+    """Tracing @fused: a 3x3 window (one number, exactly 3 cells) fuses; others run eagerly."""
+    if isinstance(expression._data, Node) and not isinstance(wl, Node | np.ndarray):
+        if _window_extent(wl / h) == (1, 0.0):
+            kind = "wsum" if eager is _window_sum else "wext"
+            node = focal_node(kind, expression._data, (flag,), scale.dtype)
+            return Field(node, expression.grid, scale)
+    node = eager_node(lambda e, w: eager(e, w, op, flag), (expression, windowlength), scale.dtype)
+    return Field(node, expression.grid, scale)
+
+
 def _window_sum(expression, windowlength, op, average):
     _field(expression, op, "expression", (S,))
     h = _cellsize(expression.grid, op)
     wl = _windowlength(expression, windowlength, op)
+    if isinstance(expression._data, Node) or isinstance(wl, Node):
+        return _traced_window(expression, windowlength, wl, h, op, average, _window_sum, S)
     out = np.empty(expression.shape, dtype=np.float64)
     if isinstance(wl, np.ndarray):
         _k_window_sum_spatial(expression._data, wl, 1.0 / h, average, out)
@@ -619,6 +764,10 @@ def _window_extreme(expression, windowlength, op, want_max):
     _field(expression, op, "expression", (O, S))
     h = _cellsize(expression.grid, op)
     wl = _windowlength(expression, windowlength, op)
+    if isinstance(expression._data, Node) or isinstance(wl, Node):
+        return _traced_window(
+            expression, windowlength, wl, h, op, want_max, _window_extreme, expression.scale
+        )
     out = np.empty(expression.shape, dtype=expression.dtype)
     if isinstance(wl, np.ndarray):
         _k_window_extreme_spatial(expression._data, wl, 1.0 / h, want_max, out)
@@ -633,6 +782,27 @@ def windowaverage(expression: Field, windowlength) -> Field:
 
     ``sum(fraction(i) * x(i)) / sum(fraction(i))`` over the defined cells in the window, so
     at the map edge and around MV the average is renormalised over the cells present.
+
+    Parameters
+    ----------
+    expression : Field
+        Scalar.
+    windowlength : float
+        Side of the square window in map units (e.g. 30.0 for 3x3 cells of 10 m).
+
+    Returns
+    -------
+    Field
+        Scalar.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+    >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+    >>> windowaverage(x, 30.0).values[1, 1]  # the 8 defined neighbours
+    np.float64(5.0)
     """
     return _window_sum(expression, windowlength, "windowaverage", True)
 
@@ -643,6 +813,27 @@ def windowtotal(expression: Field, windowlength) -> Field:
     ``sum(fraction(i) * x(i))`` over the defined cells in the window; cells off the map and
     MV cells add nothing (no renormalisation: ``windowtotal`` of ones is the in-map,
     defined window area in cells).
+
+    Parameters
+    ----------
+    expression : Field
+        Scalar.
+    windowlength : float
+        Side of the square window in map units.
+
+    Returns
+    -------
+    Field
+        Scalar.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+    >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+    >>> windowtotal(x, 30.0).values[0, 0]  # 1 + 2 + 4 (the centre is MV)
+    np.float64(7.0)
     """
     return _window_sum(expression, windowlength, "windowtotal", False)
 
@@ -652,6 +843,27 @@ def windowmaximum(expression: Field, windowlength) -> Field:
 
     expression: ordinal or scalar; the result has its scale. Every cell entirely or partly
     inside the window counts (no weights).
+
+    Parameters
+    ----------
+    expression : Field
+        Ordinal or scalar.
+    windowlength : float
+        Side of the square window in map units.
+
+    Returns
+    -------
+    Field
+        The scale of ``expression``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+    >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+    >>> windowmaximum(x, 30.0).values[0]
+    array([4., 6., 6.])
     """
     return _window_extreme(expression, windowlength, "windowmaximum", True)
 
@@ -661,6 +873,27 @@ def windowminimum(expression: Field, windowlength) -> Field:
 
     expression: ordinal or scalar; the result has its scale. Every cell entirely or partly
     inside the window counts (no weights).
+
+    Parameters
+    ----------
+    expression : Field
+        Ordinal or scalar.
+    windowlength : float
+        Side of the square window in map units.
+
+    Returns
+    -------
+    Field
+        The scale of ``expression``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+    >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+    >>> windowminimum(x, 30.0).values[2]
+    array([4., 4., 6.])
     """
     return _window_extreme(expression, windowlength, "windowminimum", False)
 
@@ -682,6 +915,9 @@ def _shift(expression, northing, westing, op, zero):
             f"{op}: 0 is not a legal ldd code; use shift (fills with MV) on an ldd Field"
         )
     fill = expression.dtype.type(0) if zero else expression.scale.mv
+    if isinstance(expression._data, Node):  # tracing @fused
+        node = shift_node(expression._data, dr, dc, fill, zero)
+        return Field(node, expression.grid, expression.scale)
     out = np.empty(expression.shape, dtype=expression.dtype)
     _k_shift(expression._data, dr, dc, fill, zero, out)
     return Field(out, expression.grid, expression.scale)
@@ -696,6 +932,29 @@ def shift(expression: Field, northing, westing) -> Field:
     westing moves them left; negative values move south/east. northing and westing are
     numbers rounded down to whole cells (PCRaster). Cells shifted in from off the map are
     MV. Any value scale; the result keeps it.
+
+    Parameters
+    ----------
+    expression : Field
+        Any value scale.
+    northing, westing : int or float
+        Cells to move north and west (rounded down).
+
+    Returns
+    -------
+    Field
+        The scale of ``expression``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+    >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+    >>> shift(x, 1, 0).values  # one row north: the south row is new (MV)
+    array([[ 4., nan,  6.],
+           [ 7.,  8.,  9.],
+           [nan, nan, nan]])
     """
     return _shift(expression, northing, westing, "shift", False)
 
@@ -705,5 +964,26 @@ def shift0(expression: Field, northing, westing) -> Field:
     ``expression`` become 0 too (PCRaster's ``shift0``).
 
     Deliberate difference: an ldd Field raises ValueScaleError (0 is not an ldd code).
+
+    Parameters
+    ----------
+    expression : Field
+        Any value scale but ldd.
+    northing, westing : int or float
+        Cells to move north and west (rounded down).
+
+    Returns
+    -------
+    Field
+        The scale of ``expression``; 0 where a cell comes from off the map or from MV.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))  # 10 m cells
+    >>> x = Field.from_numpy(np.array([[1.0, 2, 3], [4, np.nan, 6], [7, 8, 9]]), like=g)
+    >>> shift0(x, 0, 1).values[1]  # one column west
+    array([0., 6., 0.])
     """
     return _shift(expression, northing, westing, "shift0", True)
