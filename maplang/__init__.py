@@ -7,6 +7,13 @@
 
 __version__ = "0.1.0"
 
+from .errors import (
+    GeoreferenceError,
+    InputError,
+    OutputWriteError,
+    RasterValueError,
+    ResumeError,
+)
 from .field import (
     Field,
     ValueScale,

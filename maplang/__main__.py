@@ -1,23 +1,36 @@
 """``python -m maplang model.py [options]``: run a model file.
 
 ``python -m maplang model.py --help`` lists the model's parameters (name, default, unit,
-allowed range or choices, help). Exit status: 0 done; 1 the model or a sample failed; 2 bad
-options, parameters or case file; 3 a Monte Carlo finished with failed samples
-(``--on-error continue``).
+allowed range or choices, help).
+
+Exit status and messages (one contract for every model):
+
+* 0: done.
+* 1: the model or a sample raised an error that is not a bad input (a bug): one line naming
+  the exception and where it was raised; ``--debug`` prints the traceback.
+* 2: a bad input or environment: options, parameters, case file, a raster, a grid, a CRS,
+  run state, an output that cannot be written (disk full, permission). One or two lines
+  ``maplang: error: ...`` naming the input and what to do; no traceback (``--debug`` shows it).
+* 3: a Monte Carlo finished with failed samples (``--on-error continue``).
+* 130: interrupted (Ctrl-C); what finished is kept for ``--resume``.
+
+Warnings (e.g. a raster without a CRS) are printed as ``maplang: warning: ...``.
 """
 
 from __future__ import annotations
 
 import argparse
 import inspect
+import os
 import sys
 import traceback
+import warnings
 
 USAGE = (
     "python -m maplang MODEL.py [--steps N] [--samples N] [--seed S] [--workers N] "
     "[--executor {serial,processes,dask}] [--scheduler ADDRESS] [--out DIR] "
     "[--set NAME=VALUE ...] [--config CASE.toml] [--resume] [--on-error {stop,continue}] "
-    "[--checkpoint-every SECONDS] [--sample-reports NAMES] [--quiet]"
+    "[--checkpoint-every SECONDS] [--sample-reports NAMES] [--quiet] [--debug]"
 )
 
 
@@ -104,6 +117,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="comma-separated names of per-sample report()s to keep ('' for none; default all)",
     )
     p.add_argument("--quiet", action="store_true", default=None, help="no progress bars")
+    p.add_argument(
+        "--debug",
+        action="store_true",
+        help="print the Python traceback of an error (also of failed samples)",
+    )
     return p
 
 
@@ -147,9 +165,67 @@ def parameter_help(cls) -> str:
     return "\n".join(lines)
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None):
+    """Warnings as one line ``maplang: warning: ...`` (no source line)."""
+    name = "warning" if category is UserWarning else category.__name__
+    print(f"maplang: {name}: {message}", file=sys.stderr if file is None else file)
+
+
+def describe(exc: BaseException) -> str:
+    """The one/two-line message of an input or environment error."""
+    if isinstance(exc, OSError) and not _is_maplang_error(exc) and exc.strerror:
+        # a bare OSError: name the file, then what the system said
+        where = exc.filename if exc.filename is not None else ""
+        if exc.filename2 is not None:
+            where = f"{where} -> {exc.filename2}"
+        what = exc.strerror
+        hint = _OS_HINTS.get(exc.errno, "")
+        return f"{where}: {what}{hint}" if where else f"{what}{hint}"
+    text = str(exc).strip() or type(exc).__name__
+    return text
+
+
+def _is_maplang_error(exc) -> bool:
+    from .errors import InputError
+
+    return isinstance(exc, InputError)
+
+
+_OS_HINTS = {
+    28: " (the disk is full: free space or give another --out)",
+    13: " (no permission: give an --out folder you can write)",
+    30: " (read-only file system: give another --out)",
+    20: " (a path component is a file, not a folder)",
+    21: " (is a folder, expected a file)",
+}
+
+
+def _where(exc: BaseException) -> str:
+    tb = traceback.extract_tb(exc.__traceback__)
+    if not tb:
+        return ""
+    f = tb[-1]
+    return f" (at {os.path.basename(f.filename)}:{f.lineno})"
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    old_debug = os.environ.get("MAPLANG_DEBUG")
+    if args.debug:
+        os.environ["MAPLANG_DEBUG"] = "1"  # the Monte Carlo then prints sample tracebacks
+    try:
+        with warnings.catch_warnings():
+            warnings.showwarning = _show_warning
+            return _main(parser, args)
+    finally:
+        if old_debug is None:
+            os.environ.pop("MAPLANG_DEBUG", None)
+        else:
+            os.environ["MAPLANG_DEBUG"] = old_debug
+
+
+def _main(parser, args) -> int:
     if args.help or not args.model:
         parser.print_help()
         if args.model:
@@ -165,8 +241,7 @@ def main(argv=None) -> int:
 
     from maplang.framework.base import FrameworkError
     from maplang.framework.montecarlo import SampleError
-    from maplang.framework.parameters import ParameterError
-    from maplang.framework.runner import ConfigError, RunOptions, run_model
+    from maplang.framework.runner import RunOptions, run_model
 
     reports = None
     if args.sample_reports is not None:
@@ -187,20 +262,31 @@ def main(argv=None) -> int:
         checkpoint_every=args.checkpoint_every,
         sample_reports=reports,
     )
+    from .errors import InputError
+
     try:
         return run_model(args.model, opts)
-    except (ParameterError, ConfigError, FrameworkError, FileNotFoundError) as exc:
-        print(f"maplang: error: {exc}", file=sys.stderr)
-        return 2
     except SampleError as exc:
-        print(f"maplang: {exc}", file=sys.stderr)
-        return 1
+        # the sample's traceback was printed with its failure under --debug
+        print(f"maplang: {'error: ' if exc.input_error else ''}{exc}", file=sys.stderr)
+        return 2 if exc.input_error else 1
     except KeyboardInterrupt:
         print("maplang: interrupted; what finished is kept (rerun with --resume)", file=sys.stderr)
         return 130
-    except Exception:
-        traceback.print_exc()
-        print("maplang: the model raised an exception (traceback above)", file=sys.stderr)
+    except (InputError, FrameworkError, OSError) as exc:
+        # bad input or environment: the message names the input; no traceback
+        if args.debug:
+            traceback.print_exc()
+        print(f"maplang: error: {describe(exc)}", file=sys.stderr)
+        return 2
+    except Exception as exc:
+        if args.debug:
+            traceback.print_exc()
+        print(
+            f"maplang: the model raised {type(exc).__name__}: {describe(exc)}{_where(exc)}\n"
+            f"maplang: rerun with --debug for the traceback",
+            file=sys.stderr,
+        )
         return 1
 
 

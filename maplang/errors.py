@@ -3,10 +3,34 @@
 Every error caused by a bad input or a bad environment (a file, a parameter, a grid, a
 disk) derives from :class:`InputError`. The CLI turns any ``InputError`` into a one- or
 two-line message naming the input and exit status 2, without a traceback (``--debug``
-shows it).
+shows it). Errors that are also ``OSError`` (a raster GDAL cannot read, an output that
+cannot be written) derive from both, so ``except OSError`` keeps working.
+
+Hierarchy (the classes are importable from here and where they were defined before)::
+
+    InputError (ValueError)
+    +-- RasterReadError (+ OSError)     maplang.io: a raster cannot be read as a map
+    +-- RasterValueError                maplang.io: implausible or non-finite values
+    +-- GeoreferenceError               maplang.io/grid: CRS missing or unusable, bad cells
+    +-- GridMismatchError               maplang.grid: two maps on different grids
+    +-- OutputWriteError (+ OSError)    maplang.atomic: an output file cannot be written
+    +-- ResumeError                     maplang.framework: run state corrupt or of another run
+    +-- ParameterError                  maplang.framework.parameters
+    +-- ConfigError                     maplang.framework.runner: case file, options
+    +-- DumpFormatError                 maplang.analysis.dump
 """
 
 from __future__ import annotations
+
+__all__ = [
+    "InputError",
+    "RasterReadError",
+    "RasterValueError",
+    "GeoreferenceError",
+    "GridMismatchError",
+    "OutputWriteError",
+    "ResumeError",
+]
 
 
 class InputError(ValueError):
@@ -14,3 +38,30 @@ class InputError(ValueError):
 
     The message names the input and says what was expected.
     """
+
+
+class RasterReadError(InputError, OSError):
+    """A raster file could not be read as a single-band map (corrupt, truncated, bands)."""
+
+
+class RasterValueError(InputError):
+    """A raster holds values that cannot be right (non-finite, outside a plausible range)."""
+
+
+class GeoreferenceError(InputError):
+    """A grid's georeference is unusable: cell size <= 0, rotation, CRS missing or geographic."""
+
+
+class GridMismatchError(InputError):
+    """Two Fields on different grids were combined."""
+
+
+class OutputWriteError(InputError, OSError):
+    """An output file could not be written (disk full, permission, a write GDAL failed).
+
+    The message names the target file, never the temporary file it was written through.
+    """
+
+
+class ResumeError(InputError):
+    """The Monte Carlo run state in ``OUT/.maplang`` is corrupt or belongs to another run."""

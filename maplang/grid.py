@@ -16,9 +16,9 @@ import numpy as np
 from affine import Affine
 from pyproj import CRS
 
+from .errors import GeoreferenceError, GridMismatchError
 
-class GridMismatchError(ValueError):
-    """Two Fields on different grids were combined."""
+__all__ = ["Grid", "GridMismatchError", "GeoreferenceError"]
 
 
 def _as_crs(crs) -> CRS | None:

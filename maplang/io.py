@@ -22,6 +22,7 @@ import rasterio
 from rasterio.errors import NotGeoreferencedWarning, RasterioIOError
 
 from .atomic import atomic_path
+from .errors import RasterReadError
 from .field import Field, ValueScale, as_scale, encode
 from .grid import Grid
 
@@ -33,10 +34,6 @@ _PCR_SCALES = {
     "VS_DIRECTION": ValueScale.DIRECTIONAL,
     "VS_LDD": ValueScale.LDD,
 }
-
-
-class RasterReadError(OSError):
-    """A raster file could not be read as a single-band map."""
 
 
 def _version() -> str:

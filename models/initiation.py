@@ -83,9 +83,7 @@ OPTIONAL_KEYS = ("phi_b", "sf", "swcc_a", "swcc_n", "swcc_m", "swcc_psi_r", "the
 KNOWN_KEYS = set(OPTIONAL_KEYS).union(*ZONE_KEYS.values())
 
 
-class InputError(ValueError):
-    """Bad model input: names the file/parameter and what was expected."""
-
+from maplang.errors import InputError  # noqa: E402  (bad model input: names the file/parameter)
 
 # ----------------------------------------------------------------------------- inputs
 

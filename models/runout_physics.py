@@ -50,6 +50,7 @@ import numpy as np
 from scipy import ndimage
 
 from maplang import Field, Grid
+from maplang.errors import InputError
 from maplang.field import ValueScale
 from maplang.ops.shallow_flow import (
     SCHEMES,
@@ -66,7 +67,7 @@ __all__ = ["RunoutInputError", "RunoutResult", "RunoutSolver", "prepare_inputs",
            "rasterize_polygons", "simulate"]
 
 
-class RunoutInputError(ValueError):
+class RunoutInputError(InputError):
     """Bad input for a runout simulation (message names the parameter/file)."""
 
 

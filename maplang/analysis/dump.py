@@ -34,6 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import InputError
+
 __all__ = [
     "DumpFormatError",
     "MissingColumnError",
@@ -46,7 +48,7 @@ __all__ = [
 _INT_COLUMNS = {"id", "type", "mol", "proc", "procp1"}
 
 
-class DumpFormatError(ValueError):
+class DumpFormatError(InputError):
     """A dump file is malformed; the message names the file and line."""
 
     def __init__(self, path, line: int | None, message: str):
@@ -56,7 +58,7 @@ class DumpFormatError(ValueError):
         super().__init__(f"{where}: {message}")
 
 
-class MissingColumnError(KeyError):
+class MissingColumnError(InputError, KeyError):
     """A required per-atom column is absent from a dump."""
 
     def __str__(self) -> str:  # KeyError would quote the message

@@ -39,6 +39,7 @@ import hashlib
 import importlib
 import importlib.util
 import json
+import os
 import pickle
 import random
 import shutil
@@ -49,6 +50,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import InputError
 from ..field import Field, ValueScale
 from ..grid import Grid
 from .aggregation import FieldStats, StatsConfig, as_float_array
@@ -69,10 +71,12 @@ ON_ERROR = ("stop", "continue")
 class SampleError(RuntimeError):
     """A Monte Carlo sample raised; the message names the sample and its parameters."""
 
-    def __init__(self, message, sample=None, params=None):
+    def __init__(self, message, sample=None, params=None, input_error=False):
         super().__init__(message)
         self.sample = sample
         self.params = params or {}
+        #: the sample failed on a bad input (an InputError), not a bug: the CLI exits 2
+        self.input_error = input_error
 
 
 class MonteCarloModel(ModelBase):
@@ -237,6 +241,7 @@ def run_sample(payload, sample: int, params: dict) -> SampleResult:
             error=f"{type(exc).__name__}: {exc}",
             traceback=traceback.format_exc(),
             seconds=time.perf_counter() - t0,
+            input_error=isinstance(exc, InputError),
         )
 
 
@@ -259,6 +264,17 @@ def _loader_of(cls):
     path = getattr(mod, "__file__", None)
     folder = str(Path(path).resolve().parent) if path else None
     return (cls.__module__, path, folder)
+
+
+def _last_frame(tb_text: str) -> str:
+    """`` (at file.py:123)`` of the innermost frame of a formatted traceback, or ''."""
+    import re
+
+    frames = re.findall(r'File "([^"]+)", line (\d+)', tb_text)
+    if not frames:
+        return ""
+    path, line = frames[-1]
+    return f" (at {Path(path).name}:{line}; --debug prints the traceback)"
 
 
 def _fmt_params(params: dict) -> str:
@@ -586,8 +602,10 @@ class MonteCarloFramework:
         msg = (
             f"maplang: sample {result.sample} failed ({_fmt_params(result.params)}): {result.error}"
         )
-        if result.traceback:
+        if result.traceback and os.environ.get("MAPLANG_DEBUG"):
             msg += "\n" + result.traceback.rstrip()
+        elif result.traceback and not result.input_error:
+            msg += _last_frame(result.traceback)
         if bar is not None:
             bar.write(msg, file=sys.stderr)
         else:
@@ -678,6 +696,7 @@ class MonteCarloFramework:
                 f"--resume, or use --on-error continue to record failures and go on.",
                 stop_error.sample,
                 stop_error.params,
+                input_error=stop_error.input_error,
             )
         if next_sample != self._n + 1:  # pragma: no cover - guards the bookkeeping
             raise FrameworkError(

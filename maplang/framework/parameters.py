@@ -15,10 +15,12 @@ import difflib
 import math
 from dataclasses import dataclass
 
+from ..errors import InputError
+
 __all__ = ["Parameter", "ParameterError", "parameters_of", "apply_parameters"]
 
 
-class ParameterError(ValueError):
+class ParameterError(InputError):
     """A parameter value is unknown, of the wrong type, out of range or not a legal choice."""
 
 

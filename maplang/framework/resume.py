@@ -47,6 +47,7 @@ class SampleResult:
     error: str = ""
     traceback: str = ""
     seconds: float = 0.0
+    input_error: bool = False  # the sample raised an InputError (bad input, not a bug)
 
     @property
     def ok(self) -> bool:
@@ -62,6 +63,7 @@ class SampleResult:
             "error": self.error,
             "traceback": self.traceback,
             "seconds": self.seconds,
+            "input_error": self.input_error,
             "fields": {
                 name: {"scale": scale, "grid": grid, "config": cfg}
                 for name, (_, scale, grid, cfg) in self.fields.items()
@@ -92,6 +94,7 @@ class SampleResult:
             error=meta["error"],
             traceback=meta["traceback"],
             seconds=meta["seconds"],
+            input_error=bool(meta.get("input_error", False)),
         )
 
 

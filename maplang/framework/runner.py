@@ -39,6 +39,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..errors import InputError
 from .base import FrameworkError, ModelBase
 from .dynamic import DynamicFramework, DynamicModel
 from .executors import EXECUTORS
@@ -60,7 +61,7 @@ __all__ = ["load_model_class", "load_case", "Case", "RunOptions", "run_model"]
 _BASES = (ModelBase, StaticModel, DynamicModel, MonteCarloModel)
 
 
-class ConfigError(ValueError):
+class ConfigError(InputError):
     """A case file or command-line option is invalid (the message names which)."""
 
 

@@ -30,6 +30,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from ..errors import InputError
 from ..field import Field, ValueScale
 from ._checks import field_arg
 from ._kernel import is_mv, mv_of
@@ -61,7 +62,7 @@ _COMPASS = {1: "SW", 2: "S", 3: "SE", 4: "W", 6: "E", 7: "NW", 8: "N", 9: "NE"}
 _INF_THRESHOLD = 1e31
 
 
-class UnsoundLddError(ValueError):
+class UnsoundLddError(InputError):
     """An ldd Field does not drain every cell to a pit (cycle, or flow off the map / into MV)."""
 
 
