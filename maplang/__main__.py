@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import inspect
+import logging
 import os
 import sys
 import traceback
@@ -211,6 +212,9 @@ def _where(exc: BaseException) -> str:
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if not args.debug:
+        # GDAL's messages reach us as exceptions; without a handler logging would print them
+        logging.getLogger("rasterio").addHandler(logging.NullHandler())
     old_debug = os.environ.get("MAPLANG_DEBUG")
     if args.debug:
         os.environ["MAPLANG_DEBUG"] = "1"  # the Monte Carlo then prints sample tracebacks

@@ -1,8 +1,14 @@
 """The one atomic writer: every output file goes through :func:`atomic_path`.
 
-A file is written under a temporary name in the target's folder, flushed to disk (fsync),
-then renamed over the target, so a crash never leaves a half-written file under the final
-name and an existing file is replaced whole. On any failure the temporary file is removed.
+A file is written under a temporary name in the target's folder, checked, flushed to disk
+(fsync), then renamed over the target, so a crash, a full disk or a failed write never leaves
+a half-written file under the final name and an existing file is replaced whole.
+
+Checks before the rename: the temporary file exists and is not empty, and the caller's
+``check(tmp)`` passes (:func:`maplang.io.report` re-opens the GeoTIFF and reads it back,
+because libtiff may report "no space" without rasterio raising). On any failure the
+temporary file is removed, and an ``OSError`` (disk full, permission, read-only disk) becomes
+:class:`~maplang.errors.OutputWriteError` naming the target, never the temporary name.
 """
 
 from __future__ import annotations
@@ -14,6 +20,8 @@ import json
 import os
 import tempfile
 from pathlib import Path
+
+from .errors import OutputWriteError, gdal_message
 
 __all__ = [
     "atomic_path",
@@ -31,38 +39,78 @@ def _umask() -> int:
 
 
 def _fsync_path(path, directory: bool = False) -> None:
+    """fsync a file (errors propagate: a failed fsync means the data may not be on disk) or a
+    folder (best effort: not every platform opens folders)."""
     try:
         fd = os.open(path, os.O_RDONLY)
-    except OSError:  # pragma: no cover - platforms without directory fds
-        return
+    except OSError:
+        if directory:  # pragma: no cover - platforms without directory fds
+            return
+        raise
     try:
         os.fsync(fd)
-    except OSError:  # pragma: no cover
-        pass
+    except OSError:
+        if not directory:
+            raise
     finally:
         os.close(fd)
 
 
+_HINTS = {
+    28: "the disk is full: free space or write to another --out",
+    122: "disk quota exceeded: free space or write to another --out",
+    13: "permission denied: write to a folder you own (--out)",
+    30: "read-only file system: write to another --out",
+}
+
+
+def _write_error(target: Path, exc: BaseException) -> OutputWriteError:
+    err = getattr(exc, "errno", None)
+    what = getattr(exc, "strerror", None) or gdal_message(exc)
+    hint = _HINTS.get(err) or f"check the free space and permissions of {target.parent}"
+    return OutputWriteError(f"cannot write {target}: {what}" + (f" ({hint})" if hint else ""))
+
+
 @contextlib.contextmanager
-def atomic_path(path):
+def atomic_path(path, check=None):
     """Context manager yielding a temporary path to write ``path`` through.
 
     Write the whole file to the yielded path (any library: rasterio, numpy, open()); on a
-    clean exit it is fsynced and renamed to ``path``; on an exception it is removed and the
-    exception propagates. The parent folder is created if missing.
+    clean exit it is checked (not empty; ``check(tmp)`` when given, which raises on a bad
+    file), fsynced and renamed to ``path``; on an exception it is removed and the exception
+    propagates, an ``OSError`` as :class:`OutputWriteError` naming ``path``. The parent
+    folder is created if missing.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; outputs get normal file modes
     try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if path.is_dir():
+            raise OutputWriteError(f"cannot write {path}: it is a folder")
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OutputWriteError:
+        raise
+    except OSError as exc:
+        raise _write_error(path, exc) from exc
+    os.close(fd)
+    try:
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; outputs get normal file modes
         yield Path(tmp)
+        if not os.path.exists(tmp):
+            raise OutputWriteError(f"cannot write {path}: the writer left no file")
+        if os.path.getsize(tmp) == 0:
+            raise OutputWriteError(
+                f"cannot write {path}: the written file is empty (disk full? check the free "
+                f"space of {path.parent})"
+            )
+        if check is not None:
+            check(Path(tmp))
         _fsync_path(tmp)
         os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
+    except BaseException as exc:
+        with contextlib.suppress(OSError):
             os.unlink(tmp)
+        if isinstance(exc, OSError) and not isinstance(exc, OutputWriteError):
+            raise _write_error(path, exc) from exc
         raise
     _fsync_path(path.parent, directory=True)
 

@@ -65,3 +65,16 @@ class OutputWriteError(InputError, OSError):
 
 class ResumeError(InputError):
     """The Monte Carlo run state in ``OUT/.maplang`` is corrupt or belongs to another run."""
+
+
+def gdal_message(exc: BaseException) -> str:
+    """The innermost GDAL error (``CPLE_*``) of a rasterio exception chain, which says what
+    failed, instead of rasterio's "Read failed. See previous exception for details."."""
+    msg, seen = str(exc), set()
+    c = exc
+    while c is not None and id(c) not in seen:
+        seen.add(id(c))
+        if type(c).__name__.startswith("CPLE_") and str(c):
+            msg = str(c)
+        c = c.__cause__ or c.__context__
+    return msg

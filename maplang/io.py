@@ -8,12 +8,30 @@ taken from the file). The value scale comes from, in order: the ``scale=`` argum
 
 ``report`` writes a tiled, DEFLATE-compressed GeoTIFF with nodata, CRS and provenance tags
 (``MAPLANG_VERSION``, ``MAPLANG_VALUESCALE`` and any ``tags=`` given, e.g. model, parameters,
-sample, step). The file is written to a temporary name in the same folder and renamed into
-place, so a crash never leaves a half-written raster and an existing file is replaced whole.
+sample, step). The file goes through :func:`maplang.atomic.atomic_path` (temp file, checked,
+fsynced, renamed), so a crash or a full disk never leaves a half-written raster under the
+final name.
+
+Checks at the door (each raises an :class:`~maplang.errors.InputError` naming the file):
+
+* the file exists, GDAL opens and reads it (GDAL's own message is passed on), it has one band;
+* its size is at least what the header implies (a truncated PCRaster ``.map`` is otherwise
+  read without complaint: the CSF driver fills the missing rows with stale memory);
+* the cells are north-up with a finite cell size > 0 (an ASCII grid with ``cellsize -10``
+  would otherwise be read mirrored);
+* no cell is +-inf and no finite value has ``|v| >= 1e30`` (an undeclared nodata value such as
+  -3.4e38, or a corrupt file): :class:`~maplang.errors.RasterValueError`.
+
+A raster without CRS is read with ``crs=`` when given, else with a warning naming the file
+(map units are then assumed to be metres). :func:`check_elevation` is the extra check of a
+DEM (plausible range, projected CRS in metres) that the model framework applies to inputs
+that are elevations.
 """
 
 from __future__ import annotations
 
+import math
+import os
 import warnings
 from pathlib import Path
 
@@ -22,7 +40,13 @@ import rasterio
 from rasterio.errors import NotGeoreferencedWarning, RasterioIOError
 
 from .atomic import atomic_path
-from .errors import RasterReadError
+from .errors import (
+    GeoreferenceError,
+    OutputWriteError,
+    RasterReadError,
+    RasterValueError,
+    gdal_message,
+)
 from .field import Field, ValueScale, as_scale, encode
 from .grid import Grid
 
@@ -53,37 +77,143 @@ def _scale_from_file(src, dtype) -> ValueScale:
     return ValueScale.SCALAR if np.issubdtype(dtype, np.floating) else ValueScale.NOMINAL
 
 
-def readmap(path, scale=None) -> Field:
-    """Read a single-band raster into a Field (see module doc for formats and scales).
+#: finite values at least this large are never data (undeclared nodata, corrupt file)
+HUGE_VALUE = 1e30
+#: plausible elevations (m) of a DEM, lowest (Dead Sea shore -430 m) to highest (8849 m)
+ELEVATION_RANGE = (-500.0, 9000.0)
+_PCR_HEADER = 256  # bytes before the cells of a CSF (PCRaster) file
 
-    Raises FileNotFoundError for a missing file and RasterReadError (naming the file) for
-    one GDAL cannot read or one with more than one band.
+
+def _check_size(path: Path, src) -> None:
+    """A PCRaster file shorter than header + cells is truncated (GDAL does not notice)."""
+    if src.driver != "PCRaster":
+        return
+    need = _PCR_HEADER + src.width * src.height * np.dtype(src.dtypes[0]).itemsize
+    have = os.path.getsize(path)
+    if have < need:
+        raise RasterReadError(
+            f"readmap: {path} is truncated: {have} bytes, the header ({src.height} x "
+            f"{src.width} {src.dtypes[0]} cells) implies {need}; re-export or copy it again"
+        )
+
+
+def _check_transform(path: Path, t) -> None:
+    a, b, c, d, e, f = tuple(t)[:6]
+    if not all(math.isfinite(v) for v in (a, b, c, d, e, f)):
+        raise GeoreferenceError(
+            f"readmap: {path}: the cell size or origin is not finite (transform {tuple(t)[:6]}); "
+            f"fix the header (cellsize, xllcorner/yllcorner) or the geotransform"
+        )
+    if b == 0 and d == 0 and (a <= 0 or e >= 0):
+        raise GeoreferenceError(
+            f"readmap: {path}: cell size must be > 0 and rows must run north to south; got x "
+            f"step {a:g}, y step {e:g} (expected > 0 and < 0); fix the header's cellsize"
+        )
+    if a * e - b * d == 0:
+        raise GeoreferenceError(f"readmap: {path}: degenerate geotransform {tuple(t)[:6]}")
+
+
+def _check_values(path: Path, data: np.ndarray, nodata) -> None:
+    if not np.issubdtype(data.dtype, np.floating):
+        return
+    valid = ~np.isnan(data)
+    if nodata is not None:
+        valid &= data != nodata
+    bad = valid & ~(np.abs(data) < HUGE_VALUE)
+    if bad.any():
+        r, c = (int(v) for v in np.argwhere(bad)[0])
+        v = data[r, c]
+        kind = "huge" if np.isfinite(v) else "non-finite"
+        raise RasterValueError(
+            f"readmap: {path}: {int(bad.sum())} cell(s) hold {kind} values (first {v:g} at row "
+            f"{r}, col {c}); declare the file's nodata value or fix those cells"
+        )
+
+
+def readmap(path, scale=None, crs=None) -> Field:
+    """Read a single-band raster into a Field (see module doc for formats, scales and checks).
+
+    path: the raster file; scale: value scale to force (default: from the file);
+    crs: CRS to use when the file has none (e.g. ``"EPSG:32643"``; ignored when it has one).
+    Raises FileNotFoundError for a missing file, :class:`RasterReadError` for one GDAL cannot
+    read, a truncated one or one with several bands, :class:`GeoreferenceError` for a cell
+    size <= 0 or not finite, :class:`RasterValueError` for infinite or huge values; every
+    message names the file.
     """
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"readmap: no such file: {path}")
+    if path.is_dir():
+        raise RasterReadError(f"readmap: {path} is a folder, not a raster file")
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", NotGeoreferencedWarning)
             with rasterio.open(path) as src:
                 if src.count != 1:
                     raise RasterReadError(
-                        f"readmap: {path} has {src.count} bands; expected a single-band raster"
+                        f"readmap: {path} has {src.count} bands; expected a single-band raster "
+                        f"(extract one, e.g. gdal_translate -b 1)"
                     )
+                _check_size(path, src)
+                _check_transform(path, src.transform)
                 data = src.read(1)
                 nodata = src.nodata
                 vs = as_scale(scale) if scale is not None else _scale_from_file(src, data.dtype)
-                grid = Grid(data.shape, src.transform, src.crs.to_wkt() if src.crs else None)
+                file_crs = src.crs.to_wkt() if src.crs else None
     except RasterioIOError as exc:
-        raise RasterReadError(f"readmap: {path} is not a raster GDAL can read ({exc})") from exc
+        raise RasterReadError(
+            f"readmap: {path} cannot be read as a raster (corrupt, truncated or not a raster): "
+            f"GDAL: {gdal_message(exc)}"
+        ) from exc
+    if file_crs is None:
+        if crs is None:
+            warnings.warn(
+                f"{path} has no CRS; its map units are taken to be metres (state the CRS "
+                f"with --set crs=EPSG:XXXX or crs = \"EPSG:XXXX\" in [run])",
+                UserWarning,
+                stacklevel=2,
+            )
+        file_crs = crs
+    grid = Grid(data.shape, src.transform, file_crs)
     if vs.is_float and nodata is not None and np.issubdtype(data.dtype, np.floating):
         # ASCII grids store nodata in text: compare with the value as stored in the array
         nodata = data.dtype.type(nodata)
+    _check_values(path, data, nodata)
     try:
         encoded = encode(data, vs, nodata=nodata, name=str(path))
     except ValueError as exc:
         raise RasterReadError(f"readmap: {exc}") from exc
     return Field(encoded, grid, vs)
+
+
+def check_elevation(field: Field, name: str, path=None, range=ELEVATION_RANGE) -> None:
+    """Check that ``field`` can be a DEM in metres; raise an InputError naming ``name``/``path``.
+
+    range: (lowest, highest) plausible elevation (m); a valid cell outside it raises
+    :class:`RasterValueError` with its row, column and map coordinates. A geographic CRS
+    (degrees) raises :class:`GeoreferenceError`: slopes and cell areas need metres.
+    """
+    where = f"{name} ({path})" if path is not None else name
+    g = field.grid
+    if g.is_geographic:
+        raise GeoreferenceError(
+            f"{where}: geographic CRS ({g.crs.name}, degrees); a DEM must be in a projected CRS "
+            f"in metres (reproject it, e.g. gdalwarp -t_srs EPSG:<UTM zone>)"
+        )
+    lo, hi = range
+    v = field.values
+    valid = ~field.mask
+    if not valid.any():
+        return
+    bad = valid & ((v < lo) | (v > hi))
+    if bad.any():
+        r, c = (int(x) for x in np.argwhere(bad)[0])
+        x, y = g.transform * (c + 0.5, r + 0.5)
+        raise RasterValueError(
+            f"{where}: {int(bad.sum())} cell(s) outside the plausible elevation range "
+            f"{lo:g}..{hi:g} m, first {v[r, c]:g} at row {r}, col {c} (x={x:.2f}, y={y:.2f}); "
+            f"fix the DEM or its nodata value (or widen [run] elevation_range)"
+        )
 
 
 _NODATA = {np.dtype(np.float64): -9999.0, np.dtype(np.int32): -2147483648, np.dtype(np.uint8): 255}
@@ -102,7 +232,6 @@ def report(field: Field, path, tags: dict | None = None, overwrite: bool = True)
         path = path.with_suffix(".tif")
     if path.exists() and not overwrite:
         raise FileExistsError(f"report: {path} exists and overwrite=False")
-    path.parent.mkdir(parents=True, exist_ok=True)
     data = field.to_numpy()
     nodata = _NODATA[data.dtype]
     if field.scale.is_float:
@@ -127,9 +256,43 @@ def report(field: Field, path, tags: dict | None = None, overwrite: bool = True)
         profile.update(tiled=True, blockxsize=tile, blockysize=tile)
     all_tags = {"MAPLANG_VERSION": _version(), "MAPLANG_VALUESCALE": field.scale.value}
     all_tags.update({str(k): str(v) for k, v in (tags or {}).items()})
-    with atomic_path(path) as tmp, warnings.catch_warnings():
-        warnings.simplefilter("ignore", NotGeoreferencedWarning)
-        with rasterio.open(tmp, "w", **profile) as dst:
-            dst.write(data, 1)
-            dst.update_tags(**all_tags)
+
+    def check(tmp):
+        _check_written(tmp, path, data, profile)
+
+    try:
+        with atomic_path(path, check=check) as tmp, warnings.catch_warnings():
+            warnings.simplefilter("ignore", NotGeoreferencedWarning)
+            with rasterio.open(tmp, "w", **profile) as dst:
+                dst.write(data, 1)
+                dst.update_tags(**all_tags)
+    except RasterioIOError as exc:
+        raise OutputWriteError(
+            f"report: cannot write {path}: GDAL: {gdal_message(exc)} (disk full? check the "
+            f"free space of {path.parent})"
+        ) from exc
     return path
+
+
+def _check_written(tmp: Path, path: Path, data: np.ndarray, profile: dict) -> None:
+    """Re-open the written GeoTIFF and read it back: GDAL/libtiff may fail (e.g. no space)
+    without rasterio raising, leaving a short file."""
+    try:
+        with rasterio.open(tmp) as src:
+            ok = (
+                src.count == 1
+                and src.shape == data.shape
+                and src.dtypes[0] == data.dtype.name
+                and src.transform.almost_equals(profile["transform"])
+            )
+            back = src.read(1) if ok else None
+    except RasterioIOError as exc:
+        raise OutputWriteError(
+            f"report: cannot write {path}: reading it back failed: GDAL: {gdal_message(exc)} "
+            f"(disk full? check the free space of {path.parent})"
+        ) from exc
+    if not ok or not np.array_equal(back, data):
+        raise OutputWriteError(
+            f"report: cannot write {path}: the file read back differs from what was written "
+            f"(disk full or a failing disk? check {path.parent})"
+        )
