@@ -14,7 +14,8 @@ Hierarchy (the classes are importable from here and where they were defined befo
     +-- GeoreferenceError               maplang.io/grid: CRS missing or unusable, bad cells
     +-- GridMismatchError               maplang.grid: two maps on different grids
     +-- OutputWriteError (+ OSError)    maplang.atomic: an output file cannot be written
-    +-- ResumeError                     maplang.framework: run state corrupt or of another run
+    +-- FrameworkError                  maplang.framework: a model or framework used wrongly
+    |   +-- ResumeError                 maplang.framework: run state damaged or of another run
     +-- ParameterError                  maplang.framework.parameters
     +-- ConfigError                     maplang.framework.runner: case file, options
     +-- DumpFormatError                 maplang.analysis.dump
@@ -29,7 +30,9 @@ __all__ = [
     "GeoreferenceError",
     "GridMismatchError",
     "OutputWriteError",
+    "FrameworkError",
     "ResumeError",
+    "gdal_message",
 ]
 
 
@@ -63,7 +66,11 @@ class OutputWriteError(InputError, OSError):
     """
 
 
-class ResumeError(InputError):
+class FrameworkError(InputError):
+    """A model or framework is used wrongly (missing method, report outside a run, ...)."""
+
+
+class ResumeError(FrameworkError):
     """The Monte Carlo run state in ``OUT/.maplang`` is corrupt or belongs to another run."""
 
 

@@ -18,6 +18,13 @@ looked up as, in order, (in ``dynamic()``) the step's stack file ``dem_0001.tif`
 ``dem0000.001``, then ``dem.tif``, ``dem.map``, ``dem.asc``. Inside a Monte Carlo sample the
 sample folder ``OUT/<s>/`` is searched before the current directory (PCRaster reads sample
 input from the sample folder); ``readDeterministic`` searches the current directory only.
+
+Input checks: a map read for a Parameter named in the class's ``elevation_parameters``
+(default ``dem``, ``pre``, ``post``) must be a DEM in metres: a projected CRS and every cell
+within the run's ``elevation_range`` (default -500..9000 m; ``[run] elevation_range`` or
+``--set elevation_range=LO,HI``). A raster without CRS gets the run's ``crs`` (``[run] crs``
+or ``--set crs=EPSG:XXXX``) or is read with a warning. An input error names the Parameter and
+the file.
 """
 
 from __future__ import annotations
@@ -28,16 +35,14 @@ import re
 import sys
 from pathlib import Path
 
+from ..errors import FrameworkError, InputError
 from ..field import Field
+from ..io import ELEVATION_RANGE, check_elevation
 from ..io import readmap as _readmap
 from ..io import report as _report
 from .parameters import resolved_values
 
 __all__ = ["FrameworkError", "ModelBase", "generateNameT", "generateNameS", "generateNameST"]
-
-
-class FrameworkError(Exception):
-    """A model or framework is used wrongly (missing method, report outside a run, ...)."""
 
 
 def generateNameT(name: str, time: int) -> str:
@@ -98,6 +103,8 @@ class RunContext:
         self.rng = None
         self.quiet = False
         self.progress = None  # tqdm bar of the time loop, when shown
+        self.crs = None  # CRS given to rasters without one ([run] crs / --set crs=)
+        self.elevation_range = ELEVATION_RANGE  # plausible DEM values (m)
 
     def __getstate__(self):
         state = self.__dict__.copy()
@@ -123,6 +130,8 @@ class ModelBase:
     """
 
     pcraster_names = False
+    #: names of Parameters whose rasters are elevations (m): checked by check_elevation
+    elevation_parameters = ("dem", "pre", "post")
 
     def __init__(self):
         context(self)
@@ -167,13 +176,36 @@ class ModelBase:
         """Read a map (see the module doc for how ``name`` is looked up)."""
         return self._read(name, deterministic=False, what="readmap")
 
+    def _parameter_of(self, name) -> str | None:
+        """The Parameter whose value is ``name`` (a file name), or None."""
+        try:
+            values = resolved_values(self)
+        except Exception:  # pragma: no cover - a model without Parameters
+            return None
+        text = os.fspath(name)
+        for pname, value in values.items():
+            if isinstance(value, str) and value == text:
+                return pname
+        return None
+
     def _read(self, name, deterministic: bool, what: str) -> Field:
+        ctx = context(self)
+        pname = self._parameter_of(name)
+        label = f"{pname}: " if pname else ""
         cands = self._candidates(name, deterministic)
         for c in cands:
             if c.is_file():
-                return _readmap(c)
+                try:
+                    field = _readmap(c, crs=ctx.crs)
+                    if pname in self.elevation_parameters:
+                        check_elevation(field, pname, c, ctx.elevation_range)
+                except InputError as exc:
+                    if pname and not str(exc).startswith(pname):
+                        exc.args = (f"{label}{exc}",)
+                    raise
+                return field
         tried = ", ".join(str(c) for c in cands)
-        raise FileNotFoundError(f"{what}({os.fspath(name)!r}): no such file; tried {tried}")
+        raise FileNotFoundError(f"{label}{what}({os.fspath(name)!r}): no such file; tried {tried}")
 
     # -- output --------------------------------------------------------------------------------
     def _output_path(self, name) -> Path:

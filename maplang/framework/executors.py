@@ -12,7 +12,11 @@ on the executor.
   ``OMP_NUM_THREADS``, ``MKL_NUM_THREADS`` and ``OPENBLAS_NUM_THREADS`` are set to 1 for the
   workers, and each sample calls ``numba.set_num_threads(1)``; two processes with one thread
   each scale best on this machine class (see PERFORMANCE.md). A worker that dies (killed,
-  out of memory, segfault) fails its sample with that message.
+  out of memory, segfault) fails its sample with that message. The workers and the fork
+  server die with the parent, even when it is killed with SIGKILL: the fork server asks the
+  kernel for SIGKILL when its parent dies (Linux ``PR_SET_PDEATHSIG``), and each worker
+  watches the parent's process id and exits when it is gone. ``workers`` above the number of
+  CPUs is lowered to it with a warning.
 * ``dask``: ``dask.distributed`` (the optional extra ``maplang[dask]``): a ``LocalCluster`` of
   ``workers`` single-threaded worker processes by default, or an existing cluster given by
   its scheduler address (``--scheduler tcp://host:8786``). Workers need maplang installed and
@@ -123,10 +127,77 @@ class SerialExecutor:
 _WORKER_PAYLOAD = None
 
 
-def _init_worker(payload):
+def _init_worker(payload, parent_pid=None):
     global _WORKER_PAYLOAD
     _WORKER_PAYLOAD = payload
     os.environ.update(WORKER_ENV)
+    die_with_parent()
+    if parent_pid is not None:
+        _watch_parent(parent_pid)
+
+
+def die_with_parent(sig: int = 9) -> bool:
+    """Ask Linux to send ``sig`` (default SIGKILL) to this process when its parent dies
+    (``prctl(PR_SET_PDEATHSIG)``); returns False where that is not available."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        return libc.prctl(1, sig, 0, 0, 0) == 0  # PR_SET_PDEATHSIG = 1
+    except (OSError, AttributeError):  # pragma: no cover - no libc prctl
+        return False
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # pragma: no cover - another user's process: it exists
+        return True
+    try:  # a killed parent not yet reaped is a zombie: as good as dead
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except (OSError, IndexError):
+        return True
+
+
+def _watch_parent(pid: int, every: float = 0.5) -> None:
+    """Exit this worker (at once, no clean-up) when process ``pid`` is gone."""
+    import threading
+    import time
+
+    def watch():
+        while _alive(pid):
+            time.sleep(every)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="maplang-parent-watch", daemon=True).start()
+
+
+def cpu_count() -> int:
+    """CPUs this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+def cap_workers(workers: int, what: str = "workers") -> int:
+    """``workers`` lowered to the CPU count, with a warning when it was above."""
+    ncpu = cpu_count()
+    if workers > ncpu:
+        import warnings
+
+        warnings.warn(
+            f"{what} {workers} is more than the {ncpu} CPUs of this machine; using {ncpu}",
+            UserWarning,
+            stacklevel=3,
+        )
+        return ncpu
+    return workers
 
 
 def _process_job(job):
@@ -140,7 +211,7 @@ def _mp_context():
     if sys.platform != "win32" and "forkserver" in multiprocessing.get_all_start_methods():
         ctx = multiprocessing.get_context("forkserver")
         # the fork server imports maplang (and Numba's cached kernels) once; workers fork from it
-        ctx.set_forkserver_preload(["maplang"])
+        ctx.set_forkserver_preload(["maplang", "maplang.framework._forkserver"])
         return ctx
     return multiprocessing.get_context("spawn")
 
@@ -163,7 +234,7 @@ class ProcessExecutor:
                 max_workers=self.workers,
                 mp_context=_mp_context(),
                 initializer=_init_worker,
-                initargs=(payload,),
+                initargs=(payload, os.getpid()),
             )
             self._futures = {self._pool.submit(_process_job, job): job for job in jobs}
         pending = set(self._futures)
@@ -290,6 +361,8 @@ def make_executor(name: str | None, workers: int = 1, scheduler: str | None = No
         raise ValueError(f"workers must be >= 1, got {workers}")
     if name == "serial":
         return SerialExecutor()
+    if not scheduler:
+        workers = cap_workers(workers)
     if name == "processes":
         return ProcessExecutor(workers)
     return DaskExecutor(workers, scheduler)

@@ -50,7 +50,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, ResumeError
 from ..field import Field, ValueScale
 from ..grid import Grid
 from .aggregation import FieldStats, StatsConfig, as_float_array
@@ -277,6 +277,82 @@ def _last_frame(tb_text: str) -> str:
     return f" (at {Path(path).name}:{line}; --debug prints the traceback)"
 
 
+def _file_sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+#: files that belong to a data set named by another (shapefile parts, GDAL side cars)
+_SIDECARS = (".shx", ".dbf", ".prj", ".cpg", ".aux.xml", ".tfw", ".asc.aux.xml")
+
+
+def _input_hashes(values: dict) -> dict:
+    """parameter -> SHA-256 of the file its value names (and of the file's side cars), for
+    every string parameter that names an existing file: a resume must not mix runs made on
+    different input data."""
+    out = {}
+    for name, value in values.items():
+        if not isinstance(value, str) or not value or len(value) > 4096:
+            continue
+        path = Path(value)
+        try:
+            if not path.is_file():
+                continue
+        except OSError:  # e.g. a name too long for the file system
+            continue
+        h = hashlib.sha256(_file_sha256(path).encode())
+        for suffix in _SIDECARS:
+            for side in (path.with_suffix(suffix), Path(str(path) + suffix)):
+                if side != path and side.is_file():
+                    h.update(side.name.encode() + _file_sha256(side).encode())
+        out[name] = h.hexdigest()
+    return out
+
+
+def _source_hash(cls) -> str | None:
+    """SHA-256 of the file that defines the model class (None when it has no file)."""
+    mod = sys.modules.get(cls.__module__)
+    path = getattr(mod, "__file__", None)
+    if not path or not Path(path).is_file():
+        return None
+    return _file_sha256(Path(path))
+
+
+def _short(value, limit: int = 60) -> str:
+    import reprlib
+
+    r = reprlib.Repr()
+    r.maxstring = r.maxother = limit
+    return r.repr(value)
+
+
+def fingerprint_differences(old: dict, new: dict) -> list[str]:
+    """``key: was X, now Y`` for each differing key; nested dicts (parameters, input hashes)
+    are compared key by key, so only what differs is listed."""
+    diffs = []
+    for key in dict.fromkeys([*new, *old]):
+        a, b = old.get(key), new.get(key)
+        if a == b:
+            continue
+        if key == "design_sha256":
+            continue  # follows from samples/seed/uncertain, listed on their own
+        if isinstance(a, dict) and isinstance(b, dict):
+            for k in dict.fromkeys([*b, *a]):
+                if a.get(k) != b.get(k):
+                    if key == "inputs_sha256":
+                        diffs.append(f"input file of {k} changed")
+                    else:
+                        diffs.append(f"{key}.{k}: was {_short(a.get(k))}, now {_short(b.get(k))}")
+        elif key == "model_source_sha256":
+            diffs.append("the model source file changed")
+        else:
+            diffs.append(f"{key}: was {_short(a)}, now {_short(b)}")
+    return diffs or ["the parameter design differs"]
+
+
 def _fmt_params(params: dict) -> str:
     return ", ".join(f"{k}={v!r}" for k, v in params.items()) or "no uncertain parameters"
 
@@ -406,6 +482,8 @@ class MonteCarloFramework:
         return {n: dists[n] for n in order}
 
     def _fingerprint(self, design) -> dict:
+        from .. import __version__
+
         fixed = {k: v for k, v in resolved_values(self._model).items() if k not in design}
         digest = hashlib.sha256()
         for name in design:
@@ -419,6 +497,9 @@ class MonteCarloFramework:
             "parameters": json.loads(json.dumps(fixed, default=str)),
             "uncertain": {n: d.spec() for n, d in self._uncertain.items()},
             "design_sha256": digest.hexdigest(),
+            "inputs_sha256": _input_hashes(fixed),
+            "model_source_sha256": _source_hash(type(self._model)),
+            "maplang_version": __version__,
         }
 
     # -- the run --------------------------------------------------------------------------------
@@ -460,6 +541,15 @@ class MonteCarloFramework:
 
         ctx.stats = stats
         table.write(out / "samples.csv")
+        ok = self._n - len(failed)
+        if ok == 0:  # on_error="continue" and every sample failed: nothing to aggregate
+            self.summary = {"samples": self._n, "ok": 0, "failed": failed}
+            print(
+                f"maplang: all {self._n} samples failed; no aggregates written and "
+                f"postmcloop() not run (errors in {out / 'samples.csv'})",
+                file=sys.stderr,
+            )
+            return 0
         if model.report_aggregates:
             ctx.phase = "postmc"
             try:
@@ -473,7 +563,6 @@ class MonteCarloFramework:
             model.postmcloop()
         finally:
             ctx.phase = None
-        ok = self._n - len(failed)
         self.summary = {"samples": self._n, "ok": ok, "failed": failed}
         if failed:
             shown = ", ".join(map(str, failed[:20])) + (" ..." if len(failed) > 20 else "")
@@ -500,37 +589,56 @@ class MonteCarloFramework:
                 file=sys.stderr,
             )
 
+    def _refuse(self, state, old, fingerprint, what):
+        diffs = fingerprint_differences(old, fingerprint)
+        shown = "; ".join(diffs[:6]) + (f"; and {len(diffs) - 6} more" if len(diffs) > 6 else "")
+        raise ResumeError(
+            f"cannot resume the run in {state.dir.parent}: its {what} were made with other "
+            f"settings ({shown}).\nUse the same settings and inputs, or run without --resume "
+            f"to start over."
+        )
+
+    def _warn_state(self, message):
+        print(f"maplang: warning: {message}", file=sys.stderr)
+
     def _start_state(self, state: RunState, fingerprint: dict):
         if self._resume:
-            loaded = state.load_checkpoint()
+            stored = state.read_fingerprint()
+            if stored is not None and stored != fingerprint:
+                self._refuse(state, stored, fingerprint, "checkpoint and sample records")
+
+            def damaged(message):
+                self._warn_state(
+                    f"{message}; continuing from the previous checkpoint or the sample records "
+                    f"(samples not covered run again)"
+                )
+
+            loaded = state.load_checkpoint(on_damage=damaged)
+            state.prepare()
+            for path, reason in state.drop_damaged_records():
+                self._warn_state(
+                    f"sample record {path} is damaged ({reason}); deleted, the sample runs again"
+                )
             if loaded is not None:
                 header, arrays = loaded
                 old = header["fingerprint"]
                 if old != fingerprint:
-                    diffs = [k for k in fingerprint if old.get(k) != fingerprint[k]]
-                    detail = (
-                        "; ".join(
-                            f"{k}: was {old.get(k)!r}, now {fingerprint[k]!r}"
-                            for k in diffs
-                            if k != "design_sha256"
+                    self._refuse(state, old, fingerprint, "checkpoint")
+                try:
+                    stats = {
+                        name: FieldStats.restore(
+                            name, meta, {k: arrays[f"s{i}_{k}"] for k in _STATE_KEYS}
                         )
-                        or "the parameter design differs"
-                    )
-                    raise FrameworkError(
-                        f"cannot resume the run in {state.dir.parent}: it was made with other "
-                        f"settings ({detail}); use the same settings, or run without --resume "
-                        f"to start over"
-                    )
-                stats = {
-                    name: FieldStats.restore(
-                        name, meta, {k: arrays[f"s{i}_{k}"] for k in _STATE_KEYS}
-                    )
-                    for i, (name, meta) in enumerate(header["stats"].items())
-                }
-                table = SampleTable.from_state(header["table"])
-                state.prepare()
+                        for i, (name, meta) in enumerate(header["stats"].items())
+                    }
+                    table = SampleTable.from_state(header["table"])
+                except Exception as exc:
+                    raise ResumeError(
+                        f"checkpoint {state.checkpoint_path} is damaged ({type(exc).__name__}: "
+                        f"{exc}); delete it to continue from the sample records, or run "
+                        f"without --resume to start over"
+                    ) from exc
                 return table, stats, header["next_sample"], header["complete"]
-            state.prepare()
             self._check_records(state, fingerprint)
         else:
             state.reset()
@@ -542,15 +650,13 @@ class MonteCarloFramework:
         return SampleTable(list(self._uncertain)), {}, 1, False
 
     def _check_records(self, state, fingerprint):
-        """Records without a checkpoint: keep only those made with the same design."""
-        state_fp = state.dir / "fingerprint.json"
-        if state_fp.exists():
-            old = json.loads(state_fp.read_text())
-            if old != fingerprint:
-                raise FrameworkError(
-                    f"cannot resume the run in {state.dir.parent}: its sample records were "
-                    f"made with other settings; run without --resume to start over"
-                )
+        """Records without a checkpoint: keep only those made with the same settings."""
+        if state.recorded_samples() and state.read_fingerprint() is None:
+            raise ResumeError(
+                f"cannot resume the run in {state.dir.parent}: its sample records have no "
+                f"fingerprint ({state.dir / 'fingerprint.json'} is missing), so they cannot be "
+                f"matched to the settings; run without --resume to start over"
+            )
 
     def _save(self, state, fingerprint, stats, table, next_sample, complete):
         header = {

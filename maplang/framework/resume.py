@@ -4,6 +4,9 @@ Layout under ``OUT/.maplang/``::
 
     checkpoint.npz        aggregates of samples 1..k (all folded in sample order), the
                           per-sample table rows, and a JSON header (run fingerprint, k, ...)
+    checkpoint.prev.npz   the checkpoint before it (kept in case the newest is damaged)
+    fingerprint.json      the run's fingerprint (settings, design, content hashes of the
+                          input files and of the model source, maplang version)
     samples/<s>.npz       the result of a finished sample s > k not yet in a checkpoint:
                           its collected Fields, recorded scalars and parameters (or its error)
 
@@ -14,6 +17,11 @@ the parent folds records in sample order and now and then writes a checkpoint, a
 the records it covers are deleted. Resuming loads the checkpoint (aggregates of 1..k), folds
 the surviving records k+1, k+2, ... and runs only the samples that have neither: no sample
 is lost and none is counted twice.
+
+Damaged state (a disk error, a file edited or truncated by hand): a checkpoint that cannot be
+read is reported with its path and the run continues from the previous checkpoint or, failing
+that, from the sample records alone; an unreadable record is reported and deleted, and its
+sample runs again. Samples are deterministic, so what runs again gives the same numbers.
 """
 
 from __future__ import annotations
@@ -26,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import atomic_write_bytes, atomic_write_text
+from ..errors import ResumeError
 
 __all__ = ["SampleResult", "RunState", "atomic_write_bytes", "atomic_write_text"]
 
@@ -105,6 +114,7 @@ class RunState:
         self.dir = Path(out_dir) / STATE_DIR
         self.samples_dir = self.dir / "samples"
         self.checkpoint_path = self.dir / "checkpoint.npz"
+        self.previous_path = self.dir / "checkpoint.prev.npz"
 
     def exists(self) -> bool:
         return self.checkpoint_path.exists() or (
@@ -130,7 +140,31 @@ class RunState:
         return atomic_write_bytes(self._record_path(result.sample), result.to_npz_bytes())
 
     def read_record(self, sample: int) -> SampleResult:
-        return SampleResult.from_npz(self._record_path(sample))
+        """The record of ``sample``; ResumeError naming the file when it cannot be read."""
+        path = self._record_path(sample)
+        try:
+            result = SampleResult.from_npz(path)
+        except Exception as exc:  # BadZipFile, EOFError, JSONDecodeError, KeyError, OSError
+            raise ResumeError(
+                f"sample record {path} is damaged ({type(exc).__name__}: {exc}); delete it to "
+                f"run that sample again, or run without --resume to start over"
+            ) from exc
+        if result.sample != sample:
+            raise ResumeError(f"sample record {path} holds sample {result.sample}, not {sample}")
+        return result
+
+    def drop_damaged_records(self) -> list[tuple[Path, str]]:
+        """Delete the records that cannot be read (their samples run again); returns
+        (path, reason) of each."""
+        dropped = []
+        for s in sorted(self.recorded_samples()):
+            try:
+                self.read_record(s)
+            except ResumeError as exc:
+                reason = str(exc.__cause__ or exc)
+                self._record_path(s).unlink(missing_ok=True)
+                dropped.append((self._record_path(s), reason))
+        return dropped
 
     def recorded_samples(self) -> set[int]:
         out = set()
@@ -149,12 +183,50 @@ class RunState:
 
         buf = io.BytesIO()
         np.savez(buf, __header__=np.array(json.dumps(header)), **arrays)
+        if self.checkpoint_path.exists():  # keep one good generation behind the newest
+            self.checkpoint_path.replace(self.previous_path)
         atomic_write_bytes(self.checkpoint_path, buf.getvalue())
 
-    def load_checkpoint(self) -> tuple[dict, dict[str, np.ndarray]] | None:
-        if not self.checkpoint_path.exists():
-            return None
-        with np.load(self.checkpoint_path, allow_pickle=False) as z:
-            header = json.loads(str(z["__header__"]))
-            arrays = {k: z[k] for k in z.files if k != "__header__"}
+    @staticmethod
+    def _read_checkpoint(path) -> tuple[dict, dict[str, np.ndarray]]:
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                header = json.loads(str(z["__header__"]))
+                arrays = {k: z[k] for k in z.files if k != "__header__"}
+            for key in ("fingerprint", "next_sample", "complete", "stats", "table"):
+                header[key]  # noqa: B018 - a KeyError here means a damaged header
+        except Exception as exc:  # BadZipFile, EOFError, JSONDecodeError, KeyError, OSError
+            raise ResumeError(
+                f"checkpoint {path} is damaged ({type(exc).__name__}: {exc})"
+            ) from exc
         return header, arrays
+
+    def load_checkpoint(self, on_damage=None) -> tuple[dict, dict[str, np.ndarray]] | None:
+        """The newest readable checkpoint (header, arrays), or None when there is none.
+
+        A damaged checkpoint is passed to ``on_damage(message)`` (default: raise the
+        ResumeError) and the previous one is tried; with no readable checkpoint left, the run
+        continues from the sample records alone (None)."""
+        for path in (self.checkpoint_path, self.previous_path):
+            if not path.exists():
+                continue
+            try:
+                return self._read_checkpoint(path)
+            except ResumeError as exc:
+                if on_damage is None:
+                    raise
+                on_damage(str(exc))
+        return None
+
+    def read_fingerprint(self) -> dict | None:
+        """The fingerprint stored with the records (None when there is none)."""
+        path = self.dir / "fingerprint.json"
+        if not path.exists():
+            return None
+        try:
+            return json.loads(path.read_text())
+        except (OSError, ValueError) as exc:
+            raise ResumeError(
+                f"run state {path} is damaged ({exc}); the sample records cannot be matched to "
+                f"the settings: run without --resume to start over"
+            ) from exc

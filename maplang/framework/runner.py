@@ -9,12 +9,23 @@ A case file (``--config case.toml``, read with :mod:`tomllib`) may hold::
     executor = "processes"    # --executor     scheduler = "tcp://host:8786"
     out = "out/case1"         # --out          on_error = "continue"
     checkpoint_every = 30.0   # seconds        sample_reports = ["hmax"]
+    crs = "EPSG:32643"        # CRS of input rasters that have none (else: a warning)
+    elevation_range = [-500.0, 9000.0]   # plausible DEM values (m) of elevation inputs
 
     [parameters]              # values of declared Parameters (top-level keys work too)
     xi = 300.0
 
     [uncertain]               # Monte Carlo: parameters drawn by Latin hypercube
     delta = { dist = "truncnormal", mean = 30.0, sd = 3.0, min = 20.0, max = 40.0 }
+
+``crs`` and ``elevation_range`` can also be given as ``--set crs=EPSG:32643`` and
+``--set elevation_range=-500,9000`` when the model has no Parameter of that name.
+``--workers`` above the number of CPUs of this machine is lowered to it with a warning (the
+samples are CPU-bound), except for a Dask cluster given by ``--scheduler``.
+
+When a run fails (any error but Ctrl-C) the output files it created or changed are removed,
+except the Monte Carlo run state (``OUT/.maplang``) and sample folders that ``--resume``
+needs, and ``OUT/run.json`` is marked ``"status": "failed"`` with the error.
 
 Precedence: class default < case file < ``--set``; command-line options < ... > ``[run]``:
 an option given on the command line wins over ``[run]``. A parameter given a value (in
@@ -29,10 +40,13 @@ Static/DynamicModel (no premcloop/postmcloop; ``collect`` does nothing).
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib.util
 import inspect
 import json
+import os
+import shutil
 import sys
 import time
 import tomllib
@@ -42,7 +56,7 @@ from pathlib import Path
 from ..errors import InputError
 from .base import FrameworkError, ModelBase
 from .dynamic import DynamicFramework, DynamicModel
-from .executors import EXECUTORS
+from .executors import EXECUTORS, cap_workers
 from .montecarlo import ON_ERROR, MonteCarloFramework, MonteCarloModel
 from .parameters import (
     ParameterError,
@@ -147,7 +161,11 @@ _RUN_KEYS = {
     "checkpoint_every": float,
     "sample_reports": list,
     "quiet": bool,
+    "crs": str,
+    "elevation_range": list,
 }
+#: run settings that ``--set`` may give when the model has no Parameter of that name
+_RUN_SETTINGS = ("crs", "elevation_range")
 
 
 @dataclass
@@ -246,6 +264,41 @@ def _positive(name, v, minimum=1):
     return v
 
 
+def _cap_workers(workers, scheduler):
+    """More local worker processes than CPUs only slow CPU-bound samples down."""
+    if workers is not None and not scheduler:
+        return cap_workers(workers, "--workers")
+    return workers
+
+
+def _apply_run_settings(model, run: dict) -> None:
+    """``crs`` and ``elevation_range`` of [run] / --set into the model's run context."""
+    from pyproj import CRS
+    from pyproj.exceptions import CRSError
+
+    from .base import context
+
+    ctx = context(model)
+    if "crs" in run:
+        try:
+            ctx.crs = CRS.from_user_input(str(run["crs"])).to_wkt()
+        except CRSError as exc:
+            raise ConfigError(f"crs: cannot interpret {run['crs']!r} as a CRS ({exc})") from None
+    if "elevation_range" in run:
+        rng = run["elevation_range"]
+        if isinstance(rng, str):
+            rng = rng.replace(",", " ").split()
+        try:
+            lo, hi = (float(v) for v in rng)
+        except (TypeError, ValueError):
+            raise ConfigError(
+                f"elevation_range: expected two numbers LO,HI (m), got {run['elevation_range']!r}"
+            ) from None
+        if not lo < hi:
+            raise ConfigError(f"elevation_range: LO must be below HI, got {lo:g}, {hi:g}")
+        ctx.elevation_range = (lo, hi)
+
+
 def prepare(model_file, opts: RunOptions):
     """Build the model instance and its framework(s) from the options; returns
     (model, framework, info) where ``info`` is what goes to OUT/run.json."""
@@ -265,6 +318,11 @@ def prepare(model_file, opts: RunOptions):
 
     # parameters: class default < case file < --set
     set_values = parse_assignments(opts.set, "--set")
+    run = dict(run)
+    for name in _RUN_SETTINGS:
+        if name in set_values and name not in params:
+            run[name] = set_values.pop(name)
+    _apply_run_settings(model, run)
     for name in set_values:
         if name not in params:
             raise unknown_parameter(name, params, "--set")
@@ -296,6 +354,7 @@ def prepare(model_file, opts: RunOptions):
     samples = _positive("--samples", _pick(opts, run, "samples"))
     seed = _positive("--seed", _pick(opts, run, "seed"), 0)
     workers = _positive("--workers", _pick(opts, run, "workers"))
+    workers = _cap_workers(workers, _pick(opts, run, "scheduler"))
     executor = _pick(opts, run, "executor")
     scheduler = _pick(opts, run, "scheduler")
     on_error = _pick(opts, run, "on_error", "stop")
@@ -396,17 +455,80 @@ def prepare(model_file, opts: RunOptions):
     return model, framework, info
 
 
+def _snapshot(out: Path) -> dict:
+    """relative path -> (size, mtime_ns) of every file under ``out``."""
+    files = {}
+    if out.is_dir():
+        for root, _dirs, names in os.walk(out):
+            for n in names:
+                p = Path(root) / n
+                try:
+                    st = p.stat()
+                except OSError:  # pragma: no cover - vanished meanwhile
+                    continue
+                files[p.relative_to(out)] = (st.st_size, st.st_mtime_ns)
+    return files
+
+
+def _keep_after_failure(rel: Path, is_mc: bool) -> bool:
+    top = rel.parts[0]
+    return rel == Path("run.json") or top == ".maplang" or (is_mc and top.isdigit())
+
+
+def remove_outputs(out: Path, before: dict, is_mc: bool) -> list[Path]:
+    """Delete the files under ``out`` that are new or changed since ``before`` (a
+    :func:`_snapshot`), but not the run state a ``--resume`` needs; returns them."""
+    removed = []
+    for rel, stamp in _snapshot(out).items():
+        if before.get(rel) == stamp or _keep_after_failure(rel, is_mc):
+            continue
+        try:
+            (out / rel).unlink()
+            removed.append(rel)
+        except OSError:  # pragma: no cover - e.g. permission
+            pass
+    for root, dirs, _names in os.walk(out, topdown=False):  # folders the run created, if empty
+        for d in dirs:
+            p = Path(root) / d
+            rel = p.relative_to(out)
+            if not any(q.is_relative_to(rel) for q in before) and not any(p.iterdir()):
+                shutil.rmtree(p, ignore_errors=True)
+    return removed
+
+
 def run_model(model_file, opts: RunOptions) -> int:
     """Run ``model_file`` with ``opts``; returns 0, or 3 when Monte Carlo samples failed under
-    ``on_error="continue"``. Errors in the options raise ConfigError/ParameterError."""
+    ``on_error="continue"``. Errors in the options raise ConfigError/ParameterError.
+
+    A failed run removes the outputs it created or changed (see the module doc) and marks
+    ``run.json`` failed; the exception propagates."""
     model, framework, info = prepare(model_file, opts)
     out = model.out_dir
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"--out {out}: cannot create the folder: {exc.strerror}") from None
+    if not out.is_dir():
+        raise ConfigError(f"--out {out}: not a folder")
+    before = _snapshot(out)
     info["started"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
     info["command"] = sys.argv
+    info["status"] = "running"
     atomic_write_text(out / "run.json", json.dumps(info, indent=2, default=str) + "\n")
+    before[Path("run.json")] = None
     t0 = time.perf_counter()
-    framework.run()
+    try:
+        framework.run()
+    except Exception as exc:
+        removed = remove_outputs(out, before, info["monte_carlo"] is not None)
+        info["status"] = "failed"
+        info["error"] = f"{type(exc).__name__}: {exc}"
+        info["removed_outputs"] = sorted(str(r) for r in removed)
+        info["finished"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+        with contextlib.suppress(OSError):  # a full disk must not hide the run's own error
+            atomic_write_text(out / "run.json", json.dumps(info, indent=2, default=str) + "\n")
+        raise
+    info["status"] = "done"
     info["finished"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
     info["seconds"] = round(time.perf_counter() - t0, 3)
     summary = getattr(framework, "summary", None)
