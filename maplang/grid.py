@@ -16,7 +16,7 @@ import numpy as np
 from affine import Affine
 from pyproj import CRS
 
-from .errors import GeoreferenceError, GridMismatchError
+from .errors import GeoreferenceError, GridMismatchError, InputError
 
 __all__ = ["Grid", "GridMismatchError", "GeoreferenceError"]
 
@@ -27,7 +27,7 @@ def _as_crs(crs) -> CRS | None:
     try:
         return CRS.from_user_input(crs)
     except Exception as exc:  # pyproj raises CRSError; keep the user's input in the message
-        raise ValueError(f"cannot interpret CRS {crs!r}: {exc}") from exc
+        raise GeoreferenceError(f"cannot interpret CRS {crs!r}: {exc}") from exc
 
 
 @dataclass(frozen=True, eq=False)
@@ -44,17 +44,24 @@ class Grid:
     def __post_init__(self):
         shape = tuple(int(s) for s in self.shape)
         if len(shape) != 2 or min(shape) < 1:
-            raise ValueError(f"grid shape must be two positive integers (rows, cols), got {shape}")
+            raise GeoreferenceError(
+                f"grid shape must be two positive integers (rows, cols), got {shape}"
+            )
         object.__setattr__(self, "shape", shape)
         if not isinstance(self.transform, Affine):
             object.__setattr__(self, "transform", Affine(*tuple(self.transform)[:6]))
+        t = self.transform
+        if not all(np.isfinite(v) for v in tuple(t)[:6]) or t.a * t.e - t.b * t.d == 0:
+            raise GeoreferenceError(
+                f"grid transform {tuple(t)[:6]} is not finite or has a zero cell size"
+            )
         object.__setattr__(self, "crs", _as_crs(self.crs))
 
     @classmethod
     def from_origin(cls, west: float, north: float, cellsize: float, shape, crs=None) -> Grid:
         """North-up grid with square cells of ``cellsize`` map units, top-left at (west, north)."""
-        if not cellsize > 0:
-            raise ValueError(f"cellsize must be > 0, got {cellsize}")
+        if not (cellsize > 0 and np.isfinite(cellsize)):
+            raise GeoreferenceError(f"cellsize must be a finite number > 0, got {cellsize}")
         return cls(tuple(shape), Affine(cellsize, 0.0, west, 0.0, -cellsize, north), crs)
 
     # -- geometry ---------------------------------------------------------------------------
@@ -83,12 +90,26 @@ class Grid:
         )
 
     @property
+    def is_rotated(self) -> bool:
+        """True when the transform has rotation or shear terms (not north-up)."""
+        return self.transform.b != 0 or self.transform.d != 0
+
+    @property
     def cellsize(self) -> float:
-        """Cell side length in map units; raises ValueError on non-square or rotated cells."""
+        """Cell side length in map units; GeoreferenceError (a ValueError) on rotated or
+        non-square cells, saying which."""
+        if self.is_rotated:
+            t = self.transform
+            angle = float(np.degrees(np.arctan2(t.d, t.a)))
+            raise GeoreferenceError(
+                f"grid {self} is rotated ({angle:.3g} deg; transform terms b={t.b:g}, "
+                f"d={t.d:g}); this operation needs a north-up grid: warp the raster "
+                f"(e.g. gdalwarp) to a north-up grid first"
+            )
         if not self.is_square:
-            raise ValueError(
-                f"grid {self} has non-square or rotated cells "
-                f"({self.cellsize_x} x {self.cellsize_y}); this operation needs square cells"
+            raise GeoreferenceError(
+                f"grid {self} has non-square cells ({self.cellsize_x:g} x {self.cellsize_y:g} "
+                f"map units); this operation needs square cells: resample the raster"
             )
         return self.cellsize_x
 
@@ -117,7 +138,7 @@ class Grid:
         col, row = ~self.transform @ (x, y)
         r, c = int(np.floor(row)), int(np.floor(col))
         if not (0 <= r < self.nrows and 0 <= c < self.ncols):
-            raise ValueError(f"point ({x}, {y}) lies outside grid {self}")
+            raise InputError(f"point ({x}, {y}) lies outside grid {self}")
         return r, c
 
     @property

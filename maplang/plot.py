@@ -30,6 +30,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
+from .atomic import atomic_path
 from .field import Field
 
 __all__ = [
@@ -55,8 +56,8 @@ def save(fig: Figure, path, dpi: int = 150) -> Path:
     path = Path(path)
     if path.suffix == "":
         path = path.with_suffix(".png")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=dpi)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format=path.suffix.lstrip(".") or "png")
     return path
 
 

@@ -51,6 +51,8 @@ from numba import njit
 from pyproj import CRS
 from scipy.spatial import cKDTree
 
+from ..atomic import atomic_write_text
+from ..errors import InputError
 from ..field import Field
 from ..grid import Grid
 from .dump import MissingColumnError, Snapshot
@@ -93,7 +95,7 @@ LOCAL_FRAME = CRS.from_wkt(
 def grain_mass(radius, density: float) -> np.ndarray:
     """Mass of spheres (kg): (4/3) pi R^3 rho. radius in m, density in kg/m3."""
     if not density > 0:
-        raise ValueError(f"density must be > 0 kg/m3, got {density}")
+        raise InputError(f"density must be > 0 kg/m3, got {density}")
     r = np.asarray(radius, dtype=np.float64)
     return (4.0 / 3.0) * math.pi * r**3 * density
 
@@ -187,9 +189,9 @@ def deposit_grid(x0: float, x1: float, y0: float, y1: float, cell: float, crs=LO
     and nrows = max(1, round((y1-y0)/cell)).
     """
     if not cell > 0:
-        raise ValueError(f"cell size must be > 0 m, got {cell}")
+        raise InputError(f"cell size must be > 0 m, got {cell}")
     if not (x1 > x0 and y1 > y0):
-        raise ValueError(f"empty extent x [{x0}, {x1}], y [{y0}, {y1}]")
+        raise InputError(f"empty extent x [{x0}, {x1}], y [{y0}, {y1}]")
     ncols = max(1, math.ceil((x1 - x0) / cell - 1e-9))
     nrows = max(1, round((y1 - y0) / cell))
     return Grid.from_origin(x0, y1, cell, (nrows, ncols), crs=crs)
@@ -198,9 +200,9 @@ def deposit_grid(x0: float, x1: float, y0: float, y1: float, cell: float, crs=LO
 def profile_grid(x0: float, x1: float, y0: float, y1: float, cell: float, crs=LOCAL_FRAME) -> Grid:
     """Along-flow profile grid: one row spanning the whole width y0..y1, columns of ``cell``."""
     if not cell > 0:
-        raise ValueError(f"cell size must be > 0 m, got {cell}")
+        raise InputError(f"cell size must be > 0 m, got {cell}")
     if not (x1 > x0 and y1 > y0):
-        raise ValueError(f"empty extent x [{x0}, {x1}], y [{y0}, {y1}]")
+        raise InputError(f"empty extent x [{x0}, {x1}], y [{y0}, {y1}]")
     ncols = max(1, math.ceil((x1 - x0) / cell - 1e-9))
     return Grid((1, ncols), Affine(cell, 0.0, x0, 0.0, -(y1 - y0), y1), crs)
 
@@ -230,11 +232,11 @@ def rasterize_grains(positions, radius, grid: Grid, z_floor: float = 0.0,
     the periodic box first. Returns three Fields on ``grid``.
     """
     if not 0 < solid_fraction <= 1:
-        raise ValueError(f"solid_fraction must be in (0, 1], got {solid_fraction}")
+        raise InputError(f"solid_fraction must be in (0, 1], got {solid_fraction}")
     pos = np.asarray(positions, dtype=np.float64)
     rad = np.asarray(radius, dtype=np.float64)
     if pos.ndim != 2 or pos.shape[1] != 3 or len(rad) != len(pos):
-        raise ValueError(f"positions must be (N, 3) and radius (N,), got {pos.shape}, {rad.shape}")
+        raise InputError(f"positions must be (N, 3) and radius (N,), got {pos.shape}, {rad.shape}")
     y = pos[:, 1].copy()
     if periodic_y is not None:
         ylo, yhi = periodic_y
@@ -356,14 +358,14 @@ def analyse_collapse(
     count; when absent, contacts are computed from positions (:func:`contact_counts`).
     """
     if len(snaps) < 2:
-        raise ValueError(f"need at least two snapshots (release and later), got {len(snaps)}")
+        raise InputError(f"need at least two snapshots (release and later), got {len(snaps)}")
     if not dt > 0:
-        raise ValueError(f"dt must be > 0 s, got {dt}")
+        raise InputError(f"dt must be > 0 s, got {dt}")
     first = snaps[0]
     first.require("type")
     col0 = _types_mask(first["type"], column_types)
     if not col0.any():
-        raise ValueError(
+        raise InputError(
             f"{first.path}: no grains of column_types {tuple(column_types)}; types present: "
             f"{sorted(set(first['type'].tolist()))}"
         )
@@ -380,7 +382,7 @@ def analyse_collapse(
     if L_i == 0.0:
         L_i = float(np.max(pos0[col0, 0] + rad0[col0]) - x_wall)
     if not (L_i > 0 and H_i > 0):
-        raise ValueError(
+        raise InputError(
             f"{first.path}: column width L_i={L_i} m and height H_i={H_i} m must be > 0"
         )
     a = H_i / L_i
@@ -570,9 +572,7 @@ def write_collapse_outputs(result: CollapseResult, out_dir, report=None) -> list
     written = []
 
     def _atomic(path: Path, text: str):
-        tmp = path.with_name(f".{path.name}.tmp")
-        tmp.write_text(text)
-        tmp.replace(path)
+        atomic_write_text(path, text)
         written.append(path)
 
     summ = {k: _jsonable(v) for k, v in result.summary.items()}

@@ -39,11 +39,12 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from pathlib import Path
 
 import numpy as np
 
+from ..atomic import atomic_path, atomic_write_text
+from ..errors import InputError
 from ..field import Field, ValueScale
 from ..io import readmap, report
 from ..ops.local import abs as _abs
@@ -65,11 +66,11 @@ def parse_vertices(text: str) -> np.ndarray:
     try:
         xy = np.array([[float(v) for v in p.split()] for p in pairs], dtype=np.float64)
     except ValueError:
-        raise ValueError(
+        raise InputError(
             f"path: cannot read vertices from {text!r}; expected 'x y, x y, ...'"
         ) from None
     if xy.ndim != 2 or xy.shape[1] != 2 or len(xy) < 2:
-        raise ValueError(f"path: {text!r} must give at least two 'x y' vertices")
+        raise InputError(f"path: {text!r} must give at least two 'x y' vertices")
     return xy
 
 
@@ -89,9 +90,7 @@ def _clean(obj):
 
 
 def _write_json(data: dict, path: Path) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(_clean(data), indent=2, allow_nan=False) + "\n")
-    os.replace(tmp, path)
+    atomic_write_text(path, json.dumps(_clean(data), indent=2, allow_nan=False) + "\n")
 
 
 class _Inputs:
@@ -122,7 +121,7 @@ def _footprint(f: Field, threshold: float, name: str, domain: Field) -> Field:
     elif f.scale is ValueScale.SCALAR:
         fp = T.footprint(f, threshold)
     else:
-        raise ValueError(
+        raise InputError(
             f"{name}: expected a scalar DoD/thickness or a boolean footprint, got a {f.scale} map"
         )
     return _inside(cover(fp, _false(f)), domain)
@@ -149,10 +148,10 @@ def _start_point(start: str, pre: Field | None, observed: Field) -> tuple[float,
         v = parse_vertices(f"{start}, 0 0")[0]
         return float(v[0]), float(v[1])
     if pre is None:
-        raise ValueError("path='thalweg' needs start='x y' or a pre DEM to find the top")
+        raise InputError("path='thalweg' needs start='x y' or a pre DEM to find the top")
     z = np.where(observed.values == 1, pre.values, np.nan)
     if np.isnan(z).all():
-        raise ValueError("path='thalweg': no observed footprint to start from; give start")
+        raise InputError("path='thalweg': no observed footprint to start from; give start")
     r, c = np.unravel_index(np.nanargmax(z), z.shape)
     return float(pre.grid.xcoords()[c]), float(pre.grid.ycoords()[r])
 
@@ -167,7 +166,7 @@ def _path_vertices(path: str, inputs: _Inputs, ldd_file, start, pre, observed):
             big = 1e31
             drain = lddcreate(pre, big, big, big, big)
         else:
-            raise ValueError("path='thalweg' needs an ldd raster (ldd=...) or a pre DEM")
+            raise InputError("path='thalweg' needs an ldd raster (ldd=...) or a pre DEM")
         xy0 = _start_point(start, pre, observed)
         return T.thalweg(drain, xy0), f"thalweg from ({xy0[0]:.2f}, {xy0[1]:.2f})"
     p = Path(path)
@@ -220,11 +219,11 @@ def analyse_case(
         ("spacing", spacing),
     ):
         if not v >= 0:
-            raise ValueError(f"{name} must be >= 0, got {v}")
+            raise InputError(f"{name} must be >= 0, got {v}")
     if dod and post:
-        raise ValueError("give either post (with pre) or dod, not both")
+        raise InputError("give either post (with pre) or dod, not both")
     if post and not pre:
-        raise ValueError("post needs pre: the DoD is post - pre")
+        raise InputError("post needs pre: the DoD is post - pre")
     inp = _Inputs()
     f_pre = inp.read("pre", pre)
     f_post = inp.read("post", post)
@@ -236,7 +235,7 @@ def analyse_case(
     f_h = inp.read("thickness", thickness)
     f_v = inp.read("velocity", velocity)
     if inp.grid is None:
-        raise ValueError("no input raster given (pre/post, dod, observed, simulated, ...)")
+        raise InputError("no input raster given (pre/post, dod, observed, simulated, ...)")
     scores: dict = {
         "title": title,
         "inputs": dict(inp.files),
@@ -278,11 +277,11 @@ def analyse_case(
         report(cmap, out / "confusion.tif")
     if f_prob is not None:
         if fp_obs is None:
-            raise ValueError("probability given but no observed footprint (observed/dod/post)")
+            raise InputError("probability given but no observed footprint (observed/dod/post)")
         try:
             r = T.roc(f_prob, fp_obs)
         except ValueError as exc:
-            raise ValueError(f"probability ({inp.files['probability']}): {exc}") from None
+            raise InputError(f"probability ({inp.files['probability']}): {exc}") from None
         scores["roc"] = {
             "auc": r["auc"],
             "positives": r["positives"],
@@ -294,7 +293,7 @@ def analyse_case(
     prof = None
     if path:
         if fp_obs is None and path == "thalweg" and not start:
-            raise ValueError("path='thalweg' without start needs an observed footprint")
+            raise InputError("path='thalweg' without start needs an observed footprint")
         xy, what = _path_vertices(path, inp, ldd, start, f_pre, fp_obs)
         fields = {}
         if f_pre is not None:
@@ -308,7 +307,7 @@ def analyse_case(
         if f_v is not None:
             fields["velocity"] = _inside(cover(f_v, 0.0), domain)
         if not fields:
-            raise ValueError("path given but no scalar map to sample along it")
+            raise InputError("path given but no scalar map to sample along it")
         step = spacing if spacing > 0 else None
         prof = T.profile(fields, xy, spacing=step, width=width)
         path_scores = {"source": what, "vertices": len(xy), "length": float(prof.s[-1])}
@@ -356,9 +355,8 @@ def _write_profile_csv(prof: T.Profile, path: Path) -> None:
         + [prof.values[n] for n in names]
         + [prof.cross_max[n] for n in names]
     )
-    tmp = path.with_name(f".{path.name}.tmp")
-    np.savetxt(tmp, data, delimiter=",", header=",".join(cols), comments="", fmt="%.6f")
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        np.savetxt(tmp, data, delimiter=",", header=",".join(cols), comments="", fmt="%.6f")
 
 
 def _figures(out, pre, dod_map, sim, fp_obs, fp_sim, prob, prof, scores, title) -> dict:

@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
+from ..errors import InputError
 from ..field import Field, ValueScale
 from ..grid import Grid
 from ..ops._checks import field_arg
@@ -83,12 +84,12 @@ def lod_from_errors(sigma_pre, sigma_post, t: float = 1.96):
     (spatially variable error); the result has the same kind.
     """
     if not t > 0:
-        raise ValueError(f"lod_from_errors: t must be > 0, got {t}")
+        raise InputError(f"lod_from_errors: t must be > 0, got {t}")
     for name, s in (("sigma_pre", sigma_pre), ("sigma_post", sigma_post)):
         if isinstance(s, Field):
             _need(s, name, (S,), "lod_from_errors")
         elif not s >= 0:
-            raise ValueError(f"lod_from_errors: {name} must be >= 0, got {s}")
+            raise InputError(f"lod_from_errors: {name} must be >= 0, got {s}")
     if isinstance(sigma_pre, Field) or isinstance(sigma_post, Field):
         return t * sqrt(sigma_pre * sigma_pre + sigma_post * sigma_post)
     return t * math.hypot(sigma_pre, sigma_post)
@@ -108,9 +109,9 @@ def dod(post: Field, pre: Field, lod=0.0) -> Field:
         _need(lod, "lod", (S,), "dod")
         _same(post, lod, "post and lod", "dod")
         if (lod.values < 0).any():
-            raise ValueError("dod: lod Field has negative values; a level of detection is >= 0")
+            raise InputError("dod: lod Field has negative values; a level of detection is >= 0")
     elif not lod >= 0:
-        raise ValueError(f"dod: lod must be >= 0, got {lod}")
+        raise InputError(f"dod: lod must be >= 0, got {lod}")
     d = post - pre
     if isinstance(lod, Field) or lod > 0:
         d = ifthenelse(_abs(d) < lod, 0.0, d)
@@ -156,7 +157,7 @@ def volumes(dod_map: Field, zones: Field | None = None, zone_ids=None) -> dict:
     out = {"total": _change_summary(d[ok], area), "zones": {}}
     if zones is None:
         if zone_ids is not None:
-            raise ValueError("volumes: zone_ids given without a zones map")
+            raise InputError("volumes: zone_ids given without a zones map")
         return out
     _need(zones, "zones", (N, O), "volumes")
     _same(dod_map, zones, "dod and zones", "volumes")
@@ -165,13 +166,13 @@ def volumes(dod_map: Field, zones: Field | None = None, zone_ids=None) -> dict:
     present = np.unique(z[inzone])
     if zone_ids is None:
         if present.size == 0:
-            raise ValueError("volumes: the zones map has no zone (every cell is MV)")
+            raise InputError("volumes: the zones map has no zone (every cell is MV)")
         ids = present
     else:
         ids = np.asarray(list(zone_ids), dtype=np.int64)
         missing = sorted(set(ids.tolist()) - set(present.tolist()))
         if missing:
-            raise ValueError(f"volumes: zone(s) {missing} have no cells in the zones map")
+            raise InputError(f"volumes: zone(s) {missing} have no cells in the zones map")
     sel = ok & inzone
     dz, zz = d[sel], z[sel]
     # one pass over the cells: per-zone sums through bincount on the zone's rank
@@ -253,7 +254,7 @@ def footprint(field_: Field, threshold: float = 0.0, absolute: bool = True) -> F
     """
     _need(field_, "field", (S,), "footprint")
     if not threshold >= 0 and absolute:
-        raise ValueError(f"footprint: threshold must be >= 0 with absolute=True, got {threshold}")
+        raise InputError(f"footprint: threshold must be >= 0 with absolute=True, got {threshold}")
     return (_abs(field_) if absolute else field_) > float(threshold)
 
 
@@ -359,14 +360,14 @@ def roc(probability: Field, observed: Field, domain: Field | None = None) -> dic
     pv, yv = p[ok], o[ok] == 1
     bad = (pv < 0) | (pv > 1)
     if bad.any():
-        raise ValueError(
+        raise InputError(
             f"roc: probability must lie in [0, 1]; {int(bad.sum())} cells outside "
             f"(min {pv.min():g}, max {pv.max():g})"
         )
     npos = int(yv.sum())
     nneg = int(yv.size - npos)
     if npos == 0 or nneg == 0:
-        raise ValueError(
+        raise InputError(
             f"roc: needs observed cells of both classes; got {npos} affected and {nneg} "
             "unaffected cells"
         )
@@ -439,16 +440,16 @@ def thalweg(ldd_map: Field, start) -> np.ndarray:
     try:
         r0, c0 = g.index(x0, y0)
     except ValueError as exc:
-        raise ValueError(f"thalweg: start point {exc}") from None
+        raise InputError(f"thalweg: start point {exc}") from None
     lddv = ldd_map.values
     if lddv[r0, c0] == 255:
-        raise ValueError(f"thalweg: start point ({x0}, {y0}) lies on an MV cell of the ldd")
+        raise InputError(f"thalweg: start point ({x0}, {y0}) lies on an MV cell of the ldd")
     n = g.nrows * g.ncols
     rows = np.empty(n, dtype=np.int64)
     cols = np.empty(n, dtype=np.int64)
     k, status = _trace_ldd(lddv, r0, c0, _DROW, _DCOL, rows, cols)
     if status == 3:
-        raise ValueError(
+        raise InputError(
             f"thalweg: the ldd has a cycle through row {rows[k - 1]}, col {cols[k - 1]}; "
             "it is not a sound ldd (use lddrepair / lddcreate)"
         )
@@ -500,21 +501,21 @@ def read_polyline(path, layer=None, like=None) -> tuple[np.ndarray, str | None]:
     try:
         meta, _fids, geoms, _fields = _ogr_read(path, layer=layer, read_geometry=True)
     except Exception as exc:  # pyogrio raises DataSourceError/DataLayerError and friends
-        raise ValueError(f"read_polyline: cannot read {path} as a vector file: {exc}") from exc
+        raise InputError(f"read_polyline: cannot read {path} as a vector file: {exc}") from exc
     geoms = [g for g in (geoms if geoms is not None else []) if g is not None]
     if len(geoms) != 1:
-        raise ValueError(f"read_polyline: {path} has {len(geoms)} geometries; expected one line")
+        raise InputError(f"read_polyline: {path} has {len(geoms)} geometries; expected one line")
     try:
         parts, _ = _wkb_lines(bytes(geoms[0]))
     except TypeError as exc:
-        raise ValueError(f"read_polyline: {path} holds a {exc}; expected a LineString") from None
+        raise InputError(f"read_polyline: {path} holds a {exc}; expected a LineString") from None
     parts = [p for p in parts if len(p)]
     if not parts:
-        raise ValueError(f"read_polyline: {path}: the line is empty")
+        raise InputError(f"read_polyline: {path}: the line is empty")
     xy = parts[0]
     for i, p in enumerate(parts[1:], 1):
         if np.hypot(*(p[0] - xy[-1])) > 1e-9 * max(1.0, np.abs(xy).max()):
-            raise ValueError(
+            raise InputError(
                 f"read_polyline: {path}: part {i} of the MultiLineString does not start where "
                 f"part {i - 1} ends; give one continuous line"
             )
@@ -525,7 +526,7 @@ def read_polyline(path, layer=None, like=None) -> tuple[np.ndarray, str | None]:
         from pyproj import CRS
 
         if CRS.from_user_input(crs) != grid.crs:
-            raise ValueError(
+            raise InputError(
                 f"read_polyline: {path} is in {crs}, the map in {grid.crs.to_string()}; "
                 "reproject the line to the map's CRS"
             )
@@ -535,15 +536,15 @@ def read_polyline(path, layer=None, like=None) -> tuple[np.ndarray, str | None]:
 def _as_vertices(path_xy, grid: Grid, func: str) -> np.ndarray:
     xy = np.asarray(path_xy, dtype=np.float64)
     if xy.ndim != 2 or xy.shape[1] != 2 or xy.shape[0] < 2:
-        raise ValueError(f"{func}: path must be at least two (x, y) points, got shape {xy.shape}")
+        raise InputError(f"{func}: path must be at least two (x, y) points, got shape {xy.shape}")
     if not np.isfinite(xy).all():
-        raise ValueError(f"{func}: path has non-finite coordinates")
+        raise InputError(f"{func}: path has non-finite coordinates")
     col, row = ~grid.transform @ (xy[:, 0], xy[:, 1])
     out = (col < 0) | (col > grid.ncols) | (row < 0) | (row > grid.nrows)
     if out.any():
         i = int(np.argmax(out))
         w, s, e, n = grid.bounds
-        raise ValueError(
+        raise InputError(
             f"{func}: {int(out.sum())} of {len(xy)} path vertices lie outside the map, first "
             f"vertex {i} at ({xy[i, 0]:.3f}, {xy[i, 1]:.3f}); map bounds are "
             f"x {w:.3f}..{e:.3f}, y {s:.3f}..{n:.3f}"
@@ -556,7 +557,7 @@ def _densify(xy: np.ndarray, spacing: float):
     s_v = np.concatenate([[0.0], np.cumsum(seg)])
     total = s_v[-1]
     if total <= 0:
-        raise ValueError("profile: path has zero length")
+        raise InputError("profile: path has zero length")
     n = int(math.ceil(total / spacing)) + 1
     s = np.linspace(0.0, total, n)
     return s, np.interp(s, s_v, xy[:, 0]), np.interp(s, s_v, xy[:, 1])
@@ -627,7 +628,7 @@ def profile(fields: dict, path_xy, spacing: float | None = None, width: float = 
     path-following coordinate system.
     """
     if not fields:
-        raise ValueError("profile: give at least one Field to sample")
+        raise InputError("profile: give at least one Field to sample")
     names = list(fields)
     first = _need(fields[names[0]], names[0], (S,), "profile")
     for nm in names[1:]:
@@ -636,9 +637,9 @@ def profile(fields: dict, path_xy, spacing: float | None = None, width: float = 
     grid = first.grid
     step = grid.cellsize if spacing is None else float(spacing)
     if not step > 0:
-        raise ValueError(f"profile: spacing must be > 0, got {spacing}")
+        raise InputError(f"profile: spacing must be > 0, got {spacing}")
     if not width >= 0:
-        raise ValueError(f"profile: width must be >= 0, got {width}")
+        raise InputError(f"profile: width must be >= 0, got {width}")
     xy = _as_vertices(path_xy, grid, "profile")
     s, x, y = _densify(xy, step)
     prof = Profile(s=s, x=x, y=y, width=float(width))
