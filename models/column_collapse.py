@@ -21,7 +21,7 @@ from bed grains by type, and writes to DIR:
 The measures and their thresholds are documented in :mod:`maplang.analysis.granular`.
 """
 
-from maplang import Parameter, StaticModel
+from maplang import InputError, Parameter, StaticModel
 from maplang.analysis import analyse_collapse, read_dumps, write_collapse_outputs
 
 
@@ -29,11 +29,11 @@ def _int_list(text: str, name: str) -> tuple[int, ...]:
     try:
         vals = tuple(int(t) for t in text.replace(",", " ").split())
     except ValueError:
-        raise ValueError(
+        raise InputError(
             f"parameter '{name}': expected integers separated by commas, got {text!r}"
         ) from None
     if not vals:
-        raise ValueError(f"parameter '{name}': give at least one particle type")
+        raise InputError(f"parameter '{name}': give at least one particle type")
     return vals
 
 
@@ -71,7 +71,7 @@ class ColumnCollapse(StaticModel):
             try:
                 z_floor = float(self.z_floor)
             except ValueError:
-                raise ValueError(
+                raise InputError(
                     f"parameter 'z_floor': expected 'auto' or a number (m), got {self.z_floor!r}"
                 ) from None
         snaps = read_dumps(self.dumps)

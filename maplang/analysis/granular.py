@@ -358,7 +358,10 @@ def analyse_collapse(
     count; when absent, contacts are computed from positions (:func:`contact_counts`).
     """
     if len(snaps) < 2:
-        raise InputError(f"need at least two snapshots (release and later), got {len(snaps)}")
+        where = ", ".join(sorted({str(s.path) for s in snaps})) or "no file"
+        raise InputError(
+            f"need at least two snapshots (release and later), got {len(snaps)} from {where}"
+        )
     if not dt > 0:
         raise InputError(f"dt must be > 0 s, got {dt}")
     first = snaps[0]
