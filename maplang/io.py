@@ -191,7 +191,8 @@ def check_elevation(field: Field, name: str, path=None, range=ELEVATION_RANGE) -
 
     range: (lowest, highest) plausible elevation (m); a valid cell outside it raises
     :class:`RasterValueError` with its row, column and map coordinates. A geographic CRS
-    (degrees) raises :class:`GeoreferenceError`: slopes and cell areas need metres.
+    (degrees) or a rotated grid raises :class:`GeoreferenceError`: slopes and cell areas need
+    metres on a north-up grid.
     """
     where = f"{name} ({path})" if path is not None else name
     g = field.grid
@@ -200,6 +201,11 @@ def check_elevation(field: Field, name: str, path=None, range=ELEVATION_RANGE) -
             f"{where}: geographic CRS ({g.crs.name}, degrees); a DEM must be in a projected CRS "
             f"in metres (reproject it, e.g. gdalwarp -t_srs EPSG:<UTM zone>)"
         )
+    if g.is_rotated:
+        try:
+            _ = g.cellsize  # raises, saying by how much the grid is rotated
+        except GeoreferenceError as exc:
+            raise GeoreferenceError(f"{where}: {exc}") from None
     lo, hi = range
     v = field.values
     valid = ~field.mask

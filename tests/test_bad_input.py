@@ -236,7 +236,7 @@ CLI_CASES = [
      ["too_high.tif", "elevation", "row 7, col 2"]),
     ("runout-dem-geographic", RUNOUT, _runout(dem="{geographic}"),
      ["geographic.tif", "geographic"]),
-    ("runout-dem-rotated", RUNOUT, _runout(dem="{rotated}"), ["dem", "rotated"]),
+    ("runout-dem-rotated", RUNOUT, _runout(dem="{rotated}"), ["rotated.tif", "rotated (20 deg"]),
     ("runout-dem-nonsquare", RUNOUT, _runout(dem="{nonsquare}"), ["dem", "non-square"]),
     ("runout-dem-is-a-folder", RUNOUT, _runout(dem="{tmp}"), ["dem"]),
     # runout: the other inputs
@@ -252,7 +252,7 @@ CLI_CASES = [
     ("runout-erodible-missing", RUNOUT, _runout(erodible="{missing}"), ["missing.tif"]),
     ("runout-points-off-grid", RUNOUT, _runout(points="A:0:0"), ["points", "A"]),
     ("runout-bad-crs-setting", RUNOUT, _runout(crs="EPSG:nonsense"), ["crs", "nonsense"]),
-    ("runout-out-is-a-file", RUNOUT, _runout() + ["--out", "{a_file}"], ["a_file"]),
+    ("runout-out-is-a-file", RUNOUT, _runout() + ["--out", "{a_file}"], ["a_file", "not a folder"]),
     # runout_mc
     ("mc-dem-truncated-map", MC, _mc(dem="{truncated_map}"), ["truncated.map"]),
     ("mc-dem-one-cell-1e300", MC, _mc(dem="{one_huge}"), ["one_huge.tif"]),
@@ -629,3 +629,26 @@ def test_sigkill_of_a_two_worker_run_leaves_no_process(small_mc, tmp_path):
         for p in family:  # do not leave them running should the test fail
             if _running(p):
                 os.kill(p, signal.SIGKILL)
+
+
+def test_debug_shows_the_traceback_and_keeps_exit_2(inputs, tmp_path):
+    d, files = inputs
+    args = fill(_runout(dem="{neg_cellsize}"), files, d) + ["--debug"]
+    proc = run_cli(RUNOUT, args, tmp_path / "out")
+    assert proc.returncode == 2
+    assert "Traceback" in proc.stderr and "GeoreferenceError" in proc.stderr
+
+
+def test_a_failed_run_removes_what_it_wrote_and_marks_run_json(inputs, tmp_path):
+    """postanalysis writes dod.tif and observed_footprint.tif before it reads the bad
+    probability map; the failed run must not leave them, and run.json says why."""
+    d, files = inputs
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "notes.txt").write_text("kept: not written by the run\n")
+    proc = run_cli(POST, fill(_post(dod="{release}", probability="{prob_bad}"), files, d), out)
+    assert proc.returncode == 2, proc.stderr
+    assert left_outputs(out) == ["notes.txt"]
+    info = json.loads((out / "run.json").read_text())
+    assert info["status"] == "failed" and "prob_bad.tif" in info["error"]
+    assert "dod.tif" in info["removed_outputs"]

@@ -504,12 +504,12 @@ def run_model(model_file, opts: RunOptions) -> int:
     ``run.json`` failed; the exception propagates."""
     model, framework, info = prepare(model_file, opts)
     out = model.out_dir
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out}: exists and is a file, not a folder; give another --out")
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ConfigError(f"--out {out}: cannot create the folder: {exc.strerror}") from None
-    if not out.is_dir():
-        raise ConfigError(f"--out {out}: not a folder")
     before = _snapshot(out)
     info["started"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
     info["command"] = sys.argv
