@@ -100,7 +100,7 @@ class Grid:
         non-square cells, saying which."""
         if self.is_rotated:
             t = self.transform
-            angle = float(np.degrees(np.arctan2(t.d, t.a)))
+            angle = float(np.degrees(np.arctan2(-t.b, t.a)))
             raise GeoreferenceError(
                 f"grid {self} is rotated ({angle:.3g} deg; transform terms b={t.b:g}, "
                 f"d={t.d:g}); this operation needs a north-up grid: warp the raster "

@@ -640,7 +640,7 @@ def test_debug_shows_the_traceback_and_keeps_exit_2(inputs, tmp_path):
 
 
 def test_a_failed_run_removes_what_it_wrote_and_marks_run_json(inputs, tmp_path):
-    """postanalysis writes dod.tif and observed_footprint.tif before it reads the bad
+    """postanalysis writes observed_footprint.tif before it reads the bad
     probability map; the failed run must not leave them, and run.json says why."""
     d, files = inputs
     out = tmp_path / "out"
@@ -651,4 +651,4 @@ def test_a_failed_run_removes_what_it_wrote_and_marks_run_json(inputs, tmp_path)
     assert left_outputs(out) == ["notes.txt"]
     info = json.loads((out / "run.json").read_text())
     assert info["status"] == "failed" and "prob_bad.tif" in info["error"]
-    assert "dod.tif" in info["removed_outputs"]
+    assert "observed_footprint.tif" in info["removed_outputs"]
