@@ -82,6 +82,11 @@ def atomic_path(path, check=None):
     folder is created if missing.
     """
     path = Path(path)
+    for parent in path.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise OutputWriteError(f"cannot write {path}: {parent} is a file, not a folder")
+            break
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         if path.is_dir():

@@ -389,7 +389,7 @@ LIBRARY_CASES = [
     ("grid-bad-crs", lambda f: Grid(SHAPE, T, "EPSG:nonsense"), maplang.GeoreferenceError,
      ["EPSG:nonsense"]),
     ("report-into-a-file", lambda f: report(readmap(f["dem"]), Path(f["a_file"]) / "x.tif"),
-     maplang.OutputWriteError, ["x.tif"]),
+     maplang.OutputWriteError, ["x.tif", "a_file is a file, not a folder"]),
     ("report-onto-a-folder", lambda f: report(readmap(f["dem"]), f["folder_tif"]),
      maplang.OutputWriteError, ["folder.tif", "is a folder"]),
 ]
