@@ -30,6 +30,8 @@ that are elevations.
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import math
 import os
 import warnings
@@ -130,11 +132,26 @@ def _check_values(path: Path, data: np.ndarray, nodata) -> None:
         )
 
 
+_DEFAULT_CRS: contextvars.ContextVar = contextvars.ContextVar("maplang_default_crs", default=None)
+
+
+@contextlib.contextmanager
+def default_crs(crs):
+    """Within the block, :func:`readmap` gives rasters without CRS this ``crs`` (None: none)
+    instead of warning; the model framework sets it from ``[run] crs`` / ``--set crs=``."""
+    token = _DEFAULT_CRS.set(crs)
+    try:
+        yield
+    finally:
+        _DEFAULT_CRS.reset(token)
+
+
 def readmap(path, scale=None, crs=None) -> Field:
     """Read a single-band raster into a Field (see module doc for formats, scales and checks).
 
     path: the raster file; scale: value scale to force (default: from the file);
-    crs: CRS to use when the file has none (e.g. ``"EPSG:32643"``; ignored when it has one).
+    crs: CRS to use when the file has none (e.g. ``"EPSG:32643"``; ignored when it has one;
+    default: the one :func:`default_crs` set, if any).
     Raises FileNotFoundError for a missing file, :class:`RasterReadError` for one GDAL cannot
     read, a truncated one or one with several bands, :class:`GeoreferenceError` for a cell
     size <= 0 or not finite, :class:`RasterValueError` for infinite or huge values; every
@@ -166,6 +183,7 @@ def readmap(path, scale=None, crs=None) -> Field:
             f"GDAL: {gdal_message(exc)}"
         ) from exc
     if file_crs is None:
+        crs = crs if crs is not None else _DEFAULT_CRS.get()
         if crs is None:
             warnings.warn(
                 f"{path} has no CRS; its map units are taken to be metres (state the CRS "

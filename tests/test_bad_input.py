@@ -652,3 +652,37 @@ def test_a_failed_run_removes_what_it_wrote_and_marks_run_json(inputs, tmp_path)
     info = json.loads((out / "run.json").read_text())
     assert info["status"] == "failed" and "prob_bad.tif" in info["error"]
     assert "observed_footprint.tif" in info["removed_outputs"]
+
+
+def test_cli_missing_crs_warns_naming_the_file_and_set_crs_states_it(inputs, tmp_path):
+    d, files = inputs
+    dod = tmp_path / "dod_nocrs.tif"
+    rel = readmap(files["release"]).values
+    _tif(dod, rel, crs=None)
+    proc = run_cli(POST, fill(_post(dod=str(dod)), files, d), tmp_path / "a")
+    assert proc.returncode == 0, proc.stderr
+    assert f"maplang: warning: {dod} has no CRS" in proc.stderr
+    assert readmap(tmp_path / "a" / "observed_footprint.tif", crs="EPSG:4326").grid.crs.to_epsg() == 4326
+    args = fill(_post(dod=str(dod), crs="EPSG:32633"), files, d)
+    proc = run_cli(POST, args, tmp_path / "b")
+    assert proc.returncode == 0, proc.stderr
+    assert "no CRS" not in proc.stderr
+    assert readmap(tmp_path / "b" / "observed_footprint.tif").grid.crs.to_epsg() == 32633
+
+
+def test_model_file_with_a_syntax_error_exits_2_naming_the_line(tmp_path):
+    model = tmp_path / "broken.py"
+    model.write_text("from maplang import *\n\nclass M(StaticModel)\n    pass\n")
+    proc = _cli([str(model), "--out", str(tmp_path / "o")])
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert f"{model} has a syntax error at line 3" in proc.stderr
+
+
+def test_a_sample_failing_on_a_bad_input_exits_2(small_mc, tmp_path):
+    model, dem = small_mc
+    out = tmp_path / "o"
+    args = _mc_args(model, dem, out)
+    args[args.index(f"dem={dem}")] = f"dem={tmp_path / 'gone.tif'}"
+    proc = _cli(args)
+    assert proc.returncode == 2, proc.stderr
+    assert "gone.tif" in proc.stderr and "Traceback" not in proc.stderr

@@ -53,6 +53,7 @@ import numpy as np
 from ..errors import InputError, ResumeError
 from ..field import Field, ValueScale
 from ..grid import Grid
+from ..io import default_crs
 from .aggregation import FieldStats, StatsConfig, as_float_array
 from .base import FrameworkError, ModelBase, context, run_pass
 from .dynamic import DynamicFramework, DynamicModel
@@ -221,7 +222,8 @@ def run_sample(payload, sample: int, params: dict) -> SampleResult:
         _seed_globals(ctx.seed, sample)
         for name, value in params.items():
             model.__dict__[name] = value
-        run_pass(model, spec)
+        with default_crs(ctx.crs):
+            run_pass(model, spec)
         fields = {}
         for name, (f, cfg) in ctx.collected.items():
             fields[name] = (
@@ -241,7 +243,7 @@ def run_sample(payload, sample: int, params: dict) -> SampleResult:
             error=f"{type(exc).__name__}: {exc}",
             traceback=traceback.format_exc(),
             seconds=time.perf_counter() - t0,
-            input_error=isinstance(exc, InputError),
+            input_error=isinstance(exc, InputError | OSError),
         )
 
 

@@ -54,7 +54,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import InputError
-from .base import FrameworkError, ModelBase
+from ..io import default_crs
+from .base import FrameworkError, ModelBase, context
 from .dynamic import DynamicFramework, DynamicModel
 from .executors import EXECUTORS, cap_workers
 from .montecarlo import ON_ERROR, MonteCarloFramework, MonteCarloModel
@@ -109,11 +110,17 @@ def load_model_class(path, name: str | None = None):
     sys.modules[modname] = module  # (re)loaded on every call: the file may have changed
     try:
         spec.loader.exec_module(module)
-    except BaseException:
+    except BaseException as exc:
         if old is None:
             del sys.modules[modname]
         else:
             sys.modules[modname] = old
+        if isinstance(exc, SyntaxError):
+            raise FrameworkError(
+                f"model file {path} has a syntax error at line {exc.lineno}: {exc.msg}"
+            ) from exc
+        if isinstance(exc, ImportError):
+            raise FrameworkError(f"model file {path} cannot import what it needs: {exc}") from exc
         raise
     choice = name or getattr(module, "MODEL", None)
     if choice is not None:
@@ -275,8 +282,6 @@ def _apply_run_settings(model, run: dict) -> None:
     """``crs`` and ``elevation_range`` of [run] / --set into the model's run context."""
     from pyproj import CRS
     from pyproj.exceptions import CRSError
-
-    from .base import context
 
     ctx = context(model)
     if "crs" in run:
@@ -518,7 +523,8 @@ def run_model(model_file, opts: RunOptions) -> int:
     before[Path("run.json")] = None
     t0 = time.perf_counter()
     try:
-        framework.run()
+        with default_crs(context(model).crs):
+            framework.run()
     except Exception as exc:
         removed = remove_outputs(out, before, info["monte_carlo"] is not None)
         info["status"] = "failed"
