@@ -25,11 +25,27 @@ from .errors import OutputWriteError, gdal_message
 
 __all__ = [
     "atomic_path",
+    "recording_writes",
     "atomic_write_bytes",
     "atomic_write_text",
     "atomic_write_json",
     "atomic_write_csv",
 ]
+
+
+_RECORDERS: list[set] = []
+
+
+@contextlib.contextmanager
+def recording_writes():
+    """Within the block, every file :func:`atomic_path` installs is added to the yielded set
+    (resolved paths); the model framework uses it to remove the outputs of a failed run."""
+    written: set = set()
+    _RECORDERS.append(written)
+    try:
+        yield written
+    finally:
+        _RECORDERS.remove(written)
 
 
 def _umask() -> int:
@@ -111,6 +127,8 @@ def atomic_path(path, check=None):
             check(Path(tmp))
         _fsync_path(tmp)
         os.replace(tmp, path)
+        for rec in _RECORDERS:
+            rec.add(path.resolve())
     except BaseException as exc:
         with contextlib.suppress(OSError):
             os.unlink(tmp)

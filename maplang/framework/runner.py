@@ -23,9 +23,10 @@ A case file (``--config case.toml``, read with :mod:`tomllib`) may hold::
 ``--workers`` above the number of CPUs of this machine is lowered to it with a warning (the
 samples are CPU-bound), except for a Dask cluster given by ``--scheduler``.
 
-When a run fails (any error but Ctrl-C) the output files it created or changed are removed,
-except the Monte Carlo run state (``OUT/.maplang``) and sample folders that ``--resume``
-needs, and ``OUT/run.json`` is marked ``"status": "failed"`` with the error.
+When a run fails (any error but Ctrl-C) the output files it wrote are removed (those the
+atomic writer installed, and files new in ``OUT`` since the start), except the Monte Carlo run
+state (``OUT/.maplang``) and sample folders that ``--resume`` needs, and ``OUT/run.json`` is
+marked ``"status": "failed"`` with the error.
 
 Precedence: class default < case file < ``--set``; command-line options < ... > ``[run]``:
 an option given on the command line wins over ``[run]``. A parameter given a value (in
@@ -53,6 +54,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..atomic import recording_writes
 from ..errors import InputError
 from ..io import default_crs
 from .base import FrameworkError, ModelBase, context
@@ -480,12 +482,17 @@ def _keep_after_failure(rel: Path, is_mc: bool) -> bool:
     return rel == Path("run.json") or top == ".maplang" or (is_mc and top.isdigit())
 
 
-def remove_outputs(out: Path, before: dict, is_mc: bool) -> list[Path]:
-    """Delete the files under ``out`` that are new or changed since ``before`` (a
-    :func:`_snapshot`), but not the run state a ``--resume`` needs; returns them."""
+def remove_outputs(out: Path, before: dict, written: set, started_ns: int, is_mc: bool) -> list:
+    """Delete what a failed run wrote under ``out``: the files the atomic writer installed
+    (``written``) and files that did not exist before (``before``, a :func:`_snapshot`) and
+    were made after ``started_ns``; never the run state a ``--resume`` needs. Returns the
+    relative paths removed."""
     removed = []
-    for rel, stamp in _snapshot(out).items():
-        if before.get(rel) == stamp or _keep_after_failure(rel, is_mc):
+    for rel, (_size, mtime) in _snapshot(out).items():
+        if _keep_after_failure(rel, is_mc):
+            continue
+        ours = (out / rel).resolve() in written or (rel not in before and mtime >= started_ns)
+        if not ours:
             continue
         try:
             (out / rel).unlink()
@@ -520,13 +527,14 @@ def run_model(model_file, opts: RunOptions) -> int:
     info["command"] = sys.argv
     info["status"] = "running"
     atomic_write_text(out / "run.json", json.dumps(info, indent=2, default=str) + "\n")
-    before[Path("run.json")] = None
     t0 = time.perf_counter()
+    started_ns = time.time_ns() - 2_000_000_000  # file system time stamps may be coarse
     try:
-        with default_crs(context(model).crs):
+        with default_crs(context(model).crs), recording_writes() as written:
             framework.run()
     except Exception as exc:
-        removed = remove_outputs(out, before, info["monte_carlo"] is not None)
+        is_mc = info["monte_carlo"] is not None
+        removed = remove_outputs(out, before, written, started_ns, is_mc)
         info["status"] = "failed"
         info["error"] = f"{type(exc).__name__}: {exc}"
         info["removed_outputs"] = sorted(str(r) for r in removed)
