@@ -212,9 +212,10 @@ def _where(exc: BaseException) -> str:
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    if not args.debug:
+    rio_log = logging.getLogger("rasterio")
+    if not args.debug and not rio_log.handlers:
         # GDAL's messages reach us as exceptions; without a handler logging would print them
-        logging.getLogger("rasterio").addHandler(logging.NullHandler())
+        rio_log.addHandler(logging.NullHandler())
     old_debug = os.environ.get("MAPLANG_DEBUG")
     if args.debug:
         os.environ["MAPLANG_DEBUG"] = "1"  # the Monte Carlo then prints sample tracebacks

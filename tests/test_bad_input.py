@@ -662,7 +662,8 @@ def test_cli_missing_crs_warns_naming_the_file_and_set_crs_states_it(inputs, tmp
     proc = run_cli(POST, fill(_post(dod=str(dod)), files, d), tmp_path / "a")
     assert proc.returncode == 0, proc.stderr
     assert f"maplang: warning: {dod} has no CRS" in proc.stderr
-    assert readmap(tmp_path / "a" / "observed_footprint.tif", crs="EPSG:4326").grid.crs.to_epsg() == 4326
+    written = readmap(tmp_path / "a" / "observed_footprint.tif", crs="EPSG:4326")
+    assert written.grid.crs.to_epsg() == 4326  # written without CRS, as it was read
     args = fill(_post(dod=str(dod), crs="EPSG:32633"), files, d)
     proc = run_cli(POST, args, tmp_path / "b")
     assert proc.returncode == 0, proc.stderr
@@ -686,3 +687,20 @@ def test_a_sample_failing_on_a_bad_input_exits_2(small_mc, tmp_path):
     proc = _cli(args)
     assert proc.returncode == 2, proc.stderr
     assert "gone.tif" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_damaged_sample_record_is_named_and_dropped(tmp_path):
+    from maplang.framework.resume import RunState, SampleResult
+
+    state = RunState(tmp_path)
+    state.reset()
+    good = SampleResult(1, {"a": 0.5}, "ok", {"v": 1.0})
+    state.write_record(good)
+    state.write_record(SampleResult(2, {"a": 0.7}, "ok", {"v": 2.0}))
+    bad = state.samples_dir / "2.npz"
+    bad.write_bytes(bad.read_bytes()[:50])
+    with pytest.raises(maplang.ResumeError, match=f"sample record {bad} is damaged"):
+        state.read_record(2)
+    dropped = state.drop_damaged_records()
+    assert [p for p, _ in dropped] == [bad] and not bad.exists()
+    assert state.recorded_samples() == {1} and state.read_record(1).scalars == {"v": 1.0}
