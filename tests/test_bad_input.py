@@ -424,7 +424,7 @@ def test_missing_crs_warns_and_crs_setting_states_it(inputs):
 # ---------------------------------------------------------------------------------------------
 @pytest.fixture
 def full_disk(tmp_path):
-    """A 96 KiB tmpfs filled to the last few KiB (root only)."""
+    """A 96 KiB tmpfs with 24 KiB free: room for run.json and CSVs, not for a raster."""
     if os.geteuid() != 0 or shutil.which("mount") is None:
         pytest.skip("a small tmpfs needs root")
     mnt = tmp_path / "full"
@@ -434,7 +434,7 @@ def full_disk(tmp_path):
     if r.returncode != 0:
         pytest.skip(f"cannot mount a tmpfs: {r.stderr.strip()}")
     try:
-        (mnt / "filler").write_bytes(b"\0" * (88 * 1024))
+        (mnt / "filler").write_bytes(b"\0" * (72 * 1024))
         yield mnt
     finally:
         subprocess.run(["umount", str(mnt)], check=False)
@@ -468,8 +468,11 @@ def test_cli_run_on_a_full_disk_exits_2_naming_the_output(inputs, full_disk):
     proc = run_cli(RUNOUT, args, out)
     assert proc.returncode == 2, proc.stderr
     assert "Traceback" not in proc.stderr
-    assert f"cannot write {out}" in proc.stderr and ".tmp" not in proc.stderr
-    assert [p for p in left_outputs(out) if p.endswith(".tif")] == []
+    last = proc.stderr.strip().splitlines()[-1]  # (libtiff prints its own "No space" lines)
+    assert last.startswith(f"maplang: error: cannot write {out}/") and ".tif" in last, last
+    assert "disk full" in last and ".tmp" not in last
+    assert left_outputs(out) == []  # mass_balance.csv, written before, is removed too
+    assert json.loads((out / "run.json").read_text())["status"] == "failed"
 
 
 # ---------------------------------------------------------------------------------------------
