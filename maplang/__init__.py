@@ -8,6 +8,13 @@
 __version__ = "0.1.0"
 
 from .compile import FusedTraceError, fused
+from .errors import (
+    GeoreferenceError,
+    InputError,
+    OutputWriteError,
+    RasterValueError,
+    ResumeError,
+)
 from .field import (
     Field,
     ValueScale,

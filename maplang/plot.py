@@ -57,7 +57,7 @@ def save(fig: Figure, path, dpi: int = 150) -> Path:
     if path.suffix == "":
         path = path.with_suffix(".png")
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=dpi, format="png")
+        fig.savefig(tmp, dpi=dpi, format=path.suffix.lstrip(".") or "png")
     return path
 
 

@@ -21,7 +21,7 @@ from bed grains by type, and writes to DIR:
 The measures and their thresholds are documented in :mod:`maplang.analysis.granular`.
 """
 
-from maplang import List, Parameter, StaticModel
+from maplang import InputError, List, Parameter, StaticModel
 from maplang.analysis import analyse_collapse, read_dumps, write_collapse_outputs
 
 
@@ -59,7 +59,7 @@ class ColumnCollapse(StaticModel):
             try:
                 z_floor = float(self.z_floor)
             except ValueError:
-                raise ValueError(
+                raise InputError(
                     f"parameter 'z_floor': expected 'auto' or a number (m), got {self.z_floor!r}"
                 ) from None
         snaps = read_dumps(self.dumps)
