@@ -2,9 +2,11 @@
 
 Modules: :mod:`.node` (symbolic values and nodes recorded while tracing), :mod:`.trace`
 (running the user's function on symbolic Fields), :mod:`.plan` (stages, inlining and
-scratch buffers), :mod:`.codegen` (Python/Numba source for the CPU backend), :mod:`.cache`
-(the generated-source file cache), :mod:`.runtime` (running a compiled plan) and
-:mod:`.api` (the decorator). See docs/fused.md.
+scratch buffers), :mod:`.inline` (kernel source inlining), :mod:`.codegen` (Python/Numba
+source for the CPU backend), :mod:`.cells` (3x3 focal cell functions), :mod:`.cache`
+(the generated-source file cache), :mod:`.runtime` (running a compiled plan),
+:mod:`.batch` (a leading sample axis), :mod:`.cuda` (numba.cuda backend) and :mod:`.api`
+(the decorator). See docs/fused.md.
 
 The package imports its heavy modules lazily so that :mod:`maplang.field` and the operator
 modules can import :mod:`.node` for their tracing hooks.
@@ -12,7 +14,7 @@ modules can import :mod:`.node` for their tracing hooks.
 
 from .node import FusedTraceError
 
-__all__ = ["FusedTraceError", "fused"]
+__all__ = ["FieldBatch", "FusedTraceError", "fused"]
 
 
 def __getattr__(name):
@@ -20,4 +22,8 @@ def __getattr__(name):
         from .api import fused
 
         return fused
+    if name == "FieldBatch":
+        from .batch import FieldBatch
+
+        return FieldBatch
     raise AttributeError(f"module 'maplang.compile' has no attribute {name!r}")

@@ -8,8 +8,9 @@ One ``@njit(parallel=True)`` function per non-empty stage. Its loop nest is::
         for c in <checked columns>:
         <per-row reduction partials>
 
-Cell code is produced by :class:`CellCode` as straight-line assignments ``tN = ...`` calling
-the scalar kernels of :mod:`maplang.compile.kernels` (shared with eager evaluation). The
+Cell code is produced by :class:`CellCode` as straight-line assignments ``tN = ...``: the
+scalar kernels of :mod:`maplang.ops.local` inlined from their source (:mod:`.inline`), so
+eager and fused evaluation share one implementation of each law. The
 ``Backend`` class owns everything that is specific to the loop nest and the target
 (decorator, loop headers, array indexing), so a batch axis (a leading sample index) or a
 ``numba.cuda`` backend (one thread per cell) subclasses it and reuses :class:`CellCode`.
@@ -22,6 +23,7 @@ import math
 import numpy as np
 
 from .cells import REACH
+from .inline import inline_lines
 from .plan import FULL, Plan
 
 HASH = "@@HASH@@"  # replaced by the source hash (unique function names)
@@ -56,6 +58,8 @@ class CellCode:
         self.n = 0
         self.reads: set = set()  # (node id, offset) array reads
         self.guards: set = set()  # offsets whose in-map test a shift needs
+        self.deferred: set = set()  # temporaries whose "non-finite -> MV" test is deferred
+        self.compares: dict = {}  # uint8 temporaries of float comparisons: (MV test, test)
 
     def emit(self, line: str) -> None:
         self.lines.append("    " * self.depth + line)
@@ -64,34 +68,68 @@ class CellCode:
         self.n += 1
         return f"t{self.n}"
 
-    def val(self, n, off=(0, 0)) -> str:
-        key = (n.id, off)
+    def _lookup(self, key):
         for m in reversed(self.memo):
             if key in m:
                 return m[key]
-        v = self._val(n, off)
-        self.memo[-1][key] = v
+        return None
+
+    def raw(self, n, off=(0, 0)) -> str:
+        """The value of node n at offset off; a deferred arithmetic result may be ±inf."""
+        key = (n.id, off)
+        v = self._lookup(key)
+        if v is None:
+            v = self._val(n, off)
+            self.memo[-1][key] = v
         return v
+
+    def val(self, n, off=(0, 0)) -> str:
+        """The value of node n at offset off, exactly as the eager operator gives it."""
+        v = self.raw(n, off)
+        if v not in self.deferred:
+            return v
+        key = ("finite", v)
+        t = self._lookup(key)
+        if t is None:
+            t = self.tmp()
+            self.emit(f"{t} = {v} if math.isfinite({v}) else np.nan")
+            self.memo[-1][key] = t
+        return t
 
     def _val(self, n, off) -> str:
         plan = self.plan
         if not n.is_field:
             if n.kind == "const":
                 return literal(n.attrs["value"], n.dtype)
-            return f"s{n.id}"
+            return self.b.scalar(f"s{n.id}")
         if plan.is_array(n, self.stage, off):
             self.reads.add((n.id, off))
             t = self.tmp()
             self.emit(f"{t} = {self.b.read(f'a{n.id}', off)}")
             return t
         kind = n.kind
+        if kind == "call" and n.attrs["kernel"] in _DEFERRED:
+            return self._deferred(n, off)
         if kind == "call":
             args = []
             for d, want in zip(n.args, n.attrs["in_dtypes"], strict=True):
                 v = self.val(d, off)
                 args.append(v if d.dtype == want else f"{_NP[want.name]}({v})")
             t = self.tmp()
-            self.emit(f"{t} = K.{n.attrs['kernel']}({', '.join(args)})")
+            kern = n.attrs["kernel"]
+            if kern == "_k_ifthenelse" and args[0] in self.compares:
+                # ifthenelse on a float comparison: choose on the comparison itself (same
+                # result as the uint8 condition: MV where an operand is MV, else a or b)
+                nan, true = self.compares[args[0]]
+                mv = literal(np.nan if n.dtype.kind == "f" else _int_mv(n.dtype), n.dtype)
+                self.emit(f"{t} = {mv} if {nan} else ({args[1]} if {true} else {args[2]})")
+                return t
+            if kern in ("_k_lt", "_k_le") and n.attrs["in_dtypes"][0].kind == "f":
+                a, b = args
+                op = "<" if kern == "_k_lt" else "<="
+                self.compares[t] = (f"({a} != {a} or {b} != {b})", f"{a} {op} {b}")
+            for line in inline_lines(n.attrs["kernel"], args, n.attrs["in_dtypes"], t, t):
+                self.emit(line)
             if n.attrs["kernel"] == "_k_ifthenelse":  # the wrapper's rule: MV condition -> MV
                 mv = literal(np.nan if n.dtype.kind == "f" else _int_mv(n.dtype), n.dtype)
                 self.emit(f"{t} = {mv} if {args[0]} == np.uint8(255) else {t}")
@@ -104,22 +142,29 @@ class CellCode:
             dr, dc = n.attrs["offset"]
             o2 = (off[0] + dr, off[1] + dc)
             fill = literal(n.attrs["fill"], n.dtype)
-            t = self.tmp()
+            mv0 = n.attrs["mv_to_fill"]
+            # a deferred value passes through a shift (fills are 0 or MV, never ±inf)
+            get = self.val if mv0 else self.raw
+            self.guards.add(o2)
             if self.checked and o2 != (0, 0):
-                self.guards.add(o2)
+                t = self.tmp()
                 self.emit(f"if {self.b.inmap(o2)}:")
                 self.depth += 1
                 self.memo.append({})
-                v = self.val(n.args[0], o2)
-                self._shifted(t, v, fill, n.attrs["mv_to_fill"])
+                v = get(n.args[0], o2)
+                self._shifted(t, v, fill, mv0, n.dtype)
                 self.memo.pop()
                 self.depth -= 1
                 self.emit("else:")
                 self.emit(f"    {t} = {fill}")
             else:
-                self.guards.add(o2)
-                v = self.val(n.args[0], o2)
-                self._shifted(t, v, fill, n.attrs["mv_to_fill"])
+                v = get(n.args[0], o2)
+                if not mv0:
+                    return v
+                t = self.tmp()
+                self._shifted(t, v, fill, mv0, n.dtype)
+            if v in self.deferred:
+                self.deferred.add(t)
             return t
         if kind == "focal":
             a = n.args[0]
@@ -134,11 +179,38 @@ class CellCode:
             return t
         raise AssertionError(f"no code for node kind {kind}")
 
-    def _shifted(self, t, v, fill, mv_to_fill):
+    def _deferred(self, n, off) -> str:
+        # _k_add/_k_sub/_k_mul/_k_div/_k_neg with the "non-finite result -> NaN (MV)" test
+        # moved to where a value leaves a chain of these operators. Exact: a non-finite
+        # operand gives a non-finite result of + - * and of the numerator of /, and NaN
+        # stays NaN, so the test at the end of the chain maps to MV exactly the cells the
+        # eager per-operator tests do; a denominator is always tested first (x / inf = 0).
+        k = n.attrs["kernel"]
+        t = self.tmp()
+        if k == "_k_neg":
+            a = self.raw(n.args[0], off)
+            self.emit(f"{t} = -{a}")
+            if a in self.deferred:
+                self.deferred.add(t)
+            return t
+        a = self.raw(n.args[0], off)
+        if k == "_k_div":
+            b = self.val(n.args[1], off)
+            self.emit(f"{t} = np.nan if {b} == 0.0 else {a} / {b}")
+        else:
+            b = self.raw(n.args[1], off)
+            self.emit(f"{t} = {a} {_DEFERRED[k]} {b}")
+        self.deferred.add(t)
+        return t
+
+    def _shifted(self, t, v, fill, mv_to_fill, dtype):
         if mv_to_fill:
-            self.emit(f"{t} = {fill} if is_mv({v}) else {v}")
+            self.emit(f"{t} = {fill} if {mv_test(v, dtype)} else {v}")
         else:
             self.emit(f"{t} = {v}")
+
+
+_DEFERRED = {"_k_add": "+", "_k_sub": "-", "_k_mul": "*", "_k_div": "/", "_k_neg": "-"}
 
 
 def _int_mv(dtype) -> int:
@@ -149,17 +221,29 @@ class Backend:
     """CPU backend: rows in ``prange``, columns in three runs (checked, interior, checked)."""
 
     decorator = '@njit(parallel=True, cache=True, error_model="numpy", nogil=True)'
+    row_decorator = '@njit(cache=True, error_model="numpy", nogil=True)'
     header = (
+        "import math\n\n"
         "import numpy as np\n"
         "from numba import njit, prange\n\n"
         "from maplang.compile.cells import (cell_aspect, cell_grad, cell_laplacian, cell_slope,\n"
         "                                   cell_wext, cell_wsum)\n"
-        "from maplang.compile import kernels as K\n"
-        "from maplang.ops._kernel import is_mv\n"
+        "from maplang.ops._kernel import is_mv, mv_of  # noqa: F401 - used by inlined code\n"
     )
 
+    row_index = "r"  # the row function's leading parameters
+    extra_args: list = []  # kernel arguments the backend adds
+
+    def scalar(self, name: str) -> str:
+        return name
+
+    def stage_loop(self, row: str, args) -> list[str]:
+        return ["for r in prange(er0, er1):", f"    {row}(r, {', '.join(args)})"]
+
     def read(self, array: str, off) -> str:
-        return f"{array}[{_idx('r', off[0])}, {_idx('c', off[1])}]"
+        # unsigned indices: Numba adds negative-index wraparound to signed ones, which keeps
+        # LLVM from vectorising the interior loop (4x slower); reads are always in the map
+        return f"{array}[np.uint64({_idx('r', off[0])}), np.uint64({_idx('c', off[1])})]"
 
     def inmap(self, off) -> str:
         tests = []
@@ -180,12 +264,12 @@ class Backend:
             cc = CellCode(self, plan, k, checked)
             stores = []
             for j, n in st.outputs:
-                stores.append(f"o{j}[r, c] = {cc.val(n)}")
+                stores.append(f"{self.read(f'o{j}', (0, 0))} = {cc.val(n)}")
             red_lines = []
             for red in st.reductions:
                 v = cc.val(red.args[0])
                 red_lines += _reduce_lines(red, v)
-            scratch = [f"a{n.id}[r, c] = {cc.val(n)}" for n in st.scratch]
+            scratch = [f"{self.read(f'a{n.id}', (0, 0))} = {cc.val(n)}" for n in st.scratch]
             lines = cc.lines + scratch
             if guarded and (stores or red_lines):
                 lines.append("if rowin and g0 <= c < g1:")
@@ -208,16 +292,31 @@ class Backend:
         args += [f"a{i}" for i in arrays] + [f"o{j}" for j, _ in st.outputs]
         for red in st.reductions:
             args += [f"pv{red.id}", f"pn{red.id}"]
-        args += [f"s{i}" for i in scal]
-        src = [self.decorator, f"def stage_{HASH}_{k}({', '.join(args)}):"]
-        src.append("    for r in prange(er0, er1):")
-        body = ["c0 = ejlo[r]", "c1 = ejhi[r]"]
+        args += [f"s{i}" for i in scal] + self.extra_args
+        ri = self.row_index
+        # the cell code lives in serial per-row functions; the parallel kernel only loops
+        # over rows (Numba's parfor passes on a large loop body cost minutes of compile
+        # time), and the bounds-checked edge columns have their own function (in the same
+        # function as the interior loop they slow it down by a third)
+        row_head = ["c0 = ejlo[r]", "c1 = ejhi[r]"]
         if guarded:
-            body += ["g0 = jlo[r]", "g1 = jhi[r]", "rowin = rr0 <= r < rr1"]
+            row_head += ["g0 = jlo[r]", "g1 = jhi[r]", "rowin = rr0 <= r < rr1"]
+        init = []
         for red in st.reductions:
-            zero = literal(0, red.dtype)
-            body += [f"b{red.id} = {zero}", f"n{red.id} = 0"]
+            init += [f"b{red.id} = {literal(0, red.dtype)}", f"n{red.id} = 0"]
+        accs = ", ".join(f"b{red.id}, n{red.id}" for red in st.reductions)
+        src = []
+        body = list(row_head)
         if guards:
+            edge = row_head + init + [
+                "na = ca - c0",
+                "for q in range(na + c1 - cb):",
+                "    c = c0 + q if q < na else cb + q - na",
+                *["    " + s for s in checked_lines],
+                f"return ({accs},)" if accs else "return 0",
+            ]
+            src += [self.row_decorator, f"def edge_{HASH}_{k}({ri}, ca, cb, {', '.join(args)}):"]
+            src += ["    " + s for s in edge] + ["", ""]
             body += [
                 f"if {rlo} <= r < nr - {rhi}:",
                 f"    ca = min(max(c0, {clo}), c1)",
@@ -225,18 +324,20 @@ class Backend:
                 "else:",
                 "    ca = c1",
                 "    cb = c1",
-                "for c in range(c0, ca):",
-                *["    " + s for s in checked_lines],
-                "for c in range(ca, cb):",
-                *["    " + s for s in unchecked],
-                "for c in range(cb, c1):",
-                *["    " + s for s in checked_lines],
+                f"e = edge_{HASH}_{k}({ri}, ca, cb, {', '.join(args)})  # edge columns, checked",
             ]
+            for i, red in enumerate(st.reductions):
+                body += [f"b{red.id} = e[{2 * i}]", f"n{red.id} = e[{2 * i + 1}]"]
+            body += ["for c in range(ca, cb):  # interior columns",
+                     *["    " + s for s in unchecked]]
         else:
-            body += ["for c in range(c0, c1):", *["    " + s for s in unchecked]]
+            body += init + ["for c in range(c0, c1):", *["    " + s for s in unchecked]]
         for red in st.reductions:
-            body += [f"pv{red.id}[r] = b{red.id}", f"pn{red.id}[r] = n{red.id}"]
-        src += ["        " + s for s in body]
+            body += [f"pv{red.id}[{ri}] = b{red.id}", f"pn{red.id}[{ri}] = n{red.id}"]
+        src += [self.row_decorator, f"def row_{HASH}_{k}({ri}, {', '.join(args)}):"]
+        src += ["    " + s for s in body]
+        src += ["", "", self.decorator, f"def stage_{HASH}_{k}({', '.join(args)}):"]
+        src += ["    " + s for s in self.stage_loop(f"row_{HASH}_{k}", args)]
         return "\n".join(src) + "\n", args, reads
 
 
@@ -249,15 +350,24 @@ def _names(lines, prefix):
     return out
 
 
+def mv_test(v: str, dtype) -> str:
+    """Source of "v is MV" for a value of ``dtype`` (as maplang.ops._kernel.is_mv)."""
+    dtype = np.dtype(dtype)
+    if dtype.kind == "f":
+        return f"{v} != {v}"
+    return f"{v} == {literal(_int_mv(dtype), dtype)}"
+
+
 def _reduce_lines(red, v):
     op, i = red.attrs["op"], red.id
+    defined = f"not ({mv_test(v, red.args[0].dtype)})"
     if op == "count":
-        return [f"if not is_mv({v}):", f"    n{i} += 1"]
+        return [f"if {defined}:", f"    n{i} += 1"]
     if op == "sum":
-        return [f"if not is_mv({v}):", f"    b{i} += {v}", f"    n{i} += 1"]
+        return [f"if {defined}:", f"    b{i} += {v}", f"    n{i} += 1"]
     cmp = ">" if op == "max" else "<"
     return [
-        f"if not is_mv({v}):",
+        f"if {defined}:",
         f"    if n{i} == 0 or {v} {cmp} b{i}:",
         f"        b{i} = {v}",
         f"    n{i} += 1",
