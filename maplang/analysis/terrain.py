@@ -22,9 +22,7 @@ the same grid; a mismatch raises :class:`~maplang.GridMismatchError` naming both
 from __future__ import annotations
 
 import math
-import struct
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 from numba import njit
@@ -34,6 +32,7 @@ from ..grid import Grid
 from ..ops._checks import field_arg
 from ..ops.local import abs as _abs
 from ..ops.local import ifthenelse, sqrt
+from ..vector import read_polyline
 
 __all__ = [
     "Profile",
@@ -453,83 +452,6 @@ def thalweg(ldd_map: Field, start) -> np.ndarray:
             "it is not a sound ldd (use lddrepair / lddcreate)"
         )
     return np.column_stack([g.xcoords()[cols[:k]], g.ycoords()[rows[:k]]])
-
-
-def _wkb_lines(buf: bytes, offset: int = 0):
-    """Parse a (Multi)LineString from ISO or extended WKB; return (list of (n, 2) arrays, end)."""
-    order = "<" if buf[offset] == 1 else ">"
-    (gtype,) = struct.unpack_from(order + "I", buf, offset + 1)
-    pos = offset + 5
-    has_z = bool(gtype & 0x80000000) or (gtype % 10000) // 1000 in (1, 3)
-    has_m = bool(gtype & 0x40000000) or (gtype % 10000) // 1000 in (2, 3)
-    if gtype & 0x20000000:  # EWKB with SRID
-        pos += 4
-    base = (gtype & 0x0FFFFFFF) % 1000
-    if base == 2:
-        (n,) = struct.unpack_from(order + "I", buf, pos)
-        pos += 4
-        dims = 2 + has_z + has_m
-        pts = np.frombuffer(buf, dtype=order + "f8", count=n * dims, offset=pos)
-        return [pts.reshape(n, dims)[:, :2].astype(np.float64)], pos + 8 * n * dims
-    if base == 5:
-        (k,) = struct.unpack_from(order + "I", buf, pos)
-        pos += 4
-        parts = []
-        for _ in range(k):
-            sub, pos = _wkb_lines(buf, pos)
-            parts.extend(sub)
-        return parts, pos
-    names = {1: "Point", 3: "Polygon", 4: "MultiPoint", 6: "MultiPolygon", 7: "Collection"}
-    raise TypeError(names.get(base, f"geometry type {base}"))
-
-
-def read_polyline(path, layer=None, like=None) -> tuple[np.ndarray, str | None]:
-    """Vertices of the single (Multi)LineString in a vector file, read with pyogrio.
-
-    Returns ``(xy, crs)``: an (n, 2) float array (z/m dropped) and the layer's CRS (as GDAL
-    gives it, or None). A file GDAL cannot read, with no line or several features, or with a
-    non-line geometry raises ValueError naming the file; a MultiLineString's parts must join
-    end to start. With ``like`` (a Field or Grid) a CRS different from the grid's (both
-    known) raises ValueError: reproject the line first.
-    """
-    from pyogrio.raw import read as _ogr_read
-
-    path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"read_polyline: no such file: {path}")
-    try:
-        meta, _fids, geoms, _fields = _ogr_read(path, layer=layer, read_geometry=True)
-    except Exception as exc:  # pyogrio raises DataSourceError/DataLayerError and friends
-        raise ValueError(f"read_polyline: cannot read {path} as a vector file: {exc}") from exc
-    geoms = [g for g in (geoms if geoms is not None else []) if g is not None]
-    if len(geoms) != 1:
-        raise ValueError(f"read_polyline: {path} has {len(geoms)} geometries; expected one line")
-    try:
-        parts, _ = _wkb_lines(bytes(geoms[0]))
-    except TypeError as exc:
-        raise ValueError(f"read_polyline: {path} holds a {exc}; expected a LineString") from None
-    parts = [p for p in parts if len(p)]
-    if not parts:
-        raise ValueError(f"read_polyline: {path}: the line is empty")
-    xy = parts[0]
-    for i, p in enumerate(parts[1:], 1):
-        if np.hypot(*(p[0] - xy[-1])) > 1e-9 * max(1.0, np.abs(xy).max()):
-            raise ValueError(
-                f"read_polyline: {path}: part {i} of the MultiLineString does not start where "
-                f"part {i - 1} ends; give one continuous line"
-            )
-        xy = np.vstack([xy, p[1:]])
-    crs = meta.get("crs")
-    grid = like.grid if isinstance(like, Field) else like
-    if grid is not None and grid.crs is not None and crs:
-        from pyproj import CRS
-
-        if CRS.from_user_input(crs) != grid.crs:
-            raise ValueError(
-                f"read_polyline: {path} is in {crs}, the map in {grid.crs.to_string()}; "
-                "reproject the line to the map's CRS"
-            )
-    return xy, crs
 
 
 def _as_vertices(path_xy, grid: Grid, func: str) -> np.ndarray:
