@@ -1,4 +1,4 @@
-"""Landslide runout with dynamic entrainment (thesis 4.4, MassMov2D-style, Voellmy default).
+"""Landslide runout with dynamic entrainment (thesis 4.4): the MassMov2D scheme in map algebra.
 
 Run::
 
@@ -6,13 +6,69 @@ Run::
     python -m maplang models/runout.py --set dem=dem.asc --set release=rel.shp \\
         --set release_thickness=1.0 --set erodible=1.2 --set scheme=fv --out DIR
 
-Each time step of the framework is one master step of ``dt_report`` seconds, split by the
-solver into CFL sub-steps; the run ends when the largest speed drops below ``stop_speed``, when
-the kinetic energy drops below ``stop_energy`` times its peak, or at ``t_end``. The equations
-(4.2-4.6), every modelling choice the thesis leaves open and both numerical schemes are
-documented in :mod:`maplang.ops.shallow_flow`; the solver, input checks, the stopping rule and
-the function-level entry point :func:`simulate` (for Monte Carlo use) are in
-``models/runout_physics.py``.
+Each framework time step is one master step of ``dt_report`` s, split into CFL sub-steps. The
+sub-step of the default ``massmov2d`` scheme is written below in map algebra (``shift0``,
+``ifthenelse``, ``sqrt``, arithmetic, ``mapmaximum`` for the CFL step, ``maptotal`` for the
+balance); ``fv`` (HLL finite volumes, the scheme meeting the tighter analytic tolerances) is
+the library's :mod:`maplang.runout.fv`. Bookkeeping (inputs, balance, stopping, results) is
+:mod:`maplang.runout`; docs/runout.md documents the model as a whole.
+
+State per unit horizontal area: vertical thickness ``h`` (m), horizontal momentum per unit
+density ``mx = h u``, ``my = h v`` (m^2/s), bed ``z`` (m), erodible depth ``e`` (m), Rankine
+coefficient ``k``. ``x`` runs east along columns, ``y`` south along rows; square cells ``dx``.
+With the bed gradient ``(z_x, z_y)`` and ``c2 = cos^2(theta) = 1 / (1 + z_x^2 + z_y^2)`` the
+slope-aligned equations projected onto the horizontal grid (exact for a planar bed) are::
+
+    dh/dt + d(h u)/dx + d(h v)/dy = E                                          (4.4)
+    du/dt + u du/dx + v du/dy = -g c2 z_x - k g c2^2 dh/dx - (tau/rho h) u/|u|  (4.5)
+    dv/dt + u dv/dx + v dv/dy = -g c2 z_y - k g c2^2 dh/dy - (tau/rho h) v/|u|  (4.6)
+
+Modelling choices (the thesis leaves them open; they are the same for both schemes):
+
+* frame: horizontal projection as above; the pressure is isotropic with the steepest-descent
+  metric, curvature terms are neglected (at a slope break the slope-normal velocity is lost).
+* resistance ``tau/rho`` (Table 2.1, ``V`` the along-slope speed
+  ``sqrt(|u|^2 + (grad z . u)^2)``, ``hn = h cos`` the slope-normal thickness): Voellmy
+  ``mu g c2 h + g V^2 / xi``; Coulomb ``(1 - r_u) mu g c2 h``; Bingham
+  ``(1.5 tau_y + 3 eta V / hn) / rho``. It opposes the velocity (the thesis's ``+g s_f q_x``
+  sign would accelerate it) and is applied semi-implicitly and sign-preserving:
+  ``s_new (1 + dt beta) = max(0, s - dt T0)``, with the Voellmy ``beta`` proportional to
+  ``s_new`` (a quadratic solved exactly, so the discrete steady speed is the analytic one).
+* entrainment (eqs 4.2-4.3, Medina et al. 2008): ``tau_b`` is the flow's own resistance; the
+  bed resists with ``tau_res = c_bed + rho g hn cos tan(phi_bed)``; where ``tau_b > tau_res``
+  the eroded mass rate per bed area is ``(tau_b - tau_res) / V``. The bed lowers by
+  ``rate / (rho_bed cos)``, the flow thickens by ``rate / (rho cos)``. V -> 0 guard: nothing
+  below ``v_min``, never more than the erodible depth left. Entrained mass enters at rest: the
+  momentum is kept, so the velocity drops by ``u E / h`` (the thesis's extra term).
+* Rankine ``k``: ``k_a = (1 - sin phi_int) / (1 + sin phi_int)`` where the flow diverges
+  (``div u > 0``), ``k_p = 1 / k_a`` where it converges, 1 where the velocity differences are
+  within round-off (1e-9 of the speeds); each sub-step ``k`` moves ``k_relax`` of the way to
+  that target in cells holding flow or next to it (so a front enters a cell already strained)
+  and is 1 elsewhere; ``phi_int = 0`` gives ``k = 1``.
+* rest: cells thinner than ``h_min`` carry no momentum; mass is never removed. A face
+  between two cells at rest whose free-surface step static friction can hold is locked
+  (``fv``), so a pile below its friction angle stays exactly still; in ``massmov2d`` a cell at
+  rest whose driving force the Coulomb part of the resistance exceeds stays still because the
+  sign-preserving resistance stops it within the stage.
+* boundaries: nodata outside the domain and the raster edge are closed walls; the boundary
+  faces of ``outlet`` cells are open for outflow, and the volume leaving is logged.
+* positivity: outgoing mass fluxes of a cell that would go below zero are scaled down
+  (conservative: both neighbours see the same flux); round-off negatives are set to zero and
+  their volume is logged as ``correction`` so the mass balance stays exact.
+
+The ``massmov2d`` sub-step (Beguería et al. 2009, reimplemented from its description): explicit
+finite differences on the 4-neighbour stencil in velocity form, central pressure and slope
+terms, upwind advection, central face mass fluxes; a predictor of ``alpha`` of the step and a
+corrector over the whole step (both from the state entering the step, the corrector's
+tendencies from the predicted state); then a Lax-type smoothing that exchanges ``h, h u, h v``
+between flowing cells and their 8 neighbours (weight ``f`` * 3/20 direct, 2/20 diagonal;
+pairwise, so it conserves mass). MassMov2D's global rescale of ``h`` is replaced by the
+positivity limiter, the outlet volume is kept in the balance, entrainment is added.
+
+Active region: a sub-step changes cells at most 3 cells beyond the wet cells (1 by the
+corrector's fluxes, 1 by the smoothing, 1 by the k update next to the flow) and reads one more,
+so it runs on the wet cells' bounding box grown by :data:`MARGIN` = 4 cells; the result equals
+a sweep of the whole grid bit for bit (tested).
 
 Outputs in ``--out``: ``h_max.tif`` (max thickness, m), ``v_max.tif`` (max along-slope speed,
 m/s), ``h_final.tif``, ``deposit.tif`` (final thickness where at rest), ``erosion.tif`` (bed
@@ -26,133 +82,323 @@ from __future__ import annotations
 
 import csv
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 
-from maplang import DynamicModel, Field, Parameter
-from maplang import report as write_map
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from runout_physics import (  # noqa: E402
-    RunoutInputError,
-    RunoutSolver,
-    rasterize_polygons,
-    simulate,
+from maplang import (
+    DynamicModel,
+    Field,
+    Parameter,
+    abs,
+    ifthenelse,
+    mapmaximum,
+    maptotal,
+    max,
+    min,
+    scalar,
+    shift0,
+    sqrt,
 )
+from maplang import report as write_map
+from maplang.runout import (
+    RunoutParameters,
+    RunoutSolver,
+    Window,
+    parse_points,
+    read_release,
+    solver_params,
+    wet_box,
+)
+from maplang.runout import simulate as _simulate
+from maplang.runout.inputs import edge_outlet
 
-__all__ = ["Runout", "simulate"]
+__all__ = ["MARGIN", "Runout", "massmov2d_substep", "simulate"]
 
-_POLYGON_SUFFIXES = {".shp", ".gpkg", ".geojson", ".json", ".kml", ".gml", ".fgb"}
-
-
-def _number(text):
-    try:
-        return float(text)
-    except (TypeError, ValueError):
-        return None
+G = 9.81
+MARGIN = 4  # cells a massmov2d sub-step can reach beyond the wet cells (module doc)
+EAST, WEST, SOUTH, NORTH = (0, 1), (0, -1), (1, 0), (-1, 0)  # shift0 offsets of the neighbours
 
 
-class Runout(DynamicModel):
+def nb(a, d):
+    """The neighbour of every cell in direction d (0 off the map)."""
+    return shift0(a, *d)
+
+
+def side(a, d, inside):
+    """Neighbour value where the neighbour is in the flow domain, else the cell's own (walls
+    mirror the cell: one-sided differences, no flux)."""
+    return ifthenelse(inside[d], nb(a, d), a)
+
+
+# ------------------------------------------------------------------------------------------
+# the sub-step in map algebra
+# ------------------------------------------------------------------------------------------
+def bed_slope(z, dom, inside, dx):
+    """z_x, z_y by central differences (one-sided at walls), c2 = cos^2 = 1/(1 + |grad z|^2)."""
+    def grad(d_plus, d_minus):
+        zp, zm = nb(z, d_plus), nb(z, d_minus)
+        both = inside[d_plus] & inside[d_minus]
+        one = ifthenelse(inside[d_plus], (zp - z) / dx,
+                         ifthenelse(inside[d_minus], (z - zm) / dx, 0.0))
+        return ifthenelse(dom, ifthenelse(both, (zp - zm) * 0.5 / dx, one), 0.0)
+
+    zx, zy = grad(EAST, WEST), grad(SOUTH, NORTH)
+    return zx, zy, 1.0 / (1.0 + zx * zx + zy * zy)
+
+
+def velocity(h, m, hmin):
+    """m / h in cells at least h_min thick, else 0 (thin cells carry no momentum)."""
+    return ifthenelse(h >= hmin, m / h, 0.0)
+
+
+def tendencies(h, u, v, z, zx, zy, c2, k, st):
+    """du/dt, dv/dt of eqs 4.5-4.6 without resistance (gravity, pressure, upwind advection),
+    and the central mass fluxes of eq 4.4 through the east and south faces (Fe, Fs) and the
+    domain's west and north boundary faces (Fwb, Fnb)."""
+    p, dom, inside, outl, dx = st.p, st.dom, st.inside, st.outl, st.dx
+    surface = z + h
+
+    def thick(d):  # a dry neighbour above the flow surface acts as a wall for the pressure
+        hd = side(h, d, inside)
+        return ifthenelse(inside[d] & (hd <= 0.0) & (side(z, d, inside) > surface), h, hd)
+
+    dhx = (thick(EAST) - thick(WEST)) / (2.0 * dx)
+    dhy = (thick(SOUTH) - thick(NORTH)) / (2.0 * dx)
+    kk = k * G * c2 * c2
+    ue, uw, us, un = (side(u, d, inside) for d in (EAST, WEST, SOUTH, NORTH))
+    ve, vw, vs, vn = (side(v, d, inside) for d in (EAST, WEST, SOUTH, NORTH))
+    east, south = u > 0.0, v > 0.0  # upwind: west/north neighbour when flowing east/south
+    ux = ifthenelse(east, (u - uw) / dx, (ue - u) / dx)
+    vx = ifthenelse(east, (v - vw) / dx, (ve - v) / dx)
+    uy = ifthenelse(south, (u - un) / dx, (us - u) / dx)
+    vy = ifthenelse(south, (v - vn) / dx, (vs - v) / dx)
+    act = dom & (h >= p.h_min)
+    du = ifthenelse(act, -G * c2 * zx - kk * dhx - (u * ux + v * uy), 0.0)  # (4.5)
+    dv = ifthenelse(act, -G * c2 * zy - kk * dhy - (u * vx + v * vy), 0.0)  # (4.6)
+    qx, qy = h * u, h * v
+    out_e = ifthenelse(outl & (u > 0.0), qx, 0.0)  # open boundary faces: outflow only
+    out_s = ifthenelse(outl & (v > 0.0), qy, 0.0)
+    fe = ifthenelse(dom, ifthenelse(inside[EAST], 0.5 * (qx + nb(qx, EAST)), out_e), 0.0)
+    fs = ifthenelse(dom, ifthenelse(inside[SOUTH], 0.5 * (qy + nb(qy, SOUTH)), out_s), 0.0)
+    fwb = ifthenelse(dom & ~inside[WEST] & outl & (u < 0.0), qx, 0.0)
+    fnb = ifthenelse(dom & ~inside[NORTH] & outl & (v < 0.0), qy, 0.0)
+    return du, dv, [fe, fs, fwb, fnb]
+
+
+def west_north(flux, st):
+    """Fluxes through each cell's west and north faces (the neighbour's east/south face)."""
+    fe, fs, fwb, fnb = flux
+    return (ifthenelse(st.inside[WEST], nb(fe, WEST), fwb),
+            ifthenelse(st.inside[NORTH], nb(fs, NORTH), fnb))
+
+
+def limit(h, flux, r, st):
+    """Positivity limiter: a cell whose outgoing mass over the stage (r = dt/dx) exceeds h has
+    its outgoing fluxes scaled by h / outgoing; each face by its upwind cell (conservative).
+    Returns the limited fluxes and the number of cells limited."""
+    fe, fs, fwb, fnb = flux
+    fw, fn = west_north(flux, st)
+    out = (max(fe, 0.0) + max(-fw, 0.0) + max(fs, 0.0) + max(-fn, 0.0)) * r
+    lim = st.dom & (out > h)
+    lam = ifthenelse(lim, ifthenelse(out > 0.0, h / out, 0.0), 1.0)
+    up_e = ifthenelse(st.inside[EAST], nb(lam, EAST), 1.0)
+    up_s = ifthenelse(st.inside[SOUTH], nb(lam, SOUTH), 1.0)
+    fe = ifthenelse(fe > 0.0, fe * lam, ifthenelse(fe < 0.0, fe * up_e, fe))
+    fs = ifthenelse(fs > 0.0, fs * lam, ifthenelse(fs < 0.0, fs * up_s, fs))
+    return [fe, fs, fwb * lam, fnb * lam], maptotal(scalar(lim))
+
+
+def resistance_factor(h, u, v, zx, zy, c2, dt, p):
+    """Factor in [0, 1] scaling the velocity for the semi-implicit basal resistance (Table
+    2.1): s_new (1 + dt beta) = max(0, s - dt T0)."""
+    sp = sqrt(u * u + v * v)
+    proj = zx * u + zy * v
+    vs2 = sp * sp + proj * proj  # along-slope speed squared
+    mu = math.tan(math.radians(p.delta))
+    if p.rheology == "voellmy":  # beta = g V^2 / (xi h s_new): a quadratic in s_new
+        rem = max(sp - dt * mu * G * c2, 0.0)
+        cq = dt * G * vs2 / (sp * sp * p.xi * h)
+        snew = 2.0 * rem / (1.0 + sqrt(1.0 + 4.0 * cq * rem))
+    elif p.rheology == "coulomb":
+        snew = max(sp - dt * (1.0 - p.r_u) * mu * G * c2, 0.0)
+    else:  # bingham
+        beta = 3.0 * p.eta * sqrt(vs2) / (p.rho * h * h * sqrt(c2) * sp)
+        snew = max(sp - dt * 1.5 * p.tau_y / (p.rho * h), 0.0) / (1.0 + dt * beta)
+    return ifthenelse(sp > 0.0, snew / sp, 0.0)
+
+
+def stage(h0, u0, v0, du, dv, flux, dt, slope, st):
+    """h1 = h0 - dt div(F) (4.4), u1 = u0 + dt du (4.5-4.6) with the resistance; returns
+    (h1, u1, v1, correction_m3)."""
+    zx, zy, c2 = slope
+    fw, fn = west_north(flux, st)
+    h1 = h0 - dt / st.dx * (flux[0] - fw + flux[1] - fn)
+    neg = st.dom & (h1 < 0.0)
+    corr = maptotal(ifthenelse(neg, -h1, 0.0)) * st.dx * st.dx
+    h1 = ifthenelse(st.dom, ifthenelse(neg, 0.0, h1), h0)
+    uu, vv = u0 + dt * du, v0 + dt * dv
+    fac = resistance_factor(h1, uu, vv, zx, zy, c2, dt, st.p)
+    moving = st.dom & (h1 >= st.p.h_min)
+    return h1, ifthenelse(moving, uu * fac, 0.0), ifthenelse(moving, vv * fac, 0.0), corr
+
+
+def smooth(h, u, v, st):
+    """Lax-type smoothing: each flowing cell and its 8 neighbours exchange w (x_j - x_i) of
+    h, h u, h v (w = 3 f/20 direct, 2 f/20 diagonal); returns h, u, v."""
+    f = st.p.smoothing
+    qx, qy = h * u, h * v
+    if f <= 0.0:
+        return h, u, v
+    flowing = (u != 0.0) | (v != 0.0)
+    hs, qxs, qys = h, qx, qy
+    for d in ((0, 1), (0, -1), (1, 0), (-1, 0), (1, 1), (1, -1), (-1, 1), (-1, -1)):
+        w = (3.0 if 0 in d else 2.0) * f / 20.0
+        pair = st.dom & nb(st.dom, d) & (flowing | nb(flowing, d))
+        hs = hs + ifthenelse(pair, w * (nb(h, d) - h), 0.0)
+        qxs = qxs + ifthenelse(pair, w * (nb(qx, d) - qx), 0.0)
+        qys = qys + ifthenelse(pair, w * (nb(qy, d) - qy), 0.0)
+    hs = max(hs, 0.0)
+    return hs, velocity(hs, qxs, st.p.h_min), velocity(hs, qys, st.p.h_min)
+
+
+def rankine_k(h, u, v, k, st):
+    """k towards k_a where div u > 0, k_p where it converges, 1 where still (module doc)."""
+    p = st.p
+    if p.k_active == 1.0:
+        return Field.full(1.0, k)
+    ue, uw, us, un = (side(u, d, st.inside) for d in (EAST, WEST, SOUTH, NORTH))
+    vs, vn = side(v, SOUTH, st.inside), side(v, NORTH, st.inside)
+    div = ue - uw + vs - vn
+    band = 1e-9 * (abs(ue) + abs(uw) + abs(vs) + abs(vn)) + 1e-12
+    still = Field.full(1.0, k)
+    target = ifthenelse(div > band, p.k_active, ifthenelse(div < -band, p.k_passive, still))
+    wet = h > 0.0
+    near = st.dom & (wet | nb(wet, EAST) | nb(wet, WEST) | nb(wet, SOUTH) | nb(wet, NORTH))
+    return ifthenelse(near, k + p.k_relax * (target - k), 1.0)
+
+
+def entrain(h, mx, my, z, e, zx, zy, c2, dt, p, st):
+    """Eqs 4.2-4.3 over dt: returns (h, z, e, dz, V) with dz the bed lowering (m) and V the
+    along-slope speed after the entrained mass joined at rest (momentum kept)."""
+    moving = st.dom & (h >= p.h_min)
+    u, v = velocity(h, mx, p.h_min), velocity(h, my, p.h_min)
+    proj = zx * u + zy * v
+    vs = sqrt(u * u + v * v + proj * proj)
+    cs = sqrt(c2)
+    mu = math.tan(math.radians(p.delta))
+    if p.rheology == "voellmy":
+        tau_b = p.rho * (mu * G * c2 * h + G / p.xi * vs * vs)
+    elif p.rheology == "coulomb":
+        tau_b = p.rho * (1.0 - p.r_u) * mu * G * c2 * h
+    else:  # (MV where h = 0: only moving cells are used)
+        tau_b = ifthenelse(moving, 1.5 * p.tau_y + 3.0 * p.eta * vs / (h * cs), 0.0)
+    tau_res = p.c_bed + p.rho * G * c2 * h * math.tan(math.radians(p.phi_bed))
+    yields = moving & (e > 0.0) & (vs > p.v_min) & (tau_b > tau_res)  # V -> 0 guard
+    rate = ifthenelse(yields, (tau_b - tau_res) / (vs * cs), 0.0)  # kg/(m2 s) horizontal (4.2)
+    dz = ifthenelse(yields, min(dt * rate / p.rho_bed, e), 0.0)
+    h_new = h + dz * (p.rho_bed / p.rho)  # (4.3)
+    vs = ifthenelse(yields, vs * (h / h_new), ifthenelse(moving, vs, 0.0))
+    return h_new, z - dz, e - dz, dz, vs
+
+
+class _Step:
+    """The constant maps of one window: domain, neighbour-in-domain flags, outlet."""
+
+    def __init__(self, s, win):
+        self.p, self.dx = s.p, s.dx
+        self.dom = win.cut(s.dom_map)
+        self.outl = win.cut(s.outlet_map)
+        self.inside = {d: self.dom & nb(self.dom, d) for d in (EAST, WEST, SOUTH, NORTH)}
+
+
+def massmov2d_substep(s, dt_limit: float):
+    """One CFL sub-step of the MassMov2D scheme on solver ``s`` (in place), on the active
+    region. Returns ``(dt, outflow_m3, correction_m3, entrained_bed_m3)``."""
+    p = s.p
+    if not hasattr(s, "dom_map"):
+        s.dom_map = Field.from_numpy(s.dom != 0, like=s.grid)
+        s.outlet_map = Field.from_numpy(s.outlet != 0, like=s.grid)
+    box = wet_box(np.where(s.dom != 0, s.h.values, 0.0), MARGIN) if s.track else \
+        (0, s.grid.shape[0] - 1, 0, s.grid.shape[1] - 1)
+    if box is None:
+        return 0.0, 0.0, 0.0, 0.0
+    win = Window(s.grid, box)
+    s.active_cells = win.cells
+    st = _Step(s, win)
+    h, mx, my, z, e, k = (win.cut(a) for a in (s.h, s.mx, s.my, s.z, s.e, s.k))
+    slope = zx, zy, c2 = bed_slope(z, st.dom, st.inside, s.dx)
+    # CFL: dt = cfl dx / max(|u| + |v| + 2 sqrt(k g h))
+    wave = 2.0 * sqrt(k * G * h) + ifthenelse(h >= p.h_min, (abs(mx) + abs(my)) / h, 0.0)
+    amax = mapmaximum(ifthenelse(st.dom & (h > 0.0), wave, 0.0))
+    if not amax > 0.0:
+        return 0.0, 0.0, 0.0, 0.0
+    dt = min(p.cfl * s.dx / amax, dt_limit)
+    u0, v0 = velocity(h, mx, p.h_min), velocity(h, my, p.h_min)
+    # predictor over alpha dt, corrector over dt from the predicted tendencies (4.4-4.6)
+    adt = p.alpha * dt
+    du, dv, flux = tendencies(h, u0, v0, z, zx, zy, c2, k, st)
+    flux, _ = limit(h, flux, adt / s.dx, st)
+    hp, up, vp, _ = stage(h, u0, v0, du, dv, flux, adt, slope, st)
+    du, dv, flux = tendencies(hp, up, vp, z, zx, zy, c2, k, st)
+    flux, n_limited = limit(h, flux, dt / s.dx, st)
+    fe, fs, fwb, fnb = flux
+    outflow = (maptotal(ifthenelse(~st.inside[EAST], fe, 0.0)) - maptotal(fwb)
+               + maptotal(ifthenelse(~st.inside[SOUTH], fs, 0.0)) - maptotal(fnb)) * dt * s.dx
+    h1, u1, v1, corr = stage(h, u0, v0, du, dv, flux, dt, slope, st)
+    h, u, v = smooth(h1, u1, v1, st)
+    k = rankine_k(h, u, v, k, st)
+    mx, my = u * h, v * h
+    h, z, e, dz, vs = entrain(h, mx, my, z, e, zx, zy, c2, dt, p, st)
+    for target, value in ((s.h, h), (s.mx, mx), (s.my, my), (s.z, z), (s.e, e), (s.k, k),
+                          (s.erosion, win.cut(s.erosion) + dz),
+                          (s.hmax, max(win.cut(s.hmax), ifthenelse(st.dom, h, 0.0))),
+                          (s.vmax, max(win.cut(s.vmax), vs))):
+        win.put(target, value)
+    s.n_limited = getattr(s, "n_limited", 0) + int(n_limited)
+    return dt, outflow, corr, maptotal(dz) * s.dx * s.dx
+
+
+SCHEMES = {"massmov2d": massmov2d_substep}
+
+
+def simulate(dem, release, erodible=0.0, params=None, outlet=None, points=None, callback=None):
+    """:func:`maplang.runout.simulate` with this script's ``massmov2d`` scheme (the Monte
+    Carlo and test entry point; ``params['scheme']`` picks ``massmov2d`` or ``fv``)."""
+    return _simulate(dem, release, erodible, params, outlet, points, callback, schemes=SCHEMES)
+
+
+# ------------------------------------------------------------------------------------------
+# the framework model
+# ------------------------------------------------------------------------------------------
+class Runout(RunoutParameters, DynamicModel):
     """Depth-averaged landslide runout with dynamic entrainment (thesis eqs 4.2-4.6)."""
 
     default_steps = 1_000_000  # the stopping rule or t_end ends the run
 
-    dem = Parameter("dem.tif", help="pre-event DEM raster (projected CRS, metres, square cells)")
-    release = Parameter("release.tif", help="release thickness raster (m), or a polygon file "
-                        "(.shp/.gpkg/.geojson) filled with release_thickness")
-    release_thickness = Parameter(0.0, unit="m", range=(0.0, None),
-                                  help="thickness inside release polygons")
-    erodible = Parameter("0", help="erodible-layer depth: raster file or a number (m)")
-    release_in_dem = Parameter(False, help="the DEM surface includes the release mass (a "
-                               "pre-event DEM): the bed under it is dem - release")
-    outlet = Parameter("", help="raster (non-zero = open boundary) or 'edges'; empty = closed")
-    scheme = Parameter("massmov2d", choices=("massmov2d", "fv"),
-                       help="numerical scheme (fv: the one meeting the analytic tolerances)")
-    rheology = Parameter("voellmy", choices=("voellmy", "coulomb", "bingham"),
-                         help="basal resistance law")
-    xi = Parameter(250.0, unit="m/s2", range=(1e-9, None), help="Voellmy turbulence coefficient")
-    delta = Parameter(34.0, unit="deg", range=(0.0, 89.999), help="basal friction angle")
-    phi_int = Parameter(35.0, unit="deg", range=(0.0, 89.999),
-                        help="internal friction angle (Rankine k; 0 = hydrostatic k = 1)")
-    rho = Parameter(2000.0, unit="kg/m3", range=(1e-9, None), help="flow density")
-    rho_bed = Parameter(2000.0, unit="kg/m3", range=(1e-9, None), help="erodible-bed density")
-    tau_y = Parameter(1000.0, unit="Pa", range=(0.0, None), help="Bingham yield stress")
-    eta = Parameter(100.0, unit="Pa s", range=(1e-12, None), help="Bingham viscosity")
-    r_u = Parameter(0.0, range=(0.0, 0.999), help="pore-pressure ratio (Coulomb)")
-    phi_bed = Parameter(-1.0, unit="deg", range=(-1.0, 89.999),
-                        help="bed friction angle for tau_res (negative: same as delta)")
-    c_bed = Parameter(0.0, unit="Pa", range=(0.0, None), help="bed cohesion for tau_res")
-    v_min = Parameter(0.1, unit="m/s", range=(1e-9, None), help="no entrainment below this speed")
-    h_min = Parameter(1e-3, unit="m", range=(1e-12, None),
-                      help="thinner cells carry no momentum")
-    t_end = Parameter(300.0, unit="s", range=(1e-9, None), help="simulated time limit")
-    stop_speed = Parameter(0.01, unit="m/s", range=(0.0, None),
-                           help="stop when every speed is below this (0 disables)")
-    stop_energy = Parameter(0.01, range=(0.0, 0.999),
-                            help="stop when the kinetic energy is below this fraction of its "
-                            "peak (0 disables; AvaFrame com1DFA's stopCrit)")
-    dt_report = Parameter(1.0, unit="s", range=(1e-9, None), help="master step (balance log)")
-    cfl = Parameter(0.45, range=(1e-3, 0.5), help="Courant number of the sub-steps")
     stack_every = Parameter(0.0, unit="s", range=(0.0, None),
                             help="write h/v stacks every this many seconds (0 = none)")
     points = Parameter("", help="time-series points 'name:x:y;name:x:y' (map coordinates)")
 
-    # ------------------------------------------------------------------------------------------
-    def _read_release(self, dem: Field):
-        path = Path(self.release)
-        if path.suffix.lower() in _POLYGON_SUFFIXES:
-            if not path.exists():
-                raise RunoutInputError(f"release: no such polygon file: {path}")
-            if self.release_thickness <= 0:
-                raise RunoutInputError("release_thickness must be > 0 for a polygon release "
-                                       f"({path})")
-            return rasterize_polygons(path, dem, self.release_thickness)
-        return self.readmap(self.release)
-
-    def _read_outlet(self, dem: Field):
-        if self.outlet == "":
-            return None
-        if self.outlet == "edges":
-            a = np.zeros(dem.shape, np.uint8)
-            a[0, :] = a[-1, :] = a[:, 0] = a[:, -1] = 1
-            return a
-        return self.readmap(self.outlet)
-
-    def _points(self, dem: Field) -> dict:
-        pts = {}
-        for item in filter(None, (s.strip() for s in self.points.split(";"))):
-            parts = item.split(":")
-            if len(parts) != 3 or _number(parts[1]) is None or _number(parts[2]) is None:
-                raise RunoutInputError(f"points: expected 'name:x:y', got {item!r}")
-            try:
-                pts[parts[0]] = dem.grid.index(float(parts[1]), float(parts[2]))
-            except ValueError as exc:
-                raise RunoutInputError(f"points: {parts[0]}: {exc}") from exc
-        return pts
-
     def initial(self):
         dem = self.readmap(self.dem)
-        ero = _number(self.erodible)
-        erodible = ero if ero is not None else self.readmap(self.erodible)
-        release = self._read_release(dem)
+        try:
+            erodible = float(self.erodible)
+        except ValueError:
+            erodible = self.readmap(self.erodible)
+        release = read_release(self.release, dem, self.release_thickness, self.readmap)
+        outlet = None
+        if self.outlet == "edges":
+            outlet = edge_outlet(dem.shape)
+        elif self.outlet:
+            outlet = self.readmap(self.outlet)
         self.dem_map = dem
-        self.solver = RunoutSolver(
-            dem, release, erodible, self._read_outlet(dem), scheme=self.scheme,
-            t_end=self.t_end, stop_speed=self.stop_speed, stop_energy=self.stop_energy,
-            dt_report=self.dt_report,
-            release_in_dem=self.release_in_dem,
-            rheology=self.rheology, xi=self.xi, delta=self.delta, phi_int=self.phi_int,
-            rho=self.rho, rho_bed=self.rho_bed, tau_y=self.tau_y, eta=self.eta, r_u=self.r_u,
-            phi_bed=None if self.phi_bed < 0 else self.phi_bed, c_bed=self.c_bed,
-            v_min=self.v_min, h_min=self.h_min, cfl=self.cfl)
-        self.point_cells = self._points(dem)
+        self.solver = RunoutSolver(dem, release, erodible, outlet, schemes=SCHEMES,
+                                   **solver_params(self))
+        self.point_cells = parse_points(self.points, dem.grid)
         self.next_stack = self.stack_every if self.stack_every > 0 else math.inf
-        self.balance_path = self.out_dir / "mass_balance.csv"
         self.out_dir.mkdir(parents=True, exist_ok=True)
-        rec = self.solver.record()
-        self._write_balance(rec, header=True)
+        self.balance_path = self.out_dir / "mass_balance.csv"
+        self._write_balance(self.solver.record(), header=True)
         if self.point_cells:
             self.points_path = self.out_dir / "points.csv"
             with open(self.points_path, "w", newline="") as f:
@@ -160,7 +406,7 @@ class Runout(DynamicModel):
             self._write_points()
 
     def dynamic(self):
-        # one master step: CFL sub-steps of eqs 4.4-4.6 + resistance and entrainment 4.2-4.3
+        # one master step: CFL sub-steps of eqs 4.2-4.6 until t + dt_report
         rec = self.solver.master_step()
         self._write_balance(rec)
         if self.point_cells:
@@ -173,7 +419,6 @@ class Runout(DynamicModel):
             self._write_final()
             self.stop()
 
-    # ------------------------------------------------------------------------------------------
     def _write_balance(self, rec: dict, header=False):
         with open(self.balance_path, "w" if header else "a", newline="") as f:
             w = csv.DictWriter(f, fieldnames=list(rec))
