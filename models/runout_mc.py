@@ -1,7 +1,9 @@
 """Monte Carlo uncertainty of landslide runout (thesis 4.6-4.7): Latin hypercube on xi and delta.
 
-A thin Monte Carlo model on top of the runout solver (``models/runout_physics.py``, function
-:func:`simulate`): every sample is one full runout simulation with its own turbulence
+A thin Monte Carlo model on top of the runout model (``models/runout.py``, function
+:func:`simulate`; its parameters are declared once in :class:`maplang.runout.RunoutParameters`,
+this model adds the distributions of ``xi`` and ``delta`` and the Monte Carlo options): every
+sample is one full runout simulation with its own turbulence
 coefficient ``xi`` and basal friction angle ``delta`` (and any other parameter the case file
 puts under ``[uncertain]``); the per-cell results are folded into streaming aggregates by the
 framework, so 2000 samples never sit in memory. Run::
@@ -55,18 +57,23 @@ the sampled xi-delta scatter).
 from __future__ import annotations
 
 import csv
+import inspect
 import json
 import math
-import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from maplang import Field, MonteCarloModel, Parameter, StaticModel, TruncNormal
 from maplang.field import ValueScale
+from maplang.framework.runner import load_model_class
+from maplang.runout import RunoutInputError, RunoutParameters, read_release, solver_params
+from maplang.runout.inputs import edge_outlet
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from runout_physics import RunoutInputError, simulate  # noqa: E402
+#: the runout model script this Monte Carlo samples (its massmov2d scheme and simulate())
+runout = inspect.getmodule(load_model_class(Path(__file__).with_name("runout.py")))
+simulate = runout.simulate
 
 __all__ = ["RunoutMC", "DEPTH_CLASSES", "summarise", "zone_statistics"]
 
@@ -86,11 +93,6 @@ OUTPUTS = (
     ("h_max_R", "maximum flow height at point R", "m", "h_max_R"),
 )
 
-_SOLVER_KEYS = ("scheme", "rheology", "xi", "delta", "phi_int", "rho", "rho_bed", "tau_y", "eta",
-                "r_u", "c_bed", "v_min", "h_min", "t_end", "stop_speed", "stop_energy", "dt_report",
-                "cfl",
-                "release_in_dem")
-
 
 def _number(text):
     try:
@@ -99,19 +101,22 @@ def _number(text):
         return None
 
 
-class RunoutMC(StaticModel, MonteCarloModel):
+class RunoutMC(RunoutParameters, StaticModel, MonteCarloModel):
     """Monte Carlo runout with entrainment: P(reach), P(deposit depth class), Table 4.3."""
 
     default_samples = 2000
     report_aggregates = False  # the maps are written under their own names in postmcloop
 
+    # the runout parameters are RunoutParameters'; xi and delta get their distributions
+    xi = replace(RunoutParameters.xi, dist=TruncNormal(mean=250.0, sd=15.0, min=100.0,
+                                                       max=600.0))
+    delta = replace(RunoutParameters.delta, dist=TruncNormal(mean=34.0, sd=4.0, min=0.0,
+                                                             max=40.0))
+    # Monte Carlo options
     case_name = Parameter("runout", help="case name used in titles and summaries")
-    dem = Parameter("dem.tif", help="DEM raster (projected CRS, metres, square cells)")
-    release = Parameter("release.tif", help="release thickness raster (m)")
     release_factor = Parameter(1.0, range=(-1e3, 1e3),
                                help="multiplies the release raster (-1 for a file of negative "
                                     "scar depths)")
-    erodible = Parameter("0", help="erodible-layer depth: raster file or a number (m)")
     zones = Parameter("", help="zone raster (nominal; empty = none)")
     deposition_code = Parameter(3, help="zone code of the deposition zone")
     observed_dod = Parameter("", help="observed DEM of difference (m), for the deposition area "
@@ -124,39 +129,12 @@ class RunoutMC(StaticModel, MonteCarloModel):
                                    "key thesis.table_4_3); empty = none")
     h_reach = Parameter(0.1, unit="m", range=(1e-6, None),
                         help="minimum max-thickness for a cell to count as reached")
-    scheme = Parameter("fv", choices=("massmov2d", "fv"), help="numerical scheme")
-    rheology = Parameter("voellmy", choices=("voellmy", "coulomb", "bingham"),
-                         help="basal resistance law")
-    xi = Parameter(250.0, unit="m/s2", range=(1e-9, None), help="Voellmy turbulence coefficient",
-                   dist=TruncNormal(mean=250.0, sd=15.0, min=100.0, max=600.0))
-    delta = Parameter(34.0, unit="deg", range=(0.0, 89.999), help="basal friction angle",
-                      dist=TruncNormal(mean=34.0, sd=4.0, min=0.0, max=40.0))
-    phi_int = Parameter(35.0, unit="deg", range=(0.0, 89.999), help="internal friction angle")
-    rho = Parameter(2000.0, unit="kg/m3", range=(1e-9, None), help="flow density")
-    rho_bed = Parameter(2000.0, unit="kg/m3", range=(1e-9, None), help="erodible-bed density")
-    tau_y = Parameter(1000.0, unit="Pa", range=(0.0, None), help="Bingham yield stress")
-    eta = Parameter(100.0, unit="Pa s", range=(1e-12, None), help="Bingham viscosity")
-    r_u = Parameter(0.0, range=(0.0, 0.999), help="pore-pressure ratio (Coulomb)")
-    phi_bed = Parameter(-1.0, unit="deg", range=(-1.0, 89.999),
-                        help="bed friction angle of tau_res (negative: delta)")
     phi_bed_offset = Parameter(0.0, unit="deg", range=(-45.0, 45.0),
                                help="with phi_bed < 0: phi_bed = delta + this")
-    c_bed = Parameter(0.0, unit="Pa", range=(0.0, None), help="bed cohesion of tau_res")
-    v_min = Parameter(0.1, unit="m/s", range=(1e-9, None), help="no entrainment below this speed")
-    h_min = Parameter(1e-3, unit="m", range=(1e-12, None), help="thinner cells carry no momentum")
-    release_in_dem = Parameter(False, help="the DEM's surface holds the release (pre-event DEM): "
-                                           "the bed under it is dem - release")
-    t_end = Parameter(120.0, unit="s", range=(1e-9, None), help="simulated time limit")
-    stop_speed = Parameter(0.05, unit="m/s", range=(0.0, None),
-                           help="stop when every speed is below this (0 disables)")
-    stop_energy = Parameter(0.01, range=(0.0, 0.999),
-                            help="stop when the kinetic energy is below this share of its peak")
     moving_speed = Parameter(0.3, unit="m/s", range=(0.0, None),
                              help="speed above which flow counts as moving (stopping rule)")
     moving_fraction = Parameter(0.02, range=(0.0, 1.0),
                                 help="stop when the moving volume is below this share (0 off)")
-    dt_report = Parameter(1.0, unit="s", range=(1e-9, None), help="master step")
-    cfl = Parameter(0.45, range=(1e-3, 0.5), help="Courant number of the sub-steps")
     figures = Parameter(True, help="write the PNG figures after the samples")
 
     # -- before the samples ---------------------------------------------------------------------
@@ -166,8 +144,15 @@ class RunoutMC(StaticModel, MonteCarloModel):
             dem = Field.from_numpy(dem.to_numpy(mv=np.nan).astype(float), like=dem)
         self.dem_map = dem
         grid = dem.grid
-        rel = self.readDeterministic(self.release)
+        rel = read_release(self.release, dem, self.release_thickness, self.readDeterministic)
         grid.check_same(rel.grid, f"dem ({self.dem}) and release ({self.release})")
+        self.outlet_arr = None
+        if self.outlet == "edges":
+            self.outlet_arr = edge_outlet(grid.shape)
+        elif self.outlet:
+            o = self.readDeterministic(self.outlet)
+            grid.check_same(o.grid, f"dem ({self.dem}) and outlet ({self.outlet})")
+            self.outlet_arr = o.to_numpy(mv=0) != 0
         self.release_arr = rel.to_numpy(mv=0.0).astype(float) * self.release_factor
         ero = _number(self.erodible)
         if ero is None:
@@ -212,7 +197,7 @@ class RunoutMC(StaticModel, MonteCarloModel):
 
     def solver_params(self) -> dict:
         """Keyword arguments of :func:`simulate` for the current parameter values."""
-        p = {k: getattr(self, k) for k in _SOLVER_KEYS}
+        p = solver_params(self)
         p["phi_bed"] = (self.phi_bed if self.phi_bed >= 0
                         else min(max(self.delta + self.phi_bed_offset, 0.0), 89.0))
         return p
@@ -232,7 +217,8 @@ class RunoutMC(StaticModel, MonteCarloModel):
                 solver.stopped = True
 
         return simulate(self.dem_map, self.release_arr, self.erodible_arr,
-                        params=self.solver_params(), callback=stop_rule)
+                        params=self.solver_params(), outlet=self.outlet_arr,
+                        callback=stop_rule)
 
     def initial(self):
         res = self.run_once()
