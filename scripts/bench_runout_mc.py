@@ -23,18 +23,15 @@ import importlib.util
 import os
 import pstats
 import shutil
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "models"))
 os.environ.setdefault("NUMBA_THREADING_LAYER", "omp")
 os.environ.setdefault("OMP_WAIT_POLICY", "passive")
 
-from maplang.framework.runner import RunOptions, run_model  # noqa: E402
+from maplang.framework.runner import RunOptions, run_model  # noqa: E402 (after the env)
 
 MODEL = ROOT / "models" / "runout_mc.py"
 
@@ -51,11 +48,9 @@ def timed_run(case: Path, out: Path, samples: int, **kw) -> float:
 
 def profile_sample(case: Path, n: int = 3) -> dict:
     """cProfile of ``n`` samples' simulations; kernel vs Python time."""
-    import runout_mc
+    from maplang.framework.runner import load_case, load_model_class
 
-    from maplang.framework.runner import load_case
-
-    model = runout_mc.RunoutMC()
+    model = load_model_class(MODEL)()
     for k, v in load_case(case).parameters.items():
         setattr(model, k, v)
     model.premcloop()

@@ -35,16 +35,15 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
+from maplang import Field, Grid, report
+from maplang.field import ValueScale
+
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-from maplang import Field, Grid, report  # noqa: E402
-from maplang.field import ValueScale  # noqa: E402
 
 CRS = "EPSG:32643"  # WGS 84 / UTM zone 43N (metres): the zone of Kerala; origin nominal
 

@@ -53,8 +53,6 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "models"))
-sys.path.insert(0, str(ROOT))
 
 # the analysis is redone when any of these is newer than a case's summary.json
 SOURCES = (ROOT / "models" / "column_collapse.py", ROOT / "maplang" / "analysis" / "granular.py",
@@ -65,9 +63,10 @@ STYLE = {"rigid": "--", "erodible": "-", "smooth": ":"}
 
 def analyse_runs(runs: Path, out: Path, force: bool = False) -> list[dict]:
     """Run models/column_collapse.py on every RUNS/<case> with a run.json; return records."""
-    import column_collapse
-
     from maplang import StaticFramework
+    from maplang.framework.runner import load_model_class
+
+    ColumnCollapse = load_model_class(ROOT / "models" / "column_collapse.py")
 
     records = []
     for run_json in sorted(runs.glob("*/run.json")):
@@ -77,7 +76,7 @@ def analyse_runs(runs: Path, out: Path, force: bool = False) -> list[dict]:
         summ = dest / "summary.json"
         newest = max(run_json.stat().st_mtime, *(p.stat().st_mtime for p in SOURCES))
         if force or not summ.exists() or summ.stat().st_mtime < newest:
-            m = column_collapse.ColumnCollapse()
+            m = ColumnCollapse()
             m.dumps = str(case_dir / "dump_*.txt")
             m.L_i = float(info["L_i"])
             m.z_floor = str(info["z_floor"])

@@ -54,10 +54,10 @@ from pathlib import Path
 
 import numpy as np
 
+from maplang import Field, readmap, report
+from maplang.runout import simulate  # the fv scheme is the library's
+
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-from maplang import Field, readmap, report  # noqa: E402
-from models.runout_physics import simulate  # noqa: E402
 
 DATA = ROOT.parent / "shared" / "data" / "msh2021"
 THRESH = 0.1

@@ -32,11 +32,10 @@ from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
+from maplang import Field, readmap, report
+from maplang.analysis.postanalysis import analyse_case
 
-from maplang import Field, readmap, report  # noqa: E402
-from maplang.analysis.postanalysis import analyse_case  # noqa: E402
+REPO = Path(__file__).resolve().parents[1]
 
 DATA = REPO.parent / "shared" / "data" / "msh2021"
 

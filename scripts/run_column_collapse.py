@@ -20,12 +20,10 @@ import os
 import re
 import shutil
 import subprocess
-import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from liggghts_decks import ASPECT_RATIOS, CollapseCase, all_cases, write_deck  # noqa: E402
+from liggghts_decks import ASPECT_RATIOS, CollapseCase, all_cases, write_deck
 
 
 def liggghts_binary() -> str:

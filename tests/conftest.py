@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import importlib.util
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -9,7 +11,21 @@ import pytest
 
 from maplang import Field, Grid
 
-SHARED = Path(__file__).resolve().parents[1].parent / "shared"
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = ROOT.parent / "shared"
+
+
+def load_script(relpath: str):
+    """Import a model or script file of the repository by path (once per test session), as
+    the CLI finds models: no ``sys.path`` entry, a module name unique to the file."""
+    path = (ROOT / relpath).resolve()
+    name = "maplang_test_" + "_".join(path.relative_to(ROOT).with_suffix("").parts)
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, path)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+    return sys.modules[name]
 
 
 def shared_path(*parts) -> Path:

@@ -5,18 +5,17 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import load_script
 
 from maplang import readmap
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "scripts"))
-import build_synthetic_cases as B  # noqa: E402
+B = load_script("scripts/build_synthetic_cases.py")
 
 VOLUMES = {"peringalam": 437.0, "kaipalli": 2276.25}  # thesis Table 4.2
 

@@ -14,14 +14,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import load_script
 
 from maplang import StaticFramework, readmap
 from maplang.analysis import analyse_collapse, lube2005_runout, read_dumps
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "data" / "column_collapse"
-sys.path.insert(0, str(ROOT / "scripts"))
-from liggghts_decks import CollapseCase, all_cases  # noqa: E402
+_decks = load_script("scripts/liggghts_decks.py")
+CollapseCase, all_cases = _decks.CollapseCase, _decks.all_cases
 
 Z_FLOOR = 0.003  # top of the frozen base layer in the committed runs
 
@@ -118,10 +119,7 @@ def test_erodible_bed_counts_and_entrainment(erodible):
 
 
 def test_model_in_process_writes_outputs(tmp_path):
-    sys.path.insert(0, str(ROOT / "models"))
-    import column_collapse
-
-    m = column_collapse.ColumnCollapse()
+    m = load_script("models/column_collapse.py").ColumnCollapse()
     m.dumps = str(DATA / "a0.88_rigid" / "dump_*.txt")
     m.L_i = 0.03
     m.z_floor = "0.003"

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+from conftest import load_script
 
 import maplang as ml
 
@@ -15,11 +16,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_terrain_example_cli(tmp_path):
-    sys.path.insert(0, str(ROOT / "scripts"))
-    try:
-        from make_demo_dem import demo_dem
-    finally:
-        sys.path.pop(0)
+    demo_dem = load_script("scripts/make_demo_dem.py").demo_dem
     dem = demo_dem(size=40, cellsize=10.0, seed=3)
     ml.report(dem, tmp_path / "dem.tif")
     env = dict(os.environ, PYTHONPATH=str(ROOT))

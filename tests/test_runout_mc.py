@@ -7,12 +7,12 @@ from __future__ import annotations
 import csv
 import importlib.util
 import json
-import sys
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import load_script
 from scipy import stats
 
 from maplang import Field, readmap
@@ -20,10 +20,8 @@ from maplang.framework.runner import RunOptions, run_model
 
 ROOT = Path(__file__).resolve().parents[1]
 MODEL = ROOT / "models" / "runout_mc.py"
-sys.path.insert(0, str(ROOT / "models"))
-sys.path.insert(0, str(ROOT / "scripts"))
-import build_synthetic_cases as B  # noqa: E402
-import runout_mc  # noqa: E402
+B = load_script("scripts/build_synthetic_cases.py")
+runout_mc = load_script("models/runout_mc.py")
 
 MAPS = ("p_reach", "p_depth_0_2", "p_depth_2_4", "p_depth_4_6", "p_depth_gt_6", "h_max_mean",
         "h_max_sd", "v_max_mean", "v_max_sd")
@@ -51,6 +49,7 @@ erodible = "{folder / 'erodible.tif'}"
 zones = "{folder / 'zones.tif'}"
 points = "D:{d['x']}:{d['y']};R:{r['x']}:{r['y']}"
 observed_depth_D = 1.0
+scheme = "fv"
 t_end = 15.0
 dt_report = 1.0
 figures = false

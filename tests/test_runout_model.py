@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from maplang import Field, Grid, readmap, report
 
@@ -25,12 +26,13 @@ def _case(tmp_path):
     return dem, release, rel.sum() * dx * dx
 
 
-def test_model_cli_writes_outputs_and_balance(tmp_path):
+@pytest.mark.parametrize("scheme", ["fv", "massmov2d"])
+def test_model_cli_writes_outputs_and_balance(tmp_path, scheme):
     dem, release, vol0 = _case(tmp_path)
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "maplang", str(ROOT / "models" / "runout.py"), "--quiet",
            "--set", f"dem={dem}", "--set", f"release={release}", "--set", "erodible=0.5",
-           "--set", "scheme=fv", "--set", "t_end=6", "--set", "dt_report=2",
+           "--set", f"scheme={scheme}", "--set", "t_end=6", "--set", "dt_report=2",
            "--set", "delta=20", "--set", "stop_speed=0",
            "--set", "stack_every=2", "--set", "outlet=edges",
            "--set", "points=P:500037.5:3999962.5", "--out", str(out)]
