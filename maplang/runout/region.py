@@ -38,7 +38,7 @@ class Window:
         self.box = box
         r0, r1, c0, c1 = box
         self.slices = (slice(r0, r1 + 1), slice(c0, c1 + 1))
-        west, north = grid.transform * (c0, r0)
+        west, north = grid.transform @ (c0, r0)
         self.grid = Grid.from_origin(west, north, grid.cellsize, (r1 - r0 + 1, c1 - c0 + 1),
                                      crs=grid.crs)
         self.full = box == (0, grid.shape[0] - 1, 0, grid.shape[1] - 1)
