@@ -1,9 +1,11 @@
-"""Depth-averaged shallow-flow operators for runout models (thesis eqs 4.2-4.6).
+"""Operators of the ``fv`` runout scheme (eqs 4.2-4.6): HLL transport, resistance, entrainment.
 
-These are the DSL operators the runout model (``models/runout.py``) is written in. Each one is a
-coarse Numba kernel (one or two passes over the grid) so a sub-step costs a handful of memory
-sweeps, not fifty. All work on the horizontal raster, in index space: ``x`` runs along columns
-(east), ``y`` along rows (row 0 is north, so ``y`` points south); cells are square, side ``dx``.
+The runout model ``models/runout.py`` writes its default ``massmov2d`` scheme in map algebra;
+its ``fv`` scheme (the one meeting the tighter analytic tolerances) calls these operators
+through :mod:`maplang.runout.fv`. Each is a coarse Numba kernel (one or two passes over the
+active region) so a sub-step costs a handful of memory sweeps, not fifty. All work on the
+horizontal raster, in index space: ``x`` runs along columns (east), ``y`` along rows (row 0
+is north, so ``y`` points south); cells are square, side ``dx``.
 
 State (all per unit *horizontal* area, float64):
 
@@ -71,27 +73,18 @@ Draining tails (fv and massmov2d): a film on a slope steeper than ``delta`` has 
 equilibrium, and under Voellmy its speed tends to the terminal speed of its thickness, so a
 draining tail keeps moving however thin it gets (this was earlier taken for a numerical
 trickle). The solver therefore also stops on kinetic energy relative to its peak
-(``models/runout_physics.py``).
+(:mod:`maplang.runout.stopping`).
 
 Boundaries: cells with ``dom == 0`` (off-DEM / nodata outside the flow domain) and the raster
 edge are closed walls (reflective). A boundary face of a cell with ``outlet == 1`` is open:
 outflow only (transmissive), and the volume leaving is returned so the mass balance holds.
 
-Two schemes share everything above (resistance, entrainment, boundaries, CFL):
-
-* ``fv`` -- conservative finite volumes, HLL fluxes (Einfeldt/Davis wave speeds, dry-bed
-  speeds ``u +- 2a``), bed-slope gravity as a cell-centred source with ``z_x`` by central
-  differences (the thesis's ``s_x``). Hydrostatic reconstruction is *not* used: a lake at rest
-  is not a state of a frictional flow and the rest state is handled by the face lock above.
-* ``massmov2d`` -- the MassMov2D method (Beguería et al. 2009) reimplemented from its
-  description (SCIENCE.md §1): explicit finite differences on the 4-neighbour stencil, velocity
-  form of the momentum equations with central pressure and slope terms and upwind advection,
-  a two-step predictor (``alpha`` of the step) / corrector, then a Lax-type smoothing
-  ``(1 - f) x + f * (weighted mean of the 8 neighbours, 3 direct / 2 diagonal)`` applied to
-  ``h``, ``h u``, ``h v`` between flowing cells as pairwise exchanges (so it conserves mass),
-  continuity by central face fluxes. Known MassMov2D weaknesses are fixed, not copied: no
-  global rescale of ``h`` (a positivity flux limiter is used instead and each use is counted),
-  outlet volume is kept in the balance, no extra ``cos`` on the Voellmy term, entrainment added.
+The scheme: conservative finite volumes, HLL fluxes (Einfeldt/Davis wave speeds, dry-bed
+speeds ``u +- 2a``), bed-slope gravity as a cell-centred source with ``z_x`` by central
+differences (the thesis's ``s_x``). Hydrostatic reconstruction is *not* used: a lake at rest is
+not a state of a frictional flow and the rest state is handled by the face lock above. The
+resistance (Table 2.1) and entrainment (eqs 4.2-4.3) are those of the ``massmov2d`` script
+(``models/runout.py`` documents them; :func:`basal_resistance` here implements the same rules).
 
 Cost (fv): each sub-step touches only the *active region* -- per row, the columns of the wet
 cells (h > 0) of the 3 nearest rows grown by 1 cell -- so the cost scales with the flow, not
@@ -99,11 +92,11 @@ the grid; the region follows the flow each sub-step. The kernels ``prange`` over
 (``NUMBA_THREADING_LAYER=omp``; threads from ``NUMBA_NUM_THREADS`` / ``numba.set_num_threads``);
 every cell and face is written by one row and sums are added per row in row order, so results
 are bit-identical for any thread count. The bed slope is cached in :class:`FlowWork` and
-recomputed only where erosion moved the bed. ``massmov2d`` sweeps the whole grid, serially.
+recomputed only where erosion moved the bed.
 
 Time step: ``dt = cfl * dx / max(|u| + |v| + 2 a)``, ``a = sqrt(k g h cos(theta))`` (an upper
 bound of the horizontal wave speed ``c2 sqrt(k g h)``), which keeps HLL positive for
-``cfl <= 0.5``. Each scheme also limits outgoing mass fluxes so no cell empties below zero (a
+``cfl <= 0.5``. The scheme also limits outgoing mass fluxes so no cell empties below zero (a
 conservative fix: both neighbours see the same flux); round-off negatives are set to zero and
 their (tiny) volume is returned as ``correction`` so the balance stays exact.
 """
@@ -119,9 +112,7 @@ from ..field import Field, ValueScale
 
 __all__ = [
     "RHEOLOGIES",
-    "SCHEMES",
     "FlowParams",
-    "courant_timestep",
     "flow_step",
     "basal_resistance",
     "bed_slope",
@@ -133,7 +124,6 @@ __all__ = [
 
 G = 9.81
 RHEOLOGIES = ("voellmy", "coulomb", "bingham")
-SCHEMES = ("massmov2d", "fv")
 _RHEO_CODE = {"voellmy": 0, "coulomb": 1, "bingham": 2}
 
 
@@ -258,28 +248,6 @@ def _mu_static(code, mu, ru, tauy, rho, g, h, c2):
 @njit(cache=True, error_model="numpy")
 def _vel(h, m, hmin):
     return m / h if h >= hmin else 0.0
-
-
-# ---------------------------------------------------------------------------------------------
-# CFL
-# ---------------------------------------------------------------------------------------------
-@njit(cache=True, error_model="numpy")
-def _k_max_wave(h, mx, my, k, dom, p):
-    """max over flow cells of |u| + |v| + 2 sqrt(k g h cos(theta)) (cos <= 1 bound used)."""
-    ny, nx = h.shape
-    g, hmin = p[_P_G], p[_P_HMIN]
-    amax = 0.0
-    for i in range(ny):
-        for j in range(nx):
-            hh = h[i, j]
-            if dom[i, j] == 0 or hh <= 0.0:
-                continue
-            s = 2.0 * math.sqrt(k[i, j] * g * hh)
-            if hh >= hmin:
-                s += (abs(mx[i, j]) + abs(my[i, j])) / hh
-            if s > amax:
-                amax = s
-    return amax
 
 
 # ---------------------------------------------------------------------------------------------
@@ -660,54 +628,8 @@ def _face(hl, ul, vl, al, hr, ur, vr, ar, heps):
     return f0, f1, f2
 
 
-@njit(cache=True, error_model="numpy")
-def _k_limit_outflux(h, dom, fx, fy, dt, dx, box):
-    """Scale the outgoing mass fluxes of any cell that would go below zero (conservative);
-    returns how many cells were limited."""
-    r = dt / dx
-    nlim = 0
-    for i in range(box[0], box[1] + 1):
-        for j in range(box[2], box[3] + 1):
-            if dom[i, j] == 0:
-                continue
-            out = (max(fx[i, j + 1, 0], 0.0) + max(-fx[i, j, 0], 0.0)
-                   + max(fy[i + 1, j, 0], 0.0) + max(-fy[i, j, 0], 0.0)) * r
-            if out > h[i, j]:
-                lam = h[i, j] / out if out > 0.0 else 0.0
-                if fx[i, j + 1, 0] > 0.0:
-                    fx[i, j + 1, 0] *= lam
-                if fx[i, j, 0] < 0.0:
-                    fx[i, j, 0] *= lam
-                if fy[i + 1, j, 0] > 0.0:
-                    fy[i + 1, j, 0] *= lam
-                if fy[i, j, 0] < 0.0:
-                    fy[i, j, 0] *= lam
-                nlim += 1
-    return nlim
 
 
-@njit(cache=True, error_model="numpy")
-def _k_boundary_outflow(dom, fx, fy, dt, dx, box):
-    """Volume leaving the domain through open faces in this step (m^3)."""
-    ny, nx = dom.shape
-    out = 0.0
-    for i in range(box[0], box[1] + 1):
-        for j in range(box[2], box[3] + 2):
-            lin = j > 0 and dom[i, j - 1] != 0
-            rin = j < nx and dom[i, j] != 0
-            if lin and not rin:
-                out += fx[i, j, 0]
-            elif rin and not lin:
-                out -= fx[i, j, 0]
-    for i in range(box[0], box[1] + 2):
-        for j in range(box[2], box[3] + 1):
-            lin = i > 0 and dom[i - 1, j] != 0
-            rin = i < ny and dom[i, j] != 0
-            if lin and not rin:
-                out += fy[i, j, 0]
-            elif rin and not lin:
-                out -= fy[i, j, 0]
-    return out * dt * dx
 
 
 @njit(cache=True, error_model="numpy")
@@ -728,233 +650,15 @@ def _k_relax(ue, uw, vs, vn, kold, ka, kp, w):
 
 
 # ---------------------------------------------------------------------------------------------
-# MassMov2D-style transport step
-# ---------------------------------------------------------------------------------------------
-@njit(cache=True, error_model="numpy")
-def _k_mm_tend(h, u, v, z, zxa, zya, c2a, k, dom, outl, p, dx, du, dv, fx, fy):
-    """Velocity tendencies (gravity, pressure, upwind advection) and central mass fluxes."""
-    ny, nx = h.shape
-    g, hmin = p[_P_G], p[_P_HMIN]
-    for i in range(ny):
-        for j in range(nx):
-            du[i, j] = 0.0
-            dv[i, j] = 0.0
-            if dom[i, j] == 0 or h[i, j] < hmin:
-                continue
-            zx, zy, c2 = zxa[i, j], zya[i, j], c2a[i, j]
-            # pressure: central difference of k g c2^2 h (0 thickness at dry/wall neighbours
-            # is not used: walls give a one-sided difference)
-            e = j + 1 < nx and dom[i, j + 1] != 0
-            w = j > 0 and dom[i, j - 1] != 0
-            s = i + 1 < ny and dom[i + 1, j] != 0
-            n = i > 0 and dom[i - 1, j] != 0
-            he = h[i, j + 1] if e else h[i, j]
-            hw = h[i, j - 1] if w else h[i, j]
-            hs = h[i + 1, j] if s else h[i, j]
-            hnn = h[i - 1, j] if n else h[i, j]
-            ze = z[i, j + 1] if e else z[i, j]
-            zw = z[i, j - 1] if w else z[i, j]
-            zs = z[i + 1, j] if s else z[i, j]
-            zn = z[i - 1, j] if n else z[i, j]
-            # a dry neighbour higher than the flow surface acts as a wall for the pressure
-            if e and he <= 0.0 and ze > z[i, j] + h[i, j]:
-                he = h[i, j]
-            if w and hw <= 0.0 and zw > z[i, j] + h[i, j]:
-                hw = h[i, j]
-            if s and hs <= 0.0 and zs > z[i, j] + h[i, j]:
-                hs = h[i, j]
-            if n and hnn <= 0.0 and zn > z[i, j] + h[i, j]:
-                hnn = h[i, j]
-            dhx = (he - hw) / (2.0 * dx)
-            dhy = (hs - hnn) / (2.0 * dx)
-            kk = k[i, j] * g * c2 * c2
-            uu, vv = u[i, j], v[i, j]
-            # upwind advection u du/dx + v du/dy
-            if uu > 0.0:
-                ux = (uu - (u[i, j - 1] if w else uu)) / dx
-                vx = (vv - (v[i, j - 1] if w else vv)) / dx
-            else:
-                ux = ((u[i, j + 1] if e else uu) - uu) / dx
-                vx = ((v[i, j + 1] if e else vv) - vv) / dx
-            if vv > 0.0:
-                uy = (uu - (u[i - 1, j] if n else uu)) / dx
-                vy = (vv - (v[i - 1, j] if n else vv)) / dx
-            else:
-                uy = ((u[i + 1, j] if s else uu) - uu) / dx
-                vy = ((v[i + 1, j] if s else vv) - vv) / dx
-            du[i, j] = -g * c2 * zx - kk * dhx - (uu * ux + vv * uy)
-            dv[i, j] = -g * c2 * zy - kk * dhy - (uu * vx + vv * vy)
-    # central mass fluxes on faces: 0.5 (hu_L + hu_R); walls 0; outlets outflow only
-    for i in range(ny):
-        for j in range(nx + 1):
-            lin = j > 0 and dom[i, j - 1] != 0
-            rin = j < nx and dom[i, j] != 0
-            f = 0.0
-            if lin and rin:
-                f = 0.5 * (h[i, j - 1] * u[i, j - 1] + h[i, j] * u[i, j])
-            elif lin:
-                if outl[i, j - 1] != 0 and u[i, j - 1] > 0.0:
-                    f = h[i, j - 1] * u[i, j - 1]
-            elif rin:
-                if outl[i, j] != 0 and u[i, j] < 0.0:
-                    f = h[i, j] * u[i, j]
-            fx[i, j, 0] = f
-    for i in range(ny + 1):
-        for j in range(nx):
-            lin = i > 0 and dom[i - 1, j] != 0
-            rin = i < ny and dom[i, j] != 0
-            f = 0.0
-            if lin and rin:
-                f = 0.5 * (h[i - 1, j] * v[i - 1, j] + h[i, j] * v[i, j])
-            elif lin:
-                if outl[i - 1, j] != 0 and v[i - 1, j] > 0.0:
-                    f = h[i - 1, j] * v[i - 1, j]
-            elif rin:
-                if outl[i, j] != 0 and v[i, j] < 0.0:
-                    f = h[i, j] * v[i, j]
-            fy[i, j, 0] = f
-    return 0
-
-
-@njit(cache=True, error_model="numpy")
-def _k_mm_apply(h0, u0, v0, zxa, zya, c2a, dom, p, dx, dt, du, dv, fx, fy, h1, u1, v1):
-    """h1 = h0 - dt div(F); u1 = u0 + dt du, then the sign-preserving resistance (no erosion)."""
-    ny, nx = h0.shape
-    r = dt / dx
-    hmin = p[_P_HMIN]
-    code, g, mu, xi, ru = int(p[_P_RHEO]), p[_P_G], p[_P_MU], p[_P_XI], p[_P_RU]
-    tauy, eta, rho = p[_P_TAUY], p[_P_ETA], p[_P_RHO]
-    corr = 0.0
-    for i in range(ny):
-        for j in range(nx):
-            if dom[i, j] == 0:
-                h1[i, j] = h0[i, j]
-                u1[i, j] = 0.0
-                v1[i, j] = 0.0
-                continue
-            hn = h0[i, j] - r * (fx[i, j + 1, 0] - fx[i, j, 0] + fy[i + 1, j, 0] - fy[i, j, 0])
-            if hn < 0.0:
-                corr -= hn
-                hn = 0.0
-            h1[i, j] = hn
-            if hn < hmin:
-                u1[i, j] = 0.0
-                v1[i, j] = 0.0
-                continue
-            uu = u0[i, j] + dt * du[i, j]
-            vv = v0[i, j] + dt * dv[i, j]
-            zx, zy, c2 = zxa[i, j], zya[i, j], c2a[i, j]
-            fac = _resist_factor(code, g, mu, xi, ru, tauy, eta, rho, hn, uu, vv, zx, zy, c2, dt)
-            u1[i, j] = uu * fac
-            v1[i, j] = vv * fac
-    return corr * dx * dx
-
-
-@njit(cache=True, error_model="numpy")
-def _resist_factor(code, g, mu, xi, ru, tauy, eta, rho, h, uu, vv, zx, zy, c2, dt):
-    """Factor in [0, 1] scaling the velocity for the semi-implicit basal resistance."""
-    sp = math.sqrt(uu * uu + vv * vv)
-    if sp <= 0.0:
-        return 0.0
-    proj = zx * uu + zy * vv
-    vs2 = sp * sp + proj * proj  # along-slope speed squared
-    if code == 0:
-        # s_new + dt c s_new^2 = max(0, s - dt t0), c = g (V/s)^2 / (xi h): implicit in the
-        # turbulent term, so the discrete steady state is exactly the analytic one
-        t0 = mu * g * c2
-        rem = max(0.0, sp - dt * t0)
-        cq = dt * g * vs2 / (sp * sp * xi * h)
-        snew = 2.0 * rem / (1.0 + math.sqrt(1.0 + 4.0 * cq * rem))
-        return snew / sp
-    if code == 1:
-        t0 = (1.0 - ru) * mu * g * c2
-        beta = 0.0
-    else:
-        t0 = 1.5 * tauy / (rho * h)
-        beta = 3.0 * eta * math.sqrt(vs2) / (rho * h * h * math.sqrt(c2) * sp)
-    # speed (velocity magnitude): s_new = max(0, s - dt t0) / (1 + dt beta)
-    snew = max(0.0, sp - dt * t0) / (1.0 + dt * beta)
-    return snew / sp
-
-
-@njit(cache=True, error_model="numpy")
-def _k_mm_smooth(h, u, v, dom, p, hs, us, vs):
-    """Lax-type smoothing as pairwise exchanges between flowing cells (conserves h, h u, h v)."""
-    ny, nx = h.shape
-    f = p[_P_SMOOTH]
-    hmin = p[_P_HMIN]
-    for i in range(ny):
-        for j in range(nx):
-            hs[i, j] = h[i, j]
-            us[i, j] = h[i, j] * u[i, j]
-            vs[i, j] = h[i, j] * v[i, j]
-    if f > 0.0:
-        for i in range(ny):
-            for j in range(nx):
-                if dom[i, j] == 0:
-                    continue
-                fi = u[i, j] != 0.0 or v[i, j] != 0.0
-                for di in range(0, 2):
-                    for dj in range(-1, 2):
-                        if di == 0 and dj <= 0:
-                            continue  # each pair once: E, SW, S, SE
-                        ii, jj = i + di, j + dj
-                        if ii >= ny or jj < 0 or jj >= nx or dom[ii, jj] == 0:
-                            continue
-                        fj = u[ii, jj] != 0.0 or v[ii, jj] != 0.0
-                        if not (fi or fj):
-                            continue
-                        w = (3.0 if (di == 0 or dj == 0) else 2.0) * f / 20.0
-                        dh = w * (h[ii, jj] - h[i, j])
-                        dmx = w * (h[ii, jj] * u[ii, jj] - h[i, j] * u[i, j])
-                        dmy = w * (h[ii, jj] * v[ii, jj] - h[i, j] * v[i, j])
-                        hs[i, j] += dh
-                        hs[ii, jj] -= dh
-                        us[i, j] += dmx
-                        us[ii, jj] -= dmx
-                        vs[i, j] += dmy
-                        vs[ii, jj] -= dmy
-    for i in range(ny):
-        for j in range(nx):
-            hh = hs[i, j]
-            if hh < 0.0:
-                hh = 0.0
-            hs[i, j] = hh
-            if hh >= hmin:
-                us[i, j] = us[i, j] / hh
-                vs[i, j] = vs[i, j] / hh
-            else:
-                us[i, j] = 0.0
-                vs[i, j] = 0.0
-    return 0
-
-
-@njit(cache=True, error_model="numpy")
-def _k_mm_k(h, u, v, k, dom, p, dx, k1):
-    """Relax k towards the Rankine value from the sign of div(u) (velocities u, v)."""
-    ny, nx = h.shape
-    ka, kp, krelax = p[_P_KA], p[_P_KP], p[_P_KRELAX]
-    for i in range(ny):
-        for j in range(nx):
-            if dom[i, j] == 0 or ka == 1.0:
-                k1[i, j] = 1.0 if ka == 1.0 else k[i, j]
-                continue
-            uc, vc = u[i, j], v[i, j]
-            ue = u[i, j + 1] if (j + 1 < nx and dom[i, j + 1] != 0) else uc
-            uw = u[i, j - 1] if (j > 0 and dom[i, j - 1] != 0) else uc
-            vs_ = v[i + 1, j] if (i + 1 < ny and dom[i + 1, j] != 0) else vc
-            vn = v[i - 1, j] if (i > 0 and dom[i - 1, j] != 0) else vc
-            k1[i, j] = _k_relax(ue, uw, vs_, vn, k[i, j], ka, kp, krelax)
-    return 0
-
-
-# ---------------------------------------------------------------------------------------------
 # resistance + entrainment (cellwise), maxima
 # ---------------------------------------------------------------------------------------------
 @njit(cache=True, error_model="numpy")
 def _resist_fac_sp(code, g, mu, xi, ru, tauy, eta, rho, h, sp, sp2, vs2, c2, cs, dt):
-    """:func:`_resist_factor` from the speed ``sp = |u|``, ``sp2 = sp^2`` and the
-    along-slope speed squared ``vs2`` already computed (same rule)."""
+    """Factor in [0, 1] scaling the velocity for the semi-implicit basal resistance, from the
+    speed ``sp = |u|``, ``sp2 = sp^2`` and the along-slope speed squared ``vs2``: Voellmy
+    ``s_new + dt c s_new^2 = max(0, s - dt t0)`` with ``c = g (V/s)^2 / (xi h)`` (implicit in
+    the turbulent term, so the discrete steady state is the analytic one); Coulomb and Bingham
+    ``s_new = max(0, s - dt t0) / (1 + dt beta)``."""
     if sp <= 0.0:
         return 0.0
     if code == 0:
@@ -1150,38 +854,6 @@ def _k_sum(a, dom):
     return s
 
 
-@njit(cache=True, error_model="numpy")
-def _k_slope(z, dom, dx, zx, zy, c2):
-    """Bed gradient by central differences (one-sided next to walls/edges), and
-    cos^2(theta) = 1/(1 + z_x^2 + z_y^2), per flow cell (NaN off the domain)."""
-    ny, nx = z.shape
-    for i in range(ny):
-        for j in range(nx):
-            if dom[i, j] == 0:
-                zx[i, j] = np.nan
-                zy[i, j] = np.nan
-                c2[i, j] = np.nan
-                continue
-            jp = j + 1 if j + 1 < nx else j
-            jm = j - 1 if j > 0 else j
-            ip = i + 1 if i + 1 < ny else i
-            im = i - 1 if i > 0 else i
-            if dom[i, jp] == 0:
-                jp = j
-            if dom[i, jm] == 0:
-                jm = j
-            if dom[ip, j] == 0:
-                ip = i
-            if dom[im, j] == 0:
-                im = i
-            dj = jp - jm
-            di = ip - im
-            a = 0.0 if dj == 0 else (z[i, jp] - z[i, jm]) * (0.5 if dj == 2 else 1.0) / dx
-            b = 0.0 if di == 0 else (z[ip, j] - z[im, j]) * (0.5 if di == 2 else 1.0) / dx
-            zx[i, j] = a
-            zy[i, j] = b
-            c2[i, j] = 1.0 / (1.0 + a * a + b * b)
-    return 0
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1257,82 +929,32 @@ def _slope(z, dom, dx, work):
         work.slope_ok = True
 
 
-def step_arrays(scheme, h, mx, my, z, k, dom, outl, p, dx, dt_limit, cfl, work):
-    """Advance transport by one CFL sub-step of at most ``dt_limit``, IN PLACE (array level).
+def step_arrays(h, mx, my, z, k, dom, outl, p, dx, dt_limit, cfl, work):
+    """Advance fv transport by one CFL sub-step of at most ``dt_limit``, IN PLACE (arrays).
 
     Returns ``(dt, outflow_m3, correction_m3, n_limited)``; ``dt = 0`` when nothing can flow.
     Uses the cached bed slope of ``z`` in ``work`` (see :class:`FlowWork`); the resistance step
-    of the same sub-step reuses it. For ``massmov2d`` the resistance is applied inside each
-    stage (the scheme's velocity form) on the whole grid; for ``fv`` by
-    :func:`basal_resistance` afterwards, on the active region only.
+    of the same sub-step (:func:`basal_resistance`) reuses it on the active region.
     """
     fx, fy = work.fx, work.fy
     zx, zy, c2 = work.zx, work.zy, work.c2
     _slope(z, dom, dx, work)
-    if scheme == "fv":
-        part = work.part
-        amax = _k_prim(h, mx, my, k, c2, dom, p, work.u, work.v, work.wave, work.rows,
-                       work.lo, work.hi, work.ext, part)
-        if amax <= 0.0 or work.rows[1] < work.rows[0]:
-            return 0.0, 0.0, 0.0, 0
-        if not work.track:
-            work.set_full()
-        dt = min(cfl * dx / amax, dt_limit)
-        rows, lo, hi = work.rows, work.lo, work.hi
-        _k_fv_faces(h, work.u, work.v, work.wave, mx, my, z, c2, dom, outl, p, dx, fx, fy,
-                    work.lx, work.ly, rows, lo, hi)
-        nlim, outflow = _k_fv_limit(h, dom, fx, fy, dt, dx, work.lam, rows, lo, hi, part,
-                                    bool(outl.any()))
-        corr = _k_fv_update(h, mx, my, work.u, work.v, zx, zy, c2, k, dom, p, dx, dt, fx, fy,
-                            work.lx, work.ly, rows, lo, hi, part)
-        return dt, outflow, corr, nlim
-    # massmov2d: velocity form, predictor (alpha dt) / corrector (dt), smoothing; whole grid
-    work.set_full()
-    full = work.full
-    amax = _k_max_wave(h, mx, my, k, dom, p)
-    if amax <= 0.0:
+    part = work.part
+    amax = _k_prim(h, mx, my, k, c2, dom, p, work.u, work.v, work.wave, work.rows,
+                   work.lo, work.hi, work.ext, part)
+    if amax <= 0.0 or work.rows[1] < work.rows[0]:
         return 0.0, 0.0, 0.0, 0
+    if not work.track:
+        work.set_full()
     dt = min(cfl * dx / amax, dt_limit)
-    du, dv, hp, up, vp, u0, v0 = work.a
-    _k_velocity(h, mx, my, p, u0, v0)
-    adt = p[_P_ALPHA] * dt
-    _k_mm_tend(h, u0, v0, z, zx, zy, c2, k, dom, outl, p, dx, du, dv, fx, fy)
-    _k_limit_outflux(h, dom, fx, fy, adt, dx, full)
-    _k_mm_apply(h, u0, v0, zx, zy, c2, dom, p, dx, adt, du, dv, fx, fy, hp, up, vp)
-    _k_mm_tend(hp, up, vp, z, zx, zy, c2, k, dom, outl, p, dx, du, dv, fx, fy)
-    nlim = _k_limit_outflux(h, dom, fx, fy, dt, dx, full)
-    outflow = _k_boundary_outflow(dom, fx, fy, dt, dx, full)
-    corr = _k_mm_apply(h, u0, v0, zx, zy, c2, dom, p, dx, dt, du, dv, fx, fy, hp, up, vp)
-    _k_mm_smooth(hp, up, vp, dom, p, h, mx, my)
-    _k_mm_k(h, mx, my, k, dom, p, dx, k)
-    _k_to_momentum(h, mx, my)
+    rows, lo, hi = work.rows, work.lo, work.hi
+    _k_fv_faces(h, work.u, work.v, work.wave, mx, my, z, c2, dom, outl, p, dx, fx, fy,
+                work.lx, work.ly, rows, lo, hi)
+    nlim, outflow = _k_fv_limit(h, dom, fx, fy, dt, dx, work.lam, rows, lo, hi, part,
+                                bool(outl.any()))
+    corr = _k_fv_update(h, mx, my, work.u, work.v, zx, zy, c2, k, dom, p, dx, dt, fx, fy,
+                        work.lx, work.ly, rows, lo, hi, part)
     return dt, outflow, corr, nlim
-
-
-@njit(cache=True, error_model="numpy")
-def _k_velocity(h, mx, my, p, u, v):
-    hmin = p[_P_HMIN]
-    ny, nx = h.shape
-    for i in range(ny):
-        for j in range(nx):
-            hh = h[i, j]
-            if hh >= hmin:
-                u[i, j] = mx[i, j] / hh
-                v[i, j] = my[i, j] / hh
-            else:
-                u[i, j] = 0.0
-                v[i, j] = 0.0
-    return 0
-
-
-@njit(cache=True)
-def _k_to_momentum(h, u, v):
-    ny, nx = h.shape
-    for i in range(ny):
-        for j in range(nx):
-            u[i, j] *= h[i, j]
-            v[i, j] *= h[i, j]
-    return 0
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1364,38 +986,26 @@ def _check_grids(*fields):
         g.check_same(f.grid, f"{fields[0][0]} and {name}")
 
 
-def courant_timestep(h, mx, my, k, params: FlowParams, domain=None) -> float:
-    """Largest stable sub-step (s): ``cfl * dx / max(|u| + |v| + 2 sqrt(k g h))``.
-
-    Returns ``inf`` when nothing flows or could start flowing (no thickness anywhere).
-    """
-    _check_grids(("h", h), ("mx", mx), ("my", my), ("k", k))
-    dx = h.grid.cellsize
-    a = _k_max_wave(_arr(h, "h"), _arr(mx, "mx"), _arr(my, "my"), _arr(k, "k"),
-                    _dom(domain, h), params.rheo_array())
-    return math.inf if a <= 0.0 else params.cfl * dx / a
 
 
-def flow_step(h, mx, my, z, k, dt_limit, params: FlowParams, scheme="massmov2d", domain=None,
-              outlet=None, work=None):
-    """One CFL-limited transport sub-step of eqs 4.4-4.6, IN PLACE on ``h, mx, my, k``.
+def flow_step(h, mx, my, z, k, dt_limit, params: FlowParams, domain=None, outlet=None,
+              work=None):
+    """One CFL-limited fv transport sub-step of eqs 4.4-4.6, IN PLACE on ``h, mx, my, k``.
 
-    Mass and momentum transport, slope gravity and earth pressure (``fv``), plus the basal
-    resistance inside each stage for ``massmov2d``. The step is
+    HLL mass and momentum fluxes, slope gravity and earth pressure; the resistance and
+    entrainment follow in :func:`basal_resistance`. The step is
     ``dt = min(cfl dx / max(|u| + |v| + 2 sqrt(k g h cos)), dt_limit)``. Returns
     ``(dt, outflow_m3, correction_m3)``; ``dt = 0`` when no cell holds flow. In place (unlike
     PCRaster's value semantics) because this is the solver's inner loop; ``work`` is a
     :class:`FlowWork` kept between calls (it tracks the active region and caches the bed
     slope).
     """
-    if scheme not in SCHEMES:
-        raise ValueError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
     _check_grids(("h", h), ("mx", mx), ("my", my), ("z", z), ("k", k))
     dom = _dom(domain, h)
     outl = np.zeros_like(dom) if outlet is None else _dom(outlet, h)
     work = work or FlowWork(h.shape)
     dt, out, corr, _ = step_arrays(
-        scheme, _arr(h, "h"), _arr(mx, "mx"), _arr(my, "my"), _arr(z, "z"), _arr(k, "k"),
+        _arr(h, "h"), _arr(mx, "mx"), _arr(my, "my"), _arr(z, "z"), _arr(k, "k"),
         dom, outl, params.rheo_array(), h.grid.cellsize, float(dt_limit), params.cfl, work)
     return dt, out, corr
 
@@ -1407,8 +1017,8 @@ def basal_resistance(h, mx, my, z, erodible, erosion, hmax, vmax, dt, params: Fl
     Updates ``h`` (entrained mass), ``mx, my`` (resistance), ``z`` and ``erodible`` (bed
     lowered), ``erosion`` (cumulative bed lowering), ``hmax``/``vmax`` (running maxima) and
     returns the entrained bed volume (m^3). In place for the same reason as
-    :func:`flow_step`. ``friction=False`` skips the resistance (already applied inside the
-    ``massmov2d`` stages). ``work``: the :class:`FlowWork` of the preceding
+    :func:`flow_step`. ``friction=False`` skips the resistance (entrainment and maxima
+    only). ``work``: the :class:`FlowWork` of the preceding
     :func:`flow_step`, whose bed slope and active region are reused (the bed lowered by
     this sub-step's erosion enters the slope at the next sub-step); without it the slope is
     computed and the whole grid is treated.
@@ -1433,10 +1043,17 @@ def basal_resistance(h, mx, my, z, erodible, erosion, hmax, vmax, dt, params: Fl
 
 def bed_slope(z, domain=None):
     """Bed gradient (z_x, z_y) as Fields (rise/run, x east, y south), as the kernels use it."""
-    dom = _dom(domain, z)
-    zx, zy, c2 = np.empty(z.shape), np.empty(z.shape), np.empty(z.shape)
-    _k_slope(_arr(z, "z"), dom, z.grid.cellsize, zx, zy, c2)
+    zx, zy = _slope_arrays(_arr(z, "z"), _dom(domain, z), z.grid.cellsize)[:2]
     return _wrap(zx, z), _wrap(zy, z)
+
+
+def _slope_arrays(z, dom, dx):
+    """(zx, zy, c2, cs) of the whole grid (0, 0, 1, 1 off the domain)."""
+    zx, zy, c2, cs = (np.empty(z.shape) for _ in range(4))
+    ny, nx = z.shape
+    _k_slope_rows(z, dom, dx, zx, zy, c2, cs, np.array([0, ny - 1], dtype=np.int64),
+                  np.zeros(ny, np.int64), np.full(ny, nx - 1, np.int64), True)
+    return zx, zy, c2, cs
 
 
 def flow_speed(h, mx, my, z, params: FlowParams, domain=None, work=None):
@@ -1470,8 +1087,7 @@ def _speed_energy(h, mx, my, z, params, domain, work, out):
     if work is not None and work.slope_ok:
         zx, zy = work.zx, work.zy
     else:
-        zx, zy, c2 = np.empty(h.shape), np.empty(h.shape), np.empty(h.shape)
-        _k_slope(_arr(z, "z"), dom, h.grid.cellsize, zx, zy, c2)
+        zx, zy = _slope_arrays(_arr(z, "z"), dom, h.grid.cellsize)[:2]
     return _k_speed(_arr(h, "h"), _arr(mx, "mx"), _arr(my, "my"), zx, zy, dom, params.h_min,
                     out)
 

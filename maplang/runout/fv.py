@@ -18,7 +18,7 @@ def fv_substep(s, dt_limit: float):
     Returns ``(dt, outflow_m3, correction_m3, entrained_bed_m3)``; ``dt = 0`` when nothing
     flows."""
     s.work.track = s.track
-    dt, out, corr = flow_step(s.h, s.mx, s.my, s.z, s.k, dt_limit, s.p, "fv", s.dom, s.outlet,
+    dt, out, corr = flow_step(s.h, s.mx, s.my, s.z, s.k, dt_limit, s.p, s.dom, s.outlet,
                               s.work)
     if dt == 0.0:
         return 0.0, 0.0, 0.0, 0.0
