@@ -582,3 +582,98 @@ def test_threads_give_bit_identical_results(scheme):
     for name in ("h_final", "h_max", "v_max", "erosion", "dod"):
         assert np.array_equal(getattr(res[0], name), getattr(res[1], name), equal_nan=True)
     assert res[0].mass_balance == res[1].mass_balance
+
+
+# --------------------------------------------------------------------------------------------
+# numerics the analytic cases cannot see: CFL number, Rankine k, the balance's correction
+# --------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("scheme", SCHEMES)
+def test_substeps_scale_with_one_over_cfl(scheme):
+    z = np.zeros((3, 200))
+    h0 = np.zeros((3, 200))
+    h0[:, :100] = 1.0
+    n = []
+    for cfl in (0.4, 0.2, 0.1):
+        s = _solver(z, h0, 0.5, scheme=scheme, rheology="coulomb", delta=0.0, phi_int=0.0,
+                    stop_speed=0.0, cfl=cfl)
+        _run_to(s, 2.0)
+        n.append(s.n_sub)
+    assert n[1] / n[0] == pytest.approx(2.0, rel=0.05)
+    assert n[2] / n[0] == pytest.approx(4.0, rel=0.05)
+
+
+def _k_after_one_substep(scheme, sign):
+    """k of the centre cell of a uniform 1 m layer whose velocity diverges (sign > 0,
+    u = +0.5 m/s per cell from the centre) or converges (sign < 0)."""
+    n = 9
+    xx = np.mgrid[0:n, 0:n][1] - n // 2
+    s = _solver(np.zeros((n, n)), np.ones((n, n)), 1.0, scheme=scheme, rheology="coulomb",
+                delta=0.0, phi_int=30.0, stop_speed=0.0)
+    s.mx._data[:] = sign * 0.5 * xx
+    s.substep(1e-3)
+    return s.k.values[n // 2, n // 2], s.p
+
+
+@pytest.mark.parametrize("scheme", SCHEMES)
+def test_rankine_k_active_where_diverging_passive_where_converging(scheme):
+    k_div, p = _k_after_one_substep(scheme, +1.0)
+    k_con, _ = _k_after_one_substep(scheme, -1.0)
+    ka, kp = p.k_active, p.k_passive
+    assert ka == pytest.approx(1.0 / 3.0) and kp == pytest.approx(3.0)  # phi_int = 30 deg
+    assert k_div == pytest.approx(1.0 + p.k_relax * (ka - 1.0), rel=1e-12)
+    assert k_con == pytest.approx(1.0 + p.k_relax * (kp - 1.0), rel=1e-12)
+
+
+@pytest.mark.parametrize("scheme", [
+    "massmov2d",
+    pytest.param("fv", marks=pytest.mark.xfail(strict=True, reason=(
+        "known bug: fv's cell-centred k switching is unstable in a dam break (k flips between "
+        "k_a and k_p from cell to cell, the velocity oscillates); see docs/runout.md"))),
+])
+def test_dam_break_spreads_with_the_active_earth_pressure(scheme):
+    """A dam break diverges everywhere, so k -> k_a: the wave runs as Ritter's with g k_a, the
+    front at 2 sqrt(k_a g h0) t (0.58 of the hydrostatic front; k_p would make it 1.7 times
+    faster) and the rarefaction back into the reservoir at sqrt(k_a g h0) t. The rarefaction's
+head is asserted (the front's tip converges onto dry ground, so its k is not k_a there)."""
+    dx, T, x0 = 0.2, 4.0, 50.0
+    nx = int(100 / dx)
+    x = (np.arange(nx) + 0.5) * dx
+    h0 = np.tile(np.where(x < x0, 1.0, 0.0), (3, 1))
+    fronts = {}
+    for phi in (0.0, 30.0):
+        s = _solver(np.zeros((3, nx)), h0, dx, scheme=scheme, rheology="coulomb", delta=0.0,
+                    phi_int=phi, stop_speed=0.0, h_min=1e-6)
+        _run_to(s, T)
+        h = s.h.values[1]
+        fronts[phi] = (x[np.nonzero(h > 1e-3)[0].max()] - x0,
+                       x0 - x[np.nonzero(h < 0.99)[0].min()])
+    ka = s.p.k_active
+    print(scheme, fronts)
+    assert fronts[30.0][1] / fronts[0.0][1] == pytest.approx(math.sqrt(ka), rel=0.1)
+    assert fronts[30.0][0] < 0.9 * fronts[0.0][0]  # the tip converges (k_p): not a clean c
+
+
+def test_forced_negatives_enter_the_correction_and_the_balance_stays_exact(monkeypatch):
+    """Over-drawn fluxes (the limiter made 0.1 % too weak) drive cells below zero: they are
+    set to 0, their volume is logged as ``correction`` and the balance still closes."""
+    real = runout.limit
+
+    def weak_limit(h, flux, r, st):
+        out, n = real(h, flux, r, st)
+        return [f * 1.001 for f in out], n
+
+    monkeypatch.setattr(runout, "limit", weak_limit)
+    nx = 40
+    h0 = np.ones((3, nx))
+    h0[:, 0] = 1e-3  # a thin cell pushed empty by its fast neighbour
+    s = _solver(np.zeros((3, nx)), h0, 1.0, scheme="massmov2d", rheology="coulomb",
+                delta=0.0, phi_int=0.0, stop_speed=0.0)
+    s.mx._data[:] = 10.0 * h0
+    s.record()
+    s.dt_report = s.t_end = 0.5
+    rec = s.master_step()
+    assert rec["correction"] > 1e-9 * rec["volume_initial"]
+    assert (s.h.values >= 0).all()
+    assert abs(rec["rel_error"]) < 1e-13
+    assert rec["volume_current"] == pytest.approx(
+        rec["volume_initial"] - rec["outflow"] + rec["correction"], rel=1e-14)

@@ -224,3 +224,15 @@ def test_bad_zone_code_names_file(tiny_case, tmp_path):
                       set=["deposition_code=9"])
     with pytest.raises(ValueError, match="zones .*deposition code 9"):
         run_model(MODEL, opts)
+
+
+def test_zone_share_counts_cells_exactly_at_the_level():
+    """Probabilities are multiples of 1/n: cells at exactly 0.8 (8 of 10 samples) count."""
+    from conftest import make_grid
+
+    g = make_grid((2, 4))
+    p = np.array([[8, 8, 7, 9], [10, 0, 8, 3]]) / 10.0  # as the aggregate computes them
+    zone = np.array([[1, 1, 1, 1], [1, 1, 0, 0]], np.uint8)
+    rows = runout_mc.zone_statistics({"p_reach": Field.from_numpy(p, like=g)}, zone, level=0.8)
+    assert rows[0]["zone_cells"] == 6
+    assert rows[0]["share"] == 4 / 6  # 0.8, 0.8, 0.9, 1.0 of 0.8, 0.8, 0.7, 0.9, 1.0, 0.0
