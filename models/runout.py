@@ -82,6 +82,7 @@ from __future__ import annotations
 
 import csv
 import math
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -112,7 +113,7 @@ from maplang.runout import (
 from maplang.runout import simulate as _simulate
 from maplang.runout.inputs import edge_outlet
 
-__all__ = ["MARGIN", "Runout", "massmov2d_substep", "simulate"]
+__all__ = ["ADVANCE", "MARGIN", "Runout", "massmov2d_substep", "simulate"]
 
 G = 9.81
 MARGIN = 4  # cells a massmov2d sub-step can reach beyond the wet cells (module doc)
@@ -133,14 +134,23 @@ def side(a, d, inside):
 # ------------------------------------------------------------------------------------------
 # the sub-step in map algebra
 # ------------------------------------------------------------------------------------------
-def bed_slope(z, dom, inside, dx):
+class Ctx:
+    """What every operator below needs: the domain, its neighbour-in-domain flags, the outlet,
+    the cell size and the parameters (runtime numbers ``P.*``; ``P.rheology`` a name)."""
+
+    def __init__(self, dom, outl, dx, P):
+        self.dom, self.outl, self.dx, self.P = dom, outl, dx, P
+        self.inside = {d: dom & nb(dom, d) for d in (EAST, WEST, SOUTH, NORTH)}
+
+
+def bed_slope(z, c):
     """z_x, z_y by central differences (one-sided at walls), c2 = cos^2 = 1/(1 + |grad z|^2)."""
     def grad(d_plus, d_minus):
         zp, zm = nb(z, d_plus), nb(z, d_minus)
-        both = inside[d_plus] & inside[d_minus]
-        one = ifthenelse(inside[d_plus], (zp - z) / dx,
-                         ifthenelse(inside[d_minus], (z - zm) / dx, 0.0))
-        return ifthenelse(dom, ifthenelse(both, (zp - zm) * 0.5 / dx, one), 0.0)
+        both = c.inside[d_plus] & c.inside[d_minus]
+        one = ifthenelse(c.inside[d_plus], (zp - z) / c.dx,
+                         ifthenelse(c.inside[d_minus], (z - zm) / c.dx, 0.0))
+        return ifthenelse(c.dom, ifthenelse(both, (zp - zm) * 0.5 / c.dx, one), 0.0)
 
     zx, zy = grad(EAST, WEST), grad(SOUTH, NORTH)
     return zx, zy, 1.0 / (1.0 + zx * zx + zy * zy)
@@ -151,11 +161,12 @@ def velocity(h, m, hmin):
     return ifthenelse(h >= hmin, m / h, 0.0)
 
 
-def tendencies(h, u, v, z, zx, zy, c2, k, st):
+def tendencies(h, u, v, z, slope, k, c):
     """du/dt, dv/dt of eqs 4.5-4.6 without resistance (gravity, pressure, upwind advection),
-    and the central mass fluxes of eq 4.4 through the east and south faces (Fe, Fs) and the
-    domain's west and north boundary faces (Fwb, Fnb)."""
-    p, dom, inside, outl, dx = st.p, st.dom, st.inside, st.outl, st.dx
+    and the central mass fluxes of eq 4.4 through the east and south faces (fe, fs) and the
+    domain's west and north boundary faces (fwb, fnb)."""
+    zx, zy, c2 = slope
+    dom, inside, outl, dx = c.dom, c.inside, c.outl, c.dx
     surface = z + h
 
     def thick(d):  # a dry neighbour above the flow surface acts as a wall for the pressure
@@ -172,7 +183,7 @@ def tendencies(h, u, v, z, zx, zy, c2, k, st):
     vx = ifthenelse(east, (v - vw) / dx, (ve - v) / dx)
     uy = ifthenelse(south, (u - un) / dx, (us - u) / dx)
     vy = ifthenelse(south, (v - vn) / dx, (vs - v) / dx)
-    act = dom & (h >= p.h_min)
+    act = dom & (h >= c.P.h_min)
     du = ifthenelse(act, -G * c2 * zx - kk * dhx - (u * ux + v * uy), 0.0)  # (4.5)
     dv = ifthenelse(act, -G * c2 * zy - kk * dhy - (u * vx + v * vy), 0.0)  # (4.6)
     qx, qy = h * u, h * v
@@ -185,177 +196,197 @@ def tendencies(h, u, v, z, zx, zy, c2, k, st):
     return du, dv, [fe, fs, fwb, fnb]
 
 
-def west_north(flux, st):
+def west_north(flux, c):
     """Fluxes through each cell's west and north faces (the neighbour's east/south face)."""
     fe, fs, fwb, fnb = flux
-    return (ifthenelse(st.inside[WEST], nb(fe, WEST), fwb),
-            ifthenelse(st.inside[NORTH], nb(fs, NORTH), fnb))
+    return (ifthenelse(c.inside[WEST], nb(fe, WEST), fwb),
+            ifthenelse(c.inside[NORTH], nb(fs, NORTH), fnb))
 
 
-def limit(h, flux, r, st):
+def limit(h, flux, r, c):
     """Positivity limiter: a cell whose outgoing mass over the stage (r = dt/dx) exceeds h has
     its outgoing fluxes scaled by h / outgoing; each face by its upwind cell (conservative).
     Returns the limited fluxes and the number of cells limited."""
     fe, fs, fwb, fnb = flux
-    fw, fn = west_north(flux, st)
+    fw, fn = west_north(flux, c)
     out = (max(fe, 0.0) + max(-fw, 0.0) + max(fs, 0.0) + max(-fn, 0.0)) * r
-    lim = st.dom & (out > h)
+    lim = c.dom & (out > h)
     lam = ifthenelse(lim, ifthenelse(out > 0.0, h / out, 0.0), 1.0)
-    up_e = ifthenelse(st.inside[EAST], nb(lam, EAST), 1.0)
-    up_s = ifthenelse(st.inside[SOUTH], nb(lam, SOUTH), 1.0)
+    up_e = ifthenelse(c.inside[EAST], nb(lam, EAST), 1.0)
+    up_s = ifthenelse(c.inside[SOUTH], nb(lam, SOUTH), 1.0)
     fe = ifthenelse(fe > 0.0, fe * lam, ifthenelse(fe < 0.0, fe * up_e, fe))
     fs = ifthenelse(fs > 0.0, fs * lam, ifthenelse(fs < 0.0, fs * up_s, fs))
     return [fe, fs, fwb * lam, fnb * lam], maptotal(scalar(lim))
 
 
-def resistance_factor(h, u, v, zx, zy, c2, dt, p):
+def resistance_factor(h, u, v, slope, dt, P):
     """Factor in [0, 1] scaling the velocity for the semi-implicit basal resistance (Table
     2.1): s_new (1 + dt beta) = max(0, s - dt T0)."""
+    zx, zy, c2 = slope
     sp = sqrt(u * u + v * v)
     proj = zx * u + zy * v
     vs2 = sp * sp + proj * proj  # along-slope speed squared
-    mu = math.tan(math.radians(p.delta))
-    if p.rheology == "voellmy":  # beta = g V^2 / (xi h s_new): a quadratic in s_new
-        rem = max(sp - dt * mu * G * c2, 0.0)
-        cq = dt * G * vs2 / (sp * sp * p.xi * h)
+    if P.rheology == "voellmy":  # beta = g V^2 / (xi h s_new): a quadratic in s_new
+        rem = max(sp - dt * P.mu * G * c2, 0.0)
+        cq = dt * G * vs2 / (sp * sp * P.xi * h)
         snew = 2.0 * rem / (1.0 + sqrt(1.0 + 4.0 * cq * rem))
-    elif p.rheology == "coulomb":
-        snew = max(sp - dt * (1.0 - p.r_u) * mu * G * c2, 0.0)
+    elif P.rheology == "coulomb":
+        snew = max(sp - dt * (1.0 - P.r_u) * P.mu * G * c2, 0.0)
     else:  # bingham
-        beta = 3.0 * p.eta * sqrt(vs2) / (p.rho * h * h * sqrt(c2) * sp)
-        snew = max(sp - dt * 1.5 * p.tau_y / (p.rho * h), 0.0) / (1.0 + dt * beta)
+        beta = 3.0 * P.eta * sqrt(vs2) / (P.rho * h * h * sqrt(c2) * sp)
+        snew = max(sp - dt * 1.5 * P.tau_y / (P.rho * h), 0.0) / (1.0 + dt * beta)
     return ifthenelse(sp > 0.0, snew / sp, 0.0)
 
 
-def stage(h0, u0, v0, du, dv, flux, dt, slope, st):
+def stage(h0, u0, v0, du, dv, flux, dt, slope, c):
     """h1 = h0 - dt div(F) (4.4), u1 = u0 + dt du (4.5-4.6) with the resistance; returns
     (h1, u1, v1, correction_m3)."""
-    zx, zy, c2 = slope
-    fw, fn = west_north(flux, st)
-    h1 = h0 - dt / st.dx * (flux[0] - fw + flux[1] - fn)
-    neg = st.dom & (h1 < 0.0)
-    corr = maptotal(ifthenelse(neg, -h1, 0.0)) * st.dx * st.dx
-    h1 = ifthenelse(st.dom, ifthenelse(neg, 0.0, h1), h0)
+    fw, fn = west_north(flux, c)
+    h1 = h0 - dt / c.dx * (flux[0] - fw + flux[1] - fn)
+    neg = c.dom & (h1 < 0.0)
+    corr = maptotal(ifthenelse(neg, -h1, 0.0)) * c.dx * c.dx
+    h1 = ifthenelse(c.dom, ifthenelse(neg, 0.0, h1), h0)
     uu, vv = u0 + dt * du, v0 + dt * dv
-    fac = resistance_factor(h1, uu, vv, zx, zy, c2, dt, st.p)
-    moving = st.dom & (h1 >= st.p.h_min)
+    fac = resistance_factor(h1, uu, vv, slope, dt, c.P)
+    moving = c.dom & (h1 >= c.P.h_min)
     return h1, ifthenelse(moving, uu * fac, 0.0), ifthenelse(moving, vv * fac, 0.0), corr
 
 
-def smooth(h, u, v, st):
+def smooth(h, u, v, c):
     """Lax-type smoothing: each flowing cell and its 8 neighbours exchange w (x_j - x_i) of
     h, h u, h v (w = 3 f/20 direct, 2 f/20 diagonal); returns h, u, v."""
-    f = st.p.smoothing
     qx, qy = h * u, h * v
-    if f <= 0.0:
-        return h, u, v
     flowing = (u != 0.0) | (v != 0.0)
     hs, qxs, qys = h, qx, qy
     for d in ((0, 1), (0, -1), (1, 0), (-1, 0), (1, 1), (1, -1), (-1, 1), (-1, -1)):
-        w = (3.0 if 0 in d else 2.0) * f / 20.0
-        pair = st.dom & nb(st.dom, d) & (flowing | nb(flowing, d))
+        w = (3.0 if 0 in d else 2.0) * c.P.smoothing / 20.0
+        pair = c.dom & nb(c.dom, d) & (flowing | nb(flowing, d))
         hs = hs + ifthenelse(pair, w * (nb(h, d) - h), 0.0)
         qxs = qxs + ifthenelse(pair, w * (nb(qx, d) - qx), 0.0)
         qys = qys + ifthenelse(pair, w * (nb(qy, d) - qy), 0.0)
     hs = max(hs, 0.0)
-    return hs, velocity(hs, qxs, st.p.h_min), velocity(hs, qys, st.p.h_min)
+    return hs, velocity(hs, qxs, c.P.h_min), velocity(hs, qys, c.P.h_min)
 
 
-def rankine_k(h, u, v, k, st):
+def rankine_k(h, u, v, k, c):
     """k towards k_a where div u > 0, k_p where it converges, 1 where still (module doc)."""
-    p = st.p
-    if p.k_active == 1.0:
-        return Field.full(1.0, k)
-    ue, uw, us, un = (side(u, d, st.inside) for d in (EAST, WEST, SOUTH, NORTH))
-    vs, vn = side(v, SOUTH, st.inside), side(v, NORTH, st.inside)
+    P = c.P
+    ue, uw = side(u, EAST, c.inside), side(u, WEST, c.inside)
+    vs, vn = side(v, SOUTH, c.inside), side(v, NORTH, c.inside)
     div = ue - uw + vs - vn
     band = 1e-9 * (abs(ue) + abs(uw) + abs(vs) + abs(vn)) + 1e-12
-    still = Field.full(1.0, k)
-    target = ifthenelse(div > band, p.k_active, ifthenelse(div < -band, p.k_passive, still))
+    to_target = ifthenelse(div > band, P.k_a - k, ifthenelse(div < -band, P.k_p - k, 1.0 - k))
     wet = h > 0.0
-    near = st.dom & (wet | nb(wet, EAST) | nb(wet, WEST) | nb(wet, SOUTH) | nb(wet, NORTH))
-    return ifthenelse(near, k + p.k_relax * (target - k), 1.0)
+    near = c.dom & (wet | nb(wet, EAST) | nb(wet, WEST) | nb(wet, SOUTH) | nb(wet, NORTH))
+    return ifthenelse(near, k + P.k_relax * to_target, 1.0)
 
 
-def entrain(h, mx, my, z, e, zx, zy, c2, dt, p, st):
+def entrain(h, mx, my, z, e, slope, dt, c):
     """Eqs 4.2-4.3 over dt: returns (h, z, e, dz, V) with dz the bed lowering (m) and V the
     along-slope speed after the entrained mass joined at rest (momentum kept)."""
-    moving = st.dom & (h >= p.h_min)
-    u, v = velocity(h, mx, p.h_min), velocity(h, my, p.h_min)
+    P = c.P
+    zx, zy, c2 = slope
+    moving = c.dom & (h >= P.h_min)
+    u, v = velocity(h, mx, P.h_min), velocity(h, my, P.h_min)
     proj = zx * u + zy * v
     vs = sqrt(u * u + v * v + proj * proj)
     cs = sqrt(c2)
-    mu = math.tan(math.radians(p.delta))
-    if p.rheology == "voellmy":
-        tau_b = p.rho * (mu * G * c2 * h + G / p.xi * vs * vs)
-    elif p.rheology == "coulomb":
-        tau_b = p.rho * (1.0 - p.r_u) * mu * G * c2 * h
+    if P.rheology == "voellmy":
+        tau_b = P.rho * (P.mu * G * c2 * h + G / P.xi * vs * vs)
+    elif P.rheology == "coulomb":
+        tau_b = P.rho * (1.0 - P.r_u) * P.mu * G * c2 * h
     else:  # (MV where h = 0: only moving cells are used)
-        tau_b = ifthenelse(moving, 1.5 * p.tau_y + 3.0 * p.eta * vs / (h * cs), 0.0)
-    tau_res = p.c_bed + p.rho * G * c2 * h * math.tan(math.radians(p.phi_bed))
-    yields = moving & (e > 0.0) & (vs > p.v_min) & (tau_b > tau_res)  # V -> 0 guard
+        tau_b = ifthenelse(moving, 1.5 * P.tau_y + 3.0 * P.eta * vs / (h * cs), 0.0)
+    tau_res = P.c_bed + P.rho * G * c2 * h * P.mu_bed
+    yields = moving & (e > 0.0) & (vs > P.v_min) & (tau_b > tau_res)  # V -> 0 guard
     rate = ifthenelse(yields, (tau_b - tau_res) / (vs * cs), 0.0)  # kg/(m2 s) horizontal (4.2)
-    dz = ifthenelse(yields, min(dt * rate / p.rho_bed, e), 0.0)
-    h_new = h + dz * (p.rho_bed / p.rho)  # (4.3)
+    dz = ifthenelse(yields, min(dt * rate / P.rho_bed, e), 0.0)
+    h_new = h + dz * (P.rho_bed / P.rho)  # (4.3)
     vs = ifthenelse(yields, vs * (h / h_new), ifthenelse(moving, vs, 0.0))
     return h_new, z - dz, e - dz, dz, vs
 
 
-class _Step:
-    """The constant maps of one window: domain, neighbour-in-domain flags, outlet."""
+#: the runtime numbers of a sub-step, in the order the fused functions take them
+NUMBERS = ("alpha", "h_min", "mu", "xi", "r_u", "tau_y", "eta", "rho", "rho_bed", "mu_bed",
+           "c_bed", "v_min", "k_a", "k_p", "k_relax", "smoothing")
 
-    def __init__(self, s, win):
-        self.p, self.dx = s.p, s.dx
-        self.dom = win.cut(s.dom_map)
-        self.outl = win.cut(s.outlet_map)
-        self.inside = {d: self.dom & nb(self.dom, d) for d in (EAST, WEST, SOUTH, NORTH)}
+
+def courant_speed(h, mx, my, k, dom, h_min):
+    """max over the flow of |u| + |v| + 2 sqrt(k g h): the CFL step is cfl dx / it."""
+    wave = 2.0 * sqrt(k * G * h) + ifthenelse(h >= h_min, (abs(mx) + abs(my)) / h, 0.0)
+    return mapmaximum(ifthenelse(dom & (h > 0.0), wave, 0.0))
+
+
+def make_advance(rheology: str):
+    """The sub-step of one rheology (the law is a trace-time choice, every number a runtime
+    argument: a new xi or delta reuses the compiled kernels)."""
+
+    def advance(h, mx, my, z, e, k, erosion, hmax, vmax, dom, outl, dt, dx, alpha, h_min, mu,
+                xi, r_u, tau_y, eta, rho, rho_bed, mu_bed, c_bed, v_min, k_a, k_p, k_relax,
+                smoothing):
+        P = SimpleNamespace(rheology=rheology, alpha=alpha, h_min=h_min, mu=mu, xi=xi,
+                            r_u=r_u, tau_y=tau_y, eta=eta, rho=rho, rho_bed=rho_bed,
+                            mu_bed=mu_bed, c_bed=c_bed, v_min=v_min, k_a=k_a, k_p=k_p,
+                            k_relax=k_relax, smoothing=smoothing)
+        c = Ctx(dom, outl, dx, P)
+        slope = bed_slope(z, c)
+        u0, v0 = velocity(h, mx, h_min), velocity(h, my, h_min)
+        # predictor over alpha dt, corrector over dt from the predicted tendencies (4.4-4.6)
+        du, dv, flux = tendencies(h, u0, v0, z, slope, k, c)
+        flux, _ = limit(h, flux, alpha * dt / dx, c)
+        hp, up, vp, _ = stage(h, u0, v0, du, dv, flux, alpha * dt, slope, c)
+        du, dv, flux = tendencies(hp, up, vp, z, slope, k, c)
+        flux, n_limited = limit(h, flux, dt / dx, c)
+        fe, fs, fwb, fnb = flux
+        outflow = (maptotal(ifthenelse(~c.inside[EAST], fe, 0.0)) - maptotal(fwb)
+                   + maptotal(ifthenelse(~c.inside[SOUTH], fs, 0.0)) - maptotal(fnb)) * dt * dx
+        h1, u1, v1, corr = stage(h, u0, v0, du, dv, flux, dt, slope, c)
+        h, u, v = smooth(h1, u1, v1, c)
+        k = rankine_k(h, u, v, k, c)
+        mx, my = u * h, v * h
+        h, z, e, dz, vs = entrain(h, mx, my, z, e, slope, dt, c)
+        return (h, mx, my, z, e, k, erosion + dz, max(hmax, ifthenelse(dom, h, 0.0)),
+                max(vmax, vs), outflow, corr, maptotal(dz) * dx * dx, n_limited)
+
+    advance.__name__ = advance.__qualname__ = f"massmov2d_{rheology}"
+    return advance
+
+
+ADVANCE = {name: make_advance(name) for name in ("voellmy", "coulomb", "bingham")}
 
 
 def massmov2d_substep(s, dt_limit: float):
     """One CFL sub-step of the MassMov2D scheme on solver ``s`` (in place), on the active
-    region. Returns ``(dt, outflow_m3, correction_m3, entrained_bed_m3)``."""
+    region (the wet cells' box grown by MARGIN). Returns ``(dt, outflow_m3, correction_m3,
+    entrained_bed_m3)``."""
     p = s.p
     if not hasattr(s, "dom_map"):
         s.dom_map = Field.from_numpy(s.dom != 0, like=s.grid)
         s.outlet_map = Field.from_numpy(s.outlet != 0, like=s.grid)
+        s.numbers = dict(
+            alpha=p.alpha, h_min=p.h_min, mu=math.tan(math.radians(p.delta)), xi=p.xi,
+            r_u=p.r_u, tau_y=p.tau_y, eta=p.eta, rho=p.rho, rho_bed=p.rho_bed,
+            mu_bed=math.tan(math.radians(p.phi_bed)), c_bed=p.c_bed, v_min=p.v_min,
+            k_a=p.k_active, k_p=p.k_passive, k_relax=p.k_relax, smoothing=p.smoothing)
     box = wet_box(np.where(s.dom != 0, s.h.values, 0.0), MARGIN) if s.track else \
         (0, s.grid.shape[0] - 1, 0, s.grid.shape[1] - 1)
     if box is None:
         return 0.0, 0.0, 0.0, 0.0
     win = Window(s.grid, box)
     s.active_cells = win.cells
-    st = _Step(s, win)
-    h, mx, my, z, e, k = (win.cut(a) for a in (s.h, s.mx, s.my, s.z, s.e, s.k))
-    slope = zx, zy, c2 = bed_slope(z, st.dom, st.inside, s.dx)
-    # CFL: dt = cfl dx / max(|u| + |v| + 2 sqrt(k g h))
-    wave = 2.0 * sqrt(k * G * h) + ifthenelse(h >= p.h_min, (abs(mx) + abs(my)) / h, 0.0)
-    amax = mapmaximum(ifthenelse(st.dom & (h > 0.0), wave, 0.0))
+    state = (s.h, s.mx, s.my, s.z, s.e, s.k, s.erosion, s.hmax, s.vmax)
+    here = [win.cut(a) for a in state]
+    dom, outl = win.cut(s.dom_map), win.cut(s.outlet_map)
+    amax = courant_speed(here[0], here[1], here[2], here[5], dom, p.h_min)
     if not amax > 0.0:
         return 0.0, 0.0, 0.0, 0.0
     dt = min(p.cfl * s.dx / amax, dt_limit)
-    u0, v0 = velocity(h, mx, p.h_min), velocity(h, my, p.h_min)
-    # predictor over alpha dt, corrector over dt from the predicted tendencies (4.4-4.6)
-    adt = p.alpha * dt
-    du, dv, flux = tendencies(h, u0, v0, z, zx, zy, c2, k, st)
-    flux, _ = limit(h, flux, adt / s.dx, st)
-    hp, up, vp, _ = stage(h, u0, v0, du, dv, flux, adt, slope, st)
-    du, dv, flux = tendencies(hp, up, vp, z, zx, zy, c2, k, st)
-    flux, n_limited = limit(h, flux, dt / s.dx, st)
-    fe, fs, fwb, fnb = flux
-    outflow = (maptotal(ifthenelse(~st.inside[EAST], fe, 0.0)) - maptotal(fwb)
-               + maptotal(ifthenelse(~st.inside[SOUTH], fs, 0.0)) - maptotal(fnb)) * dt * s.dx
-    h1, u1, v1, corr = stage(h, u0, v0, du, dv, flux, dt, slope, st)
-    h, u, v = smooth(h1, u1, v1, st)
-    k = rankine_k(h, u, v, k, st)
-    mx, my = u * h, v * h
-    h, z, e, dz, vs = entrain(h, mx, my, z, e, zx, zy, c2, dt, p, st)
-    for target, value in ((s.h, h), (s.mx, mx), (s.my, my), (s.z, z), (s.e, e), (s.k, k),
-                          (s.erosion, win.cut(s.erosion) + dz),
-                          (s.hmax, max(win.cut(s.hmax), ifthenelse(st.dom, h, 0.0))),
-                          (s.vmax, max(win.cut(s.vmax), vs))):
+    *new, outflow, corr, ent, n_limited = ADVANCE[p.rheology](
+        *here, dom, outl, dt, s.dx, *(s.numbers[n] for n in NUMBERS))
+    for target, value in zip(state, new, strict=True):
         win.put(target, value)
     s.n_limited = getattr(s, "n_limited", 0) + int(n_limited)
-    return dt, outflow, corr, maptotal(dz) * s.dx * s.dx
+    return dt, outflow, corr, ent
 
 
 SCHEMES = {"massmov2d": massmov2d_substep}
