@@ -63,7 +63,11 @@ corrector over the whole step (both from the state entering the step, the correc
 tendencies from the predicted state); then a Lax-type smoothing that exchanges ``h, h u, h v``
 between flowing cells and their 8 neighbours (weight ``f`` * 3/20 direct, 2/20 diagonal;
 pairwise, so it conserves mass). MassMov2D's global rescale of ``h`` is replaced by the
-positivity limiter, the outlet volume is kept in the balance, entrainment is added.
+positivity limiter, the outlet volume is kept in the balance, entrainment is added. Two
+accuracy choices (docs/runout.md has the runs): the smoothing is the scheme's only dissipation
+and sets its error (without it the scheme does not converge; the default ``f = 0.2`` gives a
+Ritter order of 0.5-0.6 and the Mangeney front within 10 %), and a cell still at the start of
+a stage takes the momentum its inflow carries instead of starting at rest.
 
 Active region: a sub-step changes cells at most 3 cells beyond the wet cells (1 by the
 corrector's fluxes, 1 by the smoothing, 1 by the k update next to the flow) and reads one more,
@@ -189,11 +193,20 @@ def tendencies(h, u, v, z, slope, k, c):
     qx, qy = h * u, h * v
     out_e = ifthenelse(outl & (u > 0.0), qx, 0.0)  # open boundary faces: outflow only
     out_s = ifthenelse(outl & (v > 0.0), qy, 0.0)
-    fe = ifthenelse(dom, ifthenelse(inside[EAST], 0.5 * (qx + nb(qx, EAST)), out_e), 0.0)
-    fs = ifthenelse(dom, ifthenelse(inside[SOUTH], 0.5 * (qy + nb(qy, SOUTH)), out_s), 0.0)
+    fe = ifthenelse(dom, ifthenelse(inside[EAST], face_flux(qx, nb(qx, EAST), act,
+                                                            nb(act, EAST)), out_e), 0.0)
+    fs = ifthenelse(dom, ifthenelse(inside[SOUTH], face_flux(qy, nb(qy, SOUTH), act,
+                                                             nb(act, SOUTH)), out_s), 0.0)
     fwb = ifthenelse(dom & ~inside[WEST] & outl & (u < 0.0), qx, 0.0)
     fnb = ifthenelse(dom & ~inside[NORTH] & outl & (v < 0.0), qy, 0.0)
     return du, dv, [fe, fs, fwb, fnb]
+
+
+def face_flux(q_l, q_r, moving_l, moving_r):
+    """Mass flux through a face: central ``(q_l + q_r) / 2`` between two moving cells (MassMov2D);
+    at a front (one side still, thinner than h_min) the donor flux of the moving side, so the
+    front carries its full discharge instead of half of it."""
+    return ifthenelse(moving_l & moving_r, 0.5 * (q_l + q_r), max(q_l, 0.0) + min(q_r, 0.0))
 
 
 def west_north(flux, c):
@@ -217,6 +230,21 @@ def limit(h, flux, r, c):
     fe = ifthenelse(fe > 0.0, fe * lam, ifthenelse(fe < 0.0, fe * up_e, fe))
     fs = ifthenelse(fs > 0.0, fs * lam, ifthenelse(fs < 0.0, fs * up_s, fs))
     return [fe, fs, fwb * lam, fnb * lam], maptotal(scalar(lim))
+
+
+def inflow_momentum(flux, u, v, r, c):
+    """Momentum (per unit density and area, m^2/s) the mass fluxes carry into each cell over
+    the stage (r = dt/dx), each face with its donor cell's velocity."""
+    fe, fs, fwb, fnb = flux
+    mxe = fe * ifthenelse(fe > 0.0, u, nb(u, EAST))
+    mye = fe * ifthenelse(fe > 0.0, v, nb(v, EAST))
+    mxs = fs * ifthenelse(fs > 0.0, u, nb(u, SOUTH))
+    mys = fs * ifthenelse(fs > 0.0, v, nb(v, SOUTH))
+    mxw = ifthenelse(c.inside[WEST], nb(mxe, WEST), fwb * u)
+    myw = ifthenelse(c.inside[WEST], nb(mye, WEST), fwb * v)
+    mxn = ifthenelse(c.inside[NORTH], nb(mxs, NORTH), fnb * u)
+    myn = ifthenelse(c.inside[NORTH], nb(mys, NORTH), fnb * v)
+    return -r * (mxe - mxw + mxs - mxn), -r * (mye - myw + mys - myn)
 
 
 def resistance_factor(h, u, v, slope, dt, P):
@@ -246,7 +274,11 @@ def stage(h0, u0, v0, du, dv, flux, dt, slope, c):
     neg = c.dom & (h1 < 0.0)
     corr = maptotal(ifthenelse(neg, -h1, 0.0)) * c.dx * c.dx
     h1 = ifthenelse(c.dom, ifthenelse(neg, 0.0, h1), h0)
-    uu, vv = u0 + dt * du, v0 + dt * dv
+    # a cell still at the start (thinner than h_min) takes the momentum its inflow carries
+    mx_in, my_in = inflow_momentum(flux, u0, v0, dt / c.dx, c)
+    still = h0 < c.P.h_min
+    uu = ifthenelse(still, mx_in / h1, u0 + dt * du)
+    vv = ifthenelse(still, my_in / h1, v0 + dt * dv)
     fac = resistance_factor(h1, uu, vv, slope, dt, c.P)
     moving = c.dom & (h1 >= c.P.h_min)
     return h1, ifthenelse(moving, uu * fac, 0.0), ifthenelse(moving, vv * fac, 0.0), corr

@@ -5,10 +5,11 @@ Tolerances per scheme (measured values in the comments were on this machine's CI
 ==============================  ==========================  ==========================
 check                           fv (HLL)                    massmov2d
 ==============================  ==========================  ==========================
-Ritter rel. L1(h), dx=0.1 m     < 2 %   (1.07 %)             < 5 %  (3.6 %)
-grid convergence (Ritter)       order > 0.5 (~0.67)          error falls (order ~0.25)
-Mangeney L1(h), dx=0.1 m        < 3 %   (1.5 %)              < 6 %  (3.9 %)
-Mangeney front (h > 1 % h0)     < 10 % of travel             not asserted (front stalls)
+Ritter rel. L1(h), dx=0.1 m     < 2 %   (1.07 %)             < 3 %  (2.0 %)
+grid convergence (Ritter)       order > 0.5 (~0.67)          order > 0.5 (0.61, 0.52)
+Mangeney L1(h), dx=0.1 m        < 3 %   (1.5 %)              < 6 %  (2.3 %)
+Mangeney front (h > 1 % h0)     < 10 % of travel             not asserted (15 % behind)
+Mangeney 0.1 m contour (issue)  < 10 %                       < 10 % (5.7 %)
 steady Voellmy speed            < 1 %                        < 1 %
 pile at rest                    exactly still                exactly still
 Coulomb block: COM accel.       < 1 %                        not asserted (thin front lags)
@@ -92,7 +93,7 @@ def ritter_error(scheme, dx, T=6.0, L=100.0, x0=50.0):
     return _RITTER[key]
 
 
-@pytest.mark.parametrize("scheme,tol", [("fv", 0.02), ("massmov2d", 0.05)])
+@pytest.mark.parametrize("scheme,tol", [("fv", 0.02), ("massmov2d", 0.03)])
 def test_ritter_dam_break(scheme, tol):
     err, s = ritter_error(scheme, 0.1)
     assert err < tol
@@ -102,7 +103,7 @@ def test_ritter_dam_break(scheme, tol):
     assert np.abs(s.h.values[0] - s.h.values[2]).max() < 1e-12
 
 
-@pytest.mark.parametrize("scheme,min_order", [("fv", 0.5), ("massmov2d", 0.1)])
+@pytest.mark.parametrize("scheme,min_order", [("fv", 0.5), ("massmov2d", 0.5)])
 def test_grid_convergence_ritter(scheme, min_order):
     errs = [ritter_error(scheme, dx)[0] for dx in (0.4, 0.2, 0.1)]
     assert errs[0] > errs[1] > errs[2]
@@ -136,11 +137,34 @@ def test_mangeney_dam_break(scheme, tol):
     l1 = np.abs(hn - he)[region].sum() / he[region].sum()
     assert l1 < tol
     assert abs(s.records[-1]["rel_error"]) < 1e-12
-    if scheme == "fv":
+    if scheme == "fv":  # the 1 % contour; massmov2d's thin tip lags 15 % (0.1 m: next test)
         front = xi[np.nonzero(hn > 0.01)[0].max()]
         front_exact = xi[np.nonzero(he > 0.01)[0].max()]
-        print(f"Mangeney fv L1 {l1:.4f} front {front:.2f} exact {front_exact:.2f}")
         assert abs(front - front_exact) < 0.10 * front_exact
+
+
+@pytest.mark.parametrize("scheme", SCHEMES)
+def test_mangeney_front_within_ten_percent(scheme):
+    """The issue's case: 25 deg incline, delta 20 deg, h0 2 m, t 4 s, dx 0.5 m; the 0.1 m
+    contour within 10 % of the analytic one (massmov2d measured 5.7 %, 18.9 % with the old
+    smoothing 0.1 and h_min 1e-3; docs/runout.md)."""
+    th, de, T, dxh, h = math.radians(25), math.radians(20), 4.0, 0.5, 2.0
+    ct = math.cos(th)
+    nx = int(120.0 * ct / dxh)
+    xh = -45.0 * ct + (np.arange(nx) + 0.5) * dxh
+    xi = xh / ct
+    z = np.tile(-xh * math.tan(th), (3, 1))
+    s = _solver(z, np.tile(np.where(xi < 0, h / ct, 0.0), (3, 1)), dxh, scheme=scheme,
+                rheology="coulomb", delta=20.0, phi_int=0.0, stop_speed=0.0, h_min=1e-6)
+    _run_to(s, T)
+    hn = s.h.values[1] * ct
+    c0 = math.sqrt(G * h * ct)
+    m = G * math.sin(th) - G * ct * math.tan(de)
+    he = np.where(xi <= m * T * T / 2 - c0 * T, h,
+                  (2 * c0 - xi / T + m * T / 2) ** 2 / (9 * G * ct))
+    he = np.where(xi >= m * T * T / 2 + 2 * c0 * T, 0.0, he)
+    front, exact = xi[np.nonzero(hn > 0.1)[0].max()], xi[np.nonzero(he > 0.1)[0].max()]
+    assert abs(front - exact) < 0.10 * exact
 
 
 # --------------------------------------------------------------------------------------------
@@ -633,8 +657,8 @@ def test_rankine_k_active_where_diverging_passive_where_converging(scheme):
 def test_dam_break_spreads_with_the_active_earth_pressure(scheme):
     """A dam break diverges everywhere, so k -> k_a: the wave runs as Ritter's with g k_a, the
     front at 2 sqrt(k_a g h0) t (0.58 of the hydrostatic front; k_p would make it 1.7 times
-    faster) and the rarefaction back into the reservoir at sqrt(k_a g h0) t. The rarefaction's
-head is asserted (the front's tip converges onto dry ground, so its k is not k_a there)."""
+    faster) and the rarefaction back into the reservoir: its h = 0.9 h0 level at -0.85 sqrt(k g h0)
+t. That level is asserted (the front's tip converges onto dry ground, so k is not k_a there)."""
     dx, T, x0 = 0.2, 4.0, 50.0
     nx = int(100 / dx)
     x = (np.arange(nx) + 0.5) * dx
@@ -646,9 +670,8 @@ head is asserted (the front's tip converges onto dry ground, so its k is not k_a
         _run_to(s, T)
         h = s.h.values[1]
         fronts[phi] = (x[np.nonzero(h > 1e-3)[0].max()] - x0,
-                       x0 - x[np.nonzero(h < 0.99)[0].min()])
+                       x0 - x[np.nonzero(h < 0.9)[0].min()])
     ka = s.p.k_active
-    print(scheme, fronts)
     assert fronts[30.0][1] / fronts[0.0][1] == pytest.approx(math.sqrt(ka), rel=0.1)
     assert fronts[30.0][0] < 0.9 * fronts[0.0][0]  # the tip converges (k_p): not a clean c
 

@@ -150,7 +150,7 @@ class FlowParams:
         h_min=1e-3,
         k_relax=0.5,
         cfl=0.45,
-        smoothing=0.1,
+        smoothing=0.2,
         alpha=0.5,
         g=G,
     ):

@@ -52,12 +52,14 @@ class RunoutParameters:
                             "peak (0 disables; AvaFrame com1DFA's stopCrit)")
     dt_report = Parameter(1.0, unit="s", range=(1e-9, None), help="master step (balance log)")
     cfl = Parameter(0.45, range=(1e-3, 0.5), help="Courant number of the sub-steps")
+    smoothing = Parameter(0.2, range=(0.0, 1.0), help="massmov2d: weight f of the Lax-type "
+                          "smoothing per sub-step (docs/runout.md: accuracy)")
 
 
 #: parameter names passed on to :func:`maplang.runout.simulate`
 SOLVER_KEYS = ("scheme", "rheology", "xi", "delta", "phi_int", "rho", "rho_bed", "tau_y", "eta",
                "r_u", "phi_bed", "c_bed", "v_min", "h_min", "t_end", "stop_speed", "stop_energy",
-               "dt_report", "cfl", "release_in_dem")
+               "dt_report", "cfl", "smoothing", "release_in_dem")
 
 
 def solver_params(model) -> dict:
