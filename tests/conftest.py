@@ -17,7 +17,9 @@ SHARED = ROOT.parent / "shared"
 
 def load_script(relpath: str):
     """Import a model or script file of the repository by path (once per test session), as
-    the CLI finds models: no ``sys.path`` entry, a module name unique to the file."""
+    the CLI finds models: no ``sys.path`` entry, a module name unique to the file. A script is
+    also registered under its file name, so a sibling script that imports it by name (as it
+    does when run from its folder) finds it."""
     path = (ROOT / relpath).resolve()
     name = "maplang_test_" + "_".join(path.relative_to(ROOT).with_suffix("").parts)
     if name not in sys.modules:
@@ -25,6 +27,8 @@ def load_script(relpath: str):
         module = importlib.util.module_from_spec(spec)
         sys.modules[name] = module
         spec.loader.exec_module(module)
+        if path.parent.name == "scripts":
+            sys.modules.setdefault(path.stem, module)
     return sys.modules[name]
 
 

@@ -187,7 +187,7 @@ def test_deck_generator():
 @pytest.mark.slow
 @pytest.mark.skipif(shutil.which("liggghts") is None, reason="needs the liggghts binary")
 def test_tiny_liggghts_collapse(tmp_path):
-    from run_column_collapse import run_case
+    run_case = load_script("scripts/run_column_collapse.py").run_case
 
     case = CollapseCase(0.88, "rigid", li_grains=5, w_grains=3, t_max=4.0, dT=0.5)
     info = run_case(case, tmp_path)
@@ -199,7 +199,7 @@ def test_tiny_liggghts_collapse(tmp_path):
 
 
 def test_figures_and_table_from_committed_runs(tmp_path):
-    import figures_column_collapse as figs
+    figs = load_script("scripts/figures_column_collapse.py")
 
     figs.main([str(DATA), str(tmp_path)])
     for name in ("fig_runout_vs_a.png", "fig_coordination.png", "fig_energies.png",
