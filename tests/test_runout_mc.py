@@ -93,7 +93,7 @@ def test_aggregates_match_numpy(tiny_case, tmp_path):
     model = runout_mc.RunoutMC()
     for k, v in {"dem": folder / "dem.tif", "release": folder / "release.tif",
                  "erodible": folder / "erodible.tif", "zones": folder / "zones.tif",
-                 "t_end": 15.0}.items():
+                 "t_end": 15.0, "scheme": "fv"}.items():
         setattr(model, k, str(v) if isinstance(v, Path) else v)
     model.points = ""
     model.premcloop()
