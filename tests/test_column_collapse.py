@@ -14,14 +14,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import load_script
 
 from maplang import StaticFramework, readmap
 from maplang.analysis import analyse_collapse, lube2005_runout, read_dumps
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "data" / "column_collapse"
-sys.path.insert(0, str(ROOT / "scripts"))
-from liggghts_decks import CollapseCase, all_cases  # noqa: E402
+_decks = load_script("scripts/liggghts_decks.py")
+CollapseCase, all_cases = _decks.CollapseCase, _decks.all_cases
 
 Z_FLOOR = 0.003  # top of the frozen base layer in the committed runs
 
@@ -118,10 +119,7 @@ def test_erodible_bed_counts_and_entrainment(erodible):
 
 
 def test_model_in_process_writes_outputs(tmp_path):
-    sys.path.insert(0, str(ROOT / "models"))
-    import column_collapse
-
-    m = column_collapse.ColumnCollapse()
+    m = load_script("models/column_collapse.py").ColumnCollapse()
     m.dumps = str(DATA / "a0.88_rigid" / "dump_*.txt")
     m.L_i = 0.03
     m.z_floor = "0.003"
@@ -190,7 +188,7 @@ def test_deck_generator():
 @pytest.mark.slow
 @pytest.mark.skipif(shutil.which("liggghts") is None, reason="needs the liggghts binary")
 def test_tiny_liggghts_collapse(tmp_path):
-    from run_column_collapse import run_case
+    run_case = load_script("scripts/run_column_collapse.py").run_case
 
     case = CollapseCase(0.88, "rigid", li_grains=5, w_grains=3, t_max=4.0, dT=0.5)
     info = run_case(case, tmp_path)
@@ -202,7 +200,7 @@ def test_tiny_liggghts_collapse(tmp_path):
 
 
 def test_figures_and_table_from_committed_runs(tmp_path):
-    import figures_column_collapse as figs
+    figs = load_script("scripts/figures_column_collapse.py")
 
     figs.main([str(DATA), str(tmp_path)])
     for name in ("fig_runout_vs_a.png", "fig_coordination.png", "fig_energies.png",

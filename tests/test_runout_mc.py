@@ -7,12 +7,12 @@ from __future__ import annotations
 import csv
 import importlib.util
 import json
-import sys
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import load_script
 from scipy import stats
 
 from maplang import Field, readmap
@@ -20,10 +20,8 @@ from maplang.framework.runner import RunOptions, run_model
 
 ROOT = Path(__file__).resolve().parents[1]
 MODEL = ROOT / "models" / "runout_mc.py"
-sys.path.insert(0, str(ROOT / "models"))
-sys.path.insert(0, str(ROOT / "scripts"))
-import build_synthetic_cases as B  # noqa: E402
-import runout_mc  # noqa: E402
+B = load_script("scripts/build_synthetic_cases.py")
+runout_mc = load_script("models/runout_mc.py")
 
 MAPS = ("p_reach", "p_depth_0_2", "p_depth_2_4", "p_depth_4_6", "p_depth_gt_6", "h_max_mean",
         "h_max_sd", "v_max_mean", "v_max_sd")
@@ -51,6 +49,7 @@ erodible = "{folder / 'erodible.tif'}"
 zones = "{folder / 'zones.tif'}"
 points = "D:{d['x']}:{d['y']};R:{r['x']}:{r['y']}"
 observed_depth_D = 1.0
+scheme = "fv"
 t_end = 15.0
 dt_report = 1.0
 figures = false
@@ -94,7 +93,7 @@ def test_aggregates_match_numpy(tiny_case, tmp_path):
     model = runout_mc.RunoutMC()
     for k, v in {"dem": folder / "dem.tif", "release": folder / "release.tif",
                  "erodible": folder / "erodible.tif", "zones": folder / "zones.tif",
-                 "t_end": 15.0}.items():
+                 "t_end": 15.0, "scheme": "fv"}.items():
         setattr(model, k, str(v) if isinstance(v, Path) else v)
     model.points = ""
     model.premcloop()
@@ -225,3 +224,15 @@ def test_bad_zone_code_names_file(tiny_case, tmp_path):
                       set=["deposition_code=9"])
     with pytest.raises(ValueError, match="zones .*deposition code 9"):
         run_model(MODEL, opts)
+
+
+def test_zone_share_counts_cells_exactly_at_the_level():
+    """Probabilities are multiples of 1/n: cells at exactly 0.8 (8 of 10 samples) count."""
+    from conftest import make_grid
+
+    g = make_grid((2, 4))
+    p = np.array([[8, 8, 7, 9], [10, 0, 8, 3]]) / 10.0  # as the aggregate computes them
+    zone = np.array([[1, 1, 1, 1], [1, 1, 0, 0]], np.uint8)
+    rows = runout_mc.zone_statistics({"p_reach": Field.from_numpy(p, like=g)}, zone, level=0.8)
+    assert rows[0]["zone_cells"] == 6
+    assert rows[0]["share"] == 4 / 6  # 0.8, 0.8, 0.9, 1.0 of 0.8, 0.8, 0.7, 0.9, 1.0, 0.0
