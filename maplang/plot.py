@@ -6,8 +6,10 @@ it as PNG (``dpi`` 150 unless told). Figures are built with the object API
 global state: it works headless (Agg canvas), in worker processes and in notebooks (a Figure
 displays itself there).
 
-* :func:`map_figure` — a Field over the hillshade of a DEM, colour bar, scale bar, axes in map
-  units; options for diverging data (DoD), categories (confusion maps), an outline (footprint).
+* :func:`map_figure` — a Field over the hillshade of a DEM, colour bar with units, scale bar,
+  north arrow, axes in map units with the CRS named; options for diverging data (DoD),
+  categories (confusion maps), an outline (footprint), the release area, zone outlines and
+  labelled points (R, D).
 * :func:`histogram` — histogram (density) with a fitted normal; :func:`cdf` — empirical CDF
   with the fitted normal's CDF (Monte Carlo outputs, thesis Table 4.3 style).
 * :func:`scatter` — two sampled parameters (or outputs) against each other.
@@ -157,6 +159,22 @@ def _scalebar(ax, grid, unit: str) -> None:
     ax.add_artist(bar)
 
 
+def _crs_label(grid) -> str:
+    """'EPSG:32643 WGS 84 / UTM zone 43N' (or the CRS name; 'no CRS' without one)."""
+    if grid.crs is None:
+        return "no CRS"
+    epsg = grid.crs.to_epsg()
+    return f"EPSG:{epsg} {grid.crs.name}" if epsg else grid.crs.name
+
+
+def _north_arrow(ax) -> None:
+    """An upward arrow labelled N in the upper-left corner (maps are north-up: y grows north)."""
+    ax.annotate("N", xy=(0.06, 0.95), xytext=(0.06, 0.80), xycoords="axes fraction",
+                ha="center", va="center", fontsize=11, fontweight="bold",
+                arrowprops=dict(facecolor="black", width=3, headwidth=9, headlength=8),
+                bbox=dict(boxstyle="round,pad=0.2", fc="white", alpha=0.7, lw=0))
+
+
 def map_figure(
     field: Field,
     dem: Field | None = None,
@@ -172,6 +190,11 @@ def map_figure(
     outline: Field | None = None,
     outline_label: str | None = None,
     scalebar: bool = True,
+    north_arrow: bool = True,
+    release: Field | None = None,
+    zones: Field | None = None,
+    zone_names: dict | None = None,
+    points: dict | None = None,
     figsize=(6.4, 6.4),
     path=None,
     dpi: int = 150,
@@ -184,12 +207,17 @@ def map_figure(
     ``{value: (name, colour)}`` for nominal maps (legend instead of colour bar). outline: a
     boolean Field whose true area is outlined in black (e.g. the observed footprint). MV
     cells are left transparent. A scale bar (1-2-5 length, about a fifth of the width) sits
-    at the lower right; there is no north arrow (maps are north-up, y grows north).
+    at the lower right and a north arrow at the upper left (maps are north-up, y grows north);
+    the axis labels name the CRS. release: thickness Field, its area (> 0) outlined in blue;
+    zones: nominal Field whose zone boundaries are drawn as dashed lines (``zone_names``
+    ``{code: name}`` labels them in the legend); points: ``{name: (x, y)}`` in map
+    coordinates, drawn as labelled markers.
     """
     if not isinstance(field, Field):
         raise TypeError(f"map_figure: field must be a Field, got {type(field).__name__}")
     g = field.grid
-    for name, other in (("dem", dem), ("outline", outline)):
+    for name, other in (("dem", dem), ("outline", outline), ("release", release),
+                        ("zones", zones)):
         if other is not None:
             g.check_same(other.grid, f"map_figure: field and {name}")
     w, s, e, n = g.bounds
@@ -232,23 +260,45 @@ def map_figure(
         cb = fig.colorbar(im, ax=ax, shrink=0.8)
         if label:
             cb.set_label(label)
+    xs, ys = g.xcoords(), g.ycoords()
+    handles = []
     if outline is not None:
         o = (outline.values == 1).astype(float)
-        xs, ys = g.xcoords(), g.ycoords()
         ax.contour(xs, ys, o, levels=[0.5], colors="black", linewidths=1.2)
         if outline_label:
-            proxy = Line2D([], [], color="black", lw=1.2, label=outline_label)
-            ax.legend(handles=[proxy], loc="upper right", fontsize="small", framealpha=0.8)
+            handles.append(Line2D([], [], color="black", lw=1.2, label=outline_label))
+    if zones is not None:
+        z = zones.to_numpy(mv=0).astype(np.int64)
+        palette = ("tab:green", "tab:purple", "tab:brown", "tab:olive", "tab:cyan")
+        for i, code in enumerate(c for c in np.unique(z) if c != 0):
+            colour = palette[i % len(palette)]
+            ax.contour(xs, ys, (z == code).astype(float), levels=[0.5], colors=colour,
+                       linewidths=1.0, linestyles="dashed")
+            name = (zone_names or {}).get(int(code), f"zone {code}")
+            handles.append(Line2D([], [], color=colour, lw=1.0, ls="--", label=name))
+    if release is not None:
+        r = (release.to_numpy(mv=0.0) > 0).astype(float)
+        ax.contour(xs, ys, r, levels=[0.5], colors="tab:blue", linewidths=1.4)
+        handles.append(Line2D([], [], color="tab:blue", lw=1.4, label="release"))
+    for name, (px, py) in (points or {}).items():
+        ax.plot([px], [py], marker="o", ms=6, mfc="white", mec="black", mew=1.5, ls="none")
+        ax.annotate(name, (px, py), xytext=(4, 4), textcoords="offset points",
+                    fontweight="bold", fontsize=10,
+                    bbox=dict(boxstyle="round,pad=0.15", fc="white", alpha=0.75, lw=0))
+    if handles:
+        ax.legend(handles=handles, loc="upper right", fontsize="small", framealpha=0.8)
     unit = _unit_name(g)
     ax.set_xlim(w, e)
     ax.set_ylim(s, n)
     ax.set_aspect("equal")
-    ax.set_xlabel(f"x ({unit})")
-    ax.set_ylabel(f"y ({unit})")
+    ax.set_xlabel(f"easting x ({unit}), {_crs_label(g)}")
+    ax.set_ylabel(f"northing y ({unit})")
     ax.ticklabel_format(useOffset=False, style="plain")
     ax.tick_params(axis="x", labelrotation=30)
     if scalebar:
         _scalebar(ax, g, unit)
+    if north_arrow:
+        _north_arrow(ax)
     if title:
         ax.set_title(title)
     return _finish(fig, path, dpi)

@@ -68,7 +68,7 @@ def test_map_figure_axes_colourbar_scalebar_and_png(tmp_path):
     ax = fig.axes[0]
     w, s, e, n = g.bounds
     assert ax.get_xlim() == (w, e) and ax.get_ylim() == (s, n)
-    assert ax.get_xlabel() == "x (m)" and ax.get_title() == "DoD"
+    assert ax.get_xlabel().startswith("easting x (m)") and ax.get_title() == "DoD"
     cbar_axes = [a for a in fig.axes if a is not ax]
     assert cbar_axes and cbar_axes[0].get_ylabel() == "elevation change (m)"
     images = ax.get_images()
