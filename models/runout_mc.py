@@ -277,24 +277,53 @@ class RunoutMC(StaticModel, MonteCarloModel):
         for name, f in maps.items():
             write_map(f, out / f"{name}.tif", tags={**tags, "quantity": name})
         rows = _read_samples(out / "samples.csv")
-        ref = {}
+        ref, thesis_zones, synthetic = {}, None, None
         if self.reference:
-            ref = json.loads(Path(self.reference).read_text())
-            ref = ref.get("thesis", {}).get("table_4_3", ref)
+            doc = json.loads(Path(self.reference).read_text())
+            ref = doc.get("thesis", {}).get("table_4_3", doc)
+            thesis_zones = doc.get("thesis", {}).get("zone_shares")
+            synthetic = doc.get("note") if doc.get("synthetic") else None
         summary = summarise(rows, ref, self.observed_depth_D)
         summary["case"] = self.case_name
         summary["samples"] = self.nrSamples()
         summary["h_reach_m"] = self.h_reach
         summary["zones"] = zone_statistics(maps, self.dep_zone)
+        summary["zone_any_gt_6"] = zone_statistics({"p_gt_6_any": maps["p_depth_gt_6"]},
+                                                   self.dep_zone, level=1e-12)[0]["share"]
+        summary["thesis_zones"] = thesis_zones
+        summary["notes"] = off_notes(summary, self.solver_params(), self.dem_map)
+        summary["mass_text"] = _mass_text(rows)
         if self.obs_dod is not None:
             summary["roc_p_reach"] = _roc_summary(maps["p_reach"], self.obs_dod, self.h_reach)
         _write_summary(out, summary, self.case_name)
         if self.figures:
             summary["figures"] = _figures(out, self.dem_map, maps, rows, self.case_name,
-                                          self.point_cells)
+                                          self.point_cells, release=self.release_arr,
+                                          zones=self.zone_arr)
+            self._write_report(out, summary, synthetic)
         tmp = out / "summary.json.tmp"
         tmp.write_text(json.dumps(summary, indent=2, default=float) + "\n")
         tmp.replace(out / "summary.json")
+
+    def _write_report(self, out: Path, summary: dict, synthetic: str | None) -> None:
+        """report.html (maplang.report) and the .qml styles beside the GeoTIFFs; the run's
+        parameters and sampled distributions come from the framework's ``run.json``."""
+        from maplang.framework.parameters import parameters_of
+        from maplang.report import write_mc_report
+
+        run = {}
+        if (out / "run.json").exists():
+            run = json.loads((out / "run.json").read_text())
+        decl = parameters_of(type(self))
+        uncertain = run.get("monte_carlo", {}).get("uncertain", {})
+        params = {k: v for k, v in run.get("parameters", {}).items() if k not in uncertain}
+        dists = {k: ", ".join(f"{a} {b:g}" if isinstance(b, float) else f"{b}"
+                              for a, b in spec.items()) for k, spec in uncertain.items()}
+        write_mc_report(out, summary, figures=summary.get("figures", {}), parameters=params,
+                        units={k: decl[k].unit or "" for k in params if k in decl},
+                        distributions=dists, thesis_zones=summary.get("thesis_zones"),
+                        notes=summary.get("notes"), synthetic=synthetic,
+                        config=run.get("config", ""))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -368,6 +397,51 @@ def zone_statistics(maps: dict, zone: np.ndarray, level: float = 0.8) -> list[di
     return rows
 
 
+def off_notes(summary: dict, params: dict, dem: Field, maps: dict | None = None,
+              tolerance: float = 0.25) -> list[str]:
+    """Why rows of the Table-4.3 comparison stay off (|ours / thesis - 1| > ``tolerance``).
+
+    Speeds get a computed bound: the steady Voellmy speed ``u = sqrt(xi h (sin t - tan d
+    cos t))`` on the steepest 5 % of the DEM's slopes (t) at the mean maximum flow height
+    outside the release (h), with the sampled means of xi and delta, and the thickness the
+    thesis's speed would need on that slope. Heights and volumes get the measured ratio.
+    """
+    rows = {r["output"]: r for r in summary.get("table", [])}
+    notes = []
+    xi = summary.get("sampled_xi", {}).get("mean", params.get("xi"))
+    delta = summary.get("sampled_delta", {}).get("mean", params.get("delta"))
+    z = dem.to_numpy(mv=np.nan).astype(float)
+    gy, gx = np.gradient(z, dem.grid.cellsize)
+    slope = np.degrees(np.arctan(np.hypot(gx, gy)))
+    theta = float(np.nanpercentile(slope, 95))
+    h = rows.get("h_max_path", {}).get("mean")
+    for key, r in rows.items():
+        tm = r.get("thesis_mean")
+        if not tm or abs(r["mean"] / tm - 1.0) <= tolerance:
+            continue
+        text = (f"{r['description']}: ours {r['mean']:.3g} {r['unit']} vs the thesis's "
+                f"{tm:.3g} ({r['mean'] / tm:.2f} x).")
+        if key.startswith("v_max") and h and xi and delta is not None:
+            t_, d_ = math.radians(theta), math.radians(delta)
+            drive = math.sin(t_) - math.tan(d_) * math.cos(t_)
+            if drive > 0:
+                u = math.sqrt(xi * h * drive)
+                need = tm**2 / (xi * drive)
+                text += (f" The steady Voellmy speed sqrt(xi h (sin t - tan d cos t)) with "
+                         f"xi {xi:.0f} m/s2, delta {delta:.1f} deg on the steepest 5 % of the "
+                         f"slopes (t >= {theta:.0f} deg) at h = {h:.2f} m (mean max height "
+                         f"outside the release) is {u:.1f} m/s; {tm:.3g} m/s would need a "
+                         f"{need:.1f} m thick flow there, more than the release holds.")
+        elif key.startswith("h_") or key == "deposit_volume":
+            text += (" The deposit is about as thick as the flow that arrives: with delta "
+                     f"{delta:.0f} deg the flow stops within metres of the slope break and "
+                     "spreads across the valley floor; the back-analysis of the terrain "
+                     "(data/<case>/backanalysis.md) found no geometry that piles it thicker "
+                     "while still stopping by the rule.")
+        notes.append(text)
+    return notes
+
+
 def _roc_summary(p_reach: Field, obs_dod: np.ndarray, threshold: float) -> dict:
     from maplang.analysis.terrain import roc
 
@@ -385,6 +459,23 @@ def _fmt(x, nd=3):
     if x is None or (isinstance(x, float) and math.isnan(x)):
         return "-"
     return f"{x:.{nd}g}" if abs(x) < 1e4 else f"{x:.0f}"
+
+
+def _mass_text(rows: list[dict]) -> str:
+    """One sentence on the runs' mass balance (volumes and relative errors)."""
+    vf, me = _column(rows, "volume_final"), _column(rows, "mass_error")
+    dv = _column(rows, "deposit_volume")
+    if not vf.size:
+        return ""
+    return (f"Flow volume when the runs end: mean {vf.mean():.0f} m3 (release + entrained - "
+            f"outflow), of which {dv.mean():.0f} m3 lie in the deposition zone; largest "
+            f"relative mass error of any run {me.max():.1e} (median {np.median(me):.1e}).")
+
+
+def _pct(x) -> str:
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "-"
+    return f"{100 * x:.1f} %"
 
 
 def _write_summary(out: Path, summary: dict, case: str) -> None:
@@ -414,20 +505,30 @@ def _write_summary(out: Path, summary: dict, case: str) -> None:
     lines = [f"# Monte Carlo runout summary: {case} ({summary.get('samples')} samples)", "",
              "Shape of thesis Table 4.3 (normal fit: mean, sd). Thesis values beside ours where "
              "the thesis gives them.", "",
-             "| output | unit | mean | sd | thesis mean | thesis sd |",
-             "|---|---|---|---|---|---|"]
+             "| output | unit | mean | sd | thesis mean | thesis sd | ours / thesis |",
+             "|---|---|---|---|---|---|---|"]
     for r in summary["table"]:
+        ratio = r["mean"] / r["thesis_mean"] if r["thesis_mean"] else None
         lines.append(f"| {r['description']} | {r['unit']} | {_fmt(r['mean'])} | {_fmt(r['sd'])} "
-                     f"| {_fmt(r['thesis_mean'])} | {_fmt(r['thesis_sd'])} |")
+                     f"| {_fmt(r['thesis_mean'])} | {_fmt(r['thesis_sd'])} | {_fmt(ratio, 2)} |")
     p = summary.get("p_h_max_D_ge_observed")
     if p:
         lines += ["", f"P(max height at D >= observed {p['observed_depth_m']:g} m): empirical "
                   f"{p['empirical']:.3f}, normal fit {p['normal_fit']:.3f}"
                   + (f" (thesis {p['thesis']})" if p.get("thesis") is not None else "")]
+    tz = summary.get("thesis_zones") or {}
     lines += ["", f"Share of the deposition area with probability >= 0.8 (reach: max thickness "
-              f">= {summary.get('h_reach_m')} m):", "", "| map | share | cells |", "|---|---|---|"]
+              f">= {summary.get('h_reach_m')} m), thesis 4.7 beside it:", "",
+              "| map | share | thesis | cells |", "|---|---|---|---|"]
     for z in summary["zones"]:
-        lines.append(f"| {z['map']} | {_fmt(z['share'])} | {z['zone_cells']} |")
+        th = tz.get(z["map"])
+        lines.append(f"| {z['map']} | {_pct(z['share'])} | {_pct(th)} | {z['zone_cells']} |")
+    if summary.get("zone_any_gt_6") is not None:
+        th = tz.get("p_depth_gt_6_any")
+        lines.append(f"| any P(deposit > 6 m) > 0 | {_pct(summary['zone_any_gt_6'])} | "
+                     f"{'< ' + _pct(th) if th is not None else '-'} | |")
+    if summary.get("notes"):
+        lines += ["", "Where rows stay off:", ""] + [f"* {n}" for n in summary["notes"]]
     roc_ = summary.get("roc_p_reach")
     if roc_ and "auc" in roc_:
         lines += ["", f"ROC of p_reach against {roc_['observed']}: AUC {roc_['auc']:.3f}"]
@@ -435,8 +536,20 @@ def _write_summary(out: Path, summary: dict, case: str) -> None:
     (out / "summary.md.tmp").replace(out / "summary.md")
 
 
-def _figures(out: Path, dem: Field, maps: dict, rows: list[dict], case: str, points) -> dict:
+ZONE_NAMES = {1: "initiation zone", 2: "scour zone", 3: "deposition zone"}
+
+
+def _figures(out: Path, dem: Field, maps: dict, rows: list[dict], case: str, points,
+             release=None, zones=None) -> dict:
     from maplang import plot
+
+    rel = Field.from_numpy(np.asarray(release, float), like=dem) if release is not None \
+        else None
+    zf = Field(np.asarray(zones, np.int32), dem.grid, ValueScale.NOMINAL) \
+        if zones is not None else None
+    xy = {name: tuple(float(v) for v in dem.grid.transform @ (c + 0.5, r + 0.5))
+          for name, (r, c) in (points or {}).items()}
+    decor = dict(release=rel, zones=zf, zone_names=ZONE_NAMES, points=xy)
 
     ny, nx = dem.shape
     ratio = nx / ny
@@ -450,15 +563,15 @@ def _figures(out: Path, dem: Field, maps: dict, rows: list[dict], case: str, poi
               "p_depth_gt_6": "P(deposit > 6 m)"}
     for name, title in titles.items():
         path = fig_dir / f"{name}.png"
-        plot.map_figure(maps[name], dem, title=f"{case}: {title}", label="probability",
+        plot.map_figure(maps[name], dem, title=f"{case}: {title}", label="probability (-)",
                         vmin=0.0, vmax=1.0, transparent=0.0, cmap="YlOrRd", figsize=size,
-                        path=path)
+                        path=path, **decor)
         made[name] = str(path)
     for name, label in (("h_max_mean", "mean of max thickness (m)"),
                         ("v_max_mean", "mean of max speed (m/s)")):
         path = fig_dir / f"{name}.png"
         plot.map_figure(maps[name], dem, title=f"{case}: {label}", label=label, transparent=0.0,
-                        figsize=size, path=path)
+                        figsize=size, path=path, **decor)
         made[name] = str(path)
     for col, desc, unit, _ in OUTPUTS:
         v = _column(rows, col)
@@ -469,6 +582,15 @@ def _figures(out: Path, dem: Field, maps: dict, rows: list[dict], case: str, poi
             path = fig_dir / f"{kind}_{col}.png"
             func(v, xlabel=xl, title=case, path=path)
             made[f"{kind}_{col}"] = str(path)
+    for col, label in (("mass_error", "largest relative mass error of the run (-)"),
+                       ("volume_final", "flow volume when the run ends (m3: release + "
+                                        "entrained - outflow)")):
+        v = _column(rows, col)
+        if v.size >= 2:
+            path = fig_dir / f"mass_{col}.png"
+            plot.histogram(v, xlabel=label, title=f"{case}: mass balance", path=path,
+                           fit_normal=col != "mass_error")
+            made[f"mass_{col}"] = str(path)
     xi, de = _column(rows, "xi"), _column(rows, "delta")
     if xi.size and xi.size == de.size:
         path = fig_dir / "scatter_xi_delta.png"

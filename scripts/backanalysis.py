@@ -133,7 +133,8 @@ def run_case(g, solver: dict) -> dict:
         "h_max_D": float(hm[pd["row"], pd["col"]]),
         "h_max_path": float(np.max(np.where(rel > 0, 0.0, hm))),
         "v_max": float(np.nanmax(res.v_max)),
-        "v_R": float(res.v_max[pr["row"], pr["col"]]), "v_D": float(res.v_max[pd["row"], pd["col"]]),
+        "v_R": float(res.v_max[pr["row"], pr["col"]]),
+        "v_D": float(res.v_max[pd["row"], pd["col"]]),
         "released": float(rel.sum() * ca), "erodible": float(ero.sum() * ca),
         "entrained": float(np.nansum(res.erosion) * ca), "final_volume": float(hf.sum() * ca),
         "t": float(res.t), "stop_reason": reason, "edge": float(border.max()),
@@ -161,7 +162,8 @@ def _parse_grid(items) -> dict:
     for item in items or []:
         name, _, vals = item.partition("=")
         if name not in B.CaseGeometry.__dataclass_fields__ or not vals:
-            raise SystemExit(f"--grid: expected FIELD=v1,v2 with a CaseGeometry field, got {item!r}")
+            raise SystemExit(f"--grid: expected FIELD=v1,v2 with FIELD a CaseGeometry field, "
+                             f"got {item!r}")
         grid[name] = [float(v) for v in vals.split(",")]
     return grid
 

@@ -77,8 +77,8 @@ class CaseGeometry:
     len_channel: float = 190.0
     len_floor: float = 20.0
     len_tail: float = 40.0  # counter-slope closing the valley floor downstream
-    slope_top: float = 52.0
-    slope_hollow: float = 50.0
+    slope_top: float = 50.0
+    slope_hollow: float = 47.0
     slope_channel: float = 46.0
     slope_channel_end: float = 44.0  # over the channel's last len_lower metres
     len_lower: float = 24.0
@@ -174,13 +174,13 @@ THESIS = {
 #: the back-analysed cases (values from data/<case>/backanalysis.md, the best run of the search)
 CASES = {
     "peringalam": CaseGeometry(name="peringalam", release_volume=437.0, erodible_depth=1.4,
-                               floor_width=8.0, incision_depth=5.0, slope_fan_top=33.0),
+                               floor_width=8.0, incision_depth=3.0, slope_fan_top=30.0),
     "kaipalli": CaseGeometry(name="kaipalli", release_volume=2276.25, len_hollow=90.0,
                              len_channel=200.0, half_width=70.0, slope_hollow=46.0,
                              slope_channel=42.0, slope_channel_end=40.0, side_hollow=26.0,
                              side_valley=26.0, side_floor=26.0, slope_fan_top=20.0,
                              slope_tail=-22.0, release_length=44.0, release_width=28.0,
-                             floor_width=6.0, erodible_depth=0.8, incision_depth=3.0,
+                             floor_width=6.0, erodible_depth=0.6, incision_depth=5.0,
                              rough_seed=2009,
                              d_offset=16.0),
 }

@@ -28,11 +28,8 @@ import runout_mc  # noqa: E402
 MAPS = ("p_reach", "p_depth_0_2", "p_depth_2_4", "p_depth_4_6", "p_depth_gt_6", "h_max_mean",
         "h_max_sd", "v_max_mean", "v_max_sd")
 
-# a tiny valley: 8 m cells, ~6 x 16 cells; short runs
-TINY = replace(B.CASES["peringalam"], name="tiny", cellsize=8.0, len_source=32.0,
-               len_scour=48.0, len_deposit=24.0, len_counter=16.0, half_width=24.0,
-               release_length=24.0, release_width=16.0, release_top=4.0, channel_width=8.0,
-               erodible_volume=150.0, release_volume=300.0, d_offset=8.0)
+# a tiny SYNTHETIC valley of the builder's kind: 8 m cells, 10 x 30 cells; short runs
+TINY = B.tiny_geometry()
 
 
 @pytest.fixture(scope="module")
