@@ -332,7 +332,11 @@ def histogram(
         raise ValueError("histogram: no finite values to plot")
     fig = _new_figure(figsize)
     ax = fig.add_subplot()
-    ax.hist(v, bins=bins, density=True, color="0.7", edgecolor="0.3", label=f"n = {v.size}")
+    try:
+        ax.hist(v, bins=bins, density=True, color="0.7", edgecolor="0.3", label=f"n = {v.size}")
+    except ValueError:  # a range near round-off (e.g. mass errors of 1e-16) fits no bins
+        ax.clear()
+        ax.hist(v, bins=1, color="0.7", edgecolor="0.3", label=f"n = {v.size}")
     if fit_normal and v.size > 1:
         mu, sd = _normal_fit(v)
         if sd > 0:

@@ -458,7 +458,9 @@ def _roc_summary(p_reach: Field, obs_dod: np.ndarray, threshold: float) -> dict:
 def _fmt(x, nd=3):
     if x is None or (isinstance(x, float) and math.isnan(x)):
         return "-"
-    return f"{x:.{nd}g}" if abs(x) < 1e4 else f"{x:.0f}"
+    if abs(x) >= 100:
+        return f"{x:.0f}"
+    return f"{x:.{nd}g}"
 
 
 def _mass_text(rows: list[dict]) -> str:

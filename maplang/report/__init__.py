@@ -12,6 +12,12 @@ relative name (with the QGIS ``.qml`` style beside it, see :mod:`maplang.qml`).
   parameters, a few results (volumes, maximum height and speed, stop time), maps of the
   GeoTIFFs it finds and the mass balance over time from ``mass_balance.csv``.
 
+``maplang.report`` is also the name of the map writer ``maplang.report(field, path)``
+(:func:`maplang.io.report`). Importing this subpackage rebinds the package attribute
+``maplang.report`` to it, so the subpackage module is made callable and forwards a call to
+:func:`maplang.io.report`: ``from maplang import report; report(field, path)`` works whatever
+was imported first.
+
 Templates are in ``maplang/report/templates`` (``base.html.j2`` holds the page, the file list
 and a small script that records on ``<body data-figures-loaded="n/m">`` how many figures
 decoded, which the headless-browser test reads).
@@ -22,13 +28,26 @@ from __future__ import annotations
 import base64
 import csv
 import math
+import sys
+import types
 from pathlib import Path
 
 import numpy as np
 from jinja2 import Environment, FileSystemLoader, select_autoescape
 
 from .. import __version__ as _version
+from .. import io as _io
 from ..qml import style_for, write_qml
+
+
+class _CallableModule(types.ModuleType):
+    """This package, callable as the map writer it shadows (see the module docstring)."""
+
+    def __call__(self, *args, **kwargs):
+        return _io.report(*args, **kwargs)
+
+
+sys.modules[__name__].__class__ = _CallableModule
 
 __all__ = ["embed_png", "write_mc_report", "write_run_report", "style_geotiffs"]
 
@@ -64,7 +83,10 @@ def _fmt(x, nd: int = 3) -> str:
     if isinstance(x, int | np.integer):
         return str(int(x))
     x = float(x)
-    return f"{x:.{nd}g}" if abs(x) < 1e4 else f"{x:.0f}"
+    if x.is_integer() and abs(x) < 1e9:
+        return str(int(x))
+    return f"{x:.{nd}g}" if 1e-3 <= abs(x) < 1e4 else (f"{x:.0f}" if abs(x) >= 1e4
+                                                      else f"{x:.{nd}g}")
 
 
 def style_geotiffs(folder, depth_max: dict | None = None) -> list[dict]:
