@@ -17,10 +17,12 @@ $(STAMP): pyproject.toml
 
 venv: $(STAMP)
 
+# the back-analysed SYNTHETIC Peringalam case (data/peringalam/backanalysis.md), rebuilt
+# deterministically by the builder when its files are missing
 demo: $(STAMP)
-	test -f data/peringalam/dem.tif || $(PY) scripts/build_synthetic_cases.py --case peringalam
+	test -f data/peringalam/dem.tif -a -f data/peringalam/case.json || $(PY) scripts/build_synthetic_cases.py --case peringalam
 	$(PY) -m maplang models/runout_mc.py --config models/cases/peringalam.toml --samples $(or $(SAMPLES),2000) --workers $(or $(WORKERS),2) --out $(OUT)
-	@echo "demo outputs (probability GeoTIFFs, summary.md/csv, figures/*.png) are in $(OUT)/"
+	@echo "demo outputs in $(OUT)/: report.html (open it in a browser), summary.md, probability and depth GeoTIFFs with QGIS .qml styles, figures/*.png"
 
 test: $(STAMP)
 	$(PY) -m pytest -q

@@ -1,10 +1,13 @@
-"""SYNTHETIC thesis cases (scripts/build_synthetic_cases.py): volumes, zones, points, CRS, slopes,
-and that the committed data/<case>/ files are what the builder makes."""
+"""SYNTHETIC thesis cases (scripts/build_synthetic_cases.py): determinism (bit-identical rebuilds,
+the committed data/<case>/ files are what the builder makes), volumes, zones, points, CRS, the
+terrain's shape (hollow, sinuous incised channel, slope break, roughness), and that the cases
+are the best feasible rows of their back-analysis tables (scripts/backanalysis.py)."""
 
 from __future__ import annotations
 
+import csv
+import importlib.util
 import json
-import math
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -15,64 +18,99 @@ import pytest
 from maplang import readmap
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "scripts"))
-import build_synthetic_cases as B  # noqa: E402
-
 VOLUMES = {"peringalam": 437.0, "kaipalli": 2276.25}  # thesis Table 4.2
 
 
-@pytest.mark.parametrize("name", sorted(B.CASES))
+def _load(name, path):
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.spec_from_file_location(name, path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+B = _load("build_synthetic_cases", ROOT / "scripts" / "build_synthetic_cases.py")
+CASES = sorted(B.CASES)
+
+
+@pytest.mark.parametrize("name", CASES)
 def test_volumes_zones_points(name):
     g = B.CASES[name]
     dem, rel, ero, zones, grid, meta = B.build(g)
     ca = g.cellsize**2
+    assert g.cellsize == 2.0 and dem.size <= 20_000
     assert rel.min() >= 0 and ero.min() >= 0
     assert rel.sum() * ca == pytest.approx(VOLUMES[name], rel=1e-12)
-    assert ero.sum() * ca == pytest.approx(g.erodible_volume, rel=1e-12)
     assert meta["release_volume_m3"] == pytest.approx(VOLUMES[name], rel=1e-12)
+    assert meta["erodible_volume_m3"] == pytest.approx(ero.sum() * ca)
     assert meta["synthetic"] is True and "SYNTHETIC" in meta["note"]
-    # zones ordered downslope: initiation, scour, deposition (mean column grows)
     cols = np.broadcast_to(np.arange(dem.shape[1]), dem.shape)
     means = [cols[zones == z].mean() for z in (1, 2, 3)]
     assert means[0] < means[1] < means[2]
-    # release in the initiation zone, erodible layer in the scour zone only
     assert set(np.unique(zones[rel > 0])) == {1}
     assert set(np.unique(zones[ero > 0])) == {2}
-    # points: D in the deposition zone on the valley axis, R at the channel's end
     d, r = meta["points"]["D"], meta["points"]["R"]
     assert zones[d["row"], d["col"]] == 3
     assert zones[r["row"], r["col"]] == 2 and zones[r["row"], r["col"] + 1] == 3
     assert grid.index(d["x"], d["y"]) == (d["row"], d["col"])
-    axis = dem.shape[0] // 2
-    assert np.argmin(dem[:, d["col"]]) in (axis - 1, axis)
-    # projected CRS in metres, square cells
     assert not grid.is_geographic and grid.is_square
     assert grid.crs.axis_info[0].unit_name == "metre"
 
 
-@pytest.mark.parametrize("name", sorted(B.CASES))
-def test_longitudinal_slopes(name):
-    g = B.CASES[name]
-    s = np.array([10.0, g.s_scour + 20.0, g.s_deposit + 5.0, g.s_counter + 5.0])
-    z = B.longitudinal_profile(s, g)
-    zs = B.longitudinal_profile(s + 1.0, g)
-    slopes = np.degrees(np.arctan(-(zs - z)))
-    np.testing.assert_allclose(slopes, [g.slope_source, g.slope_scour, g.slope_deposit,
-                                        -g.slope_counter], atol=1e-9)
-    # steep source and channel, gentle deposition
-    assert g.slope_source > g.slope_scour > math.degrees(math.atan(0.5)) > g.slope_deposit
-
-
-def test_release_scales_with_geometry():
-    g = replace(B.CASES["peringalam"], cellsize=6.0, release_volume=100.0, erodible_volume=50.0)
+@pytest.mark.parametrize("name", CASES)
+def test_terrain_shape(name):
+    g = replace(B.CASES[name], rough_rms=0.0)  # the smooth terrain under the roughness
     dem, rel, ero, zones, grid, meta = B.build(g)
-    assert rel.sum() * 36.0 == pytest.approx(100.0)
-    assert ero.sum() * 36.0 == pytest.approx(50.0)
-    assert grid.shape == g.shape
+    delta = B.THESIS[name]["delta"]
+    theta = lambda s: float(B.slope_angle(np.array([s]), g)[0])
+    # source hollow on a 35-50 deg slope, channel steeper than delta, gentle floor beyond
+    assert all(35.0 <= theta(s) <= 50.0 for s in np.linspace(0, g.s_channel, 15))
+    assert all(theta(s) > delta for s in np.linspace(g.s_channel, g.s_break - 10, 20))
+    assert theta(g.s_break + g.fan_concavity + 5) < 10.0
+    z = B.longitudinal_profile(np.array([0.0, g.s_channel, g.s_break]), g)
+    assert z[0] > z[1] > z[2] == pytest.approx(100.0)
+    # sinuous channel: the centreline meanders by about the amplitude, straight at both ends
+    s = np.linspace(g.s_channel, g.s_break, 400)
+    yc = B.centreline(s, g)
+    assert abs(yc[0]) < 1e-9 and abs(yc[-1]) < 1e-9
+    assert 0.7 * g.sinuosity_amplitude < np.abs(yc).max() <= g.sinuosity_amplitude
+    # incised: on a channel cross-section the centreline lies below the banks by most of
+    # the incision depth; convergent hollow: elevation rises away from the axis on both sides
+    j = int((g.s_channel + 0.25 * g.len_channel) / g.cellsize)
+    sc = (j + 0.5) * g.cellsize
+    ic = int(round((g.half_width - float(B.centreline(np.array([sc]), g)[0])) / g.cellsize - 0.5))
+    bank = int(round(g.channel_width / g.cellsize))
+    col = dem[:, j]
+    assert min(col[ic - bank], col[ic + bank]) - col[ic] > 0.5 * g.incision_depth
+    jh = int(0.5 * g.len_hollow / g.cellsize)
+    mid = g.shape[0] // 2
+    assert np.all(np.diff(dem[mid:, jh]) > 0) and np.all(np.diff(dem[:mid, jh]) < 0)
 
 
-@pytest.mark.parametrize("name", sorted(B.CASES))
-def test_committed_data_match_builder(name, tmp_path):
+def test_roughness_is_seeded_multiscale():
+    g = B.CASES["peringalam"]
+    a = B.roughness(g.shape, g)
+    assert np.array_equal(a, B.roughness(g.shape, g))
+    assert not np.array_equal(a, B.roughness(g.shape, replace(g, rough_seed=1)))
+    assert a.mean() == pytest.approx(0.0, abs=1e-12) and a.std() == pytest.approx(g.rough_rms)
+    spec = np.abs(np.fft.rfft2(a)) ** 2
+    ky = np.fft.fftfreq(g.shape[0], g.cellsize)[:, None]
+    kx = np.fft.rfftfreq(g.shape[1], g.cellsize)[None, :]
+    k = np.hypot(kx, ky)
+    low = spec[(k > 1 / 60) & (k < 1 / 30)].mean()
+    high = spec[(k > 1 / 8) & (k < 1 / 5)].mean()
+    assert low > 20 * high  # red (k^-beta) spectrum: long wavelengths carry most relief
+    assert spec[(k > 0) & (k < 0.9 / g.rough_lmax)].max() < 1e-20  # nothing beyond rough_lmax
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_builder_is_deterministic_and_matches_committed_data(name, tmp_path):
+    first = B.build(B.CASES[name])
+    second = B.build(B.CASES[name])
+    for a, b in zip(first[:4], second[:4], strict=True):
+        assert np.array_equal(a, b)
     folder = B.write_case(B.CASES[name], tmp_path)
     committed = ROOT / "data" / name
     for f in ("dem", "release", "erodible", "zones"):
@@ -82,3 +120,35 @@ def test_committed_data_match_builder(name, tmp_path):
         np.testing.assert_array_equal(a.values, b.values, err_msg=f"{name}/{f}.tif")
     assert json.loads((folder / "case.json").read_text()) == json.loads(
         (committed / "case.json").read_text())
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_case_is_the_best_feasible_backanalysis_row(name):
+    rows = list(csv.DictReader(open(ROOT / "data" / name / "backanalysis.csv", newline="")))
+    assert len(rows) >= 8
+    feasible = [r for r in rows if float(r["penalty"]) == 0.0]
+    assert feasible, "no run of the back-analysis stopped by the rule inside the domain"
+    best = min(feasible, key=lambda r: float(r["J"]))
+    assert best["stop_reason"] != "t_end" and float(best["edge"]) < 0.01
+    g = B.CASES[name]
+    searched = [k for k in rows[0] if k in B.CaseGeometry.__dataclass_fields__]
+    assert searched
+    for k in searched:
+        assert getattr(g, k) == pytest.approx(float(best[k])), k
+
+
+def test_objective_penalises_t_end_and_the_edge():
+    BA = _load("backanalysis", ROOT / "scripts" / "backanalysis.py")
+    tg = {"h_D": (5.0, 1.0, ""), "deposit_volume": (1000.0, 1.0, "")}
+    out = {"h_D": 4.0, "deposit_volume": 1100.0, "stop_reason": "energy", "edge": 0.0}
+    j, pen = BA.objective(out, tg)
+    assert pen == 0.0 and j == pytest.approx(0.2**2 + 0.1**2)
+    assert BA.objective({**out, "stop_reason": "t_end"}, tg)[1] == 10.0
+    assert BA.objective({**out, "edge": 0.5}, tg)[1] == 10.0
+
+
+def test_tiny_geometry_for_ci():
+    g = B.tiny_geometry()
+    dem, rel, ero, zones, grid, meta = B.build(g)
+    assert dem.size <= 400 and rel.sum() * g.cellsize**2 == pytest.approx(300.0)
+    assert (zones == 3).any() and (ero > 0).any()
