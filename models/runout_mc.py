@@ -291,7 +291,10 @@ class RunoutMC(StaticModel, MonteCarloModel):
         summary["zone_any_gt_6"] = zone_statistics({"p_gt_6_any": maps["p_depth_gt_6"]},
                                                    self.dep_zone, level=1e-12)[0]["share"]
         summary["thesis_zones"] = thesis_zones
-        summary["notes"] = off_notes(summary, self.solver_params(), self.dem_map)
+        ba = Path(self.reference).with_name("backanalysis.md") if self.reference else None
+        summary["notes"] = off_notes(summary, self.solver_params(), self.dem_map, maps,
+                                     self.dep_zone,
+                                     str(ba) if ba is not None and ba.exists() else "")
         summary["mass_text"] = _mass_text(rows)
         if self.obs_dod is not None:
             summary["roc_p_reach"] = _roc_summary(maps["p_reach"], self.obs_dod, self.h_reach)
@@ -398,46 +401,59 @@ def zone_statistics(maps: dict, zone: np.ndarray, level: float = 0.8) -> list[di
 
 
 def off_notes(summary: dict, params: dict, dem: Field, maps: dict | None = None,
+              zone: np.ndarray | None = None, backanalysis: str = "",
               tolerance: float = 0.25) -> list[str]:
     """Why rows of the Table-4.3 comparison stay off (|ours / thesis - 1| > ``tolerance``).
 
     Speeds get a computed bound: the steady Voellmy speed ``u = sqrt(xi h (sin t - tan d
-    cos t))`` on the steepest 5 % of the DEM's slopes (t) at the mean maximum flow height
-    outside the release (h), with the sampled means of xi and delta, and the thickness the
-    thesis's speed would need on that slope. Heights and volumes get the measured ratio.
+    cos t))`` on the flow path (cells with P(reach) >= 0.5 outside the deposition zone ``zone``:
+    their median slope t and median mean-maximum flow height h), with the sampled means of xi
+    and delta, and the thickness the thesis's speed would need there. Heights get the measured
+    ratio and the reason that applies to the sign of the misfit.
     """
     rows = {r["output"]: r for r in summary.get("table", [])}
     notes = []
     xi = summary.get("sampled_xi", {}).get("mean", params.get("xi"))
     delta = summary.get("sampled_delta", {}).get("mean", params.get("delta"))
-    z = dem.to_numpy(mv=np.nan).astype(float)
-    gy, gx = np.gradient(z, dem.grid.cellsize)
-    slope = np.degrees(np.arctan(np.hypot(gx, gy)))
-    theta = float(np.nanpercentile(slope, 95))
-    h = rows.get("h_max_path", {}).get("mean")
+    theta = h = None
+    if maps and "p_reach" in maps and "h_max_mean" in maps:
+        z = dem.to_numpy(mv=np.nan).astype(float)
+        gy, gx = np.gradient(z, dem.grid.cellsize)
+        slope = np.degrees(np.arctan(np.hypot(gx, gy)))
+        path = np.nan_to_num(maps["p_reach"].to_numpy(mv=np.nan)) >= 0.5
+        if zone is not None:
+            path &= np.asarray(zone) != 1
+        if path.any():
+            theta = float(np.median(slope[path]))
+            h = float(np.median(np.nan_to_num(maps["h_max_mean"].to_numpy(mv=np.nan))[path]))
+    where = f" ({backanalysis})" if backanalysis else ""
     for key, r in rows.items():
         tm = r.get("thesis_mean")
         if not tm or abs(r["mean"] / tm - 1.0) <= tolerance:
             continue
         text = (f"{r['description']}: ours {r['mean']:.3g} {r['unit']} vs the thesis's "
                 f"{tm:.3g} ({r['mean'] / tm:.2f} x).")
-        if key.startswith("v_max") and h and xi and delta is not None:
+        if key.startswith("v_max") and theta is not None and h and xi and delta is not None:
             t_, d_ = math.radians(theta), math.radians(delta)
             drive = math.sin(t_) - math.tan(d_) * math.cos(t_)
             if drive > 0:
-                u = math.sqrt(xi * h * drive)
-                need = tm**2 / (xi * drive)
-                text += (f" The steady Voellmy speed sqrt(xi h (sin t - tan d cos t)) with "
-                         f"xi {xi:.0f} m/s2, delta {delta:.1f} deg on the steepest 5 % of the "
-                         f"slopes (t >= {theta:.0f} deg) at h = {h:.2f} m (mean max height "
-                         f"outside the release) is {u:.1f} m/s; {tm:.3g} m/s would need a "
-                         f"{need:.1f} m thick flow there, more than the release holds.")
-        elif key.startswith("h_") or key == "deposit_volume":
-            text += (" The deposit is about as thick as the flow that arrives: with delta "
+                text += (f" On the flow path above the deposition zone (median slope "
+                         f"{theta:.0f} deg, median of the mean max flow height {h:.2f} m) the "
+                         f"steady Voellmy speed sqrt(xi h (sin t - tan d cos t)) with xi "
+                         f"{xi:.0f} m/s2 and delta {delta:.1f} deg is "
+                         f"{math.sqrt(xi * h * drive):.1f} m/s; {tm:.3g} m/s would need a "
+                         f"{tm**2 / (xi * drive):.1f} m thick flow there.")
+            else:
+                text += (f" The median slope of the flow path ({theta:.0f} deg) is below "
+                         f"delta ({delta:.1f} deg): Voellmy flow there only decelerates.")
+        elif key.startswith("h_") and r["mean"] < tm:
+            text += (f" The deposit is about as thick as the flow that arrives: with delta "
                      f"{delta:.0f} deg the flow stops within metres of the slope break and "
-                     "spreads across the valley floor; the back-analysis of the terrain "
-                     "(data/<case>/backanalysis.md) found no geometry that piles it thicker "
-                     "while still stopping by the rule.")
+                     f"spreads across the valley floor; the terrain back-analysis{where} found "
+                     f"no geometry that piles it thicker while still stopping by the rule.")
+        elif key.startswith("h_"):
+            text += (" Ours is thicker: the synthetic channel is incised and narrow, so the "
+                     "flow passes it as a confined surge.")
         notes.append(text)
     return notes
 
