@@ -171,7 +171,8 @@ def _north_arrow(ax) -> None:
     """An upward arrow labelled N in the upper-left corner (maps are north-up: y grows north)."""
     ax.annotate("N", xy=(0.06, 0.95), xytext=(0.06, 0.80), xycoords="axes fraction",
                 ha="center", va="center", fontsize=11, fontweight="bold",
-                arrowprops=dict(facecolor="black", width=3, headwidth=9, headlength=8),
+                arrowprops=dict(facecolor="white", edgecolor="black", width=4, headwidth=11,
+                                headlength=9),
                 bbox=dict(boxstyle="round,pad=0.2", fc="white", alpha=0.7, lw=0))
 
 
@@ -225,8 +226,9 @@ def map_figure(
     fig = _new_figure(figsize)
     ax = fig.add_subplot()
     if dem is not None:
+        # vmin below 0: shaded slopes stay mid-grey, so data drawn over them stay readable
         ax.imshow(
-            hillshade(dem), cmap="gray", vmin=0, vmax=1, extent=extent, interpolation="nearest"
+            hillshade(dem), cmap="gray", vmin=-0.6, vmax=1, extent=extent, interpolation="nearest"
         )
     data = field.to_numpy(mv=np.nan).astype(np.float64)
     hide = np.isnan(data)
