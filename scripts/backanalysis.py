@@ -22,6 +22,15 @@ release volume (437 / 2276.25 m^3) is exact by construction. ``penalty`` is 10 w
 ended at ``t_end`` instead of by the stopping rule, and 10 when any flow (h_max >= 0.01 m)
 reaches the raster's edge; a run with a penalty cannot be chosen.
 
+The geometry outside the grid (``CaseGeometry`` defaults) follows from what the solver needs
+for a run to stop by the rule at all, found in exploratory runs on the same objective: side
+slopes below delta (a film on a wall steeper than delta has no rest state and keeps the moving
+volume above the rule's 2 %), a channel steeper than delta all the way to the break (a pile
+backing up onto a bed steeper than delta creeps for minutes), and a fan apex just below delta
+easing to a flat floor closed by a counter-slope (the flow decelerates over tens of metres
+instead of stopping at the break). Within that family the deposit stays about as thick as the
+arriving flow (2-3 m), below the observed 5.2 / 6.4 m; the tables show by how much.
+
 Every run's row (parameters, outputs, J, stop reason, wall time) goes to
 ``data/<case>/backanalysis.csv`` and ``.md``; the best row is printed, to be copied into
 ``CASES`` of the builder. Run::
