@@ -85,8 +85,7 @@ def _fmt(x, nd: int = 3) -> str:
     x = float(x)
     if x.is_integer() and abs(x) < 1e9:
         return str(int(x))
-    return f"{x:.{nd}g}" if 1e-3 <= abs(x) < 1e4 else (f"{x:.0f}" if abs(x) >= 1e4
-                                                      else f"{x:.{nd}g}")
+    return f"{x:.0f}" if abs(x) >= 100 else f"{x:.{nd}g}"
 
 
 def style_geotiffs(folder, depth_max: dict | None = None) -> list[dict]:
