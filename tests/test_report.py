@@ -27,10 +27,12 @@ PNG = b"\x89PNG\r\n\x1a\n"
 
 
 def _builder():
+    if "build_synthetic_cases" in sys.modules:
+        return sys.modules["build_synthetic_cases"]
     spec = importlib.util.spec_from_file_location(
         "build_synthetic_cases", ROOT / "scripts" / "build_synthetic_cases.py")
     mod = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault("build_synthetic_cases", mod)
+    sys.modules["build_synthetic_cases"] = mod
     spec.loader.exec_module(mod)
     return mod
 
