@@ -8,6 +8,13 @@
 __version__ = "0.1.0"
 
 from .compile import FusedTraceError, fused
+from .errors import (
+    GeoreferenceError,
+    InputError,
+    OutputWriteError,
+    RasterValueError,
+    ResumeError,
+)
 from .field import (
     Field,
     ValueScale,
@@ -59,6 +66,7 @@ from .ops.local import (
     sqrt,
     tan,
 )
+from .ops.lookup import lookupnominal, lookupscalar, read_table
 from .ops.stability import *
 from .ops.zonal import *
 

@@ -1,4 +1,4 @@
-"""Landslide runout with dynamic entrainment (thesis 4.4, MassMov2D-style, Voellmy default).
+"""Landslide runout with dynamic entrainment (thesis 4.4): the MassMov2D scheme in map algebra.
 
 Run::
 
@@ -6,13 +6,73 @@ Run::
     python -m maplang models/runout.py --set dem=dem.asc --set release=rel.shp \\
         --set release_thickness=1.0 --set erodible=1.2 --set scheme=fv --out DIR
 
-Each time step of the framework is one master step of ``dt_report`` seconds, split by the
-solver into CFL sub-steps; the run ends when the largest speed drops below ``stop_speed``, when
-the kinetic energy drops below ``stop_energy`` times its peak, or at ``t_end``. The equations
-(4.2-4.6), every modelling choice the thesis leaves open and both numerical schemes are
-documented in :mod:`maplang.ops.shallow_flow`; the solver, input checks, the stopping rule and
-the function-level entry point :func:`simulate` (for Monte Carlo use) are in
-``models/runout_physics.py``.
+Each framework time step is one master step of ``dt_report`` s, split into CFL sub-steps. The
+sub-step of the default ``massmov2d`` scheme is written below in map algebra (``shift0``,
+``ifthenelse``, ``sqrt``, arithmetic, ``mapmaximum`` for the CFL step, ``maptotal`` for the
+balance); ``fv`` (HLL finite volumes, the scheme meeting the tighter analytic tolerances) is
+the library's :mod:`maplang.runout.fv`. Bookkeeping (inputs, balance, stopping, results) is
+:mod:`maplang.runout`; docs/runout.md documents the model as a whole.
+
+State per unit horizontal area: vertical thickness ``h`` (m), horizontal momentum per unit
+density ``mx = h u``, ``my = h v`` (m^2/s), bed ``z`` (m), erodible depth ``e`` (m), Rankine
+coefficient ``k``. ``x`` runs east along columns, ``y`` south along rows; square cells ``dx``.
+With the bed gradient ``(z_x, z_y)`` and ``c2 = cos^2(theta) = 1 / (1 + z_x^2 + z_y^2)`` the
+slope-aligned equations projected onto the horizontal grid (exact for a planar bed) are::
+
+    dh/dt + d(h u)/dx + d(h v)/dy = E                                          (4.4)
+    du/dt + u du/dx + v du/dy = -g c2 z_x - k g c2^2 dh/dx - (tau/rho h) u/|u|  (4.5)
+    dv/dt + u dv/dx + v dv/dy = -g c2 z_y - k g c2^2 dh/dy - (tau/rho h) v/|u|  (4.6)
+
+Modelling choices (the thesis leaves them open; they are the same for both schemes):
+
+* frame: horizontal projection as above; the pressure is isotropic with the steepest-descent
+  metric, curvature terms are neglected (at a slope break the slope-normal velocity is lost).
+* resistance ``tau/rho`` (Table 2.1, ``V`` the along-slope speed
+  ``sqrt(|u|^2 + (grad z . u)^2)``, ``hn = h cos`` the slope-normal thickness): Voellmy
+  ``mu g c2 h + g V^2 / xi``; Coulomb ``(1 - r_u) mu g c2 h``; Bingham
+  ``(1.5 tau_y + 3 eta V / hn) / rho``. It opposes the velocity (the thesis's ``+g s_f q_x``
+  sign would accelerate it) and is applied semi-implicitly and sign-preserving:
+  ``s_new (1 + dt beta) = max(0, s - dt T0)``, with the Voellmy ``beta`` proportional to
+  ``s_new`` (a quadratic solved exactly, so the discrete steady speed is the analytic one).
+* entrainment (eqs 4.2-4.3, Medina et al. 2008): ``tau_b`` is the flow's own resistance; the
+  bed resists with ``tau_res = c_bed + rho g hn cos tan(phi_bed)``; where ``tau_b > tau_res``
+  the eroded mass rate per bed area is ``(tau_b - tau_res) / V``. The bed lowers by
+  ``rate / (rho_bed cos)``, the flow thickens by ``rate / (rho cos)``. V -> 0 guard: nothing
+  below ``v_min``, never more than the erodible depth left. Entrained mass enters at rest: the
+  momentum is kept, so the velocity drops by ``u E / h`` (the thesis's extra term).
+* Rankine ``k``: ``k_a = (1 - sin phi_int) / (1 + sin phi_int)`` where the flow diverges
+  (``div u > 0``), ``k_p = 1 / k_a`` where it converges, 1 where the velocity differences are
+  within round-off (1e-9 of the speeds); each sub-step ``k`` moves ``k_relax`` of the way to
+  that target in cells holding flow or next to it (so a front enters a cell already strained)
+  and is 1 elsewhere; ``phi_int = 0`` gives ``k = 1``.
+* rest: cells thinner than ``h_min`` carry no momentum; mass is never removed. A face
+  between two cells at rest whose free-surface step static friction can hold is locked
+  (``fv``), so a pile below its friction angle stays exactly still; in ``massmov2d`` a cell at
+  rest whose driving force the Coulomb part of the resistance exceeds stays still because the
+  sign-preserving resistance stops it within the stage.
+* boundaries: nodata outside the domain and the raster edge are closed walls; the boundary
+  faces of ``outlet`` cells are open for outflow, and the volume leaving is logged.
+* positivity: outgoing mass fluxes of a cell that would go below zero are scaled down
+  (conservative: both neighbours see the same flux); round-off negatives are set to zero and
+  their volume is logged as ``correction`` so the mass balance stays exact.
+
+The ``massmov2d`` sub-step (Beguería et al. 2009, reimplemented from its description): explicit
+finite differences on the 4-neighbour stencil in velocity form, central pressure and slope
+terms, upwind advection, central face mass fluxes; a predictor of ``alpha`` of the step and a
+corrector over the whole step (both from the state entering the step, the corrector's
+tendencies from the predicted state); then a Lax-type smoothing that exchanges ``h, h u, h v``
+between flowing cells and their 8 neighbours (weight ``f`` * 3/20 direct, 2/20 diagonal;
+pairwise, so it conserves mass). MassMov2D's global rescale of ``h`` is replaced by the
+positivity limiter, the outlet volume is kept in the balance, entrainment is added. Two
+accuracy choices (docs/runout.md has the runs): the smoothing is the scheme's only dissipation
+and sets its error (without it the scheme does not converge; the default ``f = 0.2`` gives a
+Ritter order of 0.5-0.6 and the Mangeney front within 10 %), and a cell still at the start of
+a stage takes the momentum its inflow carries instead of starting at rest.
+
+Active region: a sub-step changes cells at most 3 cells beyond the wet cells (1 by the
+corrector's fluxes, 1 by the smoothing, 1 by the k update next to the flow) and reads one more,
+so it runs on the wet cells' bounding box grown by :data:`MARGIN` = 4 cells; the result equals
+a sweep of the whole grid bit for bit (tested).
 
 Outputs in ``--out``: ``h_max.tif`` (max thickness, m), ``v_max.tif`` (max along-slope speed,
 m/s), ``h_final.tif``, ``deposit.tif`` (final thickness where at rest), ``erosion.tif`` (bed
@@ -26,133 +86,382 @@ from __future__ import annotations
 
 import csv
 import math
-import sys
-from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 
-from maplang import DynamicModel, Field, Parameter
-from maplang import report as write_map
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from runout_physics import (  # noqa: E402
-    RunoutInputError,
-    RunoutSolver,
-    rasterize_polygons,
-    simulate,
+from maplang import (
+    DynamicModel,
+    Field,
+    Parameter,
+    abs,
+    ifthenelse,
+    mapmaximum,
+    maptotal,
+    max,
+    min,
+    scalar,
+    shift0,
+    sqrt,
 )
+from maplang import report as write_map
+from maplang.runout import (
+    RunoutParameters,
+    RunoutSolver,
+    Window,
+    parse_points,
+    read_release,
+    solver_params,
+    wet_box,
+)
+from maplang.runout import simulate as _simulate
+from maplang.runout.inputs import edge_outlet
 
-__all__ = ["Runout", "simulate"]
+__all__ = ["ADVANCE", "MARGIN", "Runout", "massmov2d_substep", "simulate"]
 
-_POLYGON_SUFFIXES = {".shp", ".gpkg", ".geojson", ".json", ".kml", ".gml", ".fgb"}
-
-
-def _number(text):
-    try:
-        return float(text)
-    except (TypeError, ValueError):
-        return None
+G = 9.81
+MARGIN = 4  # cells a massmov2d sub-step can reach beyond the wet cells (module doc)
+EAST, WEST, SOUTH, NORTH = (0, 1), (0, -1), (1, 0), (-1, 0)  # shift0 offsets of the neighbours
 
 
-class Runout(DynamicModel):
+def nb(a, d):
+    """The neighbour of every cell in direction d (0 off the map)."""
+    return shift0(a, *d)
+
+
+def side(a, d, inside):
+    """Neighbour value where the neighbour is in the flow domain, else the cell's own (walls
+    mirror the cell: one-sided differences, no flux)."""
+    return ifthenelse(inside[d], nb(a, d), a)
+
+
+# ------------------------------------------------------------------------------------------
+# the sub-step in map algebra
+# ------------------------------------------------------------------------------------------
+class Ctx:
+    """What every operator below needs: the domain, its neighbour-in-domain flags, the outlet,
+    the cell size and the parameters (runtime numbers ``P.*``; ``P.rheology`` a name)."""
+
+    def __init__(self, dom, outl, dx, P):
+        self.dom, self.outl, self.dx, self.P = dom, outl, dx, P
+        self.inside = {d: dom & nb(dom, d) for d in (EAST, WEST, SOUTH, NORTH)}
+
+
+def bed_slope(z, c):
+    """z_x, z_y by central differences (one-sided at walls), c2 = cos^2 = 1/(1 + |grad z|^2)."""
+    def grad(d_plus, d_minus):
+        zp, zm = nb(z, d_plus), nb(z, d_minus)
+        both = c.inside[d_plus] & c.inside[d_minus]
+        one = ifthenelse(c.inside[d_plus], (zp - z) / c.dx,
+                         ifthenelse(c.inside[d_minus], (z - zm) / c.dx, 0.0))
+        return ifthenelse(c.dom, ifthenelse(both, (zp - zm) * 0.5 / c.dx, one), 0.0)
+
+    zx, zy = grad(EAST, WEST), grad(SOUTH, NORTH)
+    return zx, zy, 1.0 / (1.0 + zx * zx + zy * zy)
+
+
+def velocity(h, m, hmin):
+    """m / h in cells at least h_min thick, else 0 (thin cells carry no momentum)."""
+    return ifthenelse(h >= hmin, m / h, 0.0)
+
+
+def tendencies(h, u, v, z, slope, k, c):
+    """du/dt, dv/dt of eqs 4.5-4.6 without resistance (gravity, pressure, upwind advection),
+    and the central mass fluxes of eq 4.4 through the east and south faces (fe, fs) and the
+    domain's west and north boundary faces (fwb, fnb)."""
+    zx, zy, c2 = slope
+    dom, inside, outl, dx = c.dom, c.inside, c.outl, c.dx
+    surface = z + h
+
+    def thick(d):  # a dry neighbour above the flow surface acts as a wall for the pressure
+        hd = side(h, d, inside)
+        return ifthenelse(inside[d] & (hd <= 0.0) & (side(z, d, inside) > surface), h, hd)
+
+    dhx = (thick(EAST) - thick(WEST)) / (2.0 * dx)
+    dhy = (thick(SOUTH) - thick(NORTH)) / (2.0 * dx)
+    kk = k * G * c2 * c2
+    ue, uw, us, un = (side(u, d, inside) for d in (EAST, WEST, SOUTH, NORTH))
+    ve, vw, vs, vn = (side(v, d, inside) for d in (EAST, WEST, SOUTH, NORTH))
+    east, south = u > 0.0, v > 0.0  # upwind: west/north neighbour when flowing east/south
+    ux = ifthenelse(east, (u - uw) / dx, (ue - u) / dx)
+    vx = ifthenelse(east, (v - vw) / dx, (ve - v) / dx)
+    uy = ifthenelse(south, (u - un) / dx, (us - u) / dx)
+    vy = ifthenelse(south, (v - vn) / dx, (vs - v) / dx)
+    act = dom & (h >= c.P.h_min)
+    du = ifthenelse(act, -G * c2 * zx - kk * dhx - (u * ux + v * uy), 0.0)  # (4.5)
+    dv = ifthenelse(act, -G * c2 * zy - kk * dhy - (u * vx + v * vy), 0.0)  # (4.6)
+    qx, qy = h * u, h * v
+    out_e = ifthenelse(outl & (u > 0.0), qx, 0.0)  # open boundary faces: outflow only
+    out_s = ifthenelse(outl & (v > 0.0), qy, 0.0)
+    fe = ifthenelse(dom, ifthenelse(inside[EAST], face_flux(qx, nb(qx, EAST), act,
+                                                            nb(act, EAST)), out_e), 0.0)
+    fs = ifthenelse(dom, ifthenelse(inside[SOUTH], face_flux(qy, nb(qy, SOUTH), act,
+                                                             nb(act, SOUTH)), out_s), 0.0)
+    fwb = ifthenelse(dom & ~inside[WEST] & outl & (u < 0.0), qx, 0.0)
+    fnb = ifthenelse(dom & ~inside[NORTH] & outl & (v < 0.0), qy, 0.0)
+    return du, dv, [fe, fs, fwb, fnb]
+
+
+def face_flux(q_l, q_r, moving_l, moving_r):
+    """Mass flux through a face: central ``(q_l + q_r) / 2`` between two moving cells (MassMov2D);
+    at a front (one side still, thinner than h_min) the donor flux of the moving side, so the
+    front carries its full discharge instead of half of it."""
+    return ifthenelse(moving_l & moving_r, 0.5 * (q_l + q_r), max(q_l, 0.0) + min(q_r, 0.0))
+
+
+def west_north(flux, c):
+    """Fluxes through each cell's west and north faces (the neighbour's east/south face)."""
+    fe, fs, fwb, fnb = flux
+    return (ifthenelse(c.inside[WEST], nb(fe, WEST), fwb),
+            ifthenelse(c.inside[NORTH], nb(fs, NORTH), fnb))
+
+
+def limit(h, flux, r, c):
+    """Positivity limiter: a cell whose outgoing mass over the stage (r = dt/dx) exceeds h has
+    its outgoing fluxes scaled by h / outgoing; each face by its upwind cell (conservative).
+    Returns the limited fluxes and the number of cells limited."""
+    fe, fs, fwb, fnb = flux
+    fw, fn = west_north(flux, c)
+    out = (max(fe, 0.0) + max(-fw, 0.0) + max(fs, 0.0) + max(-fn, 0.0)) * r
+    lim = c.dom & (out > h)
+    lam = ifthenelse(lim, ifthenelse(out > 0.0, h / out, 0.0), 1.0)
+    up_e = ifthenelse(c.inside[EAST], nb(lam, EAST), 1.0)
+    up_s = ifthenelse(c.inside[SOUTH], nb(lam, SOUTH), 1.0)
+    fe = ifthenelse(fe > 0.0, fe * lam, ifthenelse(fe < 0.0, fe * up_e, fe))
+    fs = ifthenelse(fs > 0.0, fs * lam, ifthenelse(fs < 0.0, fs * up_s, fs))
+    return [fe, fs, fwb * lam, fnb * lam], maptotal(scalar(lim))
+
+
+def inflow_momentum(flux, u, v, r, c):
+    """Momentum (per unit density and area, m^2/s) the mass fluxes carry into each cell over
+    the stage (r = dt/dx), each face with its donor cell's velocity."""
+    fe, fs, fwb, fnb = flux
+    mxe = fe * ifthenelse(fe > 0.0, u, nb(u, EAST))
+    mye = fe * ifthenelse(fe > 0.0, v, nb(v, EAST))
+    mxs = fs * ifthenelse(fs > 0.0, u, nb(u, SOUTH))
+    mys = fs * ifthenelse(fs > 0.0, v, nb(v, SOUTH))
+    mxw = ifthenelse(c.inside[WEST], nb(mxe, WEST), fwb * u)
+    myw = ifthenelse(c.inside[WEST], nb(mye, WEST), fwb * v)
+    mxn = ifthenelse(c.inside[NORTH], nb(mxs, NORTH), fnb * u)
+    myn = ifthenelse(c.inside[NORTH], nb(mys, NORTH), fnb * v)
+    return -r * (mxe - mxw + mxs - mxn), -r * (mye - myw + mys - myn)
+
+
+def resistance_factor(h, u, v, slope, dt, P):
+    """Factor in [0, 1] scaling the velocity for the semi-implicit basal resistance (Table
+    2.1): s_new (1 + dt beta) = max(0, s - dt T0)."""
+    zx, zy, c2 = slope
+    sp = sqrt(u * u + v * v)
+    proj = zx * u + zy * v
+    vs2 = sp * sp + proj * proj  # along-slope speed squared
+    if P.rheology == "voellmy":  # beta = g V^2 / (xi h s_new): a quadratic in s_new
+        rem = max(sp - dt * P.mu * G * c2, 0.0)
+        cq = dt * G * vs2 / (sp * sp * P.xi * h)
+        snew = 2.0 * rem / (1.0 + sqrt(1.0 + 4.0 * cq * rem))
+    elif P.rheology == "coulomb":
+        snew = max(sp - dt * (1.0 - P.r_u) * P.mu * G * c2, 0.0)
+    else:  # bingham
+        beta = 3.0 * P.eta * sqrt(vs2) / (P.rho * h * h * sqrt(c2) * sp)
+        snew = max(sp - dt * 1.5 * P.tau_y / (P.rho * h), 0.0) / (1.0 + dt * beta)
+    return ifthenelse(sp > 0.0, snew / sp, 0.0)
+
+
+def stage(h0, u0, v0, du, dv, flux, dt, slope, c):
+    """h1 = h0 - dt div(F) (4.4), u1 = u0 + dt du (4.5-4.6) with the resistance; returns
+    (h1, u1, v1, correction_m3)."""
+    fw, fn = west_north(flux, c)
+    h1 = h0 - dt / c.dx * (flux[0] - fw + flux[1] - fn)
+    neg = c.dom & (h1 < 0.0)
+    corr = maptotal(ifthenelse(neg, -h1, 0.0)) * c.dx * c.dx
+    h1 = ifthenelse(c.dom, ifthenelse(neg, 0.0, h1), h0)
+    # a cell still at the start (thinner than h_min) takes the momentum its inflow carries
+    mx_in, my_in = inflow_momentum(flux, u0, v0, dt / c.dx, c)
+    still = h0 < c.P.h_min
+    uu = ifthenelse(still, mx_in / h1, u0 + dt * du)
+    vv = ifthenelse(still, my_in / h1, v0 + dt * dv)
+    fac = resistance_factor(h1, uu, vv, slope, dt, c.P)
+    moving = c.dom & (h1 >= c.P.h_min)
+    return h1, ifthenelse(moving, uu * fac, 0.0), ifthenelse(moving, vv * fac, 0.0), corr
+
+
+def smooth(h, u, v, c):
+    """Lax-type smoothing: each flowing cell and its 8 neighbours exchange w (x_j - x_i) of
+    h, h u, h v (w = 3 f/20 direct, 2 f/20 diagonal); returns h, u, v."""
+    qx, qy = h * u, h * v
+    flowing = (u != 0.0) | (v != 0.0)
+    hs, qxs, qys = h, qx, qy
+    for d in ((0, 1), (0, -1), (1, 0), (-1, 0), (1, 1), (1, -1), (-1, 1), (-1, -1)):
+        w = (3.0 if 0 in d else 2.0) * c.P.smoothing / 20.0
+        pair = c.dom & nb(c.dom, d) & (flowing | nb(flowing, d))
+        hs = hs + ifthenelse(pair, w * (nb(h, d) - h), 0.0)
+        qxs = qxs + ifthenelse(pair, w * (nb(qx, d) - qx), 0.0)
+        qys = qys + ifthenelse(pair, w * (nb(qy, d) - qy), 0.0)
+    hs = max(hs, 0.0)
+    return hs, velocity(hs, qxs, c.P.h_min), velocity(hs, qys, c.P.h_min)
+
+
+def rankine_k(h, u, v, k, c):
+    """k towards k_a where div u > 0, k_p where it converges, 1 where still (module doc)."""
+    P = c.P
+    ue, uw = side(u, EAST, c.inside), side(u, WEST, c.inside)
+    vs, vn = side(v, SOUTH, c.inside), side(v, NORTH, c.inside)
+    div = ue - uw + vs - vn
+    band = 1e-9 * (abs(ue) + abs(uw) + abs(vs) + abs(vn)) + 1e-12
+    to_target = ifthenelse(div > band, P.k_a - k, ifthenelse(div < -band, P.k_p - k, 1.0 - k))
+    wet = h > 0.0
+    near = c.dom & (wet | nb(wet, EAST) | nb(wet, WEST) | nb(wet, SOUTH) | nb(wet, NORTH))
+    return ifthenelse(near, k + P.k_relax * to_target, 1.0)
+
+
+def entrain(h, mx, my, z, e, slope, dt, c):
+    """Eqs 4.2-4.3 over dt: returns (h, z, e, dz, V) with dz the bed lowering (m) and V the
+    along-slope speed after the entrained mass joined at rest (momentum kept)."""
+    P = c.P
+    zx, zy, c2 = slope
+    moving = c.dom & (h >= P.h_min)
+    u, v = velocity(h, mx, P.h_min), velocity(h, my, P.h_min)
+    proj = zx * u + zy * v
+    vs = sqrt(u * u + v * v + proj * proj)
+    cs = sqrt(c2)
+    if P.rheology == "voellmy":
+        tau_b = P.rho * (P.mu * G * c2 * h + G / P.xi * vs * vs)
+    elif P.rheology == "coulomb":
+        tau_b = P.rho * (1.0 - P.r_u) * P.mu * G * c2 * h
+    else:  # (MV where h = 0: only moving cells are used)
+        tau_b = ifthenelse(moving, 1.5 * P.tau_y + 3.0 * P.eta * vs / (h * cs), 0.0)
+    tau_res = P.c_bed + P.rho * G * c2 * h * P.mu_bed
+    yields = moving & (e > 0.0) & (vs > P.v_min) & (tau_b > tau_res)  # V -> 0 guard
+    rate = ifthenelse(yields, (tau_b - tau_res) / (vs * cs), 0.0)  # kg/(m2 s) horizontal (4.2)
+    dz = ifthenelse(yields, min(dt * rate / P.rho_bed, e), 0.0)
+    h_new = h + dz * (P.rho_bed / P.rho)  # (4.3)
+    vs = ifthenelse(yields, vs * (h / h_new), ifthenelse(moving, vs, 0.0))
+    return h_new, z - dz, e - dz, dz, vs
+
+
+#: the runtime numbers of a sub-step, in the order the fused functions take them
+NUMBERS = ("alpha", "h_min", "mu", "xi", "r_u", "tau_y", "eta", "rho", "rho_bed", "mu_bed",
+           "c_bed", "v_min", "k_a", "k_p", "k_relax", "smoothing")
+
+
+def courant_speed(h, mx, my, k, dom, h_min):
+    """max over the flow of |u| + |v| + 2 sqrt(k g h): the CFL step is cfl dx / it."""
+    wave = 2.0 * sqrt(k * G * h) + ifthenelse(h >= h_min, (abs(mx) + abs(my)) / h, 0.0)
+    return mapmaximum(ifthenelse(dom & (h > 0.0), wave, 0.0))
+
+
+def make_advance(rheology: str):
+    """The sub-step of one rheology (the law is a trace-time choice, every number a runtime
+    argument: a new xi or delta reuses the compiled kernels)."""
+
+    def advance(h, mx, my, z, e, k, erosion, hmax, vmax, dom, outl, dt, dx, alpha, h_min, mu,
+                xi, r_u, tau_y, eta, rho, rho_bed, mu_bed, c_bed, v_min, k_a, k_p, k_relax,
+                smoothing):
+        P = SimpleNamespace(rheology=rheology, alpha=alpha, h_min=h_min, mu=mu, xi=xi,
+                            r_u=r_u, tau_y=tau_y, eta=eta, rho=rho, rho_bed=rho_bed,
+                            mu_bed=mu_bed, c_bed=c_bed, v_min=v_min, k_a=k_a, k_p=k_p,
+                            k_relax=k_relax, smoothing=smoothing)
+        c = Ctx(dom, outl, dx, P)
+        slope = bed_slope(z, c)
+        u0, v0 = velocity(h, mx, h_min), velocity(h, my, h_min)
+        # predictor over alpha dt, corrector over dt from the predicted tendencies (4.4-4.6)
+        du, dv, flux = tendencies(h, u0, v0, z, slope, k, c)
+        flux, _ = limit(h, flux, alpha * dt / dx, c)
+        hp, up, vp, _ = stage(h, u0, v0, du, dv, flux, alpha * dt, slope, c)
+        du, dv, flux = tendencies(hp, up, vp, z, slope, k, c)
+        flux, n_limited = limit(h, flux, dt / dx, c)
+        fe, fs, fwb, fnb = flux
+        outflow = (maptotal(ifthenelse(~c.inside[EAST], fe, 0.0)) - maptotal(fwb)
+                   + maptotal(ifthenelse(~c.inside[SOUTH], fs, 0.0)) - maptotal(fnb)) * dt * dx
+        h1, u1, v1, corr = stage(h, u0, v0, du, dv, flux, dt, slope, c)
+        h, u, v = smooth(h1, u1, v1, c)
+        k = rankine_k(h, u, v, k, c)
+        mx, my = u * h, v * h
+        h, z, e, dz, vs = entrain(h, mx, my, z, e, slope, dt, c)
+        return (h, mx, my, z, e, k, erosion + dz, max(hmax, ifthenelse(dom, h, 0.0)),
+                max(vmax, vs), outflow, corr, maptotal(dz) * dx * dx, n_limited)
+
+    advance.__name__ = advance.__qualname__ = f"massmov2d_{rheology}"
+    return advance
+
+
+ADVANCE = {name: make_advance(name) for name in ("voellmy", "coulomb", "bingham")}
+
+
+def massmov2d_substep(s, dt_limit: float):
+    """One CFL sub-step of the MassMov2D scheme on solver ``s`` (in place), on the active
+    region (the wet cells' box grown by MARGIN). Returns ``(dt, outflow_m3, correction_m3,
+    entrained_bed_m3)``."""
+    p = s.p
+    if not hasattr(s, "dom_map"):
+        s.dom_map = Field.from_numpy(s.dom != 0, like=s.grid)
+        s.outlet_map = Field.from_numpy(s.outlet != 0, like=s.grid)
+        s.numbers = dict(
+            alpha=p.alpha, h_min=p.h_min, mu=math.tan(math.radians(p.delta)), xi=p.xi,
+            r_u=p.r_u, tau_y=p.tau_y, eta=p.eta, rho=p.rho, rho_bed=p.rho_bed,
+            mu_bed=math.tan(math.radians(p.phi_bed)), c_bed=p.c_bed, v_min=p.v_min,
+            k_a=p.k_active, k_p=p.k_passive, k_relax=p.k_relax, smoothing=p.smoothing)
+    box = wet_box(np.where(s.dom != 0, s.h.values, 0.0), MARGIN) if s.track else \
+        (0, s.grid.shape[0] - 1, 0, s.grid.shape[1] - 1)
+    if box is None:
+        return 0.0, 0.0, 0.0, 0.0
+    win = Window(s.grid, box)
+    s.active_cells = win.cells
+    state = (s.h, s.mx, s.my, s.z, s.e, s.k, s.erosion, s.hmax, s.vmax)
+    here = [win.cut(a) for a in state]
+    dom, outl = win.cut(s.dom_map), win.cut(s.outlet_map)
+    amax = courant_speed(here[0], here[1], here[2], here[5], dom, p.h_min)
+    if not amax > 0.0:
+        return 0.0, 0.0, 0.0, 0.0
+    dt = min(p.cfl * s.dx / amax, dt_limit)
+    *new, outflow, corr, ent, n_limited = ADVANCE[p.rheology](
+        *here, dom, outl, dt, s.dx, *(s.numbers[n] for n in NUMBERS))
+    for target, value in zip(state, new, strict=True):
+        win.put(target, value)
+    s.n_limited = getattr(s, "n_limited", 0) + int(n_limited)
+    return dt, outflow, corr, ent
+
+
+SCHEMES = {"massmov2d": massmov2d_substep}
+
+
+def simulate(dem, release, erodible=0.0, params=None, outlet=None, points=None, callback=None):
+    """:func:`maplang.runout.simulate` with this script's ``massmov2d`` scheme (the Monte
+    Carlo and test entry point; ``params['scheme']`` picks ``massmov2d`` or ``fv``)."""
+    return _simulate(dem, release, erodible, params, outlet, points, callback, schemes=SCHEMES)
+
+
+# ------------------------------------------------------------------------------------------
+# the framework model
+# ------------------------------------------------------------------------------------------
+class Runout(RunoutParameters, DynamicModel):
     """Depth-averaged landslide runout with dynamic entrainment (thesis eqs 4.2-4.6)."""
 
     default_steps = 1_000_000  # the stopping rule or t_end ends the run
 
-    dem = Parameter("dem.tif", help="pre-event DEM raster (projected CRS, metres, square cells)")
-    release = Parameter("release.tif", help="release thickness raster (m), or a polygon file "
-                        "(.shp/.gpkg/.geojson) filled with release_thickness")
-    release_thickness = Parameter(0.0, unit="m", range=(0.0, None),
-                                  help="thickness inside release polygons")
-    erodible = Parameter("0", help="erodible-layer depth: raster file or a number (m)")
-    release_in_dem = Parameter(False, help="the DEM surface includes the release mass (a "
-                               "pre-event DEM): the bed under it is dem - release")
-    outlet = Parameter("", help="raster (non-zero = open boundary) or 'edges'; empty = closed")
-    scheme = Parameter("massmov2d", choices=("massmov2d", "fv"),
-                       help="numerical scheme (fv: the one meeting the analytic tolerances)")
-    rheology = Parameter("voellmy", choices=("voellmy", "coulomb", "bingham"),
-                         help="basal resistance law")
-    xi = Parameter(250.0, unit="m/s2", range=(1e-9, None), help="Voellmy turbulence coefficient")
-    delta = Parameter(34.0, unit="deg", range=(0.0, 89.999), help="basal friction angle")
-    phi_int = Parameter(35.0, unit="deg", range=(0.0, 89.999),
-                        help="internal friction angle (Rankine k; 0 = hydrostatic k = 1)")
-    rho = Parameter(2000.0, unit="kg/m3", range=(1e-9, None), help="flow density")
-    rho_bed = Parameter(2000.0, unit="kg/m3", range=(1e-9, None), help="erodible-bed density")
-    tau_y = Parameter(1000.0, unit="Pa", range=(0.0, None), help="Bingham yield stress")
-    eta = Parameter(100.0, unit="Pa s", range=(1e-12, None), help="Bingham viscosity")
-    r_u = Parameter(0.0, range=(0.0, 0.999), help="pore-pressure ratio (Coulomb)")
-    phi_bed = Parameter(-1.0, unit="deg", range=(-1.0, 89.999),
-                        help="bed friction angle for tau_res (negative: same as delta)")
-    c_bed = Parameter(0.0, unit="Pa", range=(0.0, None), help="bed cohesion for tau_res")
-    v_min = Parameter(0.1, unit="m/s", range=(1e-9, None), help="no entrainment below this speed")
-    h_min = Parameter(1e-3, unit="m", range=(1e-12, None),
-                      help="thinner cells carry no momentum")
-    t_end = Parameter(300.0, unit="s", range=(1e-9, None), help="simulated time limit")
-    stop_speed = Parameter(0.01, unit="m/s", range=(0.0, None),
-                           help="stop when every speed is below this (0 disables)")
-    stop_energy = Parameter(0.01, range=(0.0, 0.999),
-                            help="stop when the kinetic energy is below this fraction of its "
-                            "peak (0 disables; AvaFrame com1DFA's stopCrit)")
-    dt_report = Parameter(1.0, unit="s", range=(1e-9, None), help="master step (balance log)")
-    cfl = Parameter(0.45, range=(1e-3, 0.5), help="Courant number of the sub-steps")
     stack_every = Parameter(0.0, unit="s", range=(0.0, None),
                             help="write h/v stacks every this many seconds (0 = none)")
     points = Parameter("", help="time-series points 'name:x:y;name:x:y' (map coordinates)")
 
-    # ------------------------------------------------------------------------------------------
-    def _read_release(self, dem: Field):
-        path = Path(self.release)
-        if path.suffix.lower() in _POLYGON_SUFFIXES:
-            if not path.exists():
-                raise RunoutInputError(f"release: no such polygon file: {path}")
-            if self.release_thickness <= 0:
-                raise RunoutInputError("release_thickness must be > 0 for a polygon release "
-                                       f"({path})")
-            return rasterize_polygons(path, dem, self.release_thickness)
-        return self.readmap(self.release)
-
-    def _read_outlet(self, dem: Field):
-        if self.outlet == "":
-            return None
-        if self.outlet == "edges":
-            a = np.zeros(dem.shape, np.uint8)
-            a[0, :] = a[-1, :] = a[:, 0] = a[:, -1] = 1
-            return a
-        return self.readmap(self.outlet)
-
-    def _points(self, dem: Field) -> dict:
-        pts = {}
-        for item in filter(None, (s.strip() for s in self.points.split(";"))):
-            parts = item.split(":")
-            if len(parts) != 3 or _number(parts[1]) is None or _number(parts[2]) is None:
-                raise RunoutInputError(f"points: expected 'name:x:y', got {item!r}")
-            try:
-                pts[parts[0]] = dem.grid.index(float(parts[1]), float(parts[2]))
-            except ValueError as exc:
-                raise RunoutInputError(f"points: {parts[0]}: {exc}") from exc
-        return pts
-
     def initial(self):
         dem = self.readmap(self.dem)
-        ero = _number(self.erodible)
-        erodible = ero if ero is not None else self.readmap(self.erodible)
-        release = self._read_release(dem)
+        try:
+            erodible = float(self.erodible)
+        except ValueError:
+            erodible = self.readmap(self.erodible)
+        release = read_release(self.release, dem, self.release_thickness, self.readmap)
+        outlet = None
+        if self.outlet == "edges":
+            outlet = edge_outlet(dem.shape)
+        elif self.outlet:
+            outlet = self.readmap(self.outlet)
         self.dem_map = dem
-        self.solver = RunoutSolver(
-            dem, release, erodible, self._read_outlet(dem), scheme=self.scheme,
-            t_end=self.t_end, stop_speed=self.stop_speed, stop_energy=self.stop_energy,
-            dt_report=self.dt_report,
-            release_in_dem=self.release_in_dem,
-            rheology=self.rheology, xi=self.xi, delta=self.delta, phi_int=self.phi_int,
-            rho=self.rho, rho_bed=self.rho_bed, tau_y=self.tau_y, eta=self.eta, r_u=self.r_u,
-            phi_bed=None if self.phi_bed < 0 else self.phi_bed, c_bed=self.c_bed,
-            v_min=self.v_min, h_min=self.h_min, cfl=self.cfl)
-        self.point_cells = self._points(dem)
+        self.solver = RunoutSolver(dem, release, erodible, outlet, schemes=SCHEMES,
+                                   **solver_params(self))
+        self.point_cells = parse_points(self.points, dem.grid)
         self.next_stack = self.stack_every if self.stack_every > 0 else math.inf
-        self.balance_path = self.out_dir / "mass_balance.csv"
         self.out_dir.mkdir(parents=True, exist_ok=True)
-        rec = self.solver.record()
-        self._write_balance(rec, header=True)
+        self.balance_path = self.out_dir / "mass_balance.csv"
+        self._write_balance(self.solver.record(), header=True)
         if self.point_cells:
             self.points_path = self.out_dir / "points.csv"
             with open(self.points_path, "w", newline="") as f:
@@ -160,7 +469,7 @@ class Runout(DynamicModel):
             self._write_points()
 
     def dynamic(self):
-        # one master step: CFL sub-steps of eqs 4.4-4.6 + resistance and entrainment 4.2-4.3
+        # one master step: CFL sub-steps of eqs 4.2-4.6 until t + dt_report
         rec = self.solver.master_step()
         self._write_balance(rec)
         if self.point_cells:
@@ -173,7 +482,6 @@ class Runout(DynamicModel):
             self._write_final()
             self.stop()
 
-    # ------------------------------------------------------------------------------------------
     def _write_balance(self, rec: dict, header=False):
         with open(self.balance_path, "w" if header else "a", newline="") as f:
             w = csv.DictWriter(f, fieldnames=list(rec))

@@ -87,7 +87,7 @@ def test_greenampt_fs_uses_suction_below_front_only():
     t = math.tan(math.radians(27.0))
     at_base = t / math.tan(b) + (3e3 + 60e3 * t) / (16e3 * 5 * math.sin(b) * math.cos(b))
     assert fs.values[0, 0] == pytest.approx(min(at_front, at_base), rel=1e-12)
-    # dry FS with the thesis soil at 5 m (SCIENCE.md: 0.81 / 0.68 / 0.58)
+    # dry FS with the thesis soil at 5 m (the thesis study: 0.81 / 0.68 / 0.58)
     for deg, ref in ((35, 0.81), (40, 0.68), (45, 0.58)):
         f = infinite_slope_fs(Field.full(float(deg), g), 5.0, 0.0, **kw).values[0, 0]
         assert f == pytest.approx(ref, abs=0.006)
@@ -212,3 +212,40 @@ def test_shalstab_and_sinmap_modes_run(tmp_path):
         a = readmap(out / name)
         assert a.shape == (10, 10) and np.count_nonzero(~a.mask) == 100
     shutil.rmtree(tmp_path)
+
+
+def test_gauges_time_series_match_the_rasters(tmp_path):
+    """``gauges`` points give fs/psi CSVs (the framework's CSV convention) equal to the rasters."""
+    g = make_grid((3, 3), cellsize=10.0)
+    r, c = np.mgrid[0:3, 0:3]
+    dem = Field.from_numpy(100.0 - 10.0 * r - 3.0 * c * (r + 1), like=g)  # no symmetry
+    report(dem, tmp_path / "dem.tif")
+    (tmp_path / "zones.toml").write_text(
+        "[zones.1]\ncohesion = 2000.0\nphi = 27.0\ngamma_s = 16000.0\nks = 1e-5\n"
+        "theta_s = 0.45\ntheta_i = 0.25\n"
+    )
+    # a different soil depth in every cell, so every cell has its own FS
+    report(Field.from_numpy(2.0 + 0.25 * np.arange(9.0).reshape(3, 3), like=g), tmp_path / "d.tif")
+    xs, ys = g.xcoords(), g.ycoords()  # cell centres, ys[0] the north row
+    sets = ["method=greenampt", f"dem={tmp_path / 'dem.tif'}", f"depth={tmp_path / 'd.tif'}",
+            "rain=20.0",
+            f"zone_table={tmp_path / 'zones.toml'}",
+            f"gauges=mid:{xs[1]}:{ys[1]};corner:{xs[0]}:{ys[2]}"]
+    out = tmp_path / "out"
+    run_model(MODEL, RunOptions(out=str(out), quiet=True, steps=3, set=sets))
+    import csv
+
+    for name in ("fs", "psi"):
+        with open(out / f"{name}_gauges.csv", newline="") as fh:
+            rows = list(csv.reader(fh))
+        assert rows[0] == ["timestep", "mid", "corner"]
+        assert [r[0] for r in rows[1:]] == ["1", "2", "3"]
+        for r in rows[1:]:
+            a = readmap(out / f"{name}_{int(r[0]):04d}.tif").values
+            assert float(r[1]) == a[1, 1] and float(r[2]) == a[2, 0]
+            # fs: a flipped row or column would pick another value (psi is uniform here)
+            if name == "fs":
+                assert a[2, 0] not in (a[0, 0], a[2, 2], a[0, 2]) and a[1, 1] != a[2, 0]
+    with pytest.raises(Exception, match="'gauges'.*outside the grid"):
+        run_model(MODEL, RunOptions(out=str(tmp_path / "o2"), quiet=True, steps=1,
+                                    set=sets[:-1] + ["gauges=far:0:0"]))

@@ -22,18 +22,18 @@ the same grid; a mismatch raises :class:`~maplang.GridMismatchError` naming both
 from __future__ import annotations
 
 import math
-import struct
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 from numba import njit
 
+from ..errors import InputError
 from ..field import Field, ValueScale
 from ..grid import Grid
 from ..ops._checks import field_arg
 from ..ops.local import abs as _abs
 from ..ops.local import ifthenelse, sqrt
+from ..vector import read_polyline
 
 __all__ = [
     "Profile",
@@ -81,14 +81,30 @@ def lod_from_errors(sigma_pre, sigma_post, t: float = 1.96):
     2010): a change smaller than LoD is not distinguishable from noise at the confidence that
     ``t`` gives (1.96 for 95 % with normal errors). The sigmas may be numbers or scalar Fields
     (spatially variable error); the result has the same kind.
+
+    Parameters
+    ----------
+    sigma_pre, sigma_post : float or Field
+        Vertical errors (one standard deviation) of the two surfaces.
+    t : float
+        Confidence factor.
+
+    Returns
+    -------
+    float or Field
+
+    Examples
+    --------
+    >>> round(lod_from_errors(0.3, 0.4), 6)
+    0.98
     """
     if not t > 0:
-        raise ValueError(f"lod_from_errors: t must be > 0, got {t}")
+        raise InputError(f"lod_from_errors: t must be > 0, got {t}")
     for name, s in (("sigma_pre", sigma_pre), ("sigma_post", sigma_post)):
         if isinstance(s, Field):
             _need(s, name, (S,), "lod_from_errors")
         elif not s >= 0:
-            raise ValueError(f"lod_from_errors: {name} must be >= 0, got {s}")
+            raise InputError(f"lod_from_errors: {name} must be >= 0, got {s}")
     if isinstance(sigma_pre, Field) or isinstance(sigma_post, Field):
         return t * sqrt(sigma_pre * sigma_pre + sigma_post * sigma_post)
     return t * math.hypot(sigma_pre, sigma_post)
@@ -100,6 +116,29 @@ def dod(post: Field, pre: Field, lod=0.0) -> Field:
     ``lod`` (level of detection, >= 0) is a number or a scalar Field on the same grid (see
     :func:`lod_from_errors`). Changes below it are set to 0, not MV, so they count as
     "no change" in areas and footprints; MV in either surface gives MV.
+
+    Parameters
+    ----------
+    post, pre : Field
+        Scalar surfaces after and before the event.
+    lod : float or Field
+        Level of detection (>= 0).
+
+    Returns
+    -------
+    Field
+        Scalar DoD.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 4))  # 10 m cells
+    >>> pre = Field.from_numpy(np.array([[10.0, 10, 10, 10]]), like=g)
+    >>> post = Field.from_numpy(np.array([[9.0, 10.05, 11.5, 10]]), like=g)
+    >>> d = dod(post, pre, lod=0.1)
+    >>> d.values  # the 0.05 m change is below the level of detection
+    array([[-1. ,  0. ,  1.5,  0. ]])
     """
     _need(post, "post", (S,), "dod")
     _need(pre, "pre", (S,), "dod")
@@ -108,9 +147,9 @@ def dod(post: Field, pre: Field, lod=0.0) -> Field:
         _need(lod, "lod", (S,), "dod")
         _same(post, lod, "post and lod", "dod")
         if (lod.values < 0).any():
-            raise ValueError("dod: lod Field has negative values; a level of detection is >= 0")
+            raise InputError("dod: lod Field has negative values; a level of detection is >= 0")
     elif not lod >= 0:
-        raise ValueError(f"dod: lod must be >= 0, got {lod}")
+        raise InputError(f"dod: lod must be >= 0, got {lod}")
     d = post - pre
     if isinstance(lod, Field) or lod > 0:
         d = ifthenelse(_abs(d) < lod, 0.0, d)
@@ -148,6 +187,32 @@ def volumes(dod_map: Field, zones: Field | None = None, zone_ids=None) -> dict:
     so does a zones map with no zone at all.
 
     Returns ``{"total": {...}, "zones": {id: {...}}}`` (``zones`` empty without a zones map).
+
+    Parameters
+    ----------
+    dod_map : Field
+        Scalar DoD.
+    zones : Field, optional
+        Nominal or ordinal zones.
+    zone_ids : sequence of int, optional
+        Zones to report.
+
+    Returns
+    -------
+    dict
+        ``{"total": {...}, "zones": {id: {...}}}``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 4))  # 10 m cells
+    >>> pre = Field.from_numpy(np.array([[10.0, 10, 10, 10]]), like=g)
+    >>> post = Field.from_numpy(np.array([[9.0, 10.05, 11.5, 10]]), like=g)
+    >>> d = dod(post, pre, lod=0.1)
+    >>> v = volumes(d)["total"]
+    >>> v["eroded_volume"], v["deposited_volume"], v["net_volume"]  # m3 on 100 m2 cells
+    (100.0, 150.0, 50.0)
     """
     _need(dod_map, "dod", (S,), "volumes")
     area = dod_map.grid.cellarea
@@ -156,7 +221,7 @@ def volumes(dod_map: Field, zones: Field | None = None, zone_ids=None) -> dict:
     out = {"total": _change_summary(d[ok], area), "zones": {}}
     if zones is None:
         if zone_ids is not None:
-            raise ValueError("volumes: zone_ids given without a zones map")
+            raise InputError("volumes: zone_ids given without a zones map")
         return out
     _need(zones, "zones", (N, O), "volumes")
     _same(dod_map, zones, "dod and zones", "volumes")
@@ -165,13 +230,13 @@ def volumes(dod_map: Field, zones: Field | None = None, zone_ids=None) -> dict:
     present = np.unique(z[inzone])
     if zone_ids is None:
         if present.size == 0:
-            raise ValueError("volumes: the zones map has no zone (every cell is MV)")
+            raise InputError("volumes: the zones map has no zone (every cell is MV)")
         ids = present
     else:
         ids = np.asarray(list(zone_ids), dtype=np.int64)
         missing = sorted(set(ids.tolist()) - set(present.tolist()))
         if missing:
-            raise ValueError(f"volumes: zone(s) {missing} have no cells in the zones map")
+            raise InputError(f"volumes: zone(s) {missing} have no cells in the zones map")
     sel = ok & inzone
     dz, zz = d[sel], z[sel]
     # one pass over the cells: per-zone sums through bincount on the zone's rank
@@ -210,6 +275,31 @@ def thickness_stats(thickness: Field, where: Field | None = None, threshold=None
     ``area``, ``volume`` (sum of value x cell area), ``min``, ``max``, ``mean``, ``std``
     (population, ddof = 0), ``median``, ``p05``, ``p25``, ``p75``, ``p95``; the statistics
     are NaN when no cell is selected.
+
+    Parameters
+    ----------
+    thickness : Field
+        Scalar.
+    where : Field, optional
+        Boolean selection.
+    threshold : float, optional
+        Keep cells with value > threshold.
+
+    Returns
+    -------
+    dict
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 4))  # 10 m cells
+    >>> pre = Field.from_numpy(np.array([[10.0, 10, 10, 10]]), like=g)
+    >>> post = Field.from_numpy(np.array([[9.0, 10.05, 11.5, 10]]), like=g)
+    >>> h = Field.from_numpy(np.array([[0.0, 1, 2, 3]]), like=g)
+    >>> s = thickness_stats(h, threshold=0.0)
+    >>> s["n"], s["volume"], s["mean"]
+    (3, 600.0, 2.0)
     """
     _need(thickness, "thickness", (S,), "thickness_stats")
     v = thickness.values
@@ -250,10 +340,34 @@ def footprint(field_: Field, threshold: float = 0.0, absolute: bool = True) -> F
 
     For a DoD the absolute value makes erosion and deposition both "affected"; for a
     thickness map either form works. MV stays MV.
+
+    Parameters
+    ----------
+    field_ : Field
+        Scalar.
+    threshold : float
+    absolute : bool
+        Compare ``|x|`` (default) or ``x``.
+
+    Returns
+    -------
+    Field
+        Boolean.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 4))  # 10 m cells
+    >>> pre = Field.from_numpy(np.array([[10.0, 10, 10, 10]]), like=g)
+    >>> post = Field.from_numpy(np.array([[9.0, 10.05, 11.5, 10]]), like=g)
+    >>> d = dod(post, pre, lod=0.1)
+    >>> footprint(d).values
+    array([[1, 0, 1, 0]], dtype=uint8)
     """
     _need(field_, "field", (S,), "footprint")
     if not threshold >= 0 and absolute:
-        raise ValueError(f"footprint: threshold must be >= 0 with absolute=True, got {threshold}")
+        raise InputError(f"footprint: threshold must be >= 0 with absolute=True, got {threshold}")
     return (_abs(field_) if absolute else field_) > float(threshold)
 
 
@@ -279,6 +393,32 @@ def confusion(simulated: Field, observed: Field, domain: Field | None = None) ->
 
     A score whose denominator is zero is NaN. TN, and so accuracy, depend on how much of the
     map lies outside both footprints; the other scores do not.
+
+    Parameters
+    ----------
+    simulated, observed : Field
+        Boolean footprints.
+    domain : Field, optional
+        Boolean cells to count.
+
+    Returns
+    -------
+    dict
+        Counts, areas and scores.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 4))  # 10 m cells
+    >>> pre = Field.from_numpy(np.array([[10.0, 10, 10, 10]]), like=g)
+    >>> post = Field.from_numpy(np.array([[9.0, 10.05, 11.5, 10]]), like=g)
+    >>> d = dod(post, pre, lod=0.1)
+    >>> obs = footprint(d)
+    >>> sim = Field.from_numpy(np.array([[True, False, True, True]]), like=g)
+    >>> c = confusion(sim, obs)
+    >>> c["TP"], c["FP"], c["FN"], c["TN"], c["f1"]
+    (2, 1, 0, 1, 0.8)
     """
     _need(simulated, "simulated", (B,), "confusion")
     _need(observed, "observed", (B,), "confusion")
@@ -321,6 +461,29 @@ def confusion_map(simulated: Field, observed: Field) -> Field:
     """Nominal map of the comparison: 0 TN, 1 TP, 2 FP (simulated only), 3 FN (observed only).
 
     MV where either input is MV.
+
+    Parameters
+    ----------
+    simulated, observed : Field
+        Boolean footprints.
+
+    Returns
+    -------
+    Field
+        Nominal codes 0..3.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 4))  # 10 m cells
+    >>> pre = Field.from_numpy(np.array([[10.0, 10, 10, 10]]), like=g)
+    >>> post = Field.from_numpy(np.array([[9.0, 10.05, 11.5, 10]]), like=g)
+    >>> d = dod(post, pre, lod=0.1)
+    >>> obs = footprint(d)
+    >>> sim = Field.from_numpy(np.array([[True, False, True, True]]), like=g)
+    >>> confusion_map(sim, obs).values
+    array([[1, 0, 1, 2]], dtype=int32)
     """
     _need(simulated, "simulated", (B,), "confusion_map")
     _need(observed, "observed", (B,), "confusion_map")
@@ -346,6 +509,33 @@ def roc(probability: Field, observed: Field, domain: Field | None = None) -> dic
 
     Returns ``{"fpr", "tpr", "thresholds"}`` (NumPy arrays; ``thresholds[0]`` is +inf for the
     (0, 0) point) and ``auc``, ``positives``, ``negatives``.
+
+    Parameters
+    ----------
+    probability : Field
+        Scalar in [0, 1].
+    observed : Field
+        Boolean footprint.
+    domain : Field, optional
+        Boolean cells to use.
+
+    Returns
+    -------
+    dict
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 4))  # 10 m cells
+    >>> pre = Field.from_numpy(np.array([[10.0, 10, 10, 10]]), like=g)
+    >>> post = Field.from_numpy(np.array([[9.0, 10.05, 11.5, 10]]), like=g)
+    >>> d = dod(post, pre, lod=0.1)
+    >>> obs = footprint(d)
+    >>> sim = Field.from_numpy(np.array([[True, False, True, True]]), like=g)
+    >>> p = Field.from_numpy(np.array([[0.9, 0.2, 0.7, 0.4]]), like=g)
+    >>> roc(p, obs)["auc"]  # both observed cells rank above both others
+    1.0
     """
     _need(probability, "probability", (S,), "roc")
     _need(observed, "observed", (B,), "roc")
@@ -359,14 +549,14 @@ def roc(probability: Field, observed: Field, domain: Field | None = None) -> dic
     pv, yv = p[ok], o[ok] == 1
     bad = (pv < 0) | (pv > 1)
     if bad.any():
-        raise ValueError(
+        raise InputError(
             f"roc: probability must lie in [0, 1]; {int(bad.sum())} cells outside "
             f"(min {pv.min():g}, max {pv.max():g})"
         )
     npos = int(yv.sum())
     nneg = int(yv.size - npos)
     if npos == 0 or nneg == 0:
-        raise ValueError(
+        raise InputError(
             f"roc: needs observed cells of both classes; got {npos} affected and {nneg} "
             "unaffected cells"
         )
@@ -432,6 +622,18 @@ def thalweg(ldd_map: Field, start) -> np.ndarray:
     MV cell or the map edge. Returns an (n, 2) array of cell-centre (x, y), first row the
     start cell. Raises ValueError when ``start`` is off the map or on an MV cell, and when
     the ldd holds a cycle (an unsound ldd).
+
+    Parameters
+    ----------
+    ldd_map : Field
+        Ldd.
+    start : (float, float)
+        Map coordinates of the start.
+
+    Returns
+    -------
+    numpy.ndarray
+        (n, 2) cell centres.
     """
     _need(ldd_map, "ldd", (L,), "thalweg")
     g = ldd_map.grid
@@ -439,111 +641,34 @@ def thalweg(ldd_map: Field, start) -> np.ndarray:
     try:
         r0, c0 = g.index(x0, y0)
     except ValueError as exc:
-        raise ValueError(f"thalweg: start point {exc}") from None
+        raise InputError(f"thalweg: start point {exc}") from None
     lddv = ldd_map.values
     if lddv[r0, c0] == 255:
-        raise ValueError(f"thalweg: start point ({x0}, {y0}) lies on an MV cell of the ldd")
+        raise InputError(f"thalweg: start point ({x0}, {y0}) lies on an MV cell of the ldd")
     n = g.nrows * g.ncols
     rows = np.empty(n, dtype=np.int64)
     cols = np.empty(n, dtype=np.int64)
     k, status = _trace_ldd(lddv, r0, c0, _DROW, _DCOL, rows, cols)
     if status == 3:
-        raise ValueError(
+        raise InputError(
             f"thalweg: the ldd has a cycle through row {rows[k - 1]}, col {cols[k - 1]}; "
             "it is not a sound ldd (use lddrepair / lddcreate)"
         )
     return np.column_stack([g.xcoords()[cols[:k]], g.ycoords()[rows[:k]]])
 
 
-def _wkb_lines(buf: bytes, offset: int = 0):
-    """Parse a (Multi)LineString from ISO or extended WKB; return (list of (n, 2) arrays, end)."""
-    order = "<" if buf[offset] == 1 else ">"
-    (gtype,) = struct.unpack_from(order + "I", buf, offset + 1)
-    pos = offset + 5
-    has_z = bool(gtype & 0x80000000) or (gtype % 10000) // 1000 in (1, 3)
-    has_m = bool(gtype & 0x40000000) or (gtype % 10000) // 1000 in (2, 3)
-    if gtype & 0x20000000:  # EWKB with SRID
-        pos += 4
-    base = (gtype & 0x0FFFFFFF) % 1000
-    if base == 2:
-        (n,) = struct.unpack_from(order + "I", buf, pos)
-        pos += 4
-        dims = 2 + has_z + has_m
-        pts = np.frombuffer(buf, dtype=order + "f8", count=n * dims, offset=pos)
-        return [pts.reshape(n, dims)[:, :2].astype(np.float64)], pos + 8 * n * dims
-    if base == 5:
-        (k,) = struct.unpack_from(order + "I", buf, pos)
-        pos += 4
-        parts = []
-        for _ in range(k):
-            sub, pos = _wkb_lines(buf, pos)
-            parts.extend(sub)
-        return parts, pos
-    names = {1: "Point", 3: "Polygon", 4: "MultiPoint", 6: "MultiPolygon", 7: "Collection"}
-    raise TypeError(names.get(base, f"geometry type {base}"))
-
-
-def read_polyline(path, layer=None, like=None) -> tuple[np.ndarray, str | None]:
-    """Vertices of the single (Multi)LineString in a vector file, read with pyogrio.
-
-    Returns ``(xy, crs)``: an (n, 2) float array (z/m dropped) and the layer's CRS (as GDAL
-    gives it, or None). A file GDAL cannot read, with no line or several features, or with a
-    non-line geometry raises ValueError naming the file; a MultiLineString's parts must join
-    end to start. With ``like`` (a Field or Grid) a CRS different from the grid's (both
-    known) raises ValueError: reproject the line first.
-    """
-    from pyogrio.raw import read as _ogr_read
-
-    path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"read_polyline: no such file: {path}")
-    try:
-        meta, _fids, geoms, _fields = _ogr_read(path, layer=layer, read_geometry=True)
-    except Exception as exc:  # pyogrio raises DataSourceError/DataLayerError and friends
-        raise ValueError(f"read_polyline: cannot read {path} as a vector file: {exc}") from exc
-    geoms = [g for g in (geoms if geoms is not None else []) if g is not None]
-    if len(geoms) != 1:
-        raise ValueError(f"read_polyline: {path} has {len(geoms)} geometries; expected one line")
-    try:
-        parts, _ = _wkb_lines(bytes(geoms[0]))
-    except TypeError as exc:
-        raise ValueError(f"read_polyline: {path} holds a {exc}; expected a LineString") from None
-    parts = [p for p in parts if len(p)]
-    if not parts:
-        raise ValueError(f"read_polyline: {path}: the line is empty")
-    xy = parts[0]
-    for i, p in enumerate(parts[1:], 1):
-        if np.hypot(*(p[0] - xy[-1])) > 1e-9 * max(1.0, np.abs(xy).max()):
-            raise ValueError(
-                f"read_polyline: {path}: part {i} of the MultiLineString does not start where "
-                f"part {i - 1} ends; give one continuous line"
-            )
-        xy = np.vstack([xy, p[1:]])
-    crs = meta.get("crs")
-    grid = like.grid if isinstance(like, Field) else like
-    if grid is not None and grid.crs is not None and crs:
-        from pyproj import CRS
-
-        if CRS.from_user_input(crs) != grid.crs:
-            raise ValueError(
-                f"read_polyline: {path} is in {crs}, the map in {grid.crs.to_string()}; "
-                "reproject the line to the map's CRS"
-            )
-    return xy, crs
-
-
 def _as_vertices(path_xy, grid: Grid, func: str) -> np.ndarray:
     xy = np.asarray(path_xy, dtype=np.float64)
     if xy.ndim != 2 or xy.shape[1] != 2 or xy.shape[0] < 2:
-        raise ValueError(f"{func}: path must be at least two (x, y) points, got shape {xy.shape}")
+        raise InputError(f"{func}: path must be at least two (x, y) points, got shape {xy.shape}")
     if not np.isfinite(xy).all():
-        raise ValueError(f"{func}: path has non-finite coordinates")
+        raise InputError(f"{func}: path has non-finite coordinates")
     col, row = ~grid.transform @ (xy[:, 0], xy[:, 1])
     out = (col < 0) | (col > grid.ncols) | (row < 0) | (row > grid.nrows)
     if out.any():
         i = int(np.argmax(out))
         w, s, e, n = grid.bounds
-        raise ValueError(
+        raise InputError(
             f"{func}: {int(out.sum())} of {len(xy)} path vertices lie outside the map, first "
             f"vertex {i} at ({xy[i, 0]:.3f}, {xy[i, 1]:.3f}); map bounds are "
             f"x {w:.3f}..{e:.3f}, y {s:.3f}..{n:.3f}"
@@ -556,7 +681,7 @@ def _densify(xy: np.ndarray, spacing: float):
     s_v = np.concatenate([[0.0], np.cumsum(seg)])
     total = s_v[-1]
     if total <= 0:
-        raise ValueError("profile: path has zero length")
+        raise InputError("profile: path has zero length")
     n = int(math.ceil(total / spacing)) + 1
     s = np.linspace(0.0, total, n)
     return s, np.interp(s, s_v, xy[:, 0]), np.interp(s, s_v, xy[:, 1])
@@ -625,9 +750,24 @@ def profile(fields: dict, path_xy, spacing: float | None = None, width: float = 
     path, ``width`` long, at the same spacing, and ``cross_max`` holds the maximum across
     each such line (points off the map ignored), as AvaFrame's AIMEC does in its
     path-following coordinate system.
+
+    Parameters
+    ----------
+    fields : dict
+        name -> scalar Field.
+    path_xy : array_like
+        (n, 2) vertices.
+    spacing : float, optional
+        Sample step, map units.
+    width : float
+        Cross-section width, map units.
+
+    Returns
+    -------
+    Profile
     """
     if not fields:
-        raise ValueError("profile: give at least one Field to sample")
+        raise InputError("profile: give at least one Field to sample")
     names = list(fields)
     first = _need(fields[names[0]], names[0], (S,), "profile")
     for nm in names[1:]:
@@ -636,9 +776,9 @@ def profile(fields: dict, path_xy, spacing: float | None = None, width: float = 
     grid = first.grid
     step = grid.cellsize if spacing is None else float(spacing)
     if not step > 0:
-        raise ValueError(f"profile: spacing must be > 0, got {spacing}")
+        raise InputError(f"profile: spacing must be > 0, got {spacing}")
     if not width >= 0:
-        raise ValueError(f"profile: width must be >= 0, got {width}")
+        raise InputError(f"profile: width must be >= 0, got {width}")
     xy = _as_vertices(path_xy, grid, "profile")
     s, x, y = _densify(xy, step)
     prof = Profile(s=s, x=x, y=y, width=float(width))
@@ -679,6 +819,23 @@ def runout(
     Also ``max_thickness`` and where it occurs (``s_max_thickness``), ``max_velocity`` and
     ``s_max_velocity`` when a velocity Field was sampled, and with an ``elevation`` Field the
     travel angle ``alpha = atan((z(0) - z(runout)) / runout_length)`` in degrees.
+
+    Parameters
+    ----------
+    prof : Profile
+    thickness : str
+        Name of the sampled thickness.
+    threshold : float
+        Thickness that counts as reached.
+    velocity, elevation : str, optional
+        Names of sampled velocity and elevation.
+    cross : bool
+        Use the cross-section maxima.
+
+    Returns
+    -------
+    dict
+        ``runout_length``, ``reached``, ``max_thickness``, ... (see above).
     """
     src = prof.cross_max if cross else prof.values
     for nm in (thickness, velocity, elevation):

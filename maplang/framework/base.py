@@ -18,6 +18,13 @@ looked up as, in order, (in ``dynamic()``) the step's stack file ``dem_0001.tif`
 ``dem0000.001``, then ``dem.tif``, ``dem.map``, ``dem.asc``. Inside a Monte Carlo sample the
 sample folder ``OUT/<s>/`` is searched before the current directory (PCRaster reads sample
 input from the sample folder); ``readDeterministic`` searches the current directory only.
+
+Input checks: a map read for a Parameter named in the class's ``elevation_parameters``
+(default ``dem``, ``pre``, ``post``) must be a DEM in metres: a projected CRS and every cell
+within the run's ``elevation_range`` (default -500..9000 m; ``[run] elevation_range`` or
+``--set elevation_range=LO,HI``). A raster without CRS gets the run's ``crs`` (``[run] crs``
+or ``--set crs=EPSG:XXXX``) or is read with a warning. An input error names the Parameter and
+the file.
 """
 
 from __future__ import annotations
@@ -28,16 +35,14 @@ import re
 import sys
 from pathlib import Path
 
+from ..errors import FrameworkError, InputError
 from ..field import Field
+from ..io import ELEVATION_RANGE, check_elevation
 from ..io import readmap as _readmap
 from ..io import report as _report
-from .parameters import resolved_values
+from .parameters import check_run_parameters, parameters_of, resolved_values
 
 __all__ = ["FrameworkError", "ModelBase", "generateNameT", "generateNameS", "generateNameST"]
-
-
-class FrameworkError(Exception):
-    """A model or framework is used wrongly (missing method, report outside a run, ...)."""
 
 
 def generateNameT(name: str, time: int) -> str:
@@ -96,8 +101,13 @@ class RunContext:
         self.timeseries = []  # TimeoutputTimeseries objects of the current pass
         self.stats = {}  # name -> FieldStats, in postmcloop
         self.rng = None
+        self.batch = None  # sample numbers of the running batch (batch-capable models)
+        self.batch_size = 1  # samples per job in this Monte Carlo run
         self.quiet = False
         self.progress = None  # tqdm bar of the time loop, when shown
+        self.dry = False  # an evaluation pass (fosm): report() and time series write nothing
+        self.crs = None  # CRS given to rasters without one ([run] crs / --set crs=)
+        self.elevation_range = ELEVATION_RANGE  # plausible DEM values (m)
 
     def __getstate__(self):
         state = self.__dict__.copy()
@@ -123,6 +133,8 @@ class ModelBase:
     """
 
     pcraster_names = False
+    #: names of Parameters whose rasters are elevations (m): checked by check_elevation
+    elevation_parameters = ("dem", "pre", "post")
 
     def __init__(self):
         context(self)
@@ -167,13 +179,59 @@ class ModelBase:
         """Read a map (see the module doc for how ``name`` is looked up)."""
         return self._read(name, deterministic=False, what="readmap")
 
+    def readparameter(self, name: str, like):
+        """The value of parameter ``name`` read onto the grid of ``like`` (a Field).
+
+        For a :class:`~maplang.framework.parameters.MapOrNumber` a Field (the raster, or the
+        number filling ``like``'s grid; None for ``""`` or a keyword), checked against the
+        parameter's range and grid; for :class:`~maplang.framework.parameters.Points` the
+        points, checked to lie on the grid. Raises ParameterError naming the parameter.
+
+        Parameters
+        ----------
+        name : str
+            A declared parameter of the model.
+        like : Field
+            Gives the grid.
+
+        Returns
+        -------
+        Field, tuple or None
+        """
+        params = parameters_of(type(self))
+        if name not in params or not hasattr(params[name], "field"):
+            raise FrameworkError(f"readparameter({name!r}): not a MapOrNumber or Points parameter")
+        return params[name].field(self, getattr(self, name), like)
+    def _parameter_of(self, name) -> str | None:
+        """The Parameter whose value is ``name`` (a file name), or None."""
+        try:
+            values = resolved_values(self)
+        except Exception:  # pragma: no cover - a model without Parameters
+            return None
+        text = os.fspath(name)
+        for pname, value in values.items():
+            if isinstance(value, str) and value == text:
+                return pname
+        return None
+
     def _read(self, name, deterministic: bool, what: str) -> Field:
+        ctx = context(self)
+        pname = self._parameter_of(name)
+        label = f"{pname}: " if pname else ""
         cands = self._candidates(name, deterministic)
         for c in cands:
             if c.is_file():
-                return _readmap(c)
+                try:
+                    field = _readmap(c, crs=ctx.crs)
+                    if pname in self.elevation_parameters:
+                        check_elevation(field, pname, c, ctx.elevation_range)
+                except InputError as exc:
+                    if pname and not str(exc).startswith(pname):
+                        exc.args = (f"{label}{exc}",)
+                    raise
+                return field
         tried = ", ".join(str(c) for c in cands)
-        raise FileNotFoundError(f"{what}({os.fspath(name)!r}): no such file; tried {tried}")
+        raise FileNotFoundError(f"{label}{what}({os.fspath(name)!r}): no such file; tried {tried}")
 
     # -- output --------------------------------------------------------------------------------
     def _output_path(self, name) -> Path:
@@ -208,7 +266,12 @@ class ModelBase:
                 f"report({name!r}) called outside a run; run the model through a framework "
                 f"(python -m maplang model.py, or DynamicFramework(model, ...).run())"
             )
-        if (
+        if ctx.batch is not None and ctx.phase in ("initial", "dynamic"):
+            raise FrameworkError(
+                f"report({name!r}) inside a batch of samples: a batch-capable model collects "
+                f"its per-sample maps with collect(); run with --batch 1 for per-sample reports"
+            )
+        if ctx.dry or (
             ctx.in_mc
             and ctx.sample is not None
             and ctx.phase in ("initial", "dynamic")
@@ -249,6 +312,7 @@ def run_pass(model, spec: dict, progress: bool = False) -> None:
     spec: ``{"kind": "static"}`` or ``{"kind": "dynamic", "first": f, "last": l}``.
     """
     ctx = context(model)
+    check_run_parameters(model)
     ctx.timeseries = []
     ctx.stopped = False
     ctx.step = 0

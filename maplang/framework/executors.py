@@ -1,18 +1,23 @@
 """Where Monte Carlo samples run: in this process, in local worker processes, or on Dask.
 
-Every executor runs :func:`maplang.framework.montecarlo.run_sample` on jobs ``(sample,
-params)`` with one *payload* (the pickled model after ``premcloop`` plus how to import its
-module) and yields :class:`~maplang.framework.resume.SampleResult` objects as samples finish,
-in any order; the Monte Carlo framework folds them in sample order, so results do not depend
-on the executor.
+Every executor runs :func:`maplang.framework.montecarlo.run_batch` on jobs ``(batch,
+together)`` -- ``batch`` a list of ``(sample, params)``, ``together`` whether a batch-capable
+model advances them in one pass -- with one *payload* (the pickled model after ``premcloop``
+plus how to import its module) and yields one :class:`~maplang.framework.resume.SampleResult`
+per sample as batches finish, in any order; the Monte Carlo framework folds them in sample
+order, so results do not depend on the executor or the batch size.
 
 * ``serial``: one sample after the other in this process.
 * ``processes``: a pool of ``workers`` local processes (``forkserver`` start method on POSIX,
   ``spawn`` elsewhere), each with one compute thread: ``NUMBA_NUM_THREADS``,
   ``OMP_NUM_THREADS``, ``MKL_NUM_THREADS`` and ``OPENBLAS_NUM_THREADS`` are set to 1 for the
   workers, and each sample calls ``numba.set_num_threads(1)``; two processes with one thread
-  each scale best on this machine class (see PERFORMANCE.md). A worker that dies (killed,
-  out of memory, segfault) fails its sample with that message.
+  each scale best (measured on a 2-core machine). A worker that dies (killed,
+  out of memory, segfault) fails its sample with that message. The workers and the fork
+  server die with the parent, even when it is killed with SIGKILL: the fork server asks the
+  kernel for SIGKILL when its parent dies (Linux ``PR_SET_PDEATHSIG``), and each worker
+  watches the parent's process id and exits when it is gone. ``workers`` above the number of
+  CPUs is lowered to it with a warning.
 * ``dask``: ``dask.distributed`` (the optional extra ``maplang[dask]``): a ``LocalCluster`` of
   ``workers`` single-threaded worker processes by default, or an existing cluster given by
   its scheduler address (``--scheduler tcp://host:8786``). Workers need maplang installed and
@@ -85,8 +90,9 @@ def _no_main_reimport():
         main.__file__ = path
 
 
-def _failed(sample, params, message) -> SampleResult:
-    return SampleResult(sample=sample, params=params, status="failed", error=message)
+def _failed(job, message) -> list[SampleResult]:
+    batch, _ = job
+    return [SampleResult(sample=s, params=p, status="failed", error=message) for s, p in batch]
 
 
 class SerialExecutor:
@@ -101,14 +107,14 @@ class SerialExecutor:
     def run(self, payload, jobs):
         import numba
 
-        from .montecarlo import run_sample
+        from .montecarlo import run_batch
 
         threads = numba.get_num_threads()
         try:
-            for sample, params in jobs:
+            for batch, together in jobs:
                 if self._cancelled:
                     return
-                yield run_sample(payload, sample, params)
+                yield from run_batch(payload, batch, together)
         finally:
             numba.set_num_threads(threads)
 
@@ -123,24 +129,90 @@ class SerialExecutor:
 _WORKER_PAYLOAD = None
 
 
-def _init_worker(payload):
+def _init_worker(payload, parent_pid=None):
     global _WORKER_PAYLOAD
     _WORKER_PAYLOAD = payload
     os.environ.update(WORKER_ENV)
+    die_with_parent()
+    if parent_pid is not None:
+        _watch_parent(parent_pid)
+
+
+def die_with_parent(sig: int = 9) -> bool:
+    """Ask Linux to send ``sig`` (default SIGKILL) to this process when its parent dies
+    (``prctl(PR_SET_PDEATHSIG)``); returns False where that is not available."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        return libc.prctl(1, sig, 0, 0, 0) == 0  # PR_SET_PDEATHSIG = 1
+    except (OSError, AttributeError):  # pragma: no cover - no libc prctl
+        return False
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # pragma: no cover - another user's process: it exists
+        return True
+    try:  # a killed parent not yet reaped is a zombie: as good as dead
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except (OSError, IndexError):
+        return True
+
+
+def _watch_parent(pid: int, every: float = 0.5) -> None:
+    """Exit this worker (at once, no clean-up) when process ``pid`` is gone."""
+    import threading
+    import time
+
+    def watch():
+        while _alive(pid):
+            time.sleep(every)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="maplang-parent-watch", daemon=True).start()
+
+
+def cpu_count() -> int:
+    """CPUs this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+def cap_workers(workers: int, what: str = "workers") -> int:
+    """``workers`` lowered to the CPU count, with a warning when it was above."""
+    ncpu = cpu_count()
+    if workers > ncpu:
+        import warnings
+
+        warnings.warn(
+            f"{what} {workers} is more than the {ncpu} CPUs of this machine; using {ncpu}",
+            UserWarning,
+            stacklevel=3,
+        )
+        return ncpu
+    return workers
 
 
 def _process_job(job):
-    from .montecarlo import run_sample
+    from .montecarlo import run_batch
 
-    sample, params = job
-    return run_sample(_WORKER_PAYLOAD, sample, params)
+    return run_batch(_WORKER_PAYLOAD, *job)
 
 
 def _mp_context():
     if sys.platform != "win32" and "forkserver" in multiprocessing.get_all_start_methods():
         ctx = multiprocessing.get_context("forkserver")
         # the fork server imports maplang (and Numba's cached kernels) once; workers fork from it
-        ctx.set_forkserver_preload(["maplang"])
+        ctx.set_forkserver_preload(["maplang", "maplang.framework._forkserver"])
         return ctx
     return multiprocessing.get_context("spawn")
 
@@ -163,22 +235,23 @@ class ProcessExecutor:
                 max_workers=self.workers,
                 mp_context=_mp_context(),
                 initializer=_init_worker,
-                initargs=(payload,),
+                initargs=(payload, os.getpid()),
             )
             self._futures = {self._pool.submit(_process_job, job): job for job in jobs}
         pending = set(self._futures)
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for fut in done:
-                sample, params = self._futures.pop(fut)
+                job = self._futures.pop(fut)
                 if fut.cancelled():
                     continue
                 try:
-                    yield fut.result()
+                    results = fut.result()
                 except BrokenProcessPool as exc:
-                    yield _failed(sample, params, f"worker process died ({exc})")
+                    results = _failed(job, f"worker process died ({exc})")
                 except Exception as exc:  # e.g. a result that cannot be unpickled
-                    yield _failed(sample, params, f"{type(exc).__name__}: {exc}")
+                    results = _failed(job, f"{type(exc).__name__}: {exc}")
+                yield from results
 
     def cancel(self):
         """Drop the samples not yet started; running ones finish and are still yielded."""
@@ -192,10 +265,10 @@ class ProcessExecutor:
 
 
 # -- Dask -----------------------------------------------------------------------------------------
-def _dask_job(payload, sample, params):
-    from .montecarlo import run_sample
+def _dask_job(payload, batch, together):
+    from .montecarlo import run_batch
 
-    return run_sample(payload, sample, params)
+    return run_batch(payload, batch, together)
 
 
 class DaskExecutor:
@@ -245,22 +318,21 @@ class DaskExecutor:
         token = uuid.uuid4().hex[:8]
         [remote] = client.scatter([payload], broadcast=True)
         self._futures = {
-            client.submit(_dask_job, remote, s, p, key=f"maplang-sample-{s}-{token}", pure=False): (
-                s,
-                p,
-            )
-            for s, p in jobs
+            client.submit(
+                _dask_job, remote, *job, key=f"maplang-batch-{job[0][0][0]}-{token}", pure=False
+            ): job
+            for job in jobs
         }
         for fut in self._distributed.as_completed(list(self._futures)):
-            sample, params = self._futures.pop(fut)
+            job = self._futures.pop(fut)
             if fut.cancelled():
                 continue
             try:
-                result = fut.result()
+                results = fut.result()
             except Exception as exc:  # a worker died or the task could not run
-                result = _failed(sample, params, f"dask task failed: {type(exc).__name__}: {exc}")
+                results = _failed(job, f"dask task failed: {type(exc).__name__}: {exc}")
             fut.release()
-            yield result
+            yield from results
 
     def cancel(self):
         if self._client is not None and self._futures:
@@ -290,6 +362,8 @@ def make_executor(name: str | None, workers: int = 1, scheduler: str | None = No
         raise ValueError(f"workers must be >= 1, got {workers}")
     if name == "serial":
         return SerialExecutor()
+    if not scheduler:
+        workers = cap_workers(workers)
     if name == "processes":
         return ProcessExecutor(workers)
     return DaskExecutor(workers, scheduler)

@@ -39,6 +39,7 @@ import hashlib
 import importlib
 import importlib.util
 import json
+import os
 import pickle
 import random
 import shutil
@@ -49,8 +50,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import InputError, ResumeError
 from ..field import Field, ValueScale
 from ..grid import Grid
+from ..io import default_crs
 from .aggregation import FieldStats, StatsConfig, as_float_array
 from .base import FrameworkError, ModelBase, context, run_pass
 from .dynamic import DynamicFramework, DynamicModel
@@ -61,7 +64,14 @@ from .sampling import distribution_from_spec, sample_parameters
 from .static import StaticFramework, StaticModel
 from .table import SampleTable
 
-__all__ = ["MonteCarloModel", "MonteCarloFramework", "SampleError", "run_sample"]
+__all__ = [
+    "MonteCarloModel",
+    "MonteCarloFramework",
+    "SampleError",
+    "run_sample",
+    "run_batch",
+    "choose_batch",
+]
 
 ON_ERROR = ("stop", "continue")
 
@@ -69,10 +79,12 @@ ON_ERROR = ("stop", "continue")
 class SampleError(RuntimeError):
     """A Monte Carlo sample raised; the message names the sample and its parameters."""
 
-    def __init__(self, message, sample=None, params=None):
+    def __init__(self, message, sample=None, params=None, input_error=False):
         super().__init__(message)
         self.sample = sample
         self.params = params or {}
+        #: the sample failed on a bad input (an InputError), not a bug: the CLI exits 2
+        self.input_error = input_error
 
 
 class MonteCarloModel(ModelBase):
@@ -81,11 +93,41 @@ class MonteCarloModel(ModelBase):
     Hooks: ``premcloop()`` (once, before the samples: read deterministic inputs here),
     ``postmcloop()`` (once, after them). ``default_samples``: number of samples when
     ``--samples`` is not given. ``report_aggregates``: write every aggregate map after the
-    samples (default True).
+    samples (default True). In a sample, ``collect(field, name, ...)`` keeps a Field for the
+    per-cell aggregates and ``record(**numbers)`` adds numbers to ``samples.csv``; in
+    ``postmcloop()``, ``stats(name)`` gives the aggregates.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from maplang import Field, Grid, MonteCarloFramework, MonteCarloModel, Normal, Parameter
+    >>> from maplang import StaticFramework, StaticModel
+    >>> class Depth(StaticModel, MonteCarloModel):
+    ...     d = Parameter(2.0, dist=Normal(2.0, 0.5))
+    ...     def initial(self):
+    ...         self.collect(Field.full(self.d, Grid.from_origin(0, 10, 10, (1, 1))), "d",
+    ...                      thresholds=[2.5])
+    >>> out = pathlib.Path(tempfile.mkdtemp())
+    >>> fw = MonteCarloFramework(StaticFramework(Depth(), out=out), 200, quiet=True)
+    >>> fw.run()
+    0
+    >>> from maplang import readmap
+    >>> p = float(readmap(out / "d_p_gt_2.5.tif").values[0, 0])  # P(d > 2.5) = 1 - Phi(1)
+    >>> abs(p - 0.1587) < 0.01
+    True
     """
 
     default_samples: int | None = None
     report_aggregates = True
+    batch_capable = False
+
+    def batch_bytes_per_sample(self) -> int | None:
+        """Memory one sample of a batch needs, in bytes (override in a batch-capable model).
+
+        Called after ``premcloop``; the framework sizes the default ``--batch`` from it and
+        refuses a batch that would not fit. None: unknown.
+        """
+        return None
 
     def premcloop(self):
         """Before the samples (override)."""
@@ -108,6 +150,18 @@ class MonteCarloModel(ModelBase):
         ctx = context(self)
         return range(ctx.first_sample, ctx.first_sample + ctx.nr_samples)
 
+    def batchSamples(self) -> list[int] | None:
+        """Numbers of the samples the running batch advances together (batch-capable models
+        under ``--batch``), else None."""
+        return context(self).batch
+
+    def batchRngs(self) -> list[np.random.Generator]:
+        """One generator per sample of the running batch, ``default_rng([seed, sample])``."""
+        ctx = context(self)
+        if ctx.batch is None:
+            return [self.rng]
+        return [np.random.default_rng([ctx.seed, s]) for s in ctx.batch]
+
     def readDeterministic(self, name) -> Field:
         """Read a map from the current directory (never the sample folder); see readmap."""
         return self._read(name, deterministic=True, what="readDeterministic")
@@ -117,6 +171,10 @@ class MonteCarloModel(ModelBase):
     def rng(self) -> np.random.Generator:
         """This sample's random generator, ``default_rng([seed, sample])``."""
         ctx = context(self)
+        if ctx.batch is not None:
+            raise FrameworkError(
+                "self.rng is one sample's generator; in a batch use self.batchRngs()"
+            )
         if ctx.rng is None:
             ctx.rng = np.random.default_rng([ctx.seed, ctx.sample or 0])
         return ctx.rng
@@ -134,18 +192,38 @@ class MonteCarloModel(ModelBase):
         probabilities; percentiles (0..100) with range=(lo, hi) and nbins for the histogram.
         Call it any time in the sample; the last Field given for ``name`` counts. Every
         sample must give the same keywords. Outside a Monte Carlo sample it does nothing.
+        In a batch (:meth:`batchSamples`) give a sequence of Fields, one per sample of the
+        batch, or one Field that holds for all of them.
         """
         ctx = context(self)
-        if not isinstance(field, Field):
-            raise TypeError(f"collect({name!r}): expected a Field, got {type(field).__name__}")
+        fields = list(field) if isinstance(field, list | tuple) else [field]
+        for f in fields:
+            if not isinstance(f, Field):
+                raise TypeError(f"collect({name!r}): expected a Field, got {type(f).__name__}")
+        if ctx.batch is None and len(fields) != 1:
+            raise TypeError(f"collect({name!r}): expected one Field outside a batch")
+        if ctx.batch is not None and len(fields) not in (1, len(ctx.batch)):
+            raise TypeError(
+                f"collect({name!r}): got {len(fields)} Fields for a batch of {len(ctx.batch)}"
+            )
         cfg = StatsConfig(str(name), thresholds, bins, percentiles, range, nbins)
-        if ctx.in_mc and ctx.sample is not None:
-            ctx.collected[str(name)] = (field, cfg)
+        if ctx.in_mc and (ctx.sample is not None or ctx.batch is not None):
+            ctx.collected[str(name)] = (field if ctx.batch is None else fields, cfg)
 
     def record(self, **scalars) -> None:
-        """Record numbers of this sample (``self.record(volume=v)``) in OUT/samples.csv."""
+        """Record numbers of this sample (``self.record(volume=v)``) in OUT/samples.csv.
+
+        In a batch each value is a number for all samples or a sequence with one per sample.
+        """
         ctx = context(self)
         for k, v in scalars.items():
+            if ctx.batch is not None and np.ndim(v) == 1:
+                if len(v) != len(ctx.batch):
+                    raise TypeError(
+                        f"record({k}=...): {len(v)} values for a batch of {len(ctx.batch)}"
+                    )
+                ctx.scalars[k] = [float(x) for x in v]
+                continue
             try:
                 ctx.scalars[k] = float(v)
             except (TypeError, ValueError):
@@ -198,51 +276,166 @@ def _seed_globals(seed: int, sample: int) -> None:
     np.random.seed(int(state[0]))  # noqa: NPY002 - PCRaster-style scripts use the global RNG
 
 
+def _unpack(payload):
+    import numba
+
+    loader, model_bytes, spec = payload
+    numba.set_num_threads(1)
+    _ensure_module(loader)
+    return pickle.loads(model_bytes), spec
+
+
+def _collected_arrays(ctx, k=None) -> dict:
+    fields = {}
+    for name, (f, cfg) in ctx.collected.items():
+        if k is not None:
+            f = f[k] if len(f) > 1 else f[0]
+        fields[name] = (
+            as_float_array(f).reshape(f.grid.shape),
+            f.scale.value,
+            _grid_meta(f.grid),
+            cfg.as_dict(),
+        )
+    return fields
+
+
+def _failed_result(sample, params, exc, seconds) -> SampleResult:
+    return SampleResult(
+        sample,
+        dict(params),
+        "failed",
+        error=f"{type(exc).__name__}: {exc}",
+        traceback=traceback.format_exc(),
+        seconds=seconds,
+        input_error=isinstance(exc, InputError | OSError),
+    )
+
+
 def run_sample(payload, sample: int, params: dict) -> SampleResult:
     """Run sample ``sample`` of a Monte Carlo (in whatever process); never raises for an
     exception of the model, which comes back as a failed result."""
-    import numba
-
     t0 = time.perf_counter()
-    loader, model_bytes, spec = payload
-    numba.set_num_threads(1)
     try:
-        _ensure_module(loader)
-        model = pickle.loads(model_bytes)
+        model, spec = _unpack(payload)
         ctx = context(model)
         ctx.sample = sample
+        ctx.batch = None
         ctx.sample_params = dict(params)
         ctx.collected, ctx.scalars, ctx.stats = {}, {}, {}
         ctx.rng = None
         _seed_globals(ctx.seed, sample)
         for name, value in params.items():
             model.__dict__[name] = value
-        run_pass(model, spec)
-        fields = {}
-        for name, (f, cfg) in ctx.collected.items():
-            fields[name] = (
-                as_float_array(f).reshape(f.grid.shape),
-                f.scale.value,
-                _grid_meta(f.grid),
-                cfg.as_dict(),
-            )
-        return SampleResult(
-            sample, dict(params), "ok", dict(ctx.scalars), fields, seconds=time.perf_counter() - t0
-        )
-    except Exception as exc:
+        with default_crs(ctx.crs):
+            run_pass(model, spec)
         return SampleResult(
             sample,
             dict(params),
-            "failed",
-            error=f"{type(exc).__name__}: {exc}",
-            traceback=traceback.format_exc(),
+            "ok",
+            dict(ctx.scalars),
+            _collected_arrays(ctx),
             seconds=time.perf_counter() - t0,
         )
+    except Exception as exc:
+        return _failed_result(sample, params, exc, time.perf_counter() - t0)
+
+
+def _run_together(payload, batch) -> list[SampleResult]:
+    """One pass of a batch-capable model over all samples of ``batch``; raises on error."""
+    t0 = time.perf_counter()
+    model, spec = _unpack(payload)
+    ctx = context(model)
+    samples = [s for s, _ in batch]
+    ctx.sample = None
+    ctx.batch = samples
+    ctx.sample_params = {}
+    ctx.collected, ctx.scalars, ctx.stats = {}, {}, {}
+    ctx.rng = None
+    _seed_globals(ctx.seed, samples[0])
+    for name in batch[0][1]:
+        model.__dict__[name] = np.array([p[name] for _, p in batch], dtype=np.float64)
+    with default_crs(ctx.crs):
+        run_pass(model, spec)
+    seconds = (time.perf_counter() - t0) / len(batch)
+    results = []
+    for k, (sample, params) in enumerate(batch):
+        scalars = {n: (v[k] if isinstance(v, list) else v) for n, v in ctx.scalars.items()}
+        results.append(
+            SampleResult(
+                sample, dict(params), "ok", scalars, _collected_arrays(ctx, k), seconds=seconds
+            )
+        )
+    return results
+
+
+def run_batch(payload, batch, together: bool = False) -> list[SampleResult]:
+    """Run the samples ``batch`` (a list of ``(sample, params)``) in this process.
+
+    together: the model is batch-capable (``batch_capable = True``): one pass advances all the
+    samples, its uncertain parameters given as arrays with one value per sample. When that pass
+    fails, each sample is run again alone (a batch of one) so that only the failing sample is
+    reported failed. Otherwise the samples run one after the other. Never raises for an
+    exception of the model: it comes back as a failed result.
+    """
+    if not together:
+        return [run_sample(payload, s, p) for s, p in batch]
+    t0 = time.perf_counter()
+    try:
+        return _run_together(payload, batch)
+    except Exception as exc:
+        if len(batch) == 1:
+            return [_failed_result(*batch[0], exc, time.perf_counter() - t0)]
+    return [r for job in batch for r in run_batch(payload, [job], True)]
 
 
 # ---------------------------------------------------------------------------------------------
 # parent side
 # ---------------------------------------------------------------------------------------------
+def _available_memory() -> int:
+    """Bytes of memory available to new allocations (MemAvailable; 4 GiB if unknown)."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:  # pragma: no cover - non-Linux
+        pass
+    return 4 << 30
+
+
+def _gib(n: float) -> str:
+    return f"{n / 2**30:.2f} GiB"
+
+
+def choose_batch(n_todo: int, workers: int, bytes_per_sample, requested=None) -> int:
+    """Samples per job.
+
+    Default: 1 for a model that is not batch-capable (``bytes_per_sample`` None); else the
+    largest of 64 or fewer that still gives every worker at least two jobs and keeps all
+    workers' batches within half the available memory. A ``requested`` batch (``--batch``) is
+    used as given, unless ``workers x batch x bytes_per_sample`` exceeds 80 % of the available
+    memory: then FrameworkError names ``--batch`` and the largest batch that fits.
+    """
+    avail = _available_memory()
+    workers = max(1, int(workers))
+    if requested is not None:
+        if bytes_per_sample:
+            need = requested * bytes_per_sample * workers
+            if need > 0.8 * avail:
+                fits = max(1, int(0.8 * avail / (bytes_per_sample * workers)))
+                raise FrameworkError(
+                    f"--batch {requested} needs about {_gib(need)} ({workers} workers x "
+                    f"{requested} samples x {_gib(bytes_per_sample)}), more than 80 % of the "
+                    f"{_gib(avail)} available; use --batch {fits} or less"
+                )
+        return int(requested)
+    if bytes_per_sample is None:
+        return 1
+    size = max(1, min(64, -(-n_todo // (2 * workers))))
+    by_memory = int(0.5 * avail / (max(1, bytes_per_sample) * workers))
+    return max(1, min(size, by_memory))
+
+
 def _dumps(model) -> bytes:
     try:
         import cloudpickle  # pickles classes defined in __main__ by value
@@ -261,6 +454,93 @@ def _loader_of(cls):
     return (cls.__module__, path, folder)
 
 
+def _last_frame(tb_text: str) -> str:
+    """`` (at file.py:123)`` of the innermost frame of a formatted traceback, or ''."""
+    import re
+
+    frames = re.findall(r'File "([^"]+)", line (\d+)', tb_text)
+    if not frames:
+        return ""
+    path, line = frames[-1]
+    return f" (at {Path(path).name}:{line}; --debug prints the traceback)"
+
+
+def _file_sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+#: files that belong to a data set named by another (shapefile parts, GDAL side cars)
+_SIDECARS = (".shx", ".dbf", ".prj", ".cpg", ".aux.xml", ".tfw", ".asc.aux.xml")
+
+
+def _input_hashes(values: dict) -> dict:
+    """parameter -> SHA-256 of the file its value names (and of the file's side cars), for
+    every string parameter that names an existing file: a resume must not mix runs made on
+    different input data."""
+    out = {}
+    for name, value in values.items():
+        if not isinstance(value, str) or not value or len(value) > 4096:
+            continue
+        path = Path(value)
+        try:
+            if not path.is_file():
+                continue
+        except OSError:  # e.g. a name too long for the file system
+            continue
+        h = hashlib.sha256(_file_sha256(path).encode())
+        for suffix in _SIDECARS:
+            for side in (path.with_suffix(suffix), Path(str(path) + suffix)):
+                if side != path and side.is_file():
+                    h.update(side.name.encode() + _file_sha256(side).encode())
+        out[name] = h.hexdigest()
+    return out
+
+
+def _source_hash(cls) -> str | None:
+    """SHA-256 of the file that defines the model class (None when it has no file)."""
+    mod = sys.modules.get(cls.__module__)
+    path = getattr(mod, "__file__", None)
+    if not path or not Path(path).is_file():
+        return None
+    return _file_sha256(Path(path))
+
+
+def _short(value, limit: int = 60) -> str:
+    import reprlib
+
+    r = reprlib.Repr()
+    r.maxstring = r.maxother = limit
+    return r.repr(value)
+
+
+def fingerprint_differences(old: dict, new: dict) -> list[str]:
+    """``key: was X, now Y`` for each differing key; nested dicts (parameters, input hashes)
+    are compared key by key, so only what differs is listed."""
+    diffs = []
+    for key in dict.fromkeys([*new, *old]):
+        a, b = old.get(key), new.get(key)
+        if a == b:
+            continue
+        if key == "design_sha256":
+            continue  # follows from samples/seed/uncertain, listed on their own
+        if isinstance(a, dict) and isinstance(b, dict):
+            for k in dict.fromkeys([*b, *a]):
+                if a.get(k) != b.get(k):
+                    if key == "inputs_sha256":
+                        diffs.append(f"input file of {k} changed")
+                    else:
+                        diffs.append(f"{key}.{k}: was {_short(a.get(k))}, now {_short(b.get(k))}")
+        elif key == "model_source_sha256":
+            diffs.append("the model source file changed")
+        else:
+            diffs.append(f"{key}: was {_short(a)}, now {_short(b)}")
+    return diffs or ["the parameter design differs"]
+
+
 def _fmt_params(params: dict) -> str:
     return ", ".join(f"{k}={v!r}" for k, v in params.items()) or "no uncertain parameters"
 
@@ -268,18 +548,46 @@ def _fmt_params(params: dict) -> str:
 class MonteCarloFramework:
     """Runs a Monte Carlo: ``MonteCarloFramework(DynamicFramework(model, n), nrSamples).run()``.
 
-    userModel: a DynamicFramework or StaticFramework wrapping a model that also derives from
-    MonteCarloModel (as in PCRaster), or such a model itself.
-    seed: seed of the Latin-hypercube design and the per-sample generators (default 0).
-    executor: ``"serial"``, ``"processes"`` or ``"dask"`` (default: serial for one worker,
-    processes for more); workers: number of worker processes; scheduler: address of a Dask
-    scheduler. uncertain: name -> distribution (or TOML table) for the parameters to sample;
-    default: the Parameters declared with ``dist=``. resume: continue the run in ``out``.
-    on_error: ``"stop"`` or ``"continue"``. checkpoint_every: seconds between checkpoints (0:
-    after every sample). sample_reports: names of per-sample reports to keep (None: all).
-    out: output folder (default: the inner framework's, i.e. the current directory).
-    remove_dirs: a fresh (not resumed) run first deletes sample folders ``OUT/1 .. OUT/n``
-    left by an earlier run, as PCRaster does; ``premcloop`` may then write sample input there.
+    Parameters
+    ----------
+    userModel : DynamicFramework, StaticFramework or model
+        A framework wrapping a model that also derives from MonteCarloModel (as in PCRaster),
+        or such a static model itself.
+    nrSamples : int
+        Number of samples.
+    seed : int
+        Seed of the Latin-hypercube design and the per-sample generators.
+    executor : {"serial", "processes", "dask"}, optional
+        Default: serial for one worker, processes for more.
+    workers : int
+        Number of worker processes.
+    scheduler : str, optional
+        Address of an existing Dask scheduler.
+    uncertain : dict, optional
+        name -> distribution (or TOML table) of the parameters to sample; default the
+        Parameters declared with ``dist=``.
+    resume : bool
+        Continue the run in ``out``.
+    on_error : {"stop", "continue"}
+        What a failed sample does.
+    checkpoint_every : float
+        Seconds between checkpoints (0: after every sample).
+    sample_reports : list of str, optional
+        Names of per-sample reports to keep (None: all).
+    quiet : bool, optional
+        No progress bars.
+    out : str or Path, optional
+        Output folder (default: the inner framework's, i.e. the current directory).
+    batch : int, optional
+        Samples per job (``--batch``); None picks it (see :func:`choose_batch`). A
+        batch-capable model advances a job's samples together; others run them one by one.
+    remove_dirs : bool
+        A fresh (not resumed) run first deletes sample folders ``OUT/1 .. OUT/n`` left by an
+        earlier run, as PCRaster does; ``premcloop`` may then write sample input there.
+
+    Examples
+    --------
+    See :class:`MonteCarloModel`.
     """
 
     def __init__(
@@ -299,6 +607,7 @@ class MonteCarloFramework:
         quiet=None,
         out=None,
         remove_dirs=True,
+        batch=None,
     ):
         if isinstance(userModel, DynamicFramework | StaticFramework):
             inner = userModel
@@ -342,6 +651,11 @@ class MonteCarloFramework:
         self._on_error = on_error
         self._checkpoint_every = float(checkpoint_every)
         self._remove_dirs = bool(remove_dirs)
+        if batch is not None and (
+            not isinstance(batch, int) or isinstance(batch, bool) or batch < 1
+        ):
+            raise FrameworkError(f"--batch must be an int >= 1, got {batch!r}")
+        self._batch = batch
         ctx = context(model)
         if out is not None:
             ctx.out_dir = Path(out)
@@ -390,6 +704,8 @@ class MonteCarloFramework:
         return {n: dists[n] for n in order}
 
     def _fingerprint(self, design) -> dict:
+        from .. import __version__
+
         fixed = {k: v for k, v in resolved_values(self._model).items() if k not in design}
         digest = hashlib.sha256()
         for name in design:
@@ -403,6 +719,9 @@ class MonteCarloFramework:
             "parameters": json.loads(json.dumps(fixed, default=str)),
             "uncertain": {n: d.spec() for n, d in self._uncertain.items()},
             "design_sha256": digest.hexdigest(),
+            "inputs_sha256": _input_hashes(fixed),
+            "model_source_sha256": _source_hash(type(self._model)),
+            "maplang_version": __version__,
         }
 
     # -- the run --------------------------------------------------------------------------------
@@ -444,6 +763,15 @@ class MonteCarloFramework:
 
         ctx.stats = stats
         table.write(out / "samples.csv")
+        ok = self._n - len(failed)
+        if ok == 0:  # on_error="continue" and every sample failed: nothing to aggregate
+            self.summary = {"samples": self._n, "ok": 0, "failed": failed}
+            print(
+                f"maplang: all {self._n} samples failed; no aggregates written and "
+                f"postmcloop() not run (errors in {out / 'samples.csv'})",
+                file=sys.stderr,
+            )
+            return 0
         if model.report_aggregates:
             ctx.phase = "postmc"
             try:
@@ -457,7 +785,6 @@ class MonteCarloFramework:
             model.postmcloop()
         finally:
             ctx.phase = None
-        ok = self._n - len(failed)
         self.summary = {"samples": self._n, "ok": ok, "failed": failed}
         if failed:
             shown = ", ".join(map(str, failed[:20])) + (" ..." if len(failed) > 20 else "")
@@ -484,37 +811,56 @@ class MonteCarloFramework:
                 file=sys.stderr,
             )
 
+    def _refuse(self, state, old, fingerprint, what):
+        diffs = fingerprint_differences(old, fingerprint)
+        shown = "; ".join(diffs[:6]) + (f"; and {len(diffs) - 6} more" if len(diffs) > 6 else "")
+        raise ResumeError(
+            f"cannot resume the run in {state.dir.parent}: its {what} were made with other "
+            f"settings ({shown}).\nUse the same settings and inputs, or run without --resume "
+            f"to start over."
+        )
+
+    def _warn_state(self, message):
+        print(f"maplang: warning: {message}", file=sys.stderr)
+
     def _start_state(self, state: RunState, fingerprint: dict):
         if self._resume:
-            loaded = state.load_checkpoint()
+            stored = state.read_fingerprint()
+            if stored is not None and stored != fingerprint:
+                self._refuse(state, stored, fingerprint, "checkpoint and sample records")
+
+            def damaged(message):
+                self._warn_state(
+                    f"{message}; continuing from the previous checkpoint or the sample records "
+                    f"(samples not covered run again)"
+                )
+
+            loaded = state.load_checkpoint(on_damage=damaged)
+            state.prepare()
+            for path, reason in state.drop_damaged_records():
+                self._warn_state(
+                    f"sample record {path} is damaged ({reason}); deleted, the sample runs again"
+                )
             if loaded is not None:
                 header, arrays = loaded
                 old = header["fingerprint"]
                 if old != fingerprint:
-                    diffs = [k for k in fingerprint if old.get(k) != fingerprint[k]]
-                    detail = (
-                        "; ".join(
-                            f"{k}: was {old.get(k)!r}, now {fingerprint[k]!r}"
-                            for k in diffs
-                            if k != "design_sha256"
+                    self._refuse(state, old, fingerprint, "checkpoint")
+                try:
+                    stats = {
+                        name: FieldStats.restore(
+                            name, meta, {k: arrays[f"s{i}_{k}"] for k in _STATE_KEYS}
                         )
-                        or "the parameter design differs"
-                    )
-                    raise FrameworkError(
-                        f"cannot resume the run in {state.dir.parent}: it was made with other "
-                        f"settings ({detail}); use the same settings, or run without --resume "
-                        f"to start over"
-                    )
-                stats = {
-                    name: FieldStats.restore(
-                        name, meta, {k: arrays[f"s{i}_{k}"] for k in _STATE_KEYS}
-                    )
-                    for i, (name, meta) in enumerate(header["stats"].items())
-                }
-                table = SampleTable.from_state(header["table"])
-                state.prepare()
+                        for i, (name, meta) in enumerate(header["stats"].items())
+                    }
+                    table = SampleTable.from_state(header["table"])
+                except Exception as exc:
+                    raise ResumeError(
+                        f"checkpoint {state.checkpoint_path} is damaged ({type(exc).__name__}: "
+                        f"{exc}); delete it to continue from the sample records, or run "
+                        f"without --resume to start over"
+                    ) from exc
                 return table, stats, header["next_sample"], header["complete"]
-            state.prepare()
             self._check_records(state, fingerprint)
         else:
             state.reset()
@@ -526,15 +872,13 @@ class MonteCarloFramework:
         return SampleTable(list(self._uncertain)), {}, 1, False
 
     def _check_records(self, state, fingerprint):
-        """Records without a checkpoint: keep only those made with the same design."""
-        state_fp = state.dir / "fingerprint.json"
-        if state_fp.exists():
-            old = json.loads(state_fp.read_text())
-            if old != fingerprint:
-                raise FrameworkError(
-                    f"cannot resume the run in {state.dir.parent}: its sample records were "
-                    f"made with other settings; run without --resume to start over"
-                )
+        """Records without a checkpoint: keep only those made with the same settings."""
+        if state.recorded_samples() and state.read_fingerprint() is None:
+            raise ResumeError(
+                f"cannot resume the run in {state.dir.parent}: its sample records have no "
+                f"fingerprint ({state.dir / 'fingerprint.json'} is missing), so they cannot be "
+                f"matched to the settings; run without --resume to start over"
+            )
 
     def _save(self, state, fingerprint, stats, table, next_sample, complete):
         header = {
@@ -586,8 +930,10 @@ class MonteCarloFramework:
         msg = (
             f"maplang: sample {result.sample} failed ({_fmt_params(result.params)}): {result.error}"
         )
-        if result.traceback:
+        if result.traceback and os.environ.get("MAPLANG_DEBUG"):
             msg += "\n" + result.traceback.rstrip()
+        elif result.traceback and not result.input_error:
+            msg += _last_frame(result.traceback)
         if bar is not None:
             bar.write(msg, file=sys.stderr)
         else:
@@ -640,9 +986,18 @@ class MonteCarloFramework:
                 next_sample += 1
                 folded_since_save += 1
 
+        together = bool(getattr(model, "batch_capable", False))
+        size = choose_batch(
+            len(todo), self._workers, model.batch_bytes_per_sample() if together else None,
+            self._batch,
+        )
+        ctx.batch_size = size
         try:
             fold_ready()
-            jobs = [(s, params_of(s)) for s in todo]
+            jobs = [
+                ([(s, params_of(s)) for s in todo[i : i + size]], together)
+                for i in range(0, len(todo), size)
+            ]
             for result in executor.run(payload, jobs):
                 bar.update(1)
                 if not result.ok:
@@ -678,6 +1033,7 @@ class MonteCarloFramework:
                 f"--resume, or use --on-error continue to record failures and go on.",
                 stop_error.sample,
                 stop_error.params,
+                input_error=stop_error.input_error,
             )
         if next_sample != self._n + 1:  # pragma: no cover - guards the bookkeeping
             raise FrameworkError(
