@@ -71,8 +71,9 @@ a stage takes the momentum its inflow carries instead of starting at rest.
 
 Active region: a sub-step changes cells at most 3 cells beyond the wet cells (1 by the
 corrector's fluxes, 1 by the smoothing, 1 by the k update next to the flow) and reads one more,
-so it runs on the wet cells' bounding box grown by :data:`MARGIN` = 4 cells; the result equals
-a sweep of the whole grid bit for bit (tested).
+so it runs on the wet cells' bounding box grown by :data:`MARGIN` = 4 cells (the compiled
+sub-step's ``region=``, in place); the result equals a sweep of the whole grid bit for bit
+(tested).
 
 Outputs in ``--out``: ``h_max.tif`` (max thickness, m), ``v_max.tif`` (max along-slope speed,
 m/s), ``h_final.tif``, ``deposit.tif`` (final thickness where at rest), ``erosion.tif`` (bed
@@ -95,6 +96,7 @@ from maplang import (
     Field,
     Parameter,
     abs,
+    fused,
     ifthenelse,
     mapmaximum,
     maptotal,
@@ -108,7 +110,6 @@ from maplang import report as write_map
 from maplang.runout import (
     RunoutParameters,
     RunoutSolver,
-    Window,
     parse_points,
     read_release,
     solver_params,
@@ -343,6 +344,7 @@ NUMBERS = ("alpha", "h_min", "mu", "xi", "r_u", "tau_y", "eta", "rho", "rho_bed"
            "c_bed", "v_min", "k_a", "k_p", "k_relax", "smoothing")
 
 
+@fused
 def courant_speed(h, mx, my, k, dom, h_min):
     """max over the flow of |u| + |v| + 2 sqrt(k g h): the CFL step is cfl dx / it."""
     wave = 2.0 * sqrt(k * G * h) + ifthenelse(h >= h_min, (abs(mx) + abs(my)) / h, 0.0)
@@ -384,7 +386,9 @@ def make_advance(rheology: str):
     return advance
 
 
-ADVANCE = {name: make_advance(name) for name in ("voellmy", "coulomb", "bingham")}
+#: the compiled sub-step of each rheology: @fused traces the map algebra above once per
+#: rheology into a few Numba kernels (its numbers stay runtime arguments)
+ADVANCE = {name: fused(make_advance(name)) for name in ("voellmy", "coulomb", "bingham")}
 
 
 def massmov2d_substep(s, dt_limit: float):
@@ -404,19 +408,17 @@ def massmov2d_substep(s, dt_limit: float):
         (0, s.grid.shape[0] - 1, 0, s.grid.shape[1] - 1)
     if box is None:
         return 0.0, 0.0, 0.0, 0.0
-    win = Window(s.grid, box)
-    s.active_cells = win.cells
+    region = (box[0], box[1] + 1, box[2], box[3] + 1)  # the fused kernels' half-open box
+    s.active_cells = (region[1] - region[0]) * (region[3] - region[2])
     state = (s.h, s.mx, s.my, s.z, s.e, s.k, s.erosion, s.hmax, s.vmax)
-    here = [win.cut(a) for a in state]
-    dom, outl = win.cut(s.dom_map), win.cut(s.outlet_map)
-    amax = courant_speed(here[0], here[1], here[2], here[5], dom, p.h_min)
+    amax = courant_speed(s.h, s.mx, s.my, s.k, s.dom_map, p.h_min, region=region)
     if not amax > 0.0:
         return 0.0, 0.0, 0.0, 0.0
     dt = min(p.cfl * s.dx / amax, dt_limit)
-    *new, outflow, corr, ent, n_limited = ADVANCE[p.rheology](
-        *here, dom, outl, dt, s.dx, *(s.numbers[n] for n in NUMBERS))
-    for target, value in zip(state, new, strict=True):
-        win.put(target, value)
+    # in place on the box: cells outside it are dry and stay as they are
+    *_, outflow, corr, ent, n_limited = ADVANCE[p.rheology](
+        *state, s.dom_map, s.outlet_map, dt, s.dx, *(s.numbers[n] for n in NUMBERS),
+        out=(*state, None, None, None, None), region=region)
     s.n_limited = getattr(s, "n_limited", 0) + int(n_limited)
     return dt, outflow, corr, ent
 

@@ -686,6 +686,18 @@ def test_forced_negatives_enter_the_correction_and_the_balance_stays_exact(monke
         return [f * 1.001 for f in out], n
 
     monkeypatch.setattr(runout, "limit", weak_limit)
+    # the compiled sub-step was traced with the real limiter: run the patched one eagerly
+    # (on the whole grid, written into the state as the compiled one does)
+    eager = runout.make_advance("coulomb")
+
+    def eager_in_place(*args, out, region):
+        res = eager(*args)
+        for o, r in zip(out, res, strict=True):
+            if o is not None:
+                o._data[...] = r._data
+        return res
+
+    monkeypatch.setitem(runout.ADVANCE, "coulomb", eager_in_place)
     nx = 40
     h0 = np.ones((3, nx))
     h0[:, 0] = 1e-3  # a thin cell pushed empty by its fast neighbour
