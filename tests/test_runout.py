@@ -1,4 +1,5 @@
-"""Analytic validation of the runout solver (SCIENCE.md §2) for both schemes.
+"""Analytic validation of the runout solver (Ritter and Mangeney dam breaks,
+steady Voellmy flow, Coulomb block, entrainment rate) for both schemes.
 
 Tolerances per scheme (measured values in the comments were on this machine's CI-sized grids):
 

@@ -25,7 +25,8 @@ local bed gradient ``(z_x, z_y)`` and ``c2 = cos^2(theta) = 1/(1 + z_x^2 + z_y^2
 ``s_x = tan(alpha_x) = z_x`` as in the thesis; ``g c2 z_x`` is the horizontal projection of the
 along-slope gravity ``g sin(theta)``. For a planar slope this system is *exactly* the
 slope-frame one (slope-normal thickness ``h cos(theta)``, along-slope speed ``|u|/cos(theta)``),
-so the analytic solutions of SCIENCE.md §2 apply after that change of variables. The pressure
+so the analytic slope-frame solutions (Ritter and Mangeney dam breaks, Coulomb block)
+apply after that change of variables. The pressure
 is taken isotropic with the steepest-descent metric (cross-slope spreading is under-estimated
 by a factor cos(theta)); curvature (centripetal) terms are neglected, so at a slope break the
 slope-normal part of the velocity is lost, as in a perfectly inelastic impact.
