@@ -79,7 +79,11 @@ m/s), ``h_final.tif``, ``deposit.tif`` (final thickness where at rest), ``erosio
 lowering, m), ``dem_final.tif`` (eroded bed + final thickness), ``dod.tif`` (dem_final - dem),
 ``mass_balance.csv`` (every master step: initial + entrained - outflow + correction =
 current, with the relative error); with ``stack_every > 0`` stacks ``h_NNNN.tif`` and
-``v_NNNN.tif``; with ``points`` a ``points.csv`` time series (t, name, h, v).
+``v_NNNN.tif``; with ``points`` the time series ``points_h.csv`` (flow thickness h, m) and
+``points_v.csv`` (along-slope speed, m/s) in the framework's CSV convention (docs/frameworks.md,
+"Time series"): header ``timestep,<point name>,...``, row ``k`` the value in the point's cell at
+the end of master step ``k``, i.e. at ``t = min(k * dt_report, t_end)`` s (the release state at
+t = 0 is ``release``); ``nan`` off the flow domain.
 """
 
 from __future__ import annotations
@@ -94,6 +98,7 @@ from maplang import (
     DynamicModel,
     Field,
     Parameter,
+    TimeoutputTimeseries,
     abs,
     ifthenelse,
     mapmaximum,
@@ -109,7 +114,6 @@ from maplang.runout import (
     RunoutParameters,
     RunoutSolver,
     Window,
-    parse_points,
     read_release,
     solver_params,
     wet_box,
@@ -440,14 +444,10 @@ class Runout(RunoutParameters, DynamicModel):
 
     stack_every = Parameter(0.0, unit="s", range=(0.0, None),
                             help="write h/v stacks every this many seconds (0 = none)")
-    points = Parameter("", help="time-series points 'name:x:y;name:x:y' (map coordinates)")
 
     def initial(self):
         dem = self.readmap(self.dem)
-        try:
-            erodible = float(self.erodible)
-        except ValueError:
-            erodible = self.readmap(self.erodible)
+        erodible = self.readparameter("erodible", dem)
         release = read_release(self.release, dem, self.release_thickness, self.readmap)
         outlet = None
         if self.outlet == "edges":
@@ -457,23 +457,23 @@ class Runout(RunoutParameters, DynamicModel):
         self.dem_map = dem
         self.solver = RunoutSolver(dem, release, erodible, outlet, schemes=SCHEMES,
                                    **solver_params(self))
-        self.point_cells = parse_points(self.points, dem.grid)
+        points = self.readparameter("points", dem)
+        self.series = None
+        if points:
+            self.series = (TimeoutputTimeseries("points_h", self, points),
+                           TimeoutputTimeseries("points_v", self, points))
         self.next_stack = self.stack_every if self.stack_every > 0 else math.inf
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.balance_path = self.out_dir / "mass_balance.csv"
         self._write_balance(self.solver.record(), header=True)
-        if self.point_cells:
-            self.points_path = self.out_dir / "points.csv"
-            with open(self.points_path, "w", newline="") as f:
-                csv.writer(f).writerow(["t", "name", "h", "v"])
-            self._write_points()
 
     def dynamic(self):
         # one master step: CFL sub-steps of eqs 4.2-4.6 until t + dt_report
         rec = self.solver.master_step()
         self._write_balance(rec)
-        if self.point_cells:
-            self._write_points()
+        if self.series:
+            self.series[0].sample(self.solver.h)
+            self.series[1].sample(self.solver.speed())
         if self.solver.t >= self.next_stack - 1e-9:
             self.report(self.solver.h, "h")
             self.report(self.solver.speed(), "v")
@@ -489,18 +489,10 @@ class Runout(RunoutParameters, DynamicModel):
                 w.writeheader()
             w.writerow(rec)
 
-    def _write_points(self):
-        sp = self.solver.speed().values
-        with open(self.points_path, "a", newline="") as f:
-            w = csv.writer(f)
-            for name, (r, c) in self.point_cells.items():
-                w.writerow([self.solver.t, name, self.solver.h.values[r, c], sp[r, c]])
-
     def _write_final(self):
         res = self.solver.result()
         for name in ("h_max", "v_max", "h_final", "deposit", "erosion", "dem_final", "dod"):
-            write_map(Field.from_numpy(getattr(res, name), like=self.dem_map),
-                      self.out_dir / f"{name}.tif",
+            write_map(res.map(name), self.out_dir / f"{name}.tif",
                       tags={"model": "Runout", "t": f"{res.t:.3f}",
                             "substeps": res.n_substeps})
 

@@ -48,7 +48,14 @@ def test_model_cli_writes_outputs_and_balance(tmp_path, scheme):
     assert h.sum() * 25.0 == float(last["volume_current"]) or abs(
         h.sum() * 25.0 / float(last["volume_current"]) - 1) < 1e-12
     assert any(p.name.startswith("h_") and p.name[2:6].isdigit() for p in out.iterdir())
-    assert len(list(csv.reader(open(out / "points.csv")))) == 1 + 4
+    # point series (framework CSV): one row per master step (t = 2, 4, 6 s); the last is the
+    # final state at the point's cell
+    for name, tif in (("points_h", "h_final"), ("points_v", None)):
+        table = list(csv.reader(open(out / f"{name}.csv")))
+        assert table[0] == ["timestep", "P"] and [r[0] for r in table[1:]] == ["1", "2", "3"]
+        if tif:
+            final = readmap(out / f"{tif}.tif").values[7, 7]  # P: 37.5 m east, 37.5 m south
+            assert float(table[-1][1]) == pytest.approx(final, rel=1e-12, abs=1e-15)
 
 
 def test_model_cli_bad_parameter_names_it(tmp_path):

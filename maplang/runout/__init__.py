@@ -1,7 +1,7 @@
 """Runout library: everything the runout model script needs that is not its physics.
 
 * :mod:`~maplang.runout.parameters` -- the one parameter declaration (``RunoutParameters``);
-* :mod:`~maplang.runout.inputs` -- input checks, release (raster or polygons), outlet, points;
+* :mod:`~maplang.runout.inputs` -- input checks, release (raster or polygons), outlet;
 * :mod:`~maplang.runout.balance`, :mod:`~maplang.runout.stopping` -- mass-balance log and
   stopping rules;
 * :mod:`~maplang.runout.region` -- the active region (wet cells' box plus a margin);
@@ -11,11 +11,11 @@
 The ``massmov2d`` scheme is the map-algebra script ``models/runout.py``.
 """
 
-from .inputs import RunoutInputError, check_dem, parse_points, prepare_inputs, read_release
+from .inputs import RunoutInputError, check_dem, prepare_inputs, read_release
 from .parameters import SOLVER_KEYS, RunoutParameters, solver_params
 from .region import Window, wet_box
 from .solver import RunoutResult, RunoutSolver, simulate
 
 __all__ = ["SOLVER_KEYS", "RunoutInputError", "RunoutParameters", "RunoutResult",
-           "RunoutSolver", "Window", "check_dem", "parse_points", "prepare_inputs",
-           "read_release", "simulate", "solver_params", "wet_box"]
+           "RunoutSolver", "Window", "check_dem", "prepare_inputs", "read_release", "simulate",
+           "solver_params", "wet_box"]

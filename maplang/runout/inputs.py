@@ -1,9 +1,10 @@
-"""Inputs of a runout simulation: checks, alignment, release, outlet and points.
+"""Inputs of a runout simulation: checks, alignment, release and outlet.
 
 Every bad input raises :class:`RunoutInputError` (an :class:`~maplang.errors.InputError`)
 naming the parameter or file: a geographic or non-square DEM, nodata holes inside the flow
 domain, negative or empty releases, released cells on nodata, negative erodible depths,
-arrays of the wrong shape, malformed points.
+arrays of the wrong shape (points are checked by the
+:class:`~maplang.framework.parameters.Points` parameter).
 """
 
 from __future__ import annotations
@@ -17,8 +18,7 @@ from ..errors import InputError
 from ..field import Field, ValueScale
 from ..vector import POLYGON_SUFFIXES, rasterize_polygons
 
-__all__ = ["RunoutInputError", "check_dem", "edge_outlet", "parse_points", "prepare_inputs",
-           "read_release"]
+__all__ = ["RunoutInputError", "check_dem", "edge_outlet", "prepare_inputs", "read_release"]
 
 
 class RunoutInputError(InputError):
@@ -134,23 +134,3 @@ def edge_outlet(shape) -> np.ndarray:
     a[0, :] = a[-1, :] = a[:, 0] = a[:, -1] = 1
     return a
 
-
-def _number(text):
-    try:
-        return float(text)
-    except (TypeError, ValueError):
-        return None
-
-
-def parse_points(text: str, grid) -> dict:
-    """``"name:x:y;name:x:y"`` (map coordinates) -> ``{name: (row, col)}`` on ``grid``."""
-    pts = {}
-    for item in filter(None, (s.strip() for s in text.split(";"))):
-        parts = item.split(":")
-        if len(parts) != 3 or _number(parts[1]) is None or _number(parts[2]) is None:
-            raise RunoutInputError(f"points: expected 'name:x:y', got {item!r}")
-        try:
-            pts[parts[0]] = grid.index(float(parts[1]), float(parts[2]))
-        except ValueError as exc:
-            raise RunoutInputError(f"points: {parts[0]}: {exc}") from exc
-    return pts

@@ -2,13 +2,14 @@
 
 :class:`RunoutParameters` is a mixin of :class:`~maplang.Parameter` declarations: the runout
 model (``models/runout.py``) and its Monte Carlo (``models/runout_mc.py``) both derive from it,
-the latter adding only distributions and Monte Carlo options. :data:`SOLVER_KEYS` are the names
+the latter adding only distributions and Monte Carlo options. ``erodible`` and ``points``
+are read with ``self.readparameter(name, dem)``. :data:`SOLVER_KEYS` are the names
 :func:`maplang.runout.simulate` takes in ``params``.
 """
 
 from __future__ import annotations
 
-from ..framework import Parameter
+from ..framework import MapOrNumber, Parameter, Points
 
 __all__ = ["RunoutParameters", "SOLVER_KEYS", "solver_params"]
 
@@ -21,9 +22,13 @@ class RunoutParameters:
                         "(.shp/.gpkg/.geojson) filled with release_thickness")
     release_thickness = Parameter(0.0, unit="m", range=(0.0, None),
                                   help="thickness inside release polygons")
-    erodible = Parameter("0", help="erodible-layer depth: raster file or a number (m)")
+    erodible = MapOrNumber(0.0, unit="m", range=(0.0, None),
+                           help="erodible-layer depth: a raster or one number")
     release_in_dem = Parameter(False, help="the DEM surface includes the release mass (a "
                                "pre-event DEM): the bed under it is dem - release")
+    points = Points("", help="named points 'name:x:y;...' (map coordinates): the runout model "
+                    "writes time series of h and v there, the Monte Carlo the per-sample "
+                    "maxima at D and R")
     outlet = Parameter("", help="raster (non-zero = open boundary) or 'edges'; empty = closed")
     scheme = Parameter("massmov2d", choices=("massmov2d", "fv"),
                        help="numerical scheme (fv: the one meeting the analytic tolerances)")

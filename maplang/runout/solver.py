@@ -54,6 +54,12 @@ class RunoutResult:
     points: dict = field(default_factory=dict)
     stop_reason: str = ""  # "speed", "energy", "t_end" or "callback"
 
+    def map(self, name: str) -> Field:
+        """Output ``name`` (``"h_max"``, ``"v_max"``, ``"h_final"``, ``"deposit"``,
+        ``"erosion"``, ``"dem_final"``, ``"dod"``) as a scalar Field on :attr:`grid`, MV off
+        the flow domain."""
+        return Field.from_numpy(getattr(self, name), like=self.grid)
+
     @property
     def max_rel_mass_error(self) -> float:
         return max((abs(r["rel_error"]) for r in self.mass_balance), default=0.0)
