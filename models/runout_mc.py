@@ -60,16 +60,32 @@ import csv
 import inspect
 import json
 import math
+import statistics
 from dataclasses import replace
 from pathlib import Path
 
-import numpy as np
-
-from maplang import Field, MonteCarloModel, Parameter, StaticModel, TruncNormal
-from maplang.field import ValueScale
+from maplang import (
+    Field,
+    MonteCarloModel,
+    Parameter,
+    StaticModel,
+    TruncNormal,
+    abs,
+    cover,
+    defined,
+    ifthen,
+    ifthenelse,
+    mapmaximum,
+    maptotal,
+    scalar,
+    values_at,
+)
+from maplang.atomic import atomic_write_csv, atomic_write_text
 from maplang.framework.runner import load_model_class
 from maplang.runout import RunoutInputError, RunoutParameters, read_release, solver_params
+from maplang.runout import summary as mc_summary
 from maplang.runout.inputs import edge_outlet
+from maplang.runout.summary import column as _column
 
 #: the runout model script this Monte Carlo samples (its massmov2d scheme and simulate())
 runout = inspect.getmodule(load_model_class(Path(__file__).with_name("runout.py")))
@@ -94,13 +110,6 @@ OUTPUTS = (
 )
 
 
-def _number(text):
-    try:
-        return float(text)
-    except (TypeError, ValueError):
-        return None
-
-
 class RunoutMC(RunoutParameters, StaticModel, MonteCarloModel):
     """Monte Carlo runout with entrainment: P(reach), P(deposit depth class), Table 4.3."""
 
@@ -121,7 +130,6 @@ class RunoutMC(RunoutParameters, StaticModel, MonteCarloModel):
     deposition_code = Parameter(3, help="zone code of the deposition zone")
     observed_dod = Parameter("", help="observed DEM of difference (m), for the deposition area "
                                       "when there are no zones, and a ROC of p_reach")
-    points = Parameter("", help="points 'D:x:y;R:x:y' (map coordinates)")
     observed_depth_D = Parameter(-1.0, unit="m",
                                  help="observed deposit depth at D for P(h_max_D >= it); < 0 none")
     reference = Parameter("", help="JSON with the thesis's Table 4.3 values to print beside the "
@@ -139,61 +147,39 @@ class RunoutMC(RunoutParameters, StaticModel, MonteCarloModel):
 
     # -- before the samples ---------------------------------------------------------------------
     def premcloop(self):
-        dem = self.readDeterministic(self.dem)
-        if dem.scale is not ValueScale.SCALAR:
-            dem = Field.from_numpy(dem.to_numpy(mv=np.nan).astype(float), like=dem)
+        dem = scalar(self.readDeterministic(self.dem))
         self.dem_map = dem
         grid = dem.grid
         rel = read_release(self.release, dem, self.release_thickness, self.readDeterministic)
         grid.check_same(rel.grid, f"dem ({self.dem}) and release ({self.release})")
-        self.outlet_arr = None
+        self.outlet_map = None
         if self.outlet == "edges":
-            self.outlet_arr = edge_outlet(grid.shape)
+            self.outlet_map = edge_outlet(grid.shape)
         elif self.outlet:
-            o = self.readDeterministic(self.outlet)
-            grid.check_same(o.grid, f"dem ({self.dem}) and outlet ({self.outlet})")
-            self.outlet_arr = o.to_numpy(mv=0) != 0
-        self.release_arr = rel.to_numpy(mv=0.0).astype(float) * self.release_factor
-        ero = _number(self.erodible)
-        if ero is None:
-            e = self.readDeterministic(self.erodible)
-            grid.check_same(e.grid, f"dem ({self.dem}) and erodible ({self.erodible})")
-            self.erodible_arr = e.to_numpy(mv=0.0).astype(float)
-        else:
-            self.erodible_arr = np.full(grid.shape, ero)
-        self.zone_arr = None
+            self.outlet_map = self.readDeterministic(self.outlet)
+            grid.check_same(self.outlet_map.grid, f"dem ({self.dem}) and outlet ({self.outlet})")
+        self.release_map = cover(scalar(rel), 0.0) * self.release_factor
+        self.erodible_map = cover(self.readparameter("erodible", dem), 0.0)
+        self.zone_map = None
         if self.zones:
-            z = self.readDeterministic(self.zones)
-            grid.check_same(z.grid, f"dem ({self.dem}) and zones ({self.zones})")
-            self.zone_arr = z.to_numpy(mv=-1).astype(np.int64)
+            self.zone_map = self.readDeterministic(self.zones)
+            grid.check_same(self.zone_map.grid, f"dem ({self.dem}) and zones ({self.zones})")
         self.obs_dod = None
         if self.observed_dod:
-            o = self.readDeterministic(self.observed_dod)
-            grid.check_same(o.grid, f"dem ({self.dem}) and observed_dod ({self.observed_dod})")
-            self.obs_dod = o.to_numpy(mv=np.nan).astype(float)
-        if self.zone_arr is not None:
-            dz = self.zone_arr == int(self.deposition_code)
-            if not dz.any():
+            self.obs_dod = scalar(self.readDeterministic(self.observed_dod))
+            grid.check_same(self.obs_dod.grid,
+                            f"dem ({self.dem}) and observed_dod ({self.observed_dod})")
+        if self.zone_map is not None:
+            dz = cover(self.zone_map == int(self.deposition_code), False)
+            if maptotal(scalar(dz)) == 0:
                 raise RunoutInputError(f"zones ({self.zones}): no cell has the deposition code "
                                        f"{self.deposition_code}")
         elif self.obs_dod is not None:
-            dz = np.nan_to_num(self.obs_dod) >= self.h_reach
+            dz = cover(self.obs_dod, 0.0) >= self.h_reach
         else:
-            dz = ~dem.mask & (self.release_arr <= 0)
-        self.dep_zone = dz.astype(np.uint8)
-        self.point_cells = self._points(grid)
-
-    def _points(self, grid) -> dict:
-        pts = {}
-        for item in filter(None, (s.strip() for s in self.points.split(";"))):
-            parts = item.split(":")
-            if len(parts) != 3 or _number(parts[1]) is None or _number(parts[2]) is None:
-                raise RunoutInputError(f"points: expected 'name:x:y', got {item!r}")
-            try:
-                pts[parts[0]] = grid.index(float(parts[1]), float(parts[2]))
-            except ValueError as exc:
-                raise RunoutInputError(f"points: {parts[0]}: {exc}") from exc
-        return pts
+            dz = defined(dem) & (self.release_map <= 0)
+        self.dep_zone = dz
+        self.point_list = self.readparameter("points", dem)
 
     def solver_params(self) -> dict:
         """Keyword arguments of :func:`simulate` for the current parameter values."""
@@ -210,40 +196,38 @@ class RunoutMC(RunoutParameters, StaticModel, MonteCarloModel):
         def stop_rule(solver, rec):
             if frac <= 0 or solver.stopped:
                 return
-            h = solver.h.values
-            total = float(h.sum())
-            moving = float(h[solver.speed().values > vmove].sum())
-            if total <= 0 or moving < frac * total:
+            total = maptotal(solver.h)
+            moving = maptotal(ifthen(solver.speed() > vmove, solver.h))  # nan: no moving cell
+            if total <= 0 or not moving >= frac * total:
                 solver.stopped = True
 
-        return simulate(self.dem_map, self.release_arr, self.erodible_arr,
-                        params=self.solver_params(), outlet=self.outlet_arr,
+        return simulate(self.dem_map, self.release_map, self.erodible_map,
+                        params=self.solver_params(), outlet=self.outlet_map,
                         callback=stop_rule)
 
     def initial(self):
         res = self.run_once()
-        like = self.dem_map
-        off = np.isnan(res.h_max)
-        self.collect(Field.from_numpy(res.h_max, like=like), "h_max")
-        self.collect(Field.from_numpy(res.v_max, like=like), "v_max")
-        self.collect(Field.from_numpy(np.nan_to_num(res.h_max) >= self.h_reach, like=like,
-                                      scale=ValueScale.BOOLEAN, mask=off), "reach")
+        h_max, v_max, h_final = res.map("h_max"), res.map("v_max"), res.map("h_final")
+        self.collect(h_max, "h_max")
+        self.collect(v_max, "v_max")
+        self.collect(h_max >= self.h_reach, "reach")
         edges = [self.h_reach] + [hi for _, _, hi in DEPTH_CLASSES]
-        self.collect(Field.from_numpy(res.h_final, like=like), "deposit", bins=edges)
-        self.collect(Field.from_numpy(res.dod, like=like), "dod")
-        ca = like.grid.cellarea
-        hf = np.nan_to_num(res.h_final)
+        self.collect(h_final, "deposit", bins=edges)
+        self.collect(res.map("dod"), "dod")
+        ca = self.dem_map.grid.cellarea
+        hf = cover(h_final, 0.0)
         rec = {
-            "h_max": np.nanmax(res.h_max), "v_max": np.nanmax(res.v_max),
-            "h_max_path": float(np.nanmax(np.where(self.release_arr > 0, np.nan, res.h_max))),
-            "deposit_volume": float(hf[self.dep_zone == 1].sum() * ca),
-            "volume_final": float(hf.sum() * ca), "t_end": res.t,
+            "h_max": mapmaximum(h_max), "v_max": mapmaximum(v_max),
+            "h_max_path": mapmaximum(ifthen(self.release_map <= 0, h_max)),
+            "deposit_volume": maptotal(ifthenelse(self.dep_zone, hf, 0.0)) * ca,
+            "volume_final": maptotal(hf) * ca, "t_end": res.t,
             "substeps": res.n_substeps, "mass_error": res.max_rel_mass_error,
         }
-        for name, (r, c) in self.point_cells.items():
-            rec[f"h_max_{name}"] = res.h_max[r, c]
-            rec[f"v_max_{name}"] = res.v_max[r, c]
-            rec[f"h_final_{name}"] = hf[r, c]
+        if self.point_list:
+            at = {key: values_at(f, self.point_list)
+                  for key, f in (("h_max", h_max), ("v_max", v_max), ("h_final", hf))}
+            for i, (name, _, _) in enumerate(self.point_list):
+                rec.update({f"{key}_{name}": float(v[i]) for key, v in at.items()})
         self.record(**rec)
 
     # -- after the samples ----------------------------------------------------------------------
@@ -287,12 +271,10 @@ class RunoutMC(RunoutParameters, StaticModel, MonteCarloModel):
         _write_summary(out, summary, self.case_name)
         if self.figures:
             summary["figures"] = _figures(out, self.dem_map, maps, rows, self.case_name,
-                                          self.point_cells, release=self.release_arr,
-                                          zones=self.zone_arr)
+                                          self.point_list, release=self.release_map,
+                                          zones=self.zone_map)
             self._write_report(out, summary, synthetic)
-        tmp = out / "summary.json.tmp"
-        tmp.write_text(json.dumps(summary, indent=2, default=float) + "\n")
-        tmp.replace(out / "summary.json")
+        atomic_write_text(out / "summary.json", json.dumps(summary, indent=2, default=float) + "\n")
 
     def _write_report(self, out: Path, summary: dict, synthetic: str | None) -> None:
         """report.html (maplang.report) and the .qml styles beside the GeoTIFFs; the run's
@@ -323,71 +305,28 @@ def _read_samples(path) -> list[dict]:
         return [r for r in csv.DictReader(f) if r.get("status", "ok") == "ok"]
 
 
-def _column(rows, name) -> np.ndarray:
-    vals = [_number(r.get(name)) for r in rows]
-    return np.array([v for v in vals if v is not None and math.isfinite(v)], dtype=float)
-
-
 def summarise(rows: list[dict], reference: dict | None = None, observed_depth_D=-1.0) -> dict:
-    """Normal fits (``scipy.stats.norm.fit``: mean and population sd) of the per-sample outputs,
-    the fitted CDF at a few points, and P(h_max_D >= observed_depth_D) (empirical share and
-    ``1 - Phi`` of the fit). ``reference``: thesis values ``{key: {"mean":, "sd":}}``."""
-    from scipy import stats
-
-    reference = reference or {}
-    table = []
-    for col, desc, unit, key in OUTPUTS:
-        v = _column(rows, col)
-        if v.size == 0:
-            continue
-        mu, sd = stats.norm.fit(v)
-        ref = reference.get(key, {}) if key else {}
-        table.append({
-            "output": col, "description": desc, "unit": unit, "n": int(v.size),
-            "mean": float(mu), "sd": float(sd), "sd_ddof1": float(v.std(ddof=1)) if v.size > 1
-            else float("nan"), "min": float(v.min()), "max": float(v.max()),
-            "p05": float(np.percentile(v, 5)), "p50": float(np.percentile(v, 50)),
-            "p95": float(np.percentile(v, 95)),
-            "thesis_mean": ref.get("mean"), "thesis_sd": ref.get("sd"),
-        })
-    out = {"table": table}
-    for name in ("xi", "delta"):
-        v = _column(rows, name)
-        if v.size:
-            out[f"sampled_{name}"] = {"mean": float(v.mean()), "sd": float(v.std(ddof=1))
-                                      if v.size > 1 else float("nan"),
-                                      "min": float(v.min()), "max": float(v.max())}
-    hd = _column(rows, "h_max_D")
-    if observed_depth_D is not None and observed_depth_D >= 0 and hd.size:
-        mu, sd = stats.norm.fit(hd)
-        fit = float(stats.norm.sf(observed_depth_D, mu, sd)) if sd > 0 else float(
-            mu >= observed_depth_D)
-        out["p_h_max_D_ge_observed"] = {
-            "observed_depth_m": float(observed_depth_D),
-            "empirical": float((hd >= observed_depth_D).mean()), "normal_fit": fit,
-            "thesis": reference.get("p_h_D_ge_observed")}
-    return out
+    """:func:`maplang.runout.summary.summarise` of the per-sample :data:`OUTPUTS` (normal fits,
+    percentiles, the thesis's values beside them, P(h_max_D >= observed_depth_D))."""
+    return mc_summary.summarise(rows, OUTPUTS, reference, observed_depth_D)
 
 
-def zone_statistics(maps: dict, zone: np.ndarray, level: float = 0.8) -> list[dict]:
-    """Share of the zone's area (cells where ``zone`` is 1 and the map is defined) whose
-    probability is >= ``level``, for every probability map (thesis 4.7: "42 % of the
-    deposition area had a probability of runout of 80 to 100 %")."""
+def zone_statistics(maps: dict, zone: Field, level: float = 0.8) -> list[dict]:
+    """Share of the zone's area (cells where the boolean ``zone`` is true and the map is
+    defined) whose probability is >= ``level``, for every probability map (thesis 4.7: "42 % of
+    the deposition area had a probability of runout of 80 to 100 %")."""
     rows = []
-    z = np.asarray(zone) == 1
     for name, f in maps.items():
         if not name.startswith("p_"):
             continue
-        p = f.to_numpy(mv=np.nan)
-        ok = z & ~np.isnan(p)
-        n = int(ok.sum())
-        share = float((p[ok] >= level).sum() / n) if n else float("nan")
+        n = int(maptotal(scalar(zone & defined(f))))
+        share = maptotal(scalar(zone & (f >= level))) / n if n else float("nan")
         rows.append({"map": name, "level": level, "zone_cells": n, "share": share})
     return rows
 
 
 def off_notes(summary: dict, params: dict, dem: Field, maps: dict | None = None,
-              zone: np.ndarray | None = None, backanalysis: str = "",
+              zone: Field | None = None, backanalysis: str = "",
               tolerance: float = 0.25) -> list[str]:
     """Why rows of the Table-4.3 comparison stay off (|ours / thesis - 1| > ``tolerance``).
 
@@ -403,15 +342,7 @@ def off_notes(summary: dict, params: dict, dem: Field, maps: dict | None = None,
     delta = summary.get("sampled_delta", {}).get("mean", params.get("delta"))
     theta = h = None
     if maps and "p_reach" in maps and "h_max_mean" in maps:
-        z = dem.to_numpy(mv=np.nan).astype(float)
-        gy, gx = np.gradient(z, dem.grid.cellsize)
-        slope = np.degrees(np.arctan(np.hypot(gx, gy)))
-        path = np.nan_to_num(maps["p_reach"].to_numpy(mv=np.nan)) >= 0.5
-        if zone is not None:
-            path &= np.asarray(zone) != 1
-        if path.any():
-            theta = float(np.median(slope[path]))
-            h = float(np.median(np.nan_to_num(maps["h_max_mean"].to_numpy(mv=np.nan))[path]))
+        theta, h = mc_summary.flow_path_medians(dem, maps["p_reach"], maps["h_max_mean"], zone)
     where = f" ({backanalysis})" if backanalysis else ""
     for key, r in rows.items():
         tm = r.get("thesis_mean")
@@ -444,13 +375,11 @@ def off_notes(summary: dict, params: dict, dem: Field, maps: dict | None = None,
     return notes
 
 
-def _roc_summary(p_reach: Field, obs_dod: np.ndarray, threshold: float) -> dict:
+def _roc_summary(p_reach: Field, obs_dod: Field, threshold: float) -> dict:
     from maplang.analysis.terrain import roc
 
-    obs = np.abs(np.nan_to_num(obs_dod)) >= threshold
-    o = Field.from_numpy(obs, like=p_reach, scale=ValueScale.BOOLEAN, mask=np.isnan(obs_dod))
     try:
-        r = roc(p_reach, o)
+        r = roc(p_reach, ifthen(defined(obs_dod), abs(obs_dod) >= threshold))
     except ValueError as exc:
         return {"error": str(exc)}
     return {"auc": r["auc"], "positives": r["positives"], "negatives": r["negatives"],
@@ -473,7 +402,8 @@ def _mass_text(rows: list[dict]) -> str:
         return ""
     return (f"Flow volume when the runs end: mean {vf.mean():.0f} m3 (release + entrained - "
             f"outflow), of which {dv.mean():.0f} m3 lie in the deposition zone; largest "
-            f"relative mass error of any run {me.max():.1e} (median {np.median(me):.1e}).")
+            f"relative mass error of any run {me.max():.1e} "
+            f"(median {statistics.median(me):.1e}).")
 
 
 def _pct(x) -> str:
@@ -485,27 +415,18 @@ def _pct(x) -> str:
 def _write_summary(out: Path, summary: dict, case: str) -> None:
     cols = ["output", "description", "unit", "n", "mean", "sd", "sd_ddof1", "min", "p05", "p50",
             "p95", "max", "thesis_mean", "thesis_sd"]
-    with open(out / "summary.csv.tmp", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=cols)
-        w.writeheader()
-        for r in summary["table"]:
-            w.writerow({k: r.get(k) for k in cols})
-    (out / "summary.csv.tmp").replace(out / "summary.csv")
-    with open(out / "normal_fits.csv.tmp", "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["output", "mean", "sd", "cdf_at_p05", "cdf_at_p50", "cdf_at_p95"])
-        from scipy import stats
+    atomic_write_csv(out / "summary.csv", [{k: r.get(k) for k in cols} for r in summary["table"]],
+                     header=cols)
+    from scipy import stats
 
-        for r in summary["table"]:
-            cd = [stats.norm.cdf(r[q], r["mean"], r["sd"]) if r["sd"] > 0 else float("nan")
-                  for q in ("p05", "p50", "p95")]
-            w.writerow([r["output"], r["mean"], r["sd"], *cd])
-    (out / "normal_fits.csv.tmp").replace(out / "normal_fits.csv")
-    with open(out / "zone_stats.csv.tmp", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=["map", "level", "zone_cells", "share"])
-        w.writeheader()
-        w.writerows(summary["zones"])
-    (out / "zone_stats.csv.tmp").replace(out / "zone_stats.csv")
+    atomic_write_csv(out / "normal_fits.csv", [
+        [r["output"], r["mean"], r["sd"],
+         *(stats.norm.cdf(r[q], r["mean"], r["sd"]) if r["sd"] > 0 else float("nan")
+           for q in ("p05", "p50", "p95"))]
+        for r in summary["table"]],
+        header=["output", "mean", "sd", "cdf_at_p05", "cdf_at_p50", "cdf_at_p95"])
+    atomic_write_csv(out / "zone_stats.csv", summary["zones"],
+                     header=["map", "level", "zone_cells", "share"])
     lines = [f"# Monte Carlo runout summary: {case} ({summary.get('samples')} samples)", "",
              "Shape of thesis Table 4.3 (normal fit: mean, sd). Thesis values beside ours where "
              "the thesis gives them.", "",
@@ -536,8 +457,7 @@ def _write_summary(out: Path, summary: dict, case: str) -> None:
     roc_ = summary.get("roc_p_reach")
     if roc_ and "auc" in roc_:
         lines += ["", f"ROC of p_reach against {roc_['observed']}: AUC {roc_['auc']:.3f}"]
-    (out / "summary.md.tmp").write_text("\n".join(lines) + "\n")
-    (out / "summary.md.tmp").replace(out / "summary.md")
+    atomic_write_text(out / "summary.md", "\n".join(lines) + "\n")
 
 
 ZONE_NAMES = {1: "initiation zone", 2: "scour zone", 3: "deposition zone"}
@@ -547,13 +467,8 @@ def _figures(out: Path, dem: Field, maps: dict, rows: list[dict], case: str, poi
              release=None, zones=None) -> dict:
     from maplang import plot
 
-    rel = Field.from_numpy(np.asarray(release, float), like=dem) if release is not None \
-        else None
-    zf = Field(np.asarray(zones, np.int32), dem.grid, ValueScale.NOMINAL) \
-        if zones is not None else None
-    xy = {name: tuple(float(v) for v in dem.grid.transform @ (c + 0.5, r + 0.5))
-          for name, (r, c) in (points or {}).items()}
-    decor = dict(release=rel, zones=zf, zone_names=ZONE_NAMES, points=xy)
+    xy = {name: (x, y) for name, x, y in (points or ())}
+    decor = dict(release=release, zones=zones, zone_names=ZONE_NAMES, points=xy)
 
     ny, nx = dem.shape
     ratio = nx / ny

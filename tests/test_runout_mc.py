@@ -100,7 +100,7 @@ def test_aggregates_match_numpy(tiny_case, tmp_path):
         hmax.append(res.h_max)
         vmax.append(res.v_max)
         hfin.append(res.h_final)
-        dvol.append(np.nansum(np.where(model.dep_zone == 1, res.h_final, 0.0)) * 64.0)
+        dvol.append(np.nansum(np.where(model.dep_zone.values == 1, res.h_final, 0.0)) * 64.0)
     hmax, vmax, hfin = np.array(hmax), np.array(vmax), np.array(hfin)
     off = np.isnan(hmax[0])
     ref = {
@@ -207,7 +207,7 @@ def test_zone_statistics_against_numpy():
     zone = np.zeros((5, 6), np.uint8)
     zone[:, 2:] = 1
     maps = {"p_reach": Field.from_numpy(p, like=g), "h_max_mean": Field.from_numpy(p, like=g)}
-    rows = runout_mc.zone_statistics(maps, zone, level=0.8)
+    rows = runout_mc.zone_statistics(maps, Field.from_numpy(zone == 1, like=g), level=0.8)
     assert [r["map"] for r in rows] == ["p_reach"]  # only probability maps
     sel = p[:, 2:]
     assert rows[0]["zone_cells"] == sel.size
@@ -229,6 +229,7 @@ def test_zone_share_counts_cells_exactly_at_the_level():
     g = make_grid((2, 4))
     p = np.array([[8, 8, 7, 9], [10, 0, 8, 3]]) / 10.0  # as the aggregate computes them
     zone = np.array([[1, 1, 1, 1], [1, 1, 0, 0]], np.uint8)
-    rows = runout_mc.zone_statistics({"p_reach": Field.from_numpy(p, like=g)}, zone, level=0.8)
+    rows = runout_mc.zone_statistics({"p_reach": Field.from_numpy(p, like=g)},
+                                     Field.from_numpy(zone == 1, like=g), level=0.8)
     assert rows[0]["zone_cells"] == 6
     assert rows[0]["share"] == 4 / 6  # 0.8, 0.8, 0.9, 1.0 of 0.8, 0.8, 0.7, 0.9, 1.0, 0.0
