@@ -7,6 +7,8 @@
 * :mod:`~maplang.runout.region` -- the active region (wet cells' box plus a margin);
 * :mod:`~maplang.runout.solver` -- state, master steps, results and :func:`simulate`;
 * :mod:`~maplang.runout.fv` -- the ``fv`` scheme's sub-step.
+* :mod:`~maplang.runout.summary` -- Monte Carlo summaries (Table 4.3 normal fits, flow-path
+  medians).
 
 The ``massmov2d`` scheme is the map-algebra script ``models/runout.py``.
 """
