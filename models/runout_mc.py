@@ -31,8 +31,10 @@ Definitions (documented choices):
   every speed is below ``stop_speed``, or the kinetic energy falls below ``stop_energy`` of its
   peak (the solver's rule), or at ``t_end``. (On slopes steeper than delta a thin
   film keeps draining at a few dm/s for minutes; the moving-volume rule stops there.)
-* points **D** (deposition) and **R** (transition): ``points = "D:x:y;R:x:y"`` in map
-  coordinates; per sample the maximum thickness and speed there.
+* points **D** (deposition) and **R** (transition): the ``Points`` parameter ``points``
+  (``"D:x:y;R:x:y"`` or a TOML table ``{ D = [x, y], R = [x, y] }``, map coordinates); per
+  sample the maximum thickness and speed and the final thickness in the point's cell (no time
+  series: each sample keeps only these maxima).
 * **deposition zone**: cells of ``zones`` equal to ``deposition_code``; without zones, the
   cells where ``observed_dod >= h_reach``; the deposited volume is the final thickness summed
   over it times the cell area (m^3).
