@@ -104,6 +104,9 @@ def test_mc_report_self_contained(mc_out):
     html = mc_out / "report.html"
     page = _check_self_contained(html)
     text = html.read_text(encoding="utf-8")
+    run = json.loads((mc_out / "run.json").read_text())
+    d, r = run["parameters"]["points"]  # the Points parameter, listed as name:x:y
+    assert f"{d[0]}:{d[1]:.10g}:{d[2]:.10g}; {r[0]}:{r[1]:.10g}:{r[2]:.10g}" in text
     tifs = sorted(p.name for p in mc_out.glob("*.tif"))
     assert len(tifs) >= 11 and set(tifs) <= set(page.links)
     for t in tifs:  # every probability / depth / speed map has its style, linked

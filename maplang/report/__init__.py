@@ -82,6 +82,9 @@ def _fmt(x, nd: int = 3) -> str:
         return str(bool(x))
     if isinstance(x, int | np.integer):
         return str(int(x))
+    if isinstance(x, list | tuple):  # a List or Points value: "1; 2" or "D:x:y; R:x:y"
+        return "; ".join(":".join(e if isinstance(e, str) else f"{float(e):.10g}" for e in v)
+                         if isinstance(v, list | tuple) else _fmt(v, nd) for v in x)
     x = float(x)
     if x.is_integer() and abs(x) < 1e9:
         return str(int(x))
