@@ -80,7 +80,11 @@ m/s), ``h_final.tif``, ``deposit.tif`` (final thickness where at rest), ``erosio
 lowering, m), ``dem_final.tif`` (eroded bed + final thickness), ``dod.tif`` (dem_final - dem),
 ``mass_balance.csv`` (every master step: initial + entrained - outflow + correction =
 current, with the relative error); with ``stack_every > 0`` stacks ``h_NNNN.tif`` and
-``v_NNNN.tif``; with ``points`` a ``points.csv`` time series (t, name, h, v).
+``v_NNNN.tif``; with ``points`` the time series ``points_h.csv`` (flow thickness h, m) and
+``points_v.csv`` (along-slope speed, m/s) in the framework's CSV convention (docs/frameworks.md,
+"Time series"): header ``timestep,<point name>,...``, row ``k`` the value in the point's cell at
+the end of master step ``k``, i.e. at ``t = min(k * dt_report, t_end)`` s (the release state at
+t = 0 is ``release``); ``nan`` off the flow domain.
 """
 
 from __future__ import annotations
@@ -95,6 +99,7 @@ from maplang import (
     DynamicModel,
     Field,
     Parameter,
+    TimeoutputTimeseries,
     abs,
     fused,
     ifthenelse,
@@ -110,7 +115,6 @@ from maplang import report as write_map
 from maplang.runout import (
     RunoutParameters,
     RunoutSolver,
-    parse_points,
     read_release,
     solver_params,
     wet_box,
@@ -396,7 +400,7 @@ def massmov2d_substep(s, dt_limit: float):
     region (the wet cells' box grown by MARGIN). Returns ``(dt, outflow_m3, correction_m3,
     entrained_bed_m3)``."""
     p = s.p
-    if not hasattr(s, "dom_map"):
+    if not hasattr(s, "dom_map"):  # Field copies of the solver's domain/outlet masks, once
         s.dom_map = Field.from_numpy(s.dom != 0, like=s.grid)
         s.outlet_map = Field.from_numpy(s.outlet != 0, like=s.grid)
         s.numbers = dict(
@@ -404,6 +408,7 @@ def massmov2d_substep(s, dt_limit: float):
             r_u=p.r_u, tau_y=p.tau_y, eta=p.eta, rho=p.rho, rho_bed=p.rho_bed,
             mu_bed=math.tan(math.radians(p.phi_bed)), c_bed=p.c_bed, v_min=p.v_min,
             k_a=p.k_active, k_p=p.k_passive, k_relax=p.k_relax, smoothing=p.smoothing)
+    # wet_box takes an array: the active region is bookkeeping, not physics
     box = wet_box(np.where(s.dom != 0, s.h.values, 0.0), MARGIN) if s.track else \
         (0, s.grid.shape[0] - 1, 0, s.grid.shape[1] - 1)
     if box is None:
@@ -442,14 +447,10 @@ class Runout(RunoutParameters, DynamicModel):
 
     stack_every = Parameter(0.0, unit="s", range=(0.0, None),
                             help="write h/v stacks every this many seconds (0 = none)")
-    points = Parameter("", help="time-series points 'name:x:y;name:x:y' (map coordinates)")
 
     def initial(self):
         dem = self.readmap(self.dem)
-        try:
-            erodible = float(self.erodible)
-        except ValueError:
-            erodible = self.readmap(self.erodible)
+        erodible = self.readparameter("erodible", dem)
         release = read_release(self.release, dem, self.release_thickness, self.readmap)
         outlet = None
         if self.outlet == "edges":
@@ -459,23 +460,23 @@ class Runout(RunoutParameters, DynamicModel):
         self.dem_map = dem
         self.solver = RunoutSolver(dem, release, erodible, outlet, schemes=SCHEMES,
                                    **solver_params(self))
-        self.point_cells = parse_points(self.points, dem.grid)
+        points = self.readparameter("points", dem)
+        self.series = None
+        if points:
+            self.series = (TimeoutputTimeseries("points_h", self, points),
+                           TimeoutputTimeseries("points_v", self, points))
         self.next_stack = self.stack_every if self.stack_every > 0 else math.inf
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.balance_path = self.out_dir / "mass_balance.csv"
         self._write_balance(self.solver.record(), header=True)
-        if self.point_cells:
-            self.points_path = self.out_dir / "points.csv"
-            with open(self.points_path, "w", newline="") as f:
-                csv.writer(f).writerow(["t", "name", "h", "v"])
-            self._write_points()
 
     def dynamic(self):
         # one master step: CFL sub-steps of eqs 4.2-4.6 until t + dt_report
         rec = self.solver.master_step()
         self._write_balance(rec)
-        if self.point_cells:
-            self._write_points()
+        if self.series:
+            self.series[0].sample(self.solver.h)
+            self.series[1].sample(self.solver.speed())
         if self.solver.t >= self.next_stack - 1e-9:
             self.report(self.solver.h, "h")
             self.report(self.solver.speed(), "v")
@@ -491,18 +492,10 @@ class Runout(RunoutParameters, DynamicModel):
                 w.writeheader()
             w.writerow(rec)
 
-    def _write_points(self):
-        sp = self.solver.speed().values
-        with open(self.points_path, "a", newline="") as f:
-            w = csv.writer(f)
-            for name, (r, c) in self.point_cells.items():
-                w.writerow([self.solver.t, name, self.solver.h.values[r, c], sp[r, c]])
-
     def _write_final(self):
         res = self.solver.result()
         for name in ("h_max", "v_max", "h_final", "deposit", "erosion", "dem_final", "dod"):
-            write_map(Field.from_numpy(getattr(res, name), like=self.dem_map),
-                      self.out_dir / f"{name}.tif",
+            write_map(res.map(name), self.out_dir / f"{name}.tif",
                       tags={"model": "Runout", "t": f"{res.t:.3f}",
                             "substeps": res.n_substeps})
 
