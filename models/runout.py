@@ -89,7 +89,6 @@ t = 0 is ``release``); ``nan`` off the flow domain.
 
 from __future__ import annotations
 
-import csv
 import math
 from types import SimpleNamespace
 
@@ -112,6 +111,7 @@ from maplang import (
     sqrt,
 )
 from maplang import report as write_map
+from maplang.atomic import atomic_write_csv
 from maplang.runout import (
     RunoutParameters,
     RunoutSolver,
@@ -486,11 +486,12 @@ class Runout(RunoutParameters, DynamicModel):
             self.stop()
 
     def _write_balance(self, rec: dict, header=False):
-        with open(self.balance_path, "w" if header else "a", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=list(rec))
-            if header:
-                w.writeheader()
-            w.writerow(rec)
+        # the whole log is rewritten through the atomic writer each master step (a few hundred
+        # rows): a killed run leaves the balance up to its last complete step, never half a row
+        if header:
+            self.balance_rows = []
+        self.balance_rows.append(rec)
+        atomic_write_csv(self.balance_path, self.balance_rows, header=list(rec))
 
     def _write_final(self):
         res = self.solver.result()

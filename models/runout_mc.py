@@ -148,7 +148,23 @@ class RunoutMC(RunoutParameters, StaticModel, MonteCarloModel):
     figures = Parameter(True, help="write the PNG figures after the samples")
 
     # -- before the samples ---------------------------------------------------------------------
+    def _read_reference(self) -> dict:
+        """The ``reference`` JSON (checked before the samples run, so a bad file costs no run)."""
+        if not self.reference:
+            return {}
+        path = Path(self.reference)
+        try:
+            doc = json.loads(path.read_text())
+        except OSError as exc:
+            raise RunoutInputError(f"reference: cannot read {path}: {exc.strerror}") from None
+        except json.JSONDecodeError as exc:
+            raise RunoutInputError(f"reference: {path} is not valid JSON ({exc})") from None
+        if not isinstance(doc, dict):
+            raise RunoutInputError(f"reference: {path} must hold a JSON object")
+        return doc
+
     def premcloop(self):
+        self.reference_doc = self._read_reference()
         dem = scalar(self.readDeterministic(self.dem))
         self.dem_map = dem
         grid = dem.grid
@@ -251,7 +267,7 @@ class RunoutMC(RunoutParameters, StaticModel, MonteCarloModel):
         rows = _read_samples(out / "samples.csv")
         ref, thesis_zones, synthetic = {}, None, None
         if self.reference:
-            doc = json.loads(Path(self.reference).read_text())
+            doc = self.reference_doc
             ref = doc.get("thesis", {}).get("table_4_3", doc)
             thesis_zones = doc.get("thesis", {}).get("zone_shares")
             synthetic = doc.get("note") if doc.get("synthetic") else None

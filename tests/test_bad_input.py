@@ -152,6 +152,8 @@ def build_inputs(d: Path) -> dict:
     f["zone_table"] = d / "zones.toml"
     (d / "bad_zones.toml").write_text("[zones.3\ncohesion = = 1\n")
     f["bad_toml"] = d / "bad_zones.toml"
+    (d / "bad_reference.json").write_text('{"thesis": {"table_4_3": ')
+    f["bad_json"] = d / "bad_reference.json"
     (d / "rain.csv").write_text("start_h,end_h,intensity\n0,2,abc\n")
     f["bad_rain"] = d / "rain.csv"
     # granular dumps
@@ -266,6 +268,8 @@ CLI_CASES = [
      ["observed_dod", "other_grid.tif"]),
     ("mc-erodible-two-bands", MC, _mc(erodible="{two_bands}"), ["two_bands.tif"]),
     ("mc-bad-elevation-range", MC, _mc(elevation_range="9000,-500"), ["elevation_range"]),
+    ("mc-reference-not-json", MC, _mc(reference="{bad_json}"), ["bad_reference.json"]),
+    ("mc-reference-missing", MC, _mc(reference="{bad_json}.gone"), ["bad_reference.json.gone"]),
     # initiation
     ("init-dem-truncated-map", INIT, _init(dem="{truncated_map}"), ["truncated.map"]),
     ("init-dem-negative-cellsize", INIT, _init(dem="{neg_cellsize}"), ["neg_cellsize.asc"]),
