@@ -40,7 +40,39 @@ from .trace import trace
 
 
 class FusedFunction:
-    """A ``@fused`` function: call it like the original (plus ``out=`` and ``region=``)."""
+    """A ``@fused`` function: call it like the original (plus ``out=`` and ``region=``).
+
+    Made by :func:`fused`; traces ``fn`` once per signature (value scale and grid of each
+    Field argument, Python type of each number) and keeps the compiled kernels.
+
+    Parameters
+    ----------
+    fn : callable
+        Function of maplang operators on Fields and numbers, returning a Field, a number or a
+        tuple of them.
+    device : {"cpu", "cuda"}, optional
+        Where the kernels run (default ``"cpu"``).
+
+    Returns
+    -------
+    FusedFunction
+        Callable with ``fn``'s signature plus ``out=``, ``region=`` and ``active=``.
+
+    Attributes
+    ----------
+    n_traces : int
+        Signatures traced so far.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> def scale_by(a, k):
+    ...     return a * k
+    >>> f = FusedFunction(scale_by)
+    >>> f.__name__, f.n_traces
+    ('scale_by', 0)
+    """
 
     def __init__(self, fn, device: str = "cpu"):
         if device not in ("cpu", "cuda"):
@@ -57,13 +89,57 @@ class FusedFunction:
         functools.update_wrapper(self, fn)
 
     def __call__(self, *args, out=None, region=None, active=None, **kwargs):
-        """Run the compiled kernels; ``out``: Field or tuple of Fields to write the Field
-        results into (any may be an argument: in place); ``region``: (r0, r1, c0, c1) box or
-        (r0, r1, jlo, jhi) per-row column spans (see maplang.compile.runtime).
+        """Run the compiled kernels (tracing and compiling first for a new signature).
 
         With :class:`~maplang.compile.batch.FieldBatch` arguments (and 1-D arrays as
-        per-sample numbers) every sample runs in the same kernels; ``active`` (length S)
-        skips samples. See maplang.compile.batch."""
+        per-sample numbers) every sample runs in the same kernels; see
+        :mod:`maplang.compile.batch`.
+
+        Parameters
+        ----------
+        *args, **kwargs
+            The arguments of the decorated function: Fields (or FieldBatches), numbers (or
+            1-D per-sample arrays with FieldBatch arguments). At least one must be a Field.
+        out : Field or tuple of Field, optional
+            Where to write the Field results, one entry per result (``None`` for a number
+            result); any may be an argument (in place). Each must have the result's grid and
+            value scale.
+        region : tuple of int, optional
+            ``(r0, r1, c0, c1)`` box, or ``(r0, r1, jlo, jhi)`` with per-row column-span
+            arrays: only those cells are computed (see :mod:`maplang.compile.runtime`).
+        active : array_like of bool, optional
+            One flag per sample (FieldBatch calls only): samples whose flag is false are
+            skipped and their outputs left untouched.
+
+        Returns
+        -------
+        Field, FieldBatch, number or tuple
+            What the decorated function returns (Field results as FieldBatch and number
+            results as length-S arrays in a batch call); with ``out=``, the ``out`` Fields.
+
+        Raises
+        ------
+        TypeError
+            An argument is neither a Field nor a number, or no argument is a Field.
+        ValueError
+            ``out=`` does not match the results, or batch arguments disagree on S.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> from maplang.compile.api import fused
+        >>> @fused
+        ... def scale_by(a, k):
+        ...     return a * k
+        >>> a = Field.from_numpy(np.array([[1.0, 2.0], [np.nan, 4.0]]),
+        ...                      like=Grid.from_origin(0.0, 20.0, 10.0, (2, 2)))
+        >>> scale_by(a, 2.0).values.tolist()
+        [[2.0, 4.0], [nan, 8.0]]
+        >>> _ = scale_by(a, 3.0, out=a)  # in place; k is a runtime number: no retrace
+        >>> a.values.tolist(), scale_by.n_traces
+        ([[3.0, 6.0], [nan, 12.0]], 1)
+        """
         if not kwargs and len(args) == len(self._simple):  # positional call: no bind()
             items = zip(self._simple, args, strict=True)
         else:
@@ -192,18 +268,72 @@ class FusedFunction:
 
     @property
     def source(self) -> str:
-        """Generated source of the most recently called signature."""
+        """Generated source of the most recently called signature.
+
+        Returns
+        -------
+        str
+            Python/Numba source of the kernels and driver.
+
+        Raises
+        ------
+        RuntimeError
+            The function has not been called yet.
+
+        Examples
+        --------
+        >>> from maplang.compile.api import fused
+        >>> @fused
+        ... def twice(a):
+        ...     return a + a
+        >>> twice.source
+        Traceback (most recent call last):
+        ...
+        RuntimeError: twice has not been called yet (nothing traced)
+        """
         if self._last is None:
             raise RuntimeError(f"{self.__name__} has not been called yet (nothing traced)")
         return self._last.source_path.read_text()
 
     @property
     def source_path(self):
+        """File of the generated source of the most recently called signature.
+
+        Returns
+        -------
+        pathlib.Path or None
+            ``None`` before the first call.
+
+        Examples
+        --------
+        >>> from maplang.compile.api import fused
+        >>> @fused
+        ... def twice(a):
+        ...     return a + a
+        >>> twice.source_path is None
+        True
+        """
         return None if self._last is None else self._last.source_path
 
     @property
     def n_compiles(self) -> int:
-        """Kernel compilations (or Numba disk-cache loads) over all signatures."""
+        """Kernel compilations (or Numba disk-cache loads) over all signatures.
+
+        Returns
+        -------
+        int
+            Compiled kernel signatures summed over the traces; unchanged by calls that reuse
+            a trace (what tests of "no recompilation" check).
+
+        Examples
+        --------
+        >>> from maplang.compile.api import fused
+        >>> @fused
+        ... def twice(a):
+        ...     return a + a
+        >>> twice.n_compiles
+        0
+        """
         return sum(len(getattr(k, "signatures", getattr(k, "overloads", ())))
                    for e in self._exes.values() for k in e.kernels.values())
 
@@ -218,8 +348,40 @@ def _by_name(module: str, qualname: str):
 def fused(fn=None, *, device: str = "cpu"):
     """Decorator: compile ``fn`` (maplang operators on Fields and numbers) into fused kernels.
 
-    ``@fused`` or ``@fused(device="cuda")`` (numba.cuda, see maplang.compile.cuda). See
-    :mod:`maplang.compile.api` and docs/fused.md.
+    ``@fused`` or ``@fused(device="cuda")`` (numba.cuda, see :mod:`maplang.compile.cuda`).
+    Tracing and compilation happen on the first call of each signature; later calls run the
+    kernels. See :mod:`maplang.compile.api` and docs/fused.md.
+
+    Parameters
+    ----------
+    fn : callable, optional
+        The function to compile; omitted when the decorator is called with options
+        (``@fused(device=...)``).
+    device : {"cpu", "cuda"}, optional
+        Where the kernels run (default ``"cpu"``).
+
+    Returns
+    -------
+    FusedFunction or callable
+        The compiled function, or (without ``fn``) a decorator that makes one.
+
+    Raises
+    ------
+    ValueError
+        ``device`` is neither ``"cpu"`` nor ``"cuda"``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> @fused
+    ... def wet(h, threshold):
+    ...     return h > threshold
+    >>> h = Field.from_numpy(np.array([[0.0, 0.5], [np.nan, 2.0]]),
+    ...                      like=Grid.from_origin(0.0, 20.0, 10.0, (2, 2)))
+    >>> w = wet(h, 0.1)
+    >>> w.scale.name, w.values.tolist()  # 255: the boolean missing value
+    ('BOOLEAN', [[0, 1], [255, 1]])
     """
     if fn is None:
         return lambda f: FusedFunction(f, device)
