@@ -27,7 +27,39 @@ from .runtime import Executable, _combine_extreme, _combine_sum, _copy_spans, _e
 
 
 class FieldBatch:
-    """S Fields of one value scale on one grid, stored as one (S, rows, cols) array."""
+    """S Fields of one value scale on one grid, stored as one (S, rows, cols) array.
+
+    Parameters
+    ----------
+    data : numpy.ndarray
+        (S, rows, cols) array of the value scale's storage dtype (missing values as that
+        scale's MV: NaN for scalar and directional), not copied.
+    grid : Grid
+        The grid shared by all samples.
+    scale : ValueScale or str
+        The value scale of every sample.
+
+    Returns
+    -------
+    FieldBatch
+
+    Raises
+    ------
+    ValueError
+        ``data`` is not 3-D with the grid's shape, or its dtype is not the scale's.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Grid
+    >>> b = FieldBatch(np.zeros((3, 2, 2)), Grid.from_origin(0.0, 20.0, 10.0, (2, 2)), "scalar")
+    >>> b.samples, b.scale.name
+    (3, 'SCALAR')
+    >>> FieldBatch(np.zeros((3, 2, 2), np.int32), b.grid, "scalar")
+    Traceback (most recent call last):
+    ...
+    ValueError: FieldBatch: dtype int32 is not float64 (scalar)
+    """
 
     def __init__(self, data: np.ndarray, grid, scale):
         scale = as_scale(scale)
@@ -40,6 +72,33 @@ class FieldBatch:
 
     @classmethod
     def from_fields(cls, fields) -> FieldBatch:
+        """Stack Fields of one grid and value scale into a batch (a copy).
+
+        Parameters
+        ----------
+        fields : iterable of Field
+            At least one Field; all on the same grid with the same value scale.
+
+        Returns
+        -------
+        FieldBatch
+            ``len(fields)`` samples, sample i a copy of ``fields[i]``.
+
+        Raises
+        ------
+        ValueError
+            No Fields, or their grids or value scales differ.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> a = Field.from_numpy(np.array([[1.0, 2.0], [np.nan, 4.0]]),
+        ...                      like=Grid.from_origin(0.0, 20.0, 10.0, (2, 2)))
+        >>> b = FieldBatch.from_fields([a, a + 1.0])
+        >>> b.samples, b.sample(1).values.tolist()
+        (2, [[2.0, 3.0], [nan, 5.0]])
+        """
         fields = list(fields)
         if not fields:
             raise ValueError("FieldBatch.from_fields needs at least one Field")
@@ -52,23 +111,111 @@ class FieldBatch:
 
     @classmethod
     def full(cls, value, like, samples: int, scale=ValueScale.SCALAR) -> FieldBatch:
+        """A batch with every cell of every sample set to ``value``.
+
+        Parameters
+        ----------
+        value : number
+            The cell value (in the value scale's storage dtype).
+        like : Field, FieldBatch or Grid
+            Where the grid comes from.
+        samples : int
+            Number of samples S.
+        scale : ValueScale or str, optional
+            Value scale (default scalar).
+
+        Returns
+        -------
+        FieldBatch
+
+        Examples
+        --------
+        >>> from maplang import Grid
+        >>> b = FieldBatch.full(0.5, Grid.from_origin(0.0, 20.0, 10.0, (2, 2)), samples=2)
+        >>> b.samples, b.dtype.name, b.sample(0).values.tolist()
+        (2, 'float64', [[0.5, 0.5], [0.5, 0.5]])
+        """
         grid = like.grid if hasattr(like, "grid") else like
         vs = as_scale(scale)
         return cls(np.full((samples, *grid.shape), value, dtype=vs.dtype), grid, vs)
 
     @property
     def samples(self) -> int:
+        """Number of samples S.
+
+        Returns
+        -------
+        int
+
+        Examples
+        --------
+        >>> from maplang import Grid
+        >>> FieldBatch.full(0.0, Grid.from_origin(0.0, 20.0, 10.0, (2, 2)), samples=4).samples
+        4
+        """
         return self._data.shape[0]
 
     @property
     def dtype(self):
+        """Storage dtype of the cells (the value scale's).
+
+        Returns
+        -------
+        numpy.dtype
+
+        Examples
+        --------
+        >>> from maplang import Grid
+        >>> g = Grid.from_origin(0.0, 20.0, 10.0, (2, 2))
+        >>> FieldBatch.full(1, g, samples=2, scale="nominal").dtype.name
+        'int32'
+        """
         return self._data.dtype
 
     def sample(self, i: int) -> Field:
-        """Sample i as a Field (a view: writes go to the batch)."""
+        """Sample i as a Field (a view: writes go to the batch).
+
+        Parameters
+        ----------
+        i : int
+            Sample index, ``0 <= i < samples`` (negative counts from the end).
+
+        Returns
+        -------
+        Field
+            Sharing memory with the batch.
+
+        Examples
+        --------
+        >>> from maplang import Grid
+        >>> from maplang.compile.api import fused
+        >>> @fused
+        ... def plus_one(a):
+        ...     return a + 1.0
+        >>> b = FieldBatch.full(0.0, Grid.from_origin(0.0, 20.0, 10.0, (2, 2)), samples=2)
+        >>> s1 = b.sample(1)
+        >>> _ = plus_one(s1, out=s1)  # writes into sample 1 of b
+        >>> b.sample(1).values.tolist(), b.sample(0).values.tolist()
+        ([[1.0, 1.0], [1.0, 1.0]], [[0.0, 0.0], [0.0, 0.0]])
+        """
         return Field(self._data[i], self.grid, self.scale)
 
     def copy(self) -> FieldBatch:
+        """An independent copy (same grid and value scale, copied data).
+
+        Returns
+        -------
+        FieldBatch
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from maplang import Grid
+        >>> b = FieldBatch.full(1.0, Grid.from_origin(0.0, 20.0, 10.0, (2, 2)), samples=2)
+        >>> c = b.copy()
+        >>> np.shares_memory(c.sample(0).values, b.sample(0).values), c.samples
+        (False, 2)
+        """
         return FieldBatch(self._data.copy(), self.grid, self.scale)
 
     def __repr__(self) -> str:
@@ -112,7 +259,20 @@ def _idx(var: str, d: int) -> str:
 
 
 def batched_names(plan, batched_inputs: set) -> set:
-    """Array names that carry the sample axis: batched inputs, every scratch and eager result."""
+    """Array names that carry the sample axis: batched inputs, every scratch and eager result.
+
+    Parameters
+    ----------
+    plan : Plan
+        The kernel plan (:func:`maplang.compile.plan.build_plan`).
+    batched_inputs : set of int
+        Indices of the Field arguments that are FieldBatches.
+
+    Returns
+    -------
+    set of str
+        Generated-code array names (``a<node id>``) indexed ``[smp, r, c]``.
+    """
     names = set()
     for n in plan.nodes:
         if n.kind == "input" and n.attrs["index"] in batched_inputs:
