@@ -38,8 +38,30 @@ _RECORDERS: list[set] = []
 
 @contextlib.contextmanager
 def recording_writes():
-    """Within the block, every file :func:`atomic_path` installs is added to the yielded set
-    (resolved paths); the model framework uses it to remove the outputs of a failed run."""
+    """Record the files :func:`atomic_path` installs within the block.
+
+    The model framework uses it to remove the outputs of a failed run. Blocks may nest; each
+    records every file installed while it is open.
+
+    Parameters
+    ----------
+    None
+
+    Returns
+    -------
+    contextlib.AbstractContextManager of set of pathlib.Path
+        Yields a set that fills with the resolved path of each file installed in the block.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     with recording_writes() as written:
+    ...         _ = atomic_write_text(Path(d) / "a.txt", "x")
+    ...     sorted(p.name for p in written)
+    ['a.txt']
+    """
     written: set = set()
     _RECORDERS.append(written)
     try:
@@ -96,6 +118,44 @@ def atomic_path(path, check=None):
     file), fsynced and renamed to ``path``; on an exception it is removed and the exception
     propagates, an ``OSError`` as :class:`OutputWriteError` naming ``path``. The parent
     folder is created if missing.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The final file name.
+    check : callable, optional
+        ``check(tmp)`` is called on the written temporary file before the rename and raises
+        when the file is bad (the target is then left as it was).
+
+    Returns
+    -------
+    contextlib.AbstractContextManager of pathlib.Path
+        Yields the temporary path (in ``path``'s folder) to write.
+
+    Raises
+    ------
+    OutputWriteError
+        The file cannot be written (disk full, permissions, a folder in the way) or the
+        writer left no file or an empty one.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     target = Path(d) / "sub" / "out.txt"
+    ...     with atomic_path(target) as tmp:
+    ...         _ = tmp.write_text("hello")
+    ...     print(target.read_text(), sorted(p.name for p in target.parent.iterdir()))
+    hello ['out.txt']
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     target = Path(d) / "empty.txt"
+    ...     try:
+    ...         with atomic_path(target) as tmp:
+    ...             pass  # writes nothing: the empty temporary file is refused
+    ...     except OutputWriteError as exc:
+    ...         print(type(exc).__name__, target.exists(), list(Path(d).iterdir()))
+    OutputWriteError False []
     """
     path = Path(path)
     for parent in path.parents:
@@ -139,7 +199,28 @@ def atomic_path(path, check=None):
 
 
 def atomic_write_bytes(path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically; returns the path."""
+    """Write ``data`` to ``path`` atomically (see :func:`atomic_path`).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Target file; its folder is created if missing.
+    data : bytes
+        The whole file content (not empty).
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     atomic_write_bytes(Path(d) / "b.bin", bytes([0, 255])).read_bytes() == bytes([0, 255])
+    True
+    """
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as f:
             f.write(data)
@@ -147,17 +228,85 @@ def atomic_write_bytes(path, data: bytes) -> Path:
 
 
 def atomic_write_text(path, text: str) -> Path:
-    """Write ``text`` (UTF-8, newlines as given) to ``path`` atomically; returns the path."""
+    """Write ``text`` (UTF-8, newlines as given) to ``path`` atomically.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Target file; its folder is created if missing.
+    text : str
+        The whole file content (not empty).
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     atomic_write_text(Path(d) / "t.txt", "Höhe").read_bytes().decode("utf-8")
+    'Höhe'
+    """
     return atomic_write_bytes(path, text.encode("utf-8"))
 
 
 def atomic_write_json(path, obj, indent: int = 2) -> Path:
-    """Write ``obj`` as JSON to ``path`` atomically; returns the path."""
+    """Write ``obj`` as JSON (with a final newline) to ``path`` atomically.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Target file; its folder is created if missing.
+    obj : object
+        Anything :func:`json.dumps` accepts.
+    indent : int, optional
+        JSON indentation (default 2).
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     atomic_write_json(Path(d) / "o.json", {"a": 1}, indent=None).read_text().splitlines()
+    ['{"a": 1}']
+    """
     return atomic_write_text(path, json.dumps(obj, indent=indent) + "\n")
 
 
 def atomic_write_csv(path, rows, header=None) -> Path:
-    """Write ``rows`` (sequences, or dicts when ``header`` names their keys) as CSV."""
+    """Write ``rows`` (sequences, or dicts when ``header`` names their keys) as CSV, atomically.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Target file; its folder is created if missing.
+    rows : sequence of sequence or sequence of dict
+        The data rows; dicts are written in ``header``'s key order.
+    header : sequence of str, optional
+        Column names, written as the first row.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     p = atomic_write_csv(Path(d) / "r.csv", [{"x": 1, "y": 2.5}], header=["x", "y"])
+    ...     p.read_text().splitlines()
+    ['x,y', '1,2.5']
+    """
     buf = io.StringIO(newline="")
     if header is not None and rows and isinstance(rows[0], dict):
         w = csv.DictWriter(buf, fieldnames=list(header))
