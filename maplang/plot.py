@@ -54,7 +54,33 @@ def _new_figure(figsize) -> Figure:
 
 
 def save(fig: Figure, path, dpi: int = 150) -> Path:
-    """Write ``fig`` as PNG to ``path`` atomically (``.png`` added when there is no suffix)."""
+    """Write ``fig`` as PNG to ``path`` atomically (``.png`` added when there is no suffix).
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure to write.
+    path : str or os.PathLike
+        Target file; its suffix picks the format (``.png`` when it has none); the folder is
+        created if missing.
+    dpi : int, optional
+        Resolution (default 150).
+
+    Returns
+    -------
+    pathlib.Path
+        The path written (with the added suffix).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> fig = roc_figure([0.0, 1.0], [0.0, 1.0])
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     out = save(fig, Path(d) / "roc", dpi=50)
+    ...     out.name, out.read_bytes()[1:4]
+    ('roc.png', b'PNG')
+    """
     path = Path(path)
     if path.suffix == "":
         path = path.with_suffix(".png")
@@ -91,6 +117,45 @@ def hillshade(dem, cellsize: float | None = None, azimuth: float = 315.0, altitu
     (degrees above the horizon), slopes from central differences (``numpy.gradient``) with
     the cell size (taken from the Field's grid, or ``cellsize``, default 1). This is a display
     aid, not the terrain operator PCRaster calls ``hillshade``.
+
+    With unit normal ``n = (-dz/dx, -dz/dy, 1) / sqrt(1 + (dz/dx)^2 + (dz/dy)^2)`` (y north) and
+    light direction ``l = (sin az cos alt, cos az cos alt, sin alt)``, the shade is
+    ``clip(n . l, 0, 1)``. Missing
+    cells take their nearest defined neighbour's elevation for the gradients (so the data
+    edge is not shaded as a cliff) and are NaN in the result.
+
+    Parameters
+    ----------
+    dem : Field or array_like
+        Elevation (m), 2-D.
+    cellsize : float, optional
+        Cell size (m) in both directions; default the Field's grid cell size, or 1 for an
+        array.
+    azimuth : float, optional
+        Direction of the light, degrees clockwise from north (default 315, north-west).
+    altitude : float, optional
+        Elevation of the light above the horizon, degrees (default 45).
+
+    Returns
+    -------
+    numpy.ndarray
+        float64 shade in [0, 1], NaN where ``dem`` is missing.
+
+    Raises
+    ------
+    ValueError
+        ``dem`` is not 2-D.
+
+    Examples
+    --------
+    A flat DEM is lit at sin(altitude):
+
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> dem = Field.from_numpy(np.array([[5.0, 5.0], [5.0, np.nan]]),
+    ...                        like=Grid.from_origin(0.0, 20.0, 10.0, (2, 2)))
+    >>> np.round(hillshade(dem), 4).tolist()
+    [[0.7071, 0.7071], [0.7071, nan]]
     """
     if isinstance(dem, Field):
         z = dem.to_numpy(mv=np.nan).astype(np.float64)
@@ -214,6 +279,70 @@ def map_figure(
     zones: nominal Field whose zone boundaries are drawn as dashed lines (``zone_names``
     ``{code: name}`` labels them in the legend); points: ``{name: (x, y)}`` in map
     coordinates, drawn as labelled markers.
+
+    Parameters
+    ----------
+    field : Field
+        The map to draw (MV cells transparent).
+    dem : Field, optional
+        Elevation on the same grid; its :func:`hillshade` is drawn underneath.
+    title : str, optional
+        Axes title.
+    label : str, optional
+        Colour-bar label (quantity and unit).
+    cmap : str, optional
+        Matplotlib colour map (default ``"viridis"``; ignored with ``diverging`` or
+        ``categories``).
+    vmin, vmax : float, optional
+        Colour limits (default the data range).
+    diverging : bool, optional
+        Symmetric limits about 0 and a blue-white-red map.
+    transparent : float, optional
+        Cells with ``|value| <= transparent`` are not drawn.
+    categories : dict, optional
+        ``{value: (name, colour)}``: categorical colours and a legend.
+    outline : Field, optional
+        Boolean Field whose true area is outlined in black.
+    outline_label : str, optional
+        Legend entry of the outline.
+    scalebar : bool, optional
+        Draw the scale bar (default True).
+    north_arrow : bool, optional
+        Draw the north arrow (default True).
+    release : Field, optional
+        Release thickness; its area (> 0) is outlined in blue.
+    zones : Field, optional
+        Nominal zones; boundaries drawn dashed.
+    zone_names : dict, optional
+        ``{code: name}`` legend labels of the zones.
+    points : dict, optional
+        ``{name: (x, y)}`` labelled markers in map coordinates.
+    figsize : tuple of float, optional
+        Figure size in inches.
+    path : str or os.PathLike, optional
+        Also save the figure there as PNG (:func:`save`).
+    dpi : int, optional
+        Resolution of the saved PNG (default 150).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (on a headless Agg canvas).
+
+    Raises
+    ------
+    TypeError
+        ``field`` is not a Field.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> dem = Field.from_numpy(np.array([[5.0, 4.0], [3.0, np.nan]]),
+    ...                        like=Grid.from_origin(0.0, 20.0, 10.0, (2, 2)))
+    >>> fig = map_figure(dem, dem, label="elevation (m)")
+    >>> len(fig.axes)  # the map and its colour bar
+    2
     """
     if not isinstance(field, Field):
         raise TypeError(f"map_figure: field must be a Field, got {type(field).__name__}")
@@ -329,6 +458,44 @@ def histogram(
 
     The fit is the maximum-likelihood one (sample mean, population std); the legend gives
     n, mean and std. ValueError when there is no finite value.
+
+    Parameters
+    ----------
+    values : Field or array_like
+        The sample; NaN and MV are dropped.
+    bins : int, sequence or str, optional
+        As :meth:`matplotlib.axes.Axes.hist` (default ``"auto"``).
+    fit_normal : bool, optional
+        Draw the fitted normal density (default True; needs two values and a nonzero std).
+    xlabel : str, optional
+        x-axis label (quantity and unit).
+    title : str, optional
+        Axes title.
+    figsize : tuple of float, optional
+        Figure size in inches.
+    path : str or os.PathLike, optional
+        Also save the figure there as PNG (:func:`save`).
+    dpi : int, optional
+        Resolution of the saved PNG (default 150).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (on a headless Agg canvas).
+
+    Raises
+    ------
+    ValueError
+        No finite value.
+    TypeError
+        A boolean, directional or ldd Field.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> fig = histogram([1.0, 2.0, 3.0, np.nan])
+    >>> [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    ['n = 3', 'normal: mean 2, sd 0.8165']
     """
     v = _values(values, "histogram")
     if v.size == 0:
@@ -365,7 +532,41 @@ def cdf(
     path=None,
     dpi: int = 150,
 ) -> Figure:
-    """Empirical CDF of ``values`` (step at each value, F = i/n) and the fitted normal's CDF."""
+    """Empirical CDF of ``values`` (step at each value, F = i/n) and the fitted normal's CDF.
+
+    Parameters
+    ----------
+    values : Field or array_like
+        The sample; NaN and MV are dropped.
+    fit_normal : bool, optional
+        Draw the CDF of the fitted normal (sample mean, population std; default True).
+    xlabel : str, optional
+        x-axis label (quantity and unit).
+    title : str, optional
+        Axes title.
+    figsize : tuple of float, optional
+        Figure size in inches.
+    path : str or os.PathLike, optional
+        Also save the figure there as PNG (:func:`save`).
+    dpi : int, optional
+        Resolution of the saved PNG (default 150).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (on a headless Agg canvas).
+
+    Raises
+    ------
+    ValueError
+        No finite value.
+
+    Examples
+    --------
+    >>> fig = cdf([3.0, 1.0, 2.0])
+    >>> fig.axes[0].lines[0].get_ydata().tolist()  # F = i/n at the sorted values
+    [0.3333333333333333, 0.6666666666666666, 1.0]
+    """
     from scipy.special import ndtr
 
     v = np.sort(_values(values, "cdf"))
@@ -408,6 +609,41 @@ def scatter(
     """Scatter of two equally long samples (e.g. two Monte Carlo parameters), optional colour.
 
     Pairs with a NaN in either are dropped; the title line gives Pearson's r of the rest.
+
+    Parameters
+    ----------
+    x, y : array_like
+        The paired samples (same number of values).
+    xlabel, ylabel : str, optional
+        Axis labels.
+    title : str, optional
+        First title line (the second gives n and r).
+    c : array_like, optional
+        A third variable as marker colour (pairs where it is NaN are dropped too).
+    clabel : str, optional
+        Colour-bar label of ``c``.
+    figsize : tuple of float, optional
+        Figure size in inches.
+    path : str or os.PathLike, optional
+        Also save the figure there as PNG (:func:`save`).
+    dpi : int, optional
+        Resolution of the saved PNG (default 150).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (on a headless Agg canvas).
+
+    Raises
+    ------
+    ValueError
+        ``x``, ``y`` (or ``c``) differ in length.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> scatter([1.0, 2.0, 3.0, 4.0], [2.0, 4.0, 6.0, np.nan]).axes[0].get_title()
+    'n = 3, r = 1.000'
     """
     xa = np.asarray(x, dtype=np.float64).ravel()
     ya = np.asarray(y, dtype=np.float64).ravel()
@@ -466,6 +702,41 @@ def curves(
     """Lines ``ys[name](x)`` on one axes, e.g. thickness and velocity along a path.
 
     hlines / vlines: ``{label: value}`` dashed reference lines (a threshold, the runout point).
+
+    Parameters
+    ----------
+    x : array_like
+        Abscissa shared by all lines (e.g. distance along the path, m).
+    ys : dict
+        ``{name: y}``, each ``y`` of ``x``'s shape; the names label the legend.
+    xlabel, ylabel : str, optional
+        Axis labels.
+    title : str, optional
+        Axes title.
+    hlines, vlines : dict, optional
+        ``{label: value}`` horizontal / vertical reference lines (non-finite ones skipped).
+    figsize : tuple of float, optional
+        Figure size in inches.
+    path : str or os.PathLike, optional
+        Also save the figure there as PNG (:func:`save`).
+    dpi : int, optional
+        Resolution of the saved PNG (default 150).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (on a headless Agg canvas).
+
+    Raises
+    ------
+    ValueError
+        A ``y`` does not have ``x``'s shape.
+
+    Examples
+    --------
+    >>> fig = curves([0.0, 1.0, 2.0], {"h (m)": [0.0, 1.0, 0.0]}, hlines={"threshold": 0.5})
+    >>> [line.get_label() for line in fig.axes[0].lines]
+    ['h (m)', 'threshold']
     """
     xa = np.asarray(x, dtype=np.float64)
     fig = _new_figure(figsize)
@@ -502,7 +773,34 @@ def roc_figure(
     path=None,
     dpi: int = 150,
 ) -> Figure:
-    """ROC curve (true- against false-positive rate) with the no-skill diagonal."""
+    """ROC curve (true- against false-positive rate) with the no-skill diagonal.
+
+    Parameters
+    ----------
+    fpr, tpr : array_like
+        False- and true-positive rates (same length, in [0, 1]).
+    auc : float, optional
+        Area under the curve, shown in the legend.
+    title : str, optional
+        Axes title.
+    figsize : tuple of float, optional
+        Figure size in inches.
+    path : str or os.PathLike, optional
+        Also save the figure there as PNG (:func:`save`).
+    dpi : int, optional
+        Resolution of the saved PNG (default 150).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (on a headless Agg canvas).
+
+    Examples
+    --------
+    >>> fig = roc_figure([0.0, 0.5, 1.0], [0.0, 0.8, 1.0], auc=0.65)
+    >>> [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    ['ROC, AUC = 0.650', 'no skill']
+    """
     fig = _new_figure(figsize)
     ax = fig.add_subplot()
     lab = "ROC" if auc is None else f"ROC, AUC = {auc:.3f}"
