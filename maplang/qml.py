@@ -33,7 +33,23 @@ KINDS = {
 
 def style_for(name: str) -> str | None:
     """The style kind of a Monte Carlo/runout map name (``p_*`` probability; ``h_*``,
-    ``deposit*``, ``dod*``, ``erosion*`` depth; ``v_*`` speed), or None."""
+    ``deposit*``, ``dod*``, ``erosion*`` depth; ``v_*`` speed), or None.
+
+    Parameters
+    ----------
+    name : str
+        The map's file stem (no folder, no suffix).
+
+    Returns
+    -------
+    str or None
+        A key of :data:`KINDS`, or None for a map that gets no style.
+
+    Examples
+    --------
+    >>> [style_for(n) for n in ("p_runout", "deposit_mean", "v_max", "dem")]
+    ['probability', 'depth', 'speed', None]
+    """
     if name.startswith("p_"):
         return "probability"
     if name.startswith(("h_", "deposit", "dod", "erosion")):
@@ -53,6 +69,46 @@ def write_qml(tif, kind: str, vmin: float | None = None, vmax: float | None = No
     read with rasterio); band: band number; band_name: the band's name in the style (default
     the file's stem); stops: colour-ramp stops; transparent_below: values <= this are drawn
     transparent (None: none).
+
+    Parameters
+    ----------
+    tif : str or os.PathLike
+        The GeoTIFF to style; it is read (rasterio) only when ``vmin`` or ``vmax`` is None.
+    kind : {"probability", "depth", "speed"}
+        Style kind (colour map, unit and label from :data:`KINDS`).
+    vmin, vmax : float, optional
+        Ramp limits in the map's unit; default 0-1 for probability, otherwise
+        ``min(0, raster minimum)`` and the raster maximum. Equal limits are widened
+        (by 1 for probability, 1e-3 otherwise).
+    band : int, optional
+        Band number styled (default 1).
+    band_name : str, optional
+        Band name recorded in the style (default the file's stem).
+    stops : int, optional
+        Colour-ramp stops, evenly spaced from ``vmin`` to ``vmax`` (at least 2; default 6).
+    transparent_below : float or None, optional
+        Stops at or below this value are fully transparent (default 0; None: none).
+
+    Returns
+    -------
+    pathlib.Path
+        ``tif`` with the suffix ``.qml``.
+
+    Raises
+    ------
+    ValueError
+        ``kind`` is not a key of :data:`KINDS`.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> import xml.etree.ElementTree as ET
+    >>> from pathlib import Path
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     q = write_qml(Path(d) / "p_runout.tif", "probability", 0.0, 1.0, stops=3)
+    ...     stops = [(i.get("value"), i.get("alpha")) for i in ET.parse(q).iter("item")]
+    >>> q.name, stops  # the stop at 0 is transparent
+    ('p_runout.qml', [('0', '0'), ('0.5', '255'), ('1', '255')])
     """
     if kind not in KINDS:
         raise ValueError(f"write_qml: kind must be one of {sorted(KINDS)}, got {kind!r}")
