@@ -60,7 +60,33 @@ def _env() -> Environment:
 
 
 def embed_png(path) -> str:
-    """``data:image/png;base64,...`` URI of a PNG file (so the HTML needs no other file)."""
+    """``data:image/png;base64,...`` URI of a PNG file (so the HTML needs no other file).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A PNG file (checked by its 8-byte signature).
+
+    Returns
+    -------
+    str
+        The data URI, for an ``<img src=...>``.
+
+    Raises
+    ------
+    ValueError
+        The file is not a PNG.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from maplang.plot import roc_figure, save
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     png = save(roc_figure([0.0, 1.0], [0.0, 1.0]), Path(d) / "roc.png", dpi=20)
+    ...     embed_png(png)[:22]
+    'data:image/png;base64,'
+    """
     data = Path(path).read_bytes()
     if data[:8] != b"\x89PNG\r\n\x1a\n":
         raise ValueError(f"embed_png: {path} is not a PNG file")
@@ -95,7 +121,38 @@ def style_geotiffs(folder, depth_max: dict | None = None) -> list[dict]:
     """Write a ``.qml`` beside every probability / depth / speed GeoTIFF in ``folder``;
     returns ``[{name, href, qml, description}]`` for every GeoTIFF (qml None when unstyled).
 
-    depth_max: optional ``{stem: vmax}`` overriding a depth map's ramp maximum.
+    The style kind comes from the file stem (:func:`maplang.qml.style_for`); ramp limits from
+    the raster unless ``depth_max`` gives them.
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        Folder whose ``*.tif`` files are styled (not recursive).
+    depth_max : dict, optional
+        ``{stem: vmax}``: ramp 0 to ``vmax`` for those maps instead of the raster's range.
+
+    Returns
+    -------
+    list of dict
+        One row per GeoTIFF, sorted by name: ``name`` and ``href`` (the file name), ``qml``
+        (the style's file name, or None) and ``description`` (of the known runout maps, else
+        empty).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> import numpy as np
+    >>> import maplang
+    >>> from maplang import Field, Grid
+    >>> h = Field.from_numpy(np.array([[0.0, 0.5], [1.0, np.nan]]),
+    ...                      like=Grid.from_origin(0.0, 20.0, 10.0, (2, 2)))
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     _ = maplang.report(h, Path(d) / "h_max.tif")
+    ...     _ = maplang.report(h, Path(d) / "dem.tif")
+    ...     rows = style_geotiffs(d)
+    >>> [(r["name"], r["qml"]) for r in rows]
+    [('dem.tif', None), ('h_max.tif', 'h_max.qml')]
     """
     folder = Path(folder)
     rows = []
@@ -171,6 +228,44 @@ def write_mc_report(out_dir, summary: dict, *, figures: dict, parameters: dict |
     distributions: ``{name: text}`` of the sampled parameters; thesis_zones: the thesis's
     shares ``{p_reach: 0.42, ...}``; notes: why rows stay off; synthetic: the SYNTHETIC
     banner's text. Writes the ``.qml`` styles of the folder's GeoTIFFs too.
+
+    Parameters
+    ----------
+    out_dir : str or os.PathLike
+        The Monte Carlo output folder (its GeoTIFFs, CSV, Markdown and JSON files are listed).
+    summary : dict
+        The run's ``summary.json`` content (missing keys leave their sections empty).
+    figures : dict
+        ``{key: PNG path}`` of the figures to embed.
+    parameters : dict, optional
+        ``{name: value}`` of the model parameters.
+    units : dict, optional
+        ``{name: unit}`` of those parameters.
+    distributions : dict, optional
+        ``{name: description}`` of the sampled parameters' distributions.
+    thesis_zones : dict, optional
+        The thesis's zone shares, ``{map stem: share}``.
+    notes : list of str, optional
+        Remarks shown under the comparison tables.
+    synthetic : str, optional
+        Text of a banner marking synthetic input data.
+    config : str, optional
+        The case configuration, shown verbatim.
+    depth_max : dict, optional
+        ``{stem: vmax}`` ramp maxima for :func:`style_geotiffs`.
+
+    Returns
+    -------
+    pathlib.Path
+        ``out_dir/report.html``.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     html = write_mc_report(d, {"case": "demo", "samples": 2}, figures={})
+    ...     html.name, "Monte Carlo runout: demo" in html.read_text()
+    ('report.html', True)
     """
     out_dir = Path(out_dir)
     geotiffs = style_geotiffs(out_dir, depth_max)
@@ -229,6 +324,38 @@ def write_run_report(out_dir, dem=None, *, title: str = "Runout run", parameters
     volume_current, entrained_flow, outflow, and the relative error). Writes ``.qml`` styles
     beside the depth and speed GeoTIFFs. parameters: ``{name: value}`` shown in a table;
     release: thickness Field (outlined); points: ``{name: (x, y)}`` drawn on the maps.
+
+    Parameters
+    ----------
+    out_dir : str or os.PathLike
+        The run's output folder; the figures go to ``out_dir/figures``.
+    dem : Field or str or os.PathLike, optional
+        Elevation under the maps (a path is read with :func:`maplang.readmap`).
+    title : str, optional
+        Page title and figure-title prefix (default ``"Runout run"``).
+    parameters : dict, optional
+        ``{name: value}`` of the run's parameters.
+    release : Field, optional
+        Release thickness (m), outlined on the maps.
+    points : dict, optional
+        ``{name: (x, y)}`` labelled points in map coordinates.
+    synthetic : str, optional
+        Text of a banner marking synthetic input data.
+
+    Returns
+    -------
+    pathlib.Path
+        ``out_dir/report.html``.
+
+    Examples
+    --------
+    A folder without results gives a report with empty sections:
+
+    >>> import tempfile
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     html = write_run_report(d, title="demo run")
+    ...     html.name, "demo run" in html.read_text()
+    ('report.html', True)
     """
     from .. import plot, readmap
 
