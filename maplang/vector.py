@@ -28,7 +28,24 @@ POLYGON_SUFFIXES = (".shp", ".gpkg", ".geojson", ".json", ".kml", ".gml", ".fgb"
 
 
 class VectorReadError(InputError):
-    """A vector file cannot be read, holds the wrong geometry, or cannot be put on the map."""
+    """A vector file cannot be read, holds the wrong geometry, or cannot be put on the map.
+
+    Parameters
+    ----------
+    message : str
+        One or two lines naming the file and what is wrong.
+
+    Returns
+    -------
+    VectorReadError
+        An :class:`~maplang.errors.InputError` (a bad input, not a bug).
+
+    Examples
+    --------
+    >>> from maplang.errors import InputError
+    >>> issubclass(VectorReadError, InputError)
+    True
+    """
 
 
 def _grid_of(like) -> Grid | None:
@@ -42,6 +59,41 @@ def read_geometries(path, like=None, layer=None, what="vector file") -> list:
 
     A layer in another CRS is reprojected with pyproj (``shapely.transform``); one whose CRS
     cannot be transformed to the map's raises naming both CRSs. Null geometries are dropped.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Vector file (any format GDAL/OGR reads).
+    like : Field or Grid, optional
+        The map whose CRS the geometries are returned in (none: the layer's own).
+    layer : str or int, optional
+        Layer name or index (default the first).
+    what : str, optional
+        What the file is, for error messages (e.g. a parameter name).
+
+    Returns
+    -------
+    list of shapely.Geometry
+        The layer's non-null geometries, in file order.
+
+    Raises
+    ------
+    FileNotFoundError
+        ``path`` does not exist.
+    VectorReadError
+        The file cannot be read as a vector layer, or cannot be reprojected to the map's CRS.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> import shapely
+    >>> d = tempfile.TemporaryDirectory()
+    >>> path = Path(d.name) / "area.geojson"
+    >>> _ = path.write_text(shapely.to_geojson(shapely.box(0.0, 10.0, 10.0, 20.0)))
+    >>> [g.wkt for g in read_geometries(path)]
+    ['POLYGON ((10 10, 10 20, 0 20, 0 10, 10 10))']
+    >>> d.cleanup()
     """
     import pyogrio.raw
     import shapely
@@ -75,7 +127,48 @@ def read_geometries(path, like=None, layer=None, what="vector file") -> list:
 
 def read_polygons(path, like=None, layer=None, what="polygons") -> list:
     """The polygons of a vector layer (Polygon/MultiPolygon features) as shapely geometries in
-    the map's CRS (see :func:`read_geometries`); any other geometry type raises."""
+    the map's CRS (see :func:`read_geometries`); any other geometry type raises.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Vector file (any format GDAL/OGR reads).
+    like : Field or Grid, optional
+        The map whose CRS the geometries are returned in (none: the layer's own).
+    layer : str or int, optional
+        Layer name or index (default the first).
+    what : str, optional
+        What the file is, for error messages (e.g. a parameter name).
+
+    Returns
+    -------
+    list of shapely.Polygon or shapely.MultiPolygon
+        The non-empty polygons (at least one).
+
+    Raises
+    ------
+    VectorReadError
+        A feature is not a polygon, or the layer holds no polygon (and as
+        :func:`read_geometries`).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> import shapely
+    >>> d = tempfile.TemporaryDirectory()
+    >>> path = Path(d.name) / "area.geojson"
+    >>> _ = path.write_text(shapely.to_geojson(shapely.box(0.0, 10.0, 10.0, 20.0)))
+    >>> [g.area for g in read_polygons(path)]
+    [100.0]
+    >>> line = Path(d.name) / "line.geojson"
+    >>> _ = line.write_text(shapely.to_geojson(shapely.LineString([(0, 0), (1, 1)])))
+    >>> read_polygons(line, what="release")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    maplang.vector.VectorReadError: release: ...line.geojson holds a LineString; expected polygons
+    >>> d.cleanup()
+    """
     import shapely
 
     geoms = read_geometries(path, like, layer, what)
@@ -90,7 +183,45 @@ def read_polygons(path, like=None, layer=None, what="polygons") -> list:
 
 def rasterize_polygons(path, like: Field, value: float = 1.0, what="polygons") -> Field:
     """Scalar Field on ``like``'s grid: ``value`` in cells whose centre lies in a polygon of
-    ``path``, 0 elsewhere. Polygons that miss the map raise."""
+    ``path``, 0 elsewhere. Polygons that miss the map raise.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Polygon layer (see :func:`read_polygons`), reprojected to the map's CRS if needed.
+    like : Field or Grid
+        The map whose grid the result is on.
+    value : float, optional
+        Cell value inside the polygons (default 1).
+    what : str, optional
+        What the file is, for error messages.
+
+    Returns
+    -------
+    Field
+        Scalar, no missing values.
+
+    Raises
+    ------
+    VectorReadError
+        No cell centre lies in a polygon (and as :func:`read_polygons`).
+
+    Examples
+    --------
+    The box covers the centre of the upper-left cell only:
+
+    >>> from maplang import Grid
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> import shapely
+    >>> d = tempfile.TemporaryDirectory()
+    >>> path = Path(d.name) / "area.geojson"
+    >>> _ = path.write_text(shapely.to_geojson(shapely.box(0.0, 10.0, 10.0, 20.0)))
+    >>> grid = Grid.from_origin(0.0, 20.0, 10.0, (2, 2))
+    >>> rasterize_polygons(path, grid, value=2.0).values.tolist()
+    [[2.0, 0.0], [0.0, 0.0]]
+    >>> d.cleanup()
+    """
     from rasterio.features import rasterize
 
     grid = _grid_of(like)
@@ -108,6 +239,42 @@ def read_polyline(path, layer=None, like=None, what="read_polyline"):
     Returns ``(xy, crs)``: an (n, 2) float array (z/m dropped) in the map's CRS when ``like`` is
     given (reprojected if needed), and the layer's CRS string (or None). Several features, a
     non-line geometry or a MultiLineString whose parts do not join end to start raise.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Vector file with one line feature.
+    layer : str or int, optional
+        Layer name or index (default the first).
+    like : Field or Grid, optional
+        The map whose CRS the vertices are returned in.
+    what : str, optional
+        What the file is, for error messages.
+
+    Returns
+    -------
+    xy : numpy.ndarray
+        (n, 2) float64 vertices, x and y.
+    crs : str or None
+        The layer's CRS as GDAL reports it.
+
+    Raises
+    ------
+    VectorReadError
+        Not exactly one geometry, not a line, an empty line or a broken MultiLineString (and
+        as :func:`read_geometries`).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> import shapely
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     path = Path(d) / "path.geojson"
+    ...     _ = path.write_text(shapely.to_geojson(shapely.LineString([(5, 15), (15, 15)])))
+    ...     xy, crs = read_polyline(path)
+    >>> xy.tolist(), crs  # GeoJSON is WGS 84 by definition
+    ([[5.0, 15.0], [15.0, 15.0]], 'EPSG:4326')
     """
     import shapely
 
