@@ -1058,7 +1058,7 @@ def _slope_arrays(z, dom, dx):
 
 
 def flow_speed(h, mx, my, z, params: FlowParams, domain=None, work=None):
-    """Along-slope flow speed |v| (m/s) as a Field, and its maximum.
+    """Along-slope flow speed ``|v|`` (m/s) as a Field, and its maximum.
 
     ``work``: a :class:`FlowWork` whose cached bed slope is reused (else it is computed).
     """
