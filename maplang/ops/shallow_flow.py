@@ -132,6 +132,64 @@ class FlowParams:
     """Physical and numerical constants of a run, validated (errors name the parameter).
 
     Angles in degrees; ``xi`` m/s^2; densities kg/m^3; ``tau_y``, ``c_bed`` Pa; ``eta`` Pa s.
+
+    Parameters
+    ----------
+    rheology : {"voellmy", "coulomb", "bingham"}, optional
+        Basal resistance law (module docstring; default ``"voellmy"``).
+    xi : float, optional
+        Voellmy turbulence coefficient (m/s^2, > 0; default 250).
+    delta : float, optional
+        Basal friction angle (degrees, [0, 90); default 34).
+    phi_int : float, optional
+        Internal friction angle (degrees, [0, 90); default 35): earth-pressure coefficients.
+    rho, rho_bed : float, optional
+        Density of the flow and of the erodible bed (kg/m^3, > 0; default 2000).
+    tau_y : float, optional
+        Bingham yield stress (Pa, >= 0; default 1000).
+    eta : float, optional
+        Bingham viscosity (Pa s, > 0; default 100).
+    r_u : float, optional
+        Pore-pressure ratio, [0, 1) (default 0).
+    phi_bed : float, optional
+        Friction angle of the bed in the entrainment law (degrees; default ``delta``).
+    c_bed : float, optional
+        Cohesion of the bed (Pa, >= 0; default 0).
+    v_min : float, optional
+        No entrainment below this along-slope speed (m/s, > 0; default 0.1).
+    h_min : float, optional
+        Thinner cells are dry (m, > 0; default 1e-3).
+    k_relax : float, optional
+        Fraction of the way to the target earth-pressure coefficient per sub-step, (0, 1].
+    cfl : float, optional
+        Courant number of the time step, (0, 0.5] (default 0.45).
+    smoothing : float, optional
+        massmov2d: weight of the Lax-type smoothing per sub-step, [0, 1] (default 0.2).
+    alpha : float, optional
+        massmov2d: predictor fraction of the time step, (0, 1] (default 0.5).
+    g : float, optional
+        Gravitational acceleration (m/s^2, > 0).
+
+    Returns
+    -------
+    FlowParams
+        Validated constants, all as floats (``k_active``, ``k_passive`` derived from
+        ``phi_int``).
+
+    Raises
+    ------
+    ValueError
+        A value out of its range, naming the parameter.
+
+    Examples
+    --------
+    >>> p = FlowParams(xi=500.0)
+    >>> p.rheology, p.xi, p.phi_bed  # phi_bed defaults to delta
+    ('voellmy', 500.0, 34.0)
+    >>> FlowParams(cfl=0.9)
+    Traceback (most recent call last):
+    ...
+    ValueError: parameter cfl must be in (0, 0.5], got 0.9
     """
 
     def __init__(
@@ -1000,6 +1058,46 @@ def flow_step(h, mx, my, z, k, dt_limit, params: FlowParams, domain=None, outlet
     PCRaster's value semantics) because this is the solver's inner loop; ``work`` is a
     :class:`FlowWork` kept between calls (it tracks the active region and caches the bed
     slope).
+
+    Parameters
+    ----------
+    h, mx, my : Field
+        Flow thickness (m) and momenta ``h u``, ``h v`` (m^2/s), updated in place.
+    z : Field
+        Bed elevation (m).
+    k : Field
+        Earth-pressure coefficient per cell, relaxed in place.
+    dt_limit : float
+        Longest admissible step (s), e.g. the time to the next report.
+    params : FlowParams
+        The run's constants.
+    domain : Field or array_like, optional
+        Flow domain, nonzero inside (default the whole grid).
+    outlet : Field or array_like, optional
+        Cells where flow leaves the map (nonzero), counted in ``outflow_m3``.
+    work : FlowWork, optional
+        State kept between calls (active region, cached bed slope).
+
+    Returns
+    -------
+    dt : float
+        The step taken (s); 0 when no cell holds flow.
+    outflow_m3 : float
+        Volume that left through the outlet (m^3).
+    correction_m3 : float
+        Volume added or removed by the positivity correction (m^3).
+
+    Examples
+    --------
+    No flow, no step:
+
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))
+    >>> zero = Field.full(0.0, g)
+    >>> h, mx, my, k = zero.copy(), zero.copy(), zero.copy(), Field.full(1.0, g)
+    >>> flow_step(h, mx, my, zero, k, 1.0, FlowParams())
+    (0.0, 0.0, 0.0)
     """
     _check_grids(("h", h), ("mx", mx), ("my", my), ("z", z), ("k", k))
     dom = _dom(domain, h)
@@ -1023,6 +1121,48 @@ def basal_resistance(h, mx, my, z, erodible, erosion, hmax, vmax, dt, params: Fl
     :func:`flow_step`, whose bed slope and active region are reused (the bed lowered by
     this sub-step's erosion enters the slope at the next sub-step); without it the slope is
     computed and the whole grid is treated.
+
+    Parameters
+    ----------
+    h, mx, my : Field
+        Flow thickness (m) and momenta (m^2/s), updated in place.
+    z, erodible : Field
+        Bed elevation (m) and erodible depth left (m), lowered in place.
+    erosion : Field
+        Cumulative bed lowering (m), updated in place.
+    hmax, vmax : Field
+        Running maxima of thickness (m) and along-slope speed (m/s), updated in place.
+    dt : float
+        The sub-step (s), as returned by :func:`flow_step`.
+    params : FlowParams
+        The run's constants.
+    domain : Field or array_like, optional
+        Flow domain, nonzero inside (default the whole grid).
+    friction : bool, optional
+        Apply the resistance (default True); False: entrainment and maxima only.
+    work : FlowWork, optional
+        State of the preceding :func:`flow_step`.
+
+    Returns
+    -------
+    float
+        Bed volume entrained over ``dt`` (m^3).
+
+    Examples
+    --------
+    Flow at rest entrains nothing, and the maxima record the thickness:
+
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 20.0, 10.0, (2, 2))
+    >>> h = Field.from_numpy(np.array([[1.0, 0.0], [0.0, 0.0]]), like=g)
+    >>> zero = Field.full(0.0, g)
+    >>> mx, my, z, erosion = zero.copy(), zero.copy(), zero.copy(), zero.copy()
+    >>> hmax, vmax, erodible = zero.copy(), zero.copy(), Field.full(5.0, g)
+    >>> basal_resistance(h, mx, my, z, erodible, erosion, hmax, vmax, 0.1, FlowParams())
+    0.0
+    >>> hmax.values.tolist()
+    [[1.0, 0.0], [0.0, 0.0]]
     """
     _check_grids(("h", h), ("mx", mx), ("my", my), ("z", z), ("erodible", erodible),
                  ("erosion", erosion), ("hmax", hmax), ("vmax", vmax))
@@ -1043,7 +1183,32 @@ def basal_resistance(h, mx, my, z, erodible, erosion, hmax, vmax, dt, params: Fl
 
 
 def bed_slope(z, domain=None):
-    """Bed gradient (z_x, z_y) as Fields (rise/run, x east, y south), as the kernels use it."""
+    """Bed gradient (z_x, z_y) as Fields (rise/run, x east, y south), as the kernels use it.
+
+    Parameters
+    ----------
+    z : Field
+        Bed elevation (m).
+    domain : Field or array_like, optional
+        Flow domain, nonzero inside (default the whole grid); 0 outside.
+
+    Returns
+    -------
+    zx, zy : Field
+        Scalar gradients dz/dx and dz/dy (m/m).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))
+    >>> z = Field.from_numpy(np.array([[3.0, 2.0, 1.0]] * 3), like=g)  # falls 0.1 m/m east
+    >>> h = Field.from_numpy(np.array([[0.0, 1.0, 0.0], [0.0, 2.0, 0.0], [0.0, 0.0, 0.0]]),
+    ...                      like=g)
+    >>> zx, zy = bed_slope(z)
+    >>> zx.values.tolist()[0], zy.values.tolist()[0]
+    ([-0.1, -0.1, -0.1], [0.0, 0.0, 0.0])
+    """
     zx, zy = _slope_arrays(_arr(z, "z"), _dom(domain, z), z.grid.cellsize)[:2]
     return _wrap(zx, z), _wrap(zy, z)
 
@@ -1061,6 +1226,45 @@ def flow_speed(h, mx, my, z, params: FlowParams, domain=None, work=None):
     """Along-slope flow speed ``|v|`` (m/s) as a Field, and its maximum.
 
     ``work``: a :class:`FlowWork` whose cached bed slope is reused (else it is computed).
+
+    Parameters
+    ----------
+    h : Field
+        Flow thickness (m, vertical), scalar.
+    mx, my : Field
+        Depth-integrated momentum per unit mass ``h u``, ``h v`` (m^2/s), x east, y south.
+    z : Field
+        Bed elevation (m).
+    params : FlowParams
+        The run's constants (``h_min``: thinner cells count as dry).
+    domain : Field or array_like, optional
+        Flow domain, nonzero inside (default the whole grid; MV counts as outside).
+    work : FlowWork, optional
+        State of the preceding :func:`flow_step`, whose cached bed slope is reused.
+
+    Returns
+    -------
+    speed : Field
+        Along-slope speed (m/s); 0 where thinner than ``h_min`` or off the domain.
+    max_speed : float
+        Its maximum (m/s).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))
+    >>> z = Field.from_numpy(np.array([[3.0, 2.0, 1.0]] * 3), like=g)  # falls 0.1 m/m east
+    >>> h = Field.from_numpy(np.array([[0.0, 1.0, 0.0], [0.0, 2.0, 0.0], [0.0, 0.0, 0.0]]),
+    ...                      like=g)
+    >>> mx = Field.from_numpy(np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]),
+    ...                       like=g)  # u = 1 m/s east in the upper cell
+    >>> m = Field.full(0.0, g)
+    >>> speed, vmax = flow_speed(h, mx, m, z, FlowParams())
+    >>> round(vmax, 6)  # sqrt(u^2 + (z_x u)^2), along the 0.1 m/m slope
+    1.004988
+    >>> np.round(speed.values, 6).tolist()[0]
+    [0.0, 1.004988, 0.0]
     """
     out = np.empty(h.shape)
     vm, _ = _speed_energy(h, mx, my, z, params, domain, work, out)
@@ -1069,7 +1273,42 @@ def flow_speed(h, mx, my, z, params: FlowParams, domain=None, work=None):
 
 def kinetic_energy(h, mx, my, z, params: FlowParams, domain=None, work=None) -> float:
     """Kinetic energy of the flow (J): ``rho dx^2 sum(h |v|^2 / 2)`` with ``|v|`` the
-    along-slope speed of cells at least ``h_min`` thick (``rho h dx^2`` is the cell's mass)."""
+    along-slope speed of cells at least ``h_min`` thick (``rho h dx^2`` is the cell's mass).
+
+    Parameters
+    ----------
+    h : Field
+        Flow thickness (m, vertical), scalar.
+    mx, my : Field
+        Depth-integrated momentum per unit mass ``h u``, ``h v`` (m^2/s), x east, y south.
+    z : Field
+        Bed elevation (m).
+    params : FlowParams
+        The run's constants (``h_min``: thinner cells count as dry).
+    domain : Field or array_like, optional
+        Flow domain, nonzero inside (default the whole grid; MV counts as outside).
+    work : FlowWork, optional
+        State of the preceding :func:`flow_step`, whose cached bed slope is reused.
+
+    Returns
+    -------
+    float
+        Kinetic energy (J).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))
+    >>> z = Field.from_numpy(np.array([[3.0, 2.0, 1.0]] * 3), like=g)  # falls 0.1 m/m east
+    >>> h = Field.from_numpy(np.array([[0.0, 1.0, 0.0], [0.0, 2.0, 0.0], [0.0, 0.0, 0.0]]),
+    ...                      like=g)
+    >>> mx = Field.from_numpy(np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]),
+    ...                       like=g)  # u = 1 m/s east in the upper cell
+    >>> m = Field.full(0.0, g)
+    >>> kinetic_energy(h, mx, m, z, FlowParams())  # 2000 kg/m^3 * 100 m^2 * 1 m * 1.01 / 2
+    101000.0
+    """
     out = np.empty(h.shape)
     _, ke = _speed_energy(h, mx, my, z, params, domain, work, out)
     return ke * params.rho * h.grid.cellarea
@@ -1077,7 +1316,47 @@ def kinetic_energy(h, mx, my, z, params: FlowParams, domain=None, work=None) -> 
 
 def speed_and_energy(h, mx, my, z, params: FlowParams, domain=None, work=None):
     """``(speed Field, max speed, kinetic energy J)`` in one pass (see :func:`flow_speed` and
-    :func:`kinetic_energy`)."""
+    :func:`kinetic_energy`).
+
+    Parameters
+    ----------
+    h : Field
+        Flow thickness (m, vertical), scalar.
+    mx, my : Field
+        Depth-integrated momentum per unit mass ``h u``, ``h v`` (m^2/s), x east, y south.
+    z : Field
+        Bed elevation (m).
+    params : FlowParams
+        The run's constants (``h_min``: thinner cells count as dry).
+    domain : Field or array_like, optional
+        Flow domain, nonzero inside (default the whole grid; MV counts as outside).
+    work : FlowWork, optional
+        State of the preceding :func:`flow_step`, whose cached bed slope is reused.
+
+    Returns
+    -------
+    speed : Field
+        Along-slope speed (m/s).
+    max_speed : float
+        Its maximum (m/s).
+    energy : float
+        Kinetic energy (J).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))
+    >>> z = Field.from_numpy(np.array([[3.0, 2.0, 1.0]] * 3), like=g)  # falls 0.1 m/m east
+    >>> h = Field.from_numpy(np.array([[0.0, 1.0, 0.0], [0.0, 2.0, 0.0], [0.0, 0.0, 0.0]]),
+    ...                      like=g)
+    >>> mx = Field.from_numpy(np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]),
+    ...                       like=g)  # u = 1 m/s east in the upper cell
+    >>> m = Field.full(0.0, g)
+    >>> _, vmax, energy = speed_and_energy(h, mx, m, z, FlowParams())
+    >>> round(vmax, 6), energy
+    (1.004988, 101000.0)
+    """
     out = np.empty(h.shape)
     vm, ke = _speed_energy(h, mx, my, z, params, domain, work, out)
     return _wrap(out, h), vm, ke * params.rho * h.grid.cellarea
@@ -1094,5 +1373,29 @@ def _speed_energy(h, mx, my, z, params, domain, work, out):
 
 
 def flow_volume(h, domain=None) -> float:
-    """Volume of flow (m^3): sum of thickness times cell area over the flow domain."""
+    """Volume of flow (m^3): sum of thickness times cell area over the flow domain.
+
+    Parameters
+    ----------
+    h : Field
+        Flow thickness (m).
+    domain : Field or array_like, optional
+        Flow domain, nonzero inside (default the whole grid).
+
+    Returns
+    -------
+    float
+        ``sum(h) * cell area`` (m^3).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))
+    >>> z = Field.from_numpy(np.array([[3.0, 2.0, 1.0]] * 3), like=g)  # falls 0.1 m/m east
+    >>> h = Field.from_numpy(np.array([[0.0, 1.0, 0.0], [0.0, 2.0, 0.0], [0.0, 0.0, 0.0]]),
+    ...                      like=g)
+    >>> flow_volume(h)  # 3 m of thickness on 100 m^2 cells
+    300.0
+    """
     return _k_sum(_arr(h, "h"), _dom(domain, h)) * h.grid.cellarea
