@@ -21,6 +21,8 @@ from pathlib import Path
 import numpy as np
 from matplotlib import colormaps, colors
 
+from .atomic import atomic_write_text
+
 __all__ = ["KINDS", "write_qml", "style_for"]
 
 #: default styles: (colormap, unit, label)
@@ -154,10 +156,8 @@ def write_qml(tif, kind: str, vmin: float | None = None, vmax: float | None = No
     ET.SubElement(root, "blendMode").text = "0"
     ET.indent(root)
     out = tif.with_suffix(".qml")
-    tmp = out.with_suffix(".qml.tmp")
-    tmp.write_text("<!DOCTYPE qgis PUBLIC 'http://mrcc.com/qgis.dtd' 'SYSTEM'>\n"
-                   + ET.tostring(root, encoding="unicode") + "\n")
-    tmp.replace(out)
+    atomic_write_text(out, "<!DOCTYPE qgis PUBLIC 'http://mrcc.com/qgis.dtd' 'SYSTEM'>\n"
+                      + ET.tostring(root, encoding="unicode") + "\n")
     return out
 
 

@@ -37,6 +37,7 @@ from jinja2 import Environment, FileSystemLoader, select_autoescape
 
 from .. import __version__ as _version
 from .. import io as _io
+from ..atomic import atomic_write_text
 from ..qml import style_for, write_qml
 
 
@@ -184,9 +185,7 @@ _DESCRIPTIONS = {
 def _render(template: str, out: Path, **ctx) -> Path:
     ctx.setdefault("version", _version)
     html = _env().get_template(template).render(**ctx)
-    tmp = out.with_suffix(".html.tmp")
-    tmp.write_text(html, encoding="utf-8")
-    tmp.replace(out)
+    atomic_write_text(out, html)
     return out
 
 
