@@ -620,7 +620,10 @@ def test_sigkill_of_a_two_worker_run_leaves_no_process(small_mc, tmp_path):
         family = set()
         while time.monotonic() < deadline:  # until the fork server has forked 2 workers
             family = _descendants(proc.pid)
-            if len(family) >= 4 and list((out / ".maplang" / "samples").glob("*.npz")):
+            # a sample has finished: its record, or the checkpoint that replaces records
+            done = (out / ".maplang" / "checkpoint.npz").exists() or list(
+                (out / ".maplang" / "samples").glob("*.npz"))
+            if len(family) >= 4 and done:
                 break
             time.sleep(0.2)
         assert len(family) >= 4, "the workers did not start"
