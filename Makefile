@@ -29,6 +29,7 @@ test: $(STAMP)
 
 lint: $(STAMP)
 	$(PY) -m ruff check maplang models scripts tests
+	$(PY) -m ruff format --check maplang models scripts tests
 
 # API reference (Sphinx + numpydoc) in out/docs/html; any warning fails the build
 docs: $(STAMP)

@@ -235,11 +235,18 @@ def _crs_label(grid) -> str:
 
 def _north_arrow(ax) -> None:
     """An upward arrow labelled N in the upper-left corner (maps are north-up: y grows north)."""
-    ax.annotate("N", xy=(0.06, 0.95), xytext=(0.06, 0.80), xycoords="axes fraction",
-                ha="center", va="center", fontsize=11, fontweight="bold",
-                arrowprops=dict(facecolor="white", edgecolor="black", width=4, headwidth=11,
-                                headlength=9),
-                bbox=dict(boxstyle="round,pad=0.2", fc="white", alpha=0.7, lw=0))
+    ax.annotate(
+        "N",
+        xy=(0.06, 0.95),
+        xytext=(0.06, 0.80),
+        xycoords="axes fraction",
+        ha="center",
+        va="center",
+        fontsize=11,
+        fontweight="bold",
+        arrowprops=dict(facecolor="white", edgecolor="black", width=4, headwidth=11, headlength=9),
+        bbox=dict(boxstyle="round,pad=0.2", fc="white", alpha=0.7, lw=0),
+    )
 
 
 def map_figure(
@@ -347,8 +354,7 @@ def map_figure(
     if not isinstance(field, Field):
         raise TypeError(f"map_figure: field must be a Field, got {type(field).__name__}")
     g = field.grid
-    for name, other in (("dem", dem), ("outline", outline), ("release", release),
-                        ("zones", zones)):
+    for name, other in (("dem", dem), ("outline", outline), ("release", release), ("zones", zones)):
         if other is not None:
             g.check_same(other.grid, f"map_figure: field and {name}")
     w, s, e, n = g.bounds
@@ -404,8 +410,15 @@ def map_figure(
         palette = ("tab:green", "tab:purple", "tab:brown", "tab:olive", "tab:cyan")
         for i, code in enumerate(c for c in np.unique(z) if c != 0):
             colour = palette[i % len(palette)]
-            ax.contour(xs, ys, (z == code).astype(float), levels=[0.5], colors=colour,
-                       linewidths=1.0, linestyles="dashed")
+            ax.contour(
+                xs,
+                ys,
+                (z == code).astype(float),
+                levels=[0.5],
+                colors=colour,
+                linewidths=1.0,
+                linestyles="dashed",
+            )
             name = (zone_names or {}).get(int(code), f"zone {code}")
             handles.append(Line2D([], [], color=colour, lw=1.0, ls="--", label=name))
     if release is not None:
@@ -414,9 +427,15 @@ def map_figure(
         handles.append(Line2D([], [], color="tab:blue", lw=1.4, label="release"))
     for name, (px, py) in (points or {}).items():
         ax.plot([px], [py], marker="o", ms=6, mfc="white", mec="black", mew=1.5, ls="none")
-        ax.annotate(name, (px, py), xytext=(4, 4), textcoords="offset points",
-                    fontweight="bold", fontsize=10,
-                    bbox=dict(boxstyle="round,pad=0.15", fc="white", alpha=0.75, lw=0))
+        ax.annotate(
+            name,
+            (px, py),
+            xytext=(4, 4),
+            textcoords="offset points",
+            fontweight="bold",
+            fontsize=10,
+            bbox=dict(boxstyle="round,pad=0.15", fc="white", alpha=0.75, lw=0),
+        )
     if handles:
         ax.legend(handles=handles, loc="upper right", fontsize="small", framealpha=0.8)
     unit = _unit_name(g)

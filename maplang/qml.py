@@ -61,9 +61,17 @@ def style_for(name: str) -> str | None:
     return None
 
 
-def write_qml(tif, kind: str, vmin: float | None = None, vmax: float | None = None, *,
-              band: int = 1, band_name: str | None = None, stops: int = 6,
-              transparent_below: float | None = 0.0) -> Path:
+def write_qml(
+    tif,
+    kind: str,
+    vmin: float | None = None,
+    vmax: float | None = None,
+    *,
+    band: int = 1,
+    band_name: str | None = None,
+    stops: int = 6,
+    transparent_below: float | None = 0.0,
+) -> Path:
     """Write ``<tif stem>.qml`` beside ``tif``; returns its path.
 
     kind: ``"probability"`` (ramp 0-1 unless told), ``"depth"`` (m) or ``"speed"`` (m/s);
@@ -130,34 +138,66 @@ def write_qml(tif, kind: str, vmin: float | None = None, vmax: float | None = No
 
     root = ET.Element("qgis", version="3.28.0", styleCategories="AllStyleCategories")
     props = ET.SubElement(ET.SubElement(root, "customproperties"), "Option", type="Map")
-    for key, val in (("maplang:band_name", band_name), ("maplang:unit", unit),
-                     ("maplang:kind", kind)):
+    for key, val in (
+        ("maplang:band_name", band_name),
+        ("maplang:unit", unit),
+        ("maplang:kind", kind),
+    ):
         ET.SubElement(props, "Option", name=key, type="QString", value=val)
     pipe = ET.SubElement(root, "pipe")
-    rr = ET.SubElement(pipe, "rasterrenderer", type="singlebandpseudocolor", band=str(band),
-                       opacity="1", alphaBand="-1", nodataColor="",
-                       classificationMin=_num(vmin), classificationMax=_num(vmax))
+    rr = ET.SubElement(
+        pipe,
+        "rasterrenderer",
+        type="singlebandpseudocolor",
+        band=str(band),
+        opacity="1",
+        alphaBand="-1",
+        nodataColor="",
+        classificationMin=_num(vmin),
+        classificationMax=_num(vmax),
+    )
     ET.SubElement(rr, "rasterTransparency")
     ET.SubElement(rr, "minMaxOrigin")  # fixed limits: QGIS keeps classificationMin/Max
-    shader = ET.SubElement(ET.SubElement(rr, "rastershader"), "colorrampshader",
-                           colorRampType="INTERPOLATED", classificationMode="1", clip="0",
-                           minimumValue=_num(vmin), maximumValue=_num(vmax),
-                           labelPrecision="2")
-    ET.SubElement(shader, "legendSettings", useContinuousLegend="1", prefix="",
-                  suffix=f" {unit}" if unit else "", title=f"{band_name}: {label}")
+    shader = ET.SubElement(
+        ET.SubElement(rr, "rastershader"),
+        "colorrampshader",
+        colorRampType="INTERPOLATED",
+        classificationMode="1",
+        clip="0",
+        minimumValue=_num(vmin),
+        maximumValue=_num(vmax),
+        labelPrecision="2",
+    )
+    ET.SubElement(
+        shader,
+        "legendSettings",
+        useContinuousLegend="1",
+        prefix="",
+        suffix=f" {unit}" if unit else "",
+        title=f"{band_name}: {label}",
+    )
     for v in np.linspace(vmin, vmax, max(2, int(stops))):
         frac = (v - vmin) / (vmax - vmin)
         alpha = 0 if transparent_below is not None and v <= transparent_below else 255
-        ET.SubElement(shader, "item", value=_num(v), label=f"{v:.3g}",
-                      color=colors.to_hex(cmap(frac)), alpha=str(alpha))
+        ET.SubElement(
+            shader,
+            "item",
+            value=_num(v),
+            label=f"{v:.3g}",
+            color=colors.to_hex(cmap(frac)),
+            alpha=str(alpha),
+        )
     ET.SubElement(pipe, "brightnesscontrast", brightness="0", contrast="0")
-    ET.SubElement(pipe, "huesaturation", saturation="0", grayscaleMode="0",
-                  colorizeOn="0")
+    ET.SubElement(pipe, "huesaturation", saturation="0", grayscaleMode="0", colorizeOn="0")
     ET.SubElement(root, "blendMode").text = "0"
     ET.indent(root)
     out = tif.with_suffix(".qml")
-    atomic_write_text(out, "<!DOCTYPE qgis PUBLIC 'http://mrcc.com/qgis.dtd' 'SYSTEM'>\n"
-                      + ET.tostring(root, encoding="unicode") + "\n")
+    atomic_write_text(
+        out,
+        "<!DOCTYPE qgis PUBLIC 'http://mrcc.com/qgis.dtd' 'SYSTEM'>\n"
+        + ET.tostring(root, encoding="unicode")
+        + "\n",
+    )
     return out
 
 

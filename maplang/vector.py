@@ -20,8 +20,13 @@ from .errors import InputError
 from .field import Field
 from .grid import Grid
 
-__all__ = ["VectorReadError", "read_geometries", "read_polygons", "read_polyline",
-           "rasterize_polygons"]
+__all__ = [
+    "VectorReadError",
+    "read_geometries",
+    "read_polygons",
+    "read_polyline",
+    "rasterize_polygons",
+]
 
 #: suffixes read as polygon layers where a raster or a vector file may be given
 POLYGON_SUFFIXES = (".shp", ".gpkg", ".geojson", ".json", ".kml", ".gml", ".fgb")
@@ -105,8 +110,11 @@ def read_geometries(path, like=None, layer=None, what="vector file") -> list:
         meta, _fids, wkbs, _fields = pyogrio.raw.read(str(path), layer=layer)
     except Exception as exc:  # pyogrio raises DataSourceError, DataLayerError, ...
         raise VectorReadError(f"{what}: cannot read {path} as a vector file: {exc}") from exc
-    geoms = [g for g in shapely.from_wkb(np.asarray(wkbs if wkbs is not None else [],
-                                                    dtype=object)) if g is not None]
+    geoms = [
+        g
+        for g in shapely.from_wkb(np.asarray(wkbs if wkbs is not None else [], dtype=object))
+        if g is not None
+    ]
     grid = _grid_of(like)
     crs = meta.get("crs")
     if grid is not None and grid.crs is not None and crs:
@@ -116,12 +124,18 @@ def read_geometries(path, like=None, layer=None, what="vector file") -> list:
         if src != grid.crs:
             try:
                 tr = Transformer.from_crs(src, grid.crs, always_xy=True)
-                geoms = [shapely.transform(g, lambda xy: np.column_stack(
-                    tr.transform(xy[:, 0], xy[:, 1], errcheck=True))) for g in geoms]
+                geoms = [
+                    shapely.transform(
+                        g,
+                        lambda xy: np.column_stack(tr.transform(xy[:, 0], xy[:, 1], errcheck=True)),
+                    )
+                    for g in geoms
+                ]
             except Exception as exc:
                 raise VectorReadError(
                     f"{what}: {path} is in {src.name}, the map in {grid.crs.name}, and cannot be "
-                    f"reprojected ({exc}); reproject it to the map's CRS") from exc
+                    f"reprojected ({exc}); reproject it to the map's CRS"
+                ) from exc
     return geoms
 
 
@@ -226,8 +240,13 @@ def rasterize_polygons(path, like: Field, value: float = 1.0, what="polygons") -
 
     grid = _grid_of(like)
     shapes = read_polygons(path, grid, what=what)
-    arr = rasterize([(g, 1) for g in shapes], out_shape=grid.shape, transform=grid.transform,
-                    fill=0, dtype="uint8")
+    arr = rasterize(
+        [(g, 1) for g in shapes],
+        out_shape=grid.shape,
+        transform=grid.transform,
+        fill=0,
+        dtype="uint8",
+    )
     if not arr.any():
         raise VectorReadError(f"{what}: the polygons of {path} do not overlap the map")
     return Field.from_numpy(arr * float(value), like=grid)
@@ -296,7 +315,8 @@ def read_polyline(path, layer=None, like=None, what="read_polyline"):
         if np.hypot(*(p[0] - xy[-1])) > 1e-9 * max(1.0, np.abs(xy).max()):
             raise VectorReadError(
                 f"{what}: {path}: part {i} of the MultiLineString does not start where part "
-                f"{i - 1} ends; give one continuous line")
+                f"{i - 1} ends; give one continuous line"
+            )
         xy = np.vstack([xy, p[1:]])
     import pyogrio
 

@@ -32,24 +32,40 @@ class ColumnCollapse(StaticModel):
         "data/column_collapse/a0.88_rigid/dump_*.txt",
         help="LIGGGHTS/LAMMPS text dumps: a glob pattern or one file (first = release)",
     )
-    L_i = Parameter(0.0, unit="m", range=(0.0, None),
-                    help="initial column width; 0 = measure from the first dump")
+    L_i = Parameter(
+        0.0,
+        unit="m",
+        range=(0.0, None),
+        help="initial column width; 0 = measure from the first dump",
+    )
     column_types = List[int]((1,), min_items=1, help="particle types of the column grains")
     bed_types = List[int]((2,), min_items=1, help="particle types of the erodible-bed grains")
     dt = Parameter(1e-5, unit="s", range=(1e-12, None), help="DEM time step (dump timestep -> t)")
-    z_floor = Parameter("auto", unit="m",
-                        help="bed level under the column; 'auto' = estimate from the first dump")
+    z_floor = Parameter(
+        "auto", unit="m", help="bed level under the column; 'auto' = estimate from the first dump"
+    )
     x_wall = Parameter(0.0, unit="m", help="x of the back wall (runout origin)")
-    density = Parameter(2650.0, unit="kg/m3", range=(1.0, None),
-                        help="grain density (used when the dump has no mass column)")
-    solid_fraction = Parameter(0.57, range=(0.05, 1.0),
-                               help="solid fraction of the deposit (1 - porosity) for thickness")
-    front_threshold = Parameter(0.25, unit="d", range=(0.0, None),
-                                help="equivalent thickness (grain diameters) of a deposit cell")
-    cell = Parameter(0.0, unit="m", range=(0.0, None),
-                     help="raster cell size; 0 = the mean grain diameter")
-    rest_fraction = Parameter(1e-3, range=(0.0, 1.0),
-                              help="at rest when kinetic energy stays below this x its peak")
+    density = Parameter(
+        2650.0,
+        unit="kg/m3",
+        range=(1.0, None),
+        help="grain density (used when the dump has no mass column)",
+    )
+    solid_fraction = Parameter(
+        0.57, range=(0.05, 1.0), help="solid fraction of the deposit (1 - porosity) for thickness"
+    )
+    front_threshold = Parameter(
+        0.25,
+        unit="d",
+        range=(0.0, None),
+        help="equivalent thickness (grain diameters) of a deposit cell",
+    )
+    cell = Parameter(
+        0.0, unit="m", range=(0.0, None), help="raster cell size; 0 = the mean grain diameter"
+    )
+    rest_fraction = Parameter(
+        1e-3, range=(0.0, 1.0), help="at rest when kinetic energy stays below this x its peak"
+    )
     contact_column = Parameter("c_cn", help="dump column with the contact count per grain")
 
     def initial(self):

@@ -107,8 +107,17 @@ ZONE_KEYS = {
     "shalstab": (),
     "sinmap": (),
 }
-OPTIONAL_KEYS = ("phi_b", "sf", "swcc_a", "swcc_n", "swcc_m", "swcc_psi_r", "theta_r", "iz",
-                 "theta_i")
+OPTIONAL_KEYS = (
+    "phi_b",
+    "sf",
+    "swcc_a",
+    "swcc_n",
+    "swcc_m",
+    "swcc_psi_r",
+    "theta_r",
+    "iz",
+    "theta_i",
+)
 KNOWN_KEYS = set(OPTIONAL_KEYS).union(*ZONE_KEYS.values())
 MM_DAY = 86.4e6  # (mm/day) / (m/s)
 
@@ -300,19 +309,30 @@ class Initiation(DynamicModel, MonteCarloModel):
     )
     dem = Path("dem.tif", help="DEM raster (m); slope and flow directions from it")
     slope_map = Path("", help="slope raster in degrees (overrides the DEM's slope)")
-    depth = MapOrNumber(2.0, unit="m", range=(0.0, None), keywords=("catani",),
-                        help="soil depth (vertical); 'catani': from the slope")
+    depth = MapOrNumber(
+        2.0,
+        unit="m",
+        range=(0.0, None),
+        keywords=("catani",),
+        help="soil depth (vertical); 'catani': from the slope",
+    )
     zones = Path("", help="zone raster (nominal); empty: one zone with id 1")
     zone_table = Path("zones.toml", help="TOML with [zones.<id>] soil parameters")
     rain = Parameter(10.0, unit="rain_unit", range=(0.0, None), help="constant rain intensity")
     rain_series = Path("", help="CSV start_h,end_h,intensity (overrides rain)")
     rain_unit = Parameter("mm/h", choices=("mm/h", "ksat"), help="unit of rain intensities")
     dt = Parameter(3600.0, unit="s", range=(1e-6, None), help="time step length")
-    depthwt = MapOrNumber("", unit="m", range=(0.0, None),
-                          help="iverson: initial water-table depth; default the soil depth")
-    iz_map = MapOrNumber("", unit="m/s",
-                         help="iverson: steady background infiltration I_ZLT; default the "
-                         "zone table's iz, else 0")
+    depthwt = MapOrNumber(
+        "",
+        unit="m",
+        range=(0.0, None),
+        help="iverson: initial water-table depth; default the soil depth",
+    )
+    iz_map = MapOrNumber(
+        "",
+        unit="m/s",
+        help="iverson: steady background infiltration I_ZLT; default the zone table's iz, else 0",
+    )
     suction0 = Parameter(60.0, unit="kPa", range=(0.0, None), help="initial matric suction")
     strength = Parameter("phib", choices=("ignore", "phib", "vanapalli"), help="suction strength")
     finite = Parameter(True, help="iverson: impermeable base at the soil depth (finite depth)")
@@ -320,13 +340,22 @@ class Initiation(DynamicModel, MonteCarloModel):
     nz = Parameter(10, range=(1, 1000), help="depth increments for the FS profile")
     gamma_w = Parameter(GAMMA_W, unit="N/m3", range=(9000.0, 11000.0), help="water unit weight")
     cohesion_factor = Parameter(1.0, range=(0.0, None), help="multiplier of every zone's c'")
-    phi_shift = Parameter(0.0, unit="deg", range=(-45.0, 45.0),
-                          help="added to every zone's phi' (result clipped to 0.1..89)")
+    phi_shift = Parameter(
+        0.0,
+        unit="deg",
+        range=(-45.0, 45.0),
+        help="added to every zone's phi' (result clipped to 0.1..89)",
+    )
     ks_factor = Parameter(1.0, range=(1e-6, None), help="multiplier of every zone's K_s")
     depth_factor = Parameter(1.0, range=(1e-6, None), help="multiplier of the soil depth")
     sample_maps = Parameter(False, help="Monte Carlo: also write every sample's rasters")
-    qcrit_bounds = List[float]((50.0, 100.0, 200.0, 400.0), unit="mm/day", range=(0.0, None),
-                               min_items=1, help="SHALSTAB class bounds")
+    qcrit_bounds = List[float](
+        (50.0, 100.0, 200.0, 400.0),
+        unit="mm/day",
+        range=(0.0, None),
+        min_items=1,
+        help="SHALSTAB class bounds",
+    )
     recharge = Parameter(50.0, unit="mm/day", range=(0.0, None), help="SINMAP/SHALSTAB recharge")
     gauges = Points("", help="points 'name:x:y;...' for the fs/psi time series (CSV)")
 
@@ -345,11 +374,22 @@ class Initiation(DynamicModel, MonteCarloModel):
         self.series = {}
         if self.gauges and (self.sample_maps or self.nrSamples() == 0):
             points = self.readparameter("gauges", self.z)
-            self.series = {n: TimeoutputTimeseries(f"{n}_gauges", self, points)
-                           for n in ("fs", "psi")}
+            self.series = {
+                n: TimeoutputTimeseries(f"{n}_gauges", self, points) for n in ("fs", "psi")
+            }
 
-    INPUTS = ("method", "dem", "slope_map", "depth", "zones", "zone_table", "rain_series",
-              "depthwt", "iz_map", "runon")  # the parameters the read inputs depend on
+    INPUTS = (
+        "method",
+        "dem",
+        "slope_map",
+        "depth",
+        "zones",
+        "zone_table",
+        "rain_series",
+        "depthwt",
+        "iz_map",
+        "runon",
+    )  # the parameters the read inputs depend on
 
     def premcloop(self):
         # read the rasters and tables once: every sample and FOSM pass starts from here
@@ -389,7 +429,10 @@ class Initiation(DynamicModel, MonteCarloModel):
         table = read_zone_table(self.zone_table, self.method)
         keys = sorted(set().union(*table.values()))
         inputs = {
-            "key": key, "z": z, "slope_deg": slope_deg, "soil": soil,
+            "key": key,
+            "z": z,
+            "slope_deg": slope_deg,
+            "soil": soil,
             "p": zone_fields(zmap, table, keys, source=f"zone_table {self.zone_table}"),
             "series": read_rain_series(self.rain_series) if self.rain_series else None,
         }
@@ -449,8 +492,14 @@ class Initiation(DynamicModel, MonteCarloModel):
         t = p["ks"] * self.soil * cos(directional(self.slope_deg))  # transmissivity, m2/s
         if self.method == "shalstab":
             q, unc = shalstab_qcrit(
-                self.slope_deg, area, self.z.grid.cellsize, self.soil, p["cohesion"], p["phi"],
-                p["gamma_s"] / GRAVITY, t,
+                self.slope_deg,
+                area,
+                self.z.grid.cellsize,
+                self.soil,
+                p["cohesion"],
+                p["phi"],
+                p["gamma_s"] / GRAVITY,
+                t,
             )
             self._report(q * MM_DAY, "qcrit")
             self._report(shalstab_class(q, unc, self.qcrit_bounds), "shalstab_class")
@@ -477,14 +526,35 @@ class Initiation(DynamicModel, MonteCarloModel):
         p = self.p
         if self.method == "iverson":
             return iverson_fs(
-                self.slope_deg, self.soil, self.dwt, p["ks"], p["d0"], p["cohesion"], p["phi"],
-                p["gamma_s"], self.infil, self.bounds, self.t, iz=self.iz, nz=self.nz,
-                gamma_w=self.gamma_w, finite=self.finite,
+                self.slope_deg,
+                self.soil,
+                self.dwt,
+                p["ks"],
+                p["d0"],
+                p["cohesion"],
+                p["phi"],
+                p["gamma_s"],
+                self.infil,
+                self.bounds,
+                self.t,
+                iz=self.iz,
+                nz=self.nz,
+                gamma_w=self.gamma_w,
+                finite=self.finite,
             )
         zw = front_depth(self.F, self.dtheta, self.slope_deg)
         return greenampt_fs(
-            self.slope_deg, self.soil, zw, self.psi0, p["cohesion"], p["phi"], p["gamma_s"],
-            gamma_w=self.gamma_w, strength=self.strength, phi_b=p.get("phi_b"), se0=self.se0,
+            self.slope_deg,
+            self.soil,
+            zw,
+            self.psi0,
+            p["cohesion"],
+            p["phi"],
+            p["gamma_s"],
+            gamma_w=self.gamma_w,
+            strength=self.strength,
+            phi_b=p.get("phi_b"),
+            se0=self.se0,
             nz=self.nz,
         )
 

@@ -45,8 +45,18 @@ from maplang.atomic import atomic_write_csv, atomic_write_json
 from maplang.errors import InputError
 from maplang.framework import Path
 
-RASTERS = ("pre", "post", "dod", "observed", "simulated", "probability", "zones", "thickness",
-           "velocity", "ldd")
+RASTERS = (
+    "pre",
+    "post",
+    "dod",
+    "observed",
+    "simulated",
+    "probability",
+    "zones",
+    "thickness",
+    "velocity",
+    "ldd",
+)
 
 
 class PostAnalysis(StaticModel):
@@ -106,8 +116,10 @@ class PostAnalysis(StaticModel):
             "title": self.title,
             "inputs": {k: getattr(self, k) for k in m},
             "grid": str(grid),
-            "settings": {k: getattr(self, k) for k in
-                         ("lod", "footprint_threshold", "runout_threshold", "width")},
+            "settings": {
+                k: getattr(self, k)
+                for k in ("lod", "footprint_threshold", "runout_threshold", "width")
+            },
         }
         domain = defined(pre) if pre is not None else Field.full(1, grid, ValueScale.BOOLEAN)
 
@@ -143,8 +155,12 @@ class PostAnalysis(StaticModel):
                 r = roc(prob, fp_obs)
             except ValueError as exc:
                 raise InputError(f"probability ({self.probability}): {exc}") from None
-            scores["roc"] = {"auc": r["auc"], "positives": r["positives"],
-                             "negatives": r["negatives"], "points": len(r["fpr"])}
+            scores["roc"] = {
+                "auc": r["auc"],
+                "positives": r["positives"],
+                "negatives": r["negatives"],
+                "points": len(r["fpr"]),
+            }
 
         # profile along the path
         prof = None
@@ -166,18 +182,27 @@ class PostAnalysis(StaticModel):
             ps = {"source": source, "vertices": len(xy), "length": float(prof.s[-1])}
             elev = "elevation" if pre is not None else None
             vel = "velocity" if "velocity" in fields else None
-            for key, name in (("observed", "observed_change"), ("simulated", "simulated_change"),
-                              ("thickness", "thickness")):
+            for key, name in (
+                ("observed", "observed_change"),
+                ("simulated", "simulated_change"),
+                ("thickness", "thickness"),
+            ):
                 if name in fields:
-                    ps[key] = runout(prof, name, self.runout_threshold, elevation=elev,
-                                     velocity=vel if key != "observed" else None)
+                    ps[key] = runout(
+                        prof,
+                        name,
+                        self.runout_threshold,
+                        elevation=elev,
+                        velocity=vel if key != "observed" else None,
+                    )
             scores["path"] = ps
             header, rows = profile_rows(prof)
             atomic_write_csv(self.out_dir / "profile.csv", rows, header)
 
         if self.figures:
-            figs = figures(self.out_dir, pre, d_obs, sim, fp_obs, fp_sim, prob, prof, scores,
-                           self.title)
+            figs = figures(
+                self.out_dir, pre, d_obs, sim, fp_obs, fp_sim, prob, prof, scores, self.title
+            )
             scores["figures"] = sorted(p.name for p in figs.values())
         self.scores = scores
         atomic_write_json(self.out_dir / "scores.json", json_safe(scores))

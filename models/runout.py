@@ -154,11 +154,13 @@ class Ctx:
 
 def bed_slope(z, c):
     """z_x, z_y by central differences (one-sided at walls), c2 = cos^2 = 1/(1 + |grad z|^2)."""
+
     def grad(d_plus, d_minus):
         zp, zm = nb(z, d_plus), nb(z, d_minus)
         both = c.inside[d_plus] & c.inside[d_minus]
-        one = ifthenelse(c.inside[d_plus], (zp - z) / c.dx,
-                         ifthenelse(c.inside[d_minus], (z - zm) / c.dx, 0.0))
+        one = ifthenelse(
+            c.inside[d_plus], (zp - z) / c.dx, ifthenelse(c.inside[d_minus], (z - zm) / c.dx, 0.0)
+        )
         return ifthenelse(c.dom, ifthenelse(both, (zp - zm) * 0.5 / c.dx, one), 0.0)
 
     zx, zy = grad(EAST, WEST), grad(SOUTH, NORTH)
@@ -198,10 +200,14 @@ def tendencies(h, u, v, z, slope, k, c):
     qx, qy = h * u, h * v
     out_e = ifthenelse(outl & (u > 0.0), qx, 0.0)  # open boundary faces: outflow only
     out_s = ifthenelse(outl & (v > 0.0), qy, 0.0)
-    fe = ifthenelse(dom, ifthenelse(inside[EAST], face_flux(qx, nb(qx, EAST), act,
-                                                            nb(act, EAST)), out_e), 0.0)
-    fs = ifthenelse(dom, ifthenelse(inside[SOUTH], face_flux(qy, nb(qy, SOUTH), act,
-                                                             nb(act, SOUTH)), out_s), 0.0)
+    fe = ifthenelse(
+        dom, ifthenelse(inside[EAST], face_flux(qx, nb(qx, EAST), act, nb(act, EAST)), out_e), 0.0
+    )
+    fs = ifthenelse(
+        dom,
+        ifthenelse(inside[SOUTH], face_flux(qy, nb(qy, SOUTH), act, nb(act, SOUTH)), out_s),
+        0.0,
+    )
     fwb = ifthenelse(dom & ~inside[WEST] & outl & (u < 0.0), qx, 0.0)
     fnb = ifthenelse(dom & ~inside[NORTH] & outl & (v < 0.0), qy, 0.0)
     return du, dv, [fe, fs, fwb, fnb]
@@ -217,8 +223,10 @@ def face_flux(q_l, q_r, moving_l, moving_r):
 def west_north(flux, c):
     """Fluxes through each cell's west and north faces (the neighbour's east/south face)."""
     fe, fs, fwb, fnb = flux
-    return (ifthenelse(c.inside[WEST], nb(fe, WEST), fwb),
-            ifthenelse(c.inside[NORTH], nb(fs, NORTH), fnb))
+    return (
+        ifthenelse(c.inside[WEST], nb(fe, WEST), fwb),
+        ifthenelse(c.inside[NORTH], nb(fs, NORTH), fnb),
+    )
 
 
 def limit(h, flux, r, c):
@@ -344,8 +352,24 @@ def entrain(h, mx, my, z, e, slope, dt, c):
 
 
 #: the runtime numbers of a sub-step, in the order the fused functions take them
-NUMBERS = ("alpha", "h_min", "mu", "xi", "r_u", "tau_y", "eta", "rho", "rho_bed", "mu_bed",
-           "c_bed", "v_min", "k_a", "k_p", "k_relax", "smoothing")
+NUMBERS = (
+    "alpha",
+    "h_min",
+    "mu",
+    "xi",
+    "r_u",
+    "tau_y",
+    "eta",
+    "rho",
+    "rho_bed",
+    "mu_bed",
+    "c_bed",
+    "v_min",
+    "k_a",
+    "k_p",
+    "k_relax",
+    "smoothing",
+)
 
 
 @fused
@@ -359,13 +383,56 @@ def make_advance(rheology: str):
     """The sub-step of one rheology (the law is a trace-time choice, every number a runtime
     argument: a new xi or delta reuses the compiled kernels)."""
 
-    def advance(h, mx, my, z, e, k, erosion, hmax, vmax, dom, outl, dt, dx, alpha, h_min, mu,
-                xi, r_u, tau_y, eta, rho, rho_bed, mu_bed, c_bed, v_min, k_a, k_p, k_relax,
-                smoothing):
-        P = SimpleNamespace(rheology=rheology, alpha=alpha, h_min=h_min, mu=mu, xi=xi,
-                            r_u=r_u, tau_y=tau_y, eta=eta, rho=rho, rho_bed=rho_bed,
-                            mu_bed=mu_bed, c_bed=c_bed, v_min=v_min, k_a=k_a, k_p=k_p,
-                            k_relax=k_relax, smoothing=smoothing)
+    def advance(
+        h,
+        mx,
+        my,
+        z,
+        e,
+        k,
+        erosion,
+        hmax,
+        vmax,
+        dom,
+        outl,
+        dt,
+        dx,
+        alpha,
+        h_min,
+        mu,
+        xi,
+        r_u,
+        tau_y,
+        eta,
+        rho,
+        rho_bed,
+        mu_bed,
+        c_bed,
+        v_min,
+        k_a,
+        k_p,
+        k_relax,
+        smoothing,
+    ):
+        P = SimpleNamespace(
+            rheology=rheology,
+            alpha=alpha,
+            h_min=h_min,
+            mu=mu,
+            xi=xi,
+            r_u=r_u,
+            tau_y=tau_y,
+            eta=eta,
+            rho=rho,
+            rho_bed=rho_bed,
+            mu_bed=mu_bed,
+            c_bed=c_bed,
+            v_min=v_min,
+            k_a=k_a,
+            k_p=k_p,
+            k_relax=k_relax,
+            smoothing=smoothing,
+        )
         c = Ctx(dom, outl, dx, P)
         slope = bed_slope(z, c)
         u0, v0 = velocity(h, mx, h_min), velocity(h, my, h_min)
@@ -376,15 +443,36 @@ def make_advance(rheology: str):
         du, dv, flux = tendencies(hp, up, vp, z, slope, k, c)
         flux, n_limited = limit(h, flux, dt / dx, c)
         fe, fs, fwb, fnb = flux
-        outflow = (maptotal(ifthenelse(~c.inside[EAST], fe, 0.0)) - maptotal(fwb)
-                   + maptotal(ifthenelse(~c.inside[SOUTH], fs, 0.0)) - maptotal(fnb)) * dt * dx
+        outflow = (
+            (
+                maptotal(ifthenelse(~c.inside[EAST], fe, 0.0))
+                - maptotal(fwb)
+                + maptotal(ifthenelse(~c.inside[SOUTH], fs, 0.0))
+                - maptotal(fnb)
+            )
+            * dt
+            * dx
+        )
         h1, u1, v1, corr = stage(h, u0, v0, du, dv, flux, dt, slope, c)
         h, u, v = smooth(h1, u1, v1, c)
         k = rankine_k(h, u, v, k, c)
         mx, my = u * h, v * h
         h, z, e, dz, vs = entrain(h, mx, my, z, e, slope, dt, c)
-        return (h, mx, my, z, e, k, erosion + dz, max(hmax, ifthenelse(dom, h, 0.0)),
-                max(vmax, vs), outflow, corr, maptotal(dz) * dx * dx, n_limited)
+        return (
+            h,
+            mx,
+            my,
+            z,
+            e,
+            k,
+            erosion + dz,
+            max(hmax, ifthenelse(dom, h, 0.0)),
+            max(vmax, vs),
+            outflow,
+            corr,
+            maptotal(dz) * dx * dx,
+            n_limited,
+        )
 
     advance.__name__ = advance.__qualname__ = f"massmov2d_{rheology}"
     return advance
@@ -404,13 +492,29 @@ def massmov2d_substep(s, dt_limit: float):
         s.dom_map = Field.from_numpy(s.dom != 0, like=s.grid)
         s.outlet_map = Field.from_numpy(s.outlet != 0, like=s.grid)
         s.numbers = dict(
-            alpha=p.alpha, h_min=p.h_min, mu=math.tan(math.radians(p.delta)), xi=p.xi,
-            r_u=p.r_u, tau_y=p.tau_y, eta=p.eta, rho=p.rho, rho_bed=p.rho_bed,
-            mu_bed=math.tan(math.radians(p.phi_bed)), c_bed=p.c_bed, v_min=p.v_min,
-            k_a=p.k_active, k_p=p.k_passive, k_relax=p.k_relax, smoothing=p.smoothing)
+            alpha=p.alpha,
+            h_min=p.h_min,
+            mu=math.tan(math.radians(p.delta)),
+            xi=p.xi,
+            r_u=p.r_u,
+            tau_y=p.tau_y,
+            eta=p.eta,
+            rho=p.rho,
+            rho_bed=p.rho_bed,
+            mu_bed=math.tan(math.radians(p.phi_bed)),
+            c_bed=p.c_bed,
+            v_min=p.v_min,
+            k_a=p.k_active,
+            k_p=p.k_passive,
+            k_relax=p.k_relax,
+            smoothing=p.smoothing,
+        )
     # wet_box takes an array: the active region is bookkeeping, not physics
-    box = wet_box(np.where(s.dom != 0, s.h.values, 0.0), MARGIN) if s.track else \
-        (0, s.grid.shape[0] - 1, 0, s.grid.shape[1] - 1)
+    box = (
+        wet_box(np.where(s.dom != 0, s.h.values, 0.0), MARGIN)
+        if s.track
+        else (0, s.grid.shape[0] - 1, 0, s.grid.shape[1] - 1)
+    )
     if box is None:
         return 0.0, 0.0, 0.0, 0.0
     region = (box[0], box[1] + 1, box[2], box[3] + 1)  # the fused kernels' half-open box
@@ -422,8 +526,15 @@ def massmov2d_substep(s, dt_limit: float):
     dt = min(p.cfl * s.dx / amax, dt_limit)
     # in place on the box: cells outside it are dry and stay as they are
     *_, outflow, corr, ent, n_limited = ADVANCE[p.rheology](
-        *state, s.dom_map, s.outlet_map, dt, s.dx, *(s.numbers[n] for n in NUMBERS),
-        out=(*state, None, None, None, None), region=region)
+        *state,
+        s.dom_map,
+        s.outlet_map,
+        dt,
+        s.dx,
+        *(s.numbers[n] for n in NUMBERS),
+        out=(*state, None, None, None, None),
+        region=region,
+    )
     s.n_limited = getattr(s, "n_limited", 0) + int(n_limited)
     return dt, outflow, corr, ent
 
@@ -445,8 +556,9 @@ class Runout(RunoutParameters, DynamicModel):
 
     default_steps = 1_000_000  # the stopping rule or t_end ends the run
 
-    stack_every = Parameter(0.0, unit="s", range=(0.0, None),
-                            help="write h/v stacks every this many seconds (0 = none)")
+    stack_every = Parameter(
+        0.0, unit="s", range=(0.0, None), help="write h/v stacks every this many seconds (0 = none)"
+    )
 
     def initial(self):
         dem = self.readmap(self.dem)
@@ -458,13 +570,16 @@ class Runout(RunoutParameters, DynamicModel):
         elif self.outlet:
             outlet = self.readmap(self.outlet)
         self.dem_map = dem
-        self.solver = RunoutSolver(dem, release, erodible, outlet, schemes=SCHEMES,
-                                   **solver_params(self))
+        self.solver = RunoutSolver(
+            dem, release, erodible, outlet, schemes=SCHEMES, **solver_params(self)
+        )
         points = self.readparameter("points", dem)
         self.series = None
         if points:
-            self.series = (TimeoutputTimeseries("points_h", self, points),
-                           TimeoutputTimeseries("points_v", self, points))
+            self.series = (
+                TimeoutputTimeseries("points_h", self, points),
+                TimeoutputTimeseries("points_v", self, points),
+            )
         self.next_stack = self.stack_every if self.stack_every > 0 else math.inf
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.balance_path = self.out_dir / "mass_balance.csv"
@@ -496,9 +611,11 @@ class Runout(RunoutParameters, DynamicModel):
     def _write_final(self):
         res = self.solver.result()
         for name in ("h_max", "v_max", "h_final", "deposit", "erosion", "dem_final", "dod"):
-            write_map(res.map(name), self.out_dir / f"{name}.tif",
-                      tags={"model": "Runout", "t": f"{res.t:.3f}",
-                            "substeps": res.n_substeps})
+            write_map(
+                res.map(name),
+                self.out_dir / f"{name}.tif",
+                tags={"model": "Runout", "t": f"{res.t:.3f}", "substeps": res.n_substeps},
+            )
 
 
 MODEL = Runout

@@ -119,32 +119,49 @@ class RunoutMC(RunoutParameters, StaticModel, MonteCarloModel):
     report_aggregates = False  # the maps are written under their own names in postmcloop
 
     # the runout parameters are RunoutParameters'; xi and delta get their distributions
-    xi = replace(RunoutParameters.xi, dist=TruncNormal(mean=250.0, sd=15.0, min=100.0,
-                                                       max=600.0))
-    delta = replace(RunoutParameters.delta, dist=TruncNormal(mean=34.0, sd=4.0, min=0.0,
-                                                             max=40.0))
+    xi = replace(RunoutParameters.xi, dist=TruncNormal(mean=250.0, sd=15.0, min=100.0, max=600.0))
+    delta = replace(RunoutParameters.delta, dist=TruncNormal(mean=34.0, sd=4.0, min=0.0, max=40.0))
     # Monte Carlo options
     case_name = Parameter("runout", help="case name used in titles and summaries")
-    release_factor = Parameter(1.0, range=(-1e3, 1e3),
-                               help="multiplies the release raster (-1 for a file of negative "
-                                    "scar depths)")
+    release_factor = Parameter(
+        1.0,
+        range=(-1e3, 1e3),
+        help="multiplies the release raster (-1 for a file of negative scar depths)",
+    )
     zones = Parameter("", help="zone raster (nominal; empty = none)")
     deposition_code = Parameter(3, help="zone code of the deposition zone")
-    observed_dod = Parameter("", help="observed DEM of difference (m), for the deposition area "
-                                      "when there are no zones, and a ROC of p_reach")
-    observed_depth_D = Parameter(-1.0, unit="m",
-                                 help="observed deposit depth at D for P(h_max_D >= it); < 0 none")
-    reference = Parameter("", help="JSON with the thesis's Table 4.3 values to print beside the "
-                                   "results (a case.json of scripts/build_synthetic_cases.py, "
-                                   "key thesis.table_4_3); empty = none")
-    h_reach = Parameter(0.1, unit="m", range=(1e-6, None),
-                        help="minimum max-thickness for a cell to count as reached")
-    phi_bed_offset = Parameter(0.0, unit="deg", range=(-45.0, 45.0),
-                               help="with phi_bed < 0: phi_bed = delta + this")
-    moving_speed = Parameter(0.3, unit="m/s", range=(0.0, None),
-                             help="speed above which flow counts as moving (stopping rule)")
-    moving_fraction = Parameter(0.02, range=(0.0, 1.0),
-                                help="stop when the moving volume is below this share (0 off)")
+    observed_dod = Parameter(
+        "",
+        help="observed DEM of difference (m), for the deposition area "
+        "when there are no zones, and a ROC of p_reach",
+    )
+    observed_depth_D = Parameter(
+        -1.0, unit="m", help="observed deposit depth at D for P(h_max_D >= it); < 0 none"
+    )
+    reference = Parameter(
+        "",
+        help="JSON with the thesis's Table 4.3 values to print beside the "
+        "results (a case.json of scripts/build_synthetic_cases.py, "
+        "key thesis.table_4_3); empty = none",
+    )
+    h_reach = Parameter(
+        0.1,
+        unit="m",
+        range=(1e-6, None),
+        help="minimum max-thickness for a cell to count as reached",
+    )
+    phi_bed_offset = Parameter(
+        0.0, unit="deg", range=(-45.0, 45.0), help="with phi_bed < 0: phi_bed = delta + this"
+    )
+    moving_speed = Parameter(
+        0.3,
+        unit="m/s",
+        range=(0.0, None),
+        help="speed above which flow counts as moving (stopping rule)",
+    )
+    moving_fraction = Parameter(
+        0.02, range=(0.0, 1.0), help="stop when the moving volume is below this share (0 off)"
+    )
     figures = Parameter(True, help="write the PNG figures after the samples")
 
     # -- before the samples ---------------------------------------------------------------------
@@ -185,13 +202,15 @@ class RunoutMC(RunoutParameters, StaticModel, MonteCarloModel):
         self.obs_dod = None
         if self.observed_dod:
             self.obs_dod = scalar(self.readDeterministic(self.observed_dod))
-            grid.check_same(self.obs_dod.grid,
-                            f"dem ({self.dem}) and observed_dod ({self.observed_dod})")
+            grid.check_same(
+                self.obs_dod.grid, f"dem ({self.dem}) and observed_dod ({self.observed_dod})"
+            )
         if self.zone_map is not None:
             dz = cover(self.zone_map == int(self.deposition_code), False)
             if maptotal(scalar(dz)) == 0:
-                raise RunoutInputError(f"zones ({self.zones}): no cell has the deposition code "
-                                       f"{self.deposition_code}")
+                raise RunoutInputError(
+                    f"zones ({self.zones}): no cell has the deposition code {self.deposition_code}"
+                )
         elif self.obs_dod is not None:
             dz = cover(self.obs_dod, 0.0) >= self.h_reach
         else:
@@ -202,8 +221,11 @@ class RunoutMC(RunoutParameters, StaticModel, MonteCarloModel):
     def solver_params(self) -> dict:
         """Keyword arguments of :func:`simulate` for the current parameter values."""
         p = solver_params(self)
-        p["phi_bed"] = (self.phi_bed if self.phi_bed >= 0
-                        else min(max(self.delta + self.phi_bed_offset, 0.0), 89.0))
+        p["phi_bed"] = (
+            self.phi_bed
+            if self.phi_bed >= 0
+            else min(max(self.delta + self.phi_bed_offset, 0.0), 89.0)
+        )
         return p
 
     # -- one sample -----------------------------------------------------------------------------
@@ -219,9 +241,14 @@ class RunoutMC(RunoutParameters, StaticModel, MonteCarloModel):
             if total <= 0 or not moving >= frac * total:
                 solver.stopped = True
 
-        return simulate(self.dem_map, self.release_map, self.erodible_map,
-                        params=self.solver_params(), outlet=self.outlet_map,
-                        callback=stop_rule)
+        return simulate(
+            self.dem_map,
+            self.release_map,
+            self.erodible_map,
+            params=self.solver_params(),
+            outlet=self.outlet_map,
+            callback=stop_rule,
+        )
 
     def initial(self):
         res = self.run_once()
@@ -235,15 +262,20 @@ class RunoutMC(RunoutParameters, StaticModel, MonteCarloModel):
         ca = self.dem_map.grid.cellarea
         hf = cover(h_final, 0.0)
         rec = {
-            "h_max": mapmaximum(h_max), "v_max": mapmaximum(v_max),
+            "h_max": mapmaximum(h_max),
+            "v_max": mapmaximum(v_max),
             "h_max_path": mapmaximum(ifthen(self.release_map <= 0, h_max)),
             "deposit_volume": maptotal(ifthenelse(self.dep_zone, hf, 0.0)) * ca,
-            "volume_final": maptotal(hf) * ca, "t_end": res.t,
-            "substeps": res.n_substeps, "mass_error": res.max_rel_mass_error,
+            "volume_final": maptotal(hf) * ca,
+            "t_end": res.t,
+            "substeps": res.n_substeps,
+            "mass_error": res.max_rel_mass_error,
         }
         if self.point_list:
-            at = {key: values_at(f, self.point_list)
-                  for key, f in (("h_max", h_max), ("v_max", v_max), ("h_final", hf))}
+            at = {
+                key: values_at(f, self.point_list)
+                for key, f in (("h_max", h_max), ("v_max", v_max), ("h_final", hf))
+            }
             for i, (name, _, _) in enumerate(self.point_list):
                 rec.update({f"{key}_{name}": float(v[i]) for key, v in at.items()})
         self.record(**rec)
@@ -251,8 +283,12 @@ class RunoutMC(RunoutParameters, StaticModel, MonteCarloModel):
     # -- after the samples ----------------------------------------------------------------------
     def postmcloop(self):
         out = self.out_dir
-        tags = {"model": "RunoutMC", "case": self.case_name, "samples": self.nrSamples(),
-                "h_reach_m": self.h_reach}
+        tags = {
+            "model": "RunoutMC",
+            "case": self.case_name,
+            "samples": self.nrSamples(),
+            "h_reach_m": self.h_reach,
+        }
         maps = {"p_reach": self.stats("reach").probability()}
         probs = self.stats("deposit").class_probabilities()
         for (name, _, _), f in zip(DEPTH_CLASSES, probs, strict=True):
@@ -276,21 +312,34 @@ class RunoutMC(RunoutParameters, StaticModel, MonteCarloModel):
         summary["samples"] = self.nrSamples()
         summary["h_reach_m"] = self.h_reach
         summary["zones"] = zone_statistics(maps, self.dep_zone)
-        summary["zone_any_gt_6"] = zone_statistics({"p_gt_6_any": maps["p_depth_gt_6"]},
-                                                   self.dep_zone, level=1e-12)[0]["share"]
+        summary["zone_any_gt_6"] = zone_statistics(
+            {"p_gt_6_any": maps["p_depth_gt_6"]}, self.dep_zone, level=1e-12
+        )[0]["share"]
         summary["thesis_zones"] = thesis_zones
         ba = Path(self.reference).with_name("backanalysis.md") if self.reference else None
-        summary["notes"] = off_notes(summary, self.solver_params(), self.dem_map, maps,
-                                     self.dep_zone,
-                                     str(ba) if ba is not None and ba.exists() else "")
+        summary["notes"] = off_notes(
+            summary,
+            self.solver_params(),
+            self.dem_map,
+            maps,
+            self.dep_zone,
+            str(ba) if ba is not None and ba.exists() else "",
+        )
         summary["mass_text"] = _mass_text(rows)
         if self.obs_dod is not None:
             summary["roc_p_reach"] = _roc_summary(maps["p_reach"], self.obs_dod, self.h_reach)
         _write_summary(out, summary, self.case_name)
         if self.figures:
-            summary["figures"] = _figures(out, self.dem_map, maps, rows, self.case_name,
-                                          self.point_list, release=self.release_map,
-                                          zones=self.zone_map)
+            summary["figures"] = _figures(
+                out,
+                self.dem_map,
+                maps,
+                rows,
+                self.case_name,
+                self.point_list,
+                release=self.release_map,
+                zones=self.zone_map,
+            )
             self._write_report(out, summary, synthetic)
         atomic_write_text(out / "summary.json", json.dumps(summary, indent=2, default=float) + "\n")
 
@@ -306,13 +355,22 @@ class RunoutMC(RunoutParameters, StaticModel, MonteCarloModel):
         decl = parameters_of(type(self))
         uncertain = run.get("monte_carlo", {}).get("uncertain", {})
         params = {k: v for k, v in run.get("parameters", {}).items() if k not in uncertain}
-        dists = {k: ", ".join(f"{a} {b:g}" if isinstance(b, float) else f"{b}"
-                              for a, b in spec.items()) for k, spec in uncertain.items()}
-        write_mc_report(out, summary, figures=summary.get("figures", {}), parameters=params,
-                        units={k: decl[k].unit or "" for k in params if k in decl},
-                        distributions=dists, thesis_zones=summary.get("thesis_zones"),
-                        notes=summary.get("notes"), synthetic=synthetic,
-                        config=run.get("config", ""))
+        dists = {
+            k: ", ".join(f"{a} {b:g}" if isinstance(b, float) else f"{b}" for a, b in spec.items())
+            for k, spec in uncertain.items()
+        }
+        write_mc_report(
+            out,
+            summary,
+            figures=summary.get("figures", {}),
+            parameters=params,
+            units={k: decl[k].unit or "" for k in params if k in decl},
+            distributions=dists,
+            thesis_zones=summary.get("thesis_zones"),
+            notes=summary.get("notes"),
+            synthetic=synthetic,
+            config=run.get("config", ""),
+        )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -343,9 +401,15 @@ def zone_statistics(maps: dict, zone: Field, level: float = 0.8) -> list[dict]:
     return rows
 
 
-def off_notes(summary: dict, params: dict, dem: Field, maps: dict | None = None,
-              zone: Field | None = None, backanalysis: str = "",
-              tolerance: float = 0.25) -> list[str]:
+def off_notes(
+    summary: dict,
+    params: dict,
+    dem: Field,
+    maps: dict | None = None,
+    zone: Field | None = None,
+    backanalysis: str = "",
+    tolerance: float = 0.25,
+) -> list[str]:
     """Why rows of the Table-4.3 comparison stay off (|ours / thesis - 1| > ``tolerance``).
 
     Speeds get a computed bound: the steady Voellmy speed ``u = sqrt(xi h (sin t - tan d
@@ -366,29 +430,39 @@ def off_notes(summary: dict, params: dict, dem: Field, maps: dict | None = None,
         tm = r.get("thesis_mean")
         if not tm or abs(r["mean"] / tm - 1.0) <= tolerance:
             continue
-        text = (f"{r['description']}: ours {r['mean']:.3g} {r['unit']} vs the thesis's "
-                f"{tm:.3g} ({r['mean'] / tm:.2f} x).")
+        text = (
+            f"{r['description']}: ours {r['mean']:.3g} {r['unit']} vs the thesis's "
+            f"{tm:.3g} ({r['mean'] / tm:.2f} x)."
+        )
         if key.startswith("v_max") and theta is not None and h and xi and delta is not None:
             t_, d_ = math.radians(theta), math.radians(delta)
             drive = math.sin(t_) - math.tan(d_) * math.cos(t_)
             if drive > 0:
-                text += (f" On the flow path above the deposition zone (median slope "
-                         f"{theta:.0f} deg, median of the mean max flow height {h:.2f} m) the "
-                         f"steady Voellmy speed sqrt(xi h (sin t - tan d cos t)) with xi "
-                         f"{xi:.0f} m/s2 and delta {delta:.1f} deg is "
-                         f"{math.sqrt(xi * h * drive):.1f} m/s; {tm:.3g} m/s would need a "
-                         f"{tm**2 / (xi * drive):.1f} m thick flow there.")
+                text += (
+                    f" On the flow path above the deposition zone (median slope "
+                    f"{theta:.0f} deg, median of the mean max flow height {h:.2f} m) the "
+                    f"steady Voellmy speed sqrt(xi h (sin t - tan d cos t)) with xi "
+                    f"{xi:.0f} m/s2 and delta {delta:.1f} deg is "
+                    f"{math.sqrt(xi * h * drive):.1f} m/s; {tm:.3g} m/s would need a "
+                    f"{tm**2 / (xi * drive):.1f} m thick flow there."
+                )
             else:
-                text += (f" The median slope of the flow path ({theta:.0f} deg) is below "
-                         f"delta ({delta:.1f} deg): Voellmy flow there only decelerates.")
+                text += (
+                    f" The median slope of the flow path ({theta:.0f} deg) is below "
+                    f"delta ({delta:.1f} deg): Voellmy flow there only decelerates."
+                )
         elif key.startswith("h_") and r["mean"] < tm:
-            text += (f" The deposit is about as thick as the flow that arrives: with delta "
-                     f"{delta:.0f} deg the flow stops within metres of the slope break and "
-                     f"spreads across the valley floor; the terrain back-analysis{where} found "
-                     f"no geometry that piles it thicker while still stopping by the rule.")
+            text += (
+                f" The deposit is about as thick as the flow that arrives: with delta "
+                f"{delta:.0f} deg the flow stops within metres of the slope break and "
+                f"spreads across the valley floor; the terrain back-analysis{where} found "
+                f"no geometry that piles it thicker while still stopping by the rule."
+            )
         elif key.startswith("h_"):
-            text += (" Ours is thicker: the synthetic channel is incised and narrow, so the "
-                     "flow passes it as a confined surge.")
+            text += (
+                " Ours is thicker: the synthetic channel is incised and narrow, so the "
+                "flow passes it as a confined surge."
+            )
         notes.append(text)
     return notes
 
@@ -400,8 +474,12 @@ def _roc_summary(p_reach: Field, obs_dod: Field, threshold: float) -> dict:
         r = roc(p_reach, ifthen(defined(obs_dod), abs(obs_dod) >= threshold))
     except ValueError as exc:
         return {"error": str(exc)}
-    return {"auc": r["auc"], "positives": r["positives"], "negatives": r["negatives"],
-            "observed": f"|observed DoD| >= {threshold} m"}
+    return {
+        "auc": r["auc"],
+        "positives": r["positives"],
+        "negatives": r["negatives"],
+        "observed": f"|observed DoD| >= {threshold} m",
+    }
 
 
 def _fmt(x, nd=3):
@@ -418,10 +496,12 @@ def _mass_text(rows: list[dict]) -> str:
     dv = _column(rows, "deposit_volume")
     if not vf.size:
         return ""
-    return (f"Flow volume when the runs end: mean {vf.mean():.0f} m3 (release + entrained - "
-            f"outflow), of which {dv.mean():.0f} m3 lie in the deposition zone; largest "
-            f"relative mass error of any run {me.max():.1e} "
-            f"(median {statistics.median(me):.1e}).")
+    return (
+        f"Flow volume when the runs end: mean {vf.mean():.0f} m3 (release + entrained - "
+        f"outflow), of which {dv.mean():.0f} m3 lie in the deposition zone; largest "
+        f"relative mass error of any run {me.max():.1e} "
+        f"(median {statistics.median(me):.1e})."
+    )
 
 
 def _pct(x) -> str:
@@ -431,45 +511,87 @@ def _pct(x) -> str:
 
 
 def _write_summary(out: Path, summary: dict, case: str) -> None:
-    cols = ["output", "description", "unit", "n", "mean", "sd", "sd_ddof1", "min", "p05", "p50",
-            "p95", "max", "thesis_mean", "thesis_sd"]
-    atomic_write_csv(out / "summary.csv", [{k: r.get(k) for k in cols} for r in summary["table"]],
-                     header=cols)
+    cols = [
+        "output",
+        "description",
+        "unit",
+        "n",
+        "mean",
+        "sd",
+        "sd_ddof1",
+        "min",
+        "p05",
+        "p50",
+        "p95",
+        "max",
+        "thesis_mean",
+        "thesis_sd",
+    ]
+    atomic_write_csv(
+        out / "summary.csv", [{k: r.get(k) for k in cols} for r in summary["table"]], header=cols
+    )
     from scipy import stats
 
-    atomic_write_csv(out / "normal_fits.csv", [
-        [r["output"], r["mean"], r["sd"],
-         *(stats.norm.cdf(r[q], r["mean"], r["sd"]) if r["sd"] > 0 else float("nan")
-           for q in ("p05", "p50", "p95"))]
-        for r in summary["table"]],
-        header=["output", "mean", "sd", "cdf_at_p05", "cdf_at_p50", "cdf_at_p95"])
-    atomic_write_csv(out / "zone_stats.csv", summary["zones"],
-                     header=["map", "level", "zone_cells", "share"])
-    lines = [f"# Monte Carlo runout summary: {case} ({summary.get('samples')} samples)", "",
-             "Shape of thesis Table 4.3 (normal fit: mean, sd). Thesis values beside ours where "
-             "the thesis gives them.", "",
-             "| output | unit | mean | sd | thesis mean | thesis sd | ours / thesis |",
-             "|---|---|---|---|---|---|---|"]
+    atomic_write_csv(
+        out / "normal_fits.csv",
+        [
+            [
+                r["output"],
+                r["mean"],
+                r["sd"],
+                *(
+                    stats.norm.cdf(r[q], r["mean"], r["sd"]) if r["sd"] > 0 else float("nan")
+                    for q in ("p05", "p50", "p95")
+                ),
+            ]
+            for r in summary["table"]
+        ],
+        header=["output", "mean", "sd", "cdf_at_p05", "cdf_at_p50", "cdf_at_p95"],
+    )
+    atomic_write_csv(
+        out / "zone_stats.csv", summary["zones"], header=["map", "level", "zone_cells", "share"]
+    )
+    lines = [
+        f"# Monte Carlo runout summary: {case} ({summary.get('samples')} samples)",
+        "",
+        "Shape of thesis Table 4.3 (normal fit: mean, sd). Thesis values beside ours where "
+        "the thesis gives them.",
+        "",
+        "| output | unit | mean | sd | thesis mean | thesis sd | ours / thesis |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for r in summary["table"]:
         ratio = r["mean"] / r["thesis_mean"] if r["thesis_mean"] else None
-        lines.append(f"| {r['description']} | {r['unit']} | {_fmt(r['mean'])} | {_fmt(r['sd'])} "
-                     f"| {_fmt(r['thesis_mean'])} | {_fmt(r['thesis_sd'])} | {_fmt(ratio, 2)} |")
+        lines.append(
+            f"| {r['description']} | {r['unit']} | {_fmt(r['mean'])} | {_fmt(r['sd'])} "
+            f"| {_fmt(r['thesis_mean'])} | {_fmt(r['thesis_sd'])} | {_fmt(ratio, 2)} |"
+        )
     p = summary.get("p_h_max_D_ge_observed")
     if p:
-        lines += ["", f"P(max height at D >= observed {p['observed_depth_m']:g} m): empirical "
-                  f"{p['empirical']:.3f}, normal fit {p['normal_fit']:.3f}"
-                  + (f" (thesis {p['thesis']})" if p.get("thesis") is not None else "")]
+        lines += [
+            "",
+            f"P(max height at D >= observed {p['observed_depth_m']:g} m): empirical "
+            f"{p['empirical']:.3f}, normal fit {p['normal_fit']:.3f}"
+            + (f" (thesis {p['thesis']})" if p.get("thesis") is not None else ""),
+        ]
     tz = summary.get("thesis_zones") or {}
-    lines += ["", f"Share of the deposition area with probability >= 0.8 (reach: max thickness "
-              f">= {summary.get('h_reach_m')} m), thesis 4.7 beside it:", "",
-              "| map | share | thesis | cells |", "|---|---|---|---|"]
+    lines += [
+        "",
+        f"Share of the deposition area with probability >= 0.8 (reach: max thickness "
+        f">= {summary.get('h_reach_m')} m), thesis 4.7 beside it:",
+        "",
+        "| map | share | thesis | cells |",
+        "|---|---|---|---|",
+    ]
     for z in summary["zones"]:
         th = tz.get(z["map"])
         lines.append(f"| {z['map']} | {_pct(z['share'])} | {_pct(th)} | {z['zone_cells']} |")
     if summary.get("zone_any_gt_6") is not None:
         th = tz.get("p_depth_gt_6_any")
-        lines.append(f"| any P(deposit > 6 m) > 0 | {_pct(summary['zone_any_gt_6'])} | "
-                     f"{'< ' + _pct(th) if th is not None else '-'} | |")
+        lines.append(
+            f"| any P(deposit > 6 m) > 0 | {_pct(summary['zone_any_gt_6'])} | "
+            f"{'< ' + _pct(th) if th is not None else '-'} | |"
+        )
     if summary.get("notes"):
         lines += ["", "Where rows stay off:", ""] + [f"* {n}" for n in summary["notes"]]
     roc_ = summary.get("roc_p_reach")
@@ -481,8 +603,9 @@ def _write_summary(out: Path, summary: dict, case: str) -> None:
 ZONE_NAMES = {1: "initiation zone", 2: "scour zone", 3: "deposition zone"}
 
 
-def _figures(out: Path, dem: Field, maps: dict, rows: list[dict], case: str, points,
-             release=None, zones=None) -> dict:
+def _figures(
+    out: Path, dem: Field, maps: dict, rows: list[dict], case: str, points, release=None, zones=None
+) -> dict:
     from maplang import plot
 
     xy = {name: (x, y) for name, x, y in (points or ())}
@@ -495,20 +618,44 @@ def _figures(out: Path, dem: Field, maps: dict, rows: list[dict], case: str, poi
     fig_dir = out / "figures"
     fig_dir.mkdir(parents=True, exist_ok=True)
     made = {}
-    titles = {"p_reach": "P(runout reaches)", "p_depth_0_2": "P(deposit 0-2 m)",
-              "p_depth_2_4": "P(deposit 2-4 m)", "p_depth_4_6": "P(deposit 4-6 m)",
-              "p_depth_gt_6": "P(deposit > 6 m)"}
+    titles = {
+        "p_reach": "P(runout reaches)",
+        "p_depth_0_2": "P(deposit 0-2 m)",
+        "p_depth_2_4": "P(deposit 2-4 m)",
+        "p_depth_4_6": "P(deposit 4-6 m)",
+        "p_depth_gt_6": "P(deposit > 6 m)",
+    }
     for name, title in titles.items():
         path = fig_dir / f"{name}.png"
-        plot.map_figure(maps[name], dem, title=f"{case}: {title}", label="probability (-)",
-                        vmin=0.0, vmax=1.0, transparent=0.0, cmap="YlOrRd", figsize=size,
-                        path=path, **decor)
+        plot.map_figure(
+            maps[name],
+            dem,
+            title=f"{case}: {title}",
+            label="probability (-)",
+            vmin=0.0,
+            vmax=1.0,
+            transparent=0.0,
+            cmap="YlOrRd",
+            figsize=size,
+            path=path,
+            **decor,
+        )
         made[name] = str(path)
-    for name, label in (("h_max_mean", "mean of max thickness (m)"),
-                        ("v_max_mean", "mean of max speed (m/s)")):
+    for name, label in (
+        ("h_max_mean", "mean of max thickness (m)"),
+        ("v_max_mean", "mean of max speed (m/s)"),
+    ):
         path = fig_dir / f"{name}.png"
-        plot.map_figure(maps[name], dem, title=f"{case}: {label}", label=label, transparent=0.0,
-                        figsize=size, path=path, **decor)
+        plot.map_figure(
+            maps[name],
+            dem,
+            title=f"{case}: {label}",
+            label=label,
+            transparent=0.0,
+            figsize=size,
+            path=path,
+            **decor,
+        )
         made[name] = str(path)
     for col, desc, unit, _ in OUTPUTS:
         v = _column(rows, col)
@@ -519,21 +666,32 @@ def _figures(out: Path, dem: Field, maps: dict, rows: list[dict], case: str, poi
             path = fig_dir / f"{kind}_{col}.png"
             func(v, xlabel=xl, title=case, path=path)
             made[f"{kind}_{col}"] = str(path)
-    for col, label in (("mass_error", "largest relative mass error of the run (-)"),
-                       ("volume_final", "flow volume when the run ends (m3: release + "
-                                        "entrained - outflow)")):
+    for col, label in (
+        ("mass_error", "largest relative mass error of the run (-)"),
+        ("volume_final", "flow volume when the run ends (m3: release + entrained - outflow)"),
+    ):
         v = _column(rows, col)
         if v.size >= 2:
             path = fig_dir / f"mass_{col}.png"
-            plot.histogram(v, xlabel=label, title=f"{case}: mass balance", path=path,
-                           fit_normal=col != "mass_error")
+            plot.histogram(
+                v,
+                xlabel=label,
+                title=f"{case}: mass balance",
+                path=path,
+                fit_normal=col != "mass_error",
+            )
             made[f"mass_{col}"] = str(path)
     xi, de = _column(rows, "xi"), _column(rows, "delta")
     if xi.size and xi.size == de.size:
         path = fig_dir / "scatter_xi_delta.png"
-        plot.scatter(xi, de, xlabel="turbulence coefficient xi (m/s2)",
-                     ylabel="basal friction angle delta (deg)",
-                     title=f"{case}: Latin-hypercube samples", path=path)
+        plot.scatter(
+            xi,
+            de,
+            xlabel="turbulence coefficient xi (m/s2)",
+            ylabel="basal friction angle delta (deg)",
+            title=f"{case}: Latin-hypercube samples",
+            path=path,
+        )
         made["scatter_xi_delta"] = str(path)
     return made
 

@@ -80,25 +80,43 @@ SOLVER = {
     "peringalam": dict(xi=250.0, delta=34.0, phi_int=35.0, rho=2000.0, rho_bed=2000.0),
     "kaipalli": dict(xi=275.0, delta=29.0, phi_int=33.0, rho=1650.0, rho_bed=2000.0),
 }
-COMMON = dict(scheme="fv", rheology="voellmy", t_end=300.0, stop_speed=0.05, stop_energy=0.01,
-              dt_report=1.0, cfl=0.45)
+COMMON = dict(
+    scheme="fv",
+    rheology="voellmy",
+    t_end=300.0,
+    stop_speed=0.05,
+    stop_energy=0.01,
+    dt_report=1.0,
+    cfl=0.45,
+)
 MOVING = dict(moving_speed=0.3, moving_fraction=0.02)
 
 #: observations (target, weight, source)
 TARGETS = {
-    "peringalam": {"deposit_volume": (1533.0, 1.0, "Table 4.2"),
-                   "h_D": (5.2, 1.0, "Table 4.2"),
-                   "h_dep_max": (6.4, 1.0, "Table 4.2")},
-    "kaipalli": {"h_D": (5.5, 1.0, "Table 4.3 MC mean h_max at D (no observation)"),
-                 "h_dep_max": (6.7, 1.0, "thesis 4.7.2")},
+    "peringalam": {
+        "deposit_volume": (1533.0, 1.0, "Table 4.2"),
+        "h_D": (5.2, 1.0, "Table 4.2"),
+        "h_dep_max": (6.4, 1.0, "Table 4.2"),
+    },
+    "kaipalli": {
+        "h_D": (5.5, 1.0, "Table 4.3 MC mean h_max at D (no observation)"),
+        "h_dep_max": (6.7, 1.0, "thesis 4.7.2"),
+    },
 }
 
 #: default search grids (builder CaseGeometry fields)
 SEARCH = {
-    "peringalam": {"erodible_depth": [1.0, 1.2, 1.4], "floor_width": [4.0, 8.0],
-                   "incision_depth": [3.0, 5.0], "slope_fan_top": [30.0, 33.0]},
-    "kaipalli": {"erodible_depth": [0.6, 0.8], "floor_width": [6.0, 10.0, 14.0],
-                 "incision_depth": [3.0, 5.0]},
+    "peringalam": {
+        "erodible_depth": [1.0, 1.2, 1.4],
+        "floor_width": [4.0, 8.0],
+        "incision_depth": [3.0, 5.0],
+        "slope_fan_top": [30.0, 33.0],
+    },
+    "kaipalli": {
+        "erodible_depth": [0.6, 0.8],
+        "floor_width": [6.0, 10.0, 14.0],
+        "incision_depth": [3.0, 5.0],
+    },
 }
 
 
@@ -123,8 +141,7 @@ def run_case(g, solver: dict) -> dict:
             s.stopped = True
 
     t0 = time.perf_counter()
-    res = MC.simulate(Field.from_numpy(dem, like=grid), rel, ero, params=params,
-                      callback=stop_rule)
+    res = MC.simulate(Field.from_numpy(dem, like=grid), rel, ero, params=params, callback=stop_rule)
     wall = time.perf_counter() - t0
     ca = grid.cellarea
     hf = np.nan_to_num(res.h_final)
@@ -137,17 +154,24 @@ def run_case(g, solver: dict) -> dict:
     else:
         reason = res.stop_reason
     return {
-        "deposit_volume": float(hf[dz].sum() * ca), "h_D": float(hf[pd["row"], pd["col"]]),
+        "deposit_volume": float(hf[dz].sum() * ca),
+        "h_D": float(hf[pd["row"], pd["col"]]),
         "h_dep_max": float(hf[dz].max()),
         "h_max_D": float(hm[pd["row"], pd["col"]]),
         "h_max_path": float(np.max(np.where(rel > 0, 0.0, hm))),
         "v_max": float(np.nanmax(res.v_max)),
         "v_R": float(res.v_max[pr["row"], pr["col"]]),
         "v_D": float(res.v_max[pd["row"], pd["col"]]),
-        "released": float(rel.sum() * ca), "erodible": float(ero.sum() * ca),
-        "entrained": float(np.nansum(res.erosion) * ca), "final_volume": float(hf.sum() * ca),
-        "t": float(res.t), "stop_reason": reason, "edge": float(border.max()),
-        "cells": int(dem.size), "substeps": int(res.n_substeps), "wall": wall,
+        "released": float(rel.sum() * ca),
+        "erodible": float(ero.sum() * ca),
+        "entrained": float(np.nansum(res.erosion) * ca),
+        "final_volume": float(hf.sum() * ca),
+        "t": float(res.t),
+        "stop_reason": reason,
+        "edge": float(border.max()),
+        "cells": int(dem.size),
+        "substeps": int(res.n_substeps),
+        "wall": wall,
     }
 
 
@@ -171,8 +195,9 @@ def _parse_grid(items) -> dict:
     for item in items or []:
         name, _, vals = item.partition("=")
         if name not in B.CaseGeometry.__dataclass_fields__ or not vals:
-            raise SystemExit(f"--grid: expected FIELD=v1,v2 with FIELD a CaseGeometry field, "
-                             f"got {item!r}")
+            raise SystemExit(
+                f"--grid: expected FIELD=v1,v2 with FIELD a CaseGeometry field, got {item!r}"
+            )
         grid[name] = [float(v) for v in vals.split(",")]
     return grid
 
@@ -180,32 +205,58 @@ def _parse_grid(items) -> dict:
 def write_tables(case: str, rows: list[dict], names: list[str], folder: Path) -> None:
     """backanalysis.csv (every run) and backanalysis.md (the same, best first)."""
     folder.mkdir(parents=True, exist_ok=True)
-    cols = names + ["deposit_volume", "h_D", "h_dep_max", "h_max_D", "h_max_path", "v_max", "v_R",
-                    "v_D", "entrained", "erodible", "t", "stop_reason", "edge", "J", "penalty",
-                    "wall"]
+    cols = names + [
+        "deposit_volume",
+        "h_D",
+        "h_dep_max",
+        "h_max_D",
+        "h_max_path",
+        "v_max",
+        "v_R",
+        "v_D",
+        "entrained",
+        "erodible",
+        "t",
+        "stop_reason",
+        "edge",
+        "J",
+        "penalty",
+        "wall",
+    ]
     with open(folder / "backanalysis.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=cols, extrasaction="ignore")
         w.writeheader()
         w.writerows(rows)
     tg = TARGETS[case]
-    lines = [f"# Back-analysis of the SYNTHETIC {case} terrain ({len(rows)} runs)", "",
-             "Fixed (thesis Table 4.2): " + ", ".join(f"{k} {v:g}" for k, v in SOLVER[case].items())
-             + f"; scheme {COMMON['scheme']}, stopping rule: moving volume (speed > "
-             f"{MOVING['moving_speed']} m/s) < {MOVING['moving_fraction']:.0%} of the flow, or "
-             f"max speed < {COMMON['stop_speed']} m/s, or kinetic energy < "
-             f"{COMMON['stop_energy']} of its peak; t_end {COMMON['t_end']:g} s.", "",
-             "Targets: " + "; ".join(f"{k} = {o:g} ({src})" for k, (o, _, src) in tg.items()),
-             "", "Objective J = sum ((sim - obs) / obs)^2 over the targets, + 10 if the run ended "
-             "at t_end, + 10 if flow reached the raster edge. Search: full grid over "
-             + ", ".join(names) + ". Rows best first.", "",
-             "| " + " | ".join(names) + " | deposit m3 | h_D m | h_dep_max m | h_max_path m | "
-             "v_max m/s | entrained m3 | t s | stop | J |",
-             "|" + "---|" * (len(names) + 9)]
+    lines = [
+        f"# Back-analysis of the SYNTHETIC {case} terrain ({len(rows)} runs)",
+        "",
+        "Fixed (thesis Table 4.2): "
+        + ", ".join(f"{k} {v:g}" for k, v in SOLVER[case].items())
+        + f"; scheme {COMMON['scheme']}, stopping rule: moving volume (speed > "
+        f"{MOVING['moving_speed']} m/s) < {MOVING['moving_fraction']:.0%} of the flow, or "
+        f"max speed < {COMMON['stop_speed']} m/s, or kinetic energy < "
+        f"{COMMON['stop_energy']} of its peak; t_end {COMMON['t_end']:g} s.",
+        "",
+        "Targets: " + "; ".join(f"{k} = {o:g} ({src})" for k, (o, _, src) in tg.items()),
+        "",
+        "Objective J = sum ((sim - obs) / obs)^2 over the targets, + 10 if the run ended "
+        "at t_end, + 10 if flow reached the raster edge. Search: full grid over "
+        + ", ".join(names)
+        + ". Rows best first.",
+        "",
+        "| " + " | ".join(names) + " | deposit m3 | h_D m | h_dep_max m | h_max_path m | "
+        "v_max m/s | entrained m3 | t s | stop | J |",
+        "|" + "---|" * (len(names) + 9),
+    ]
     for r in sorted(rows, key=lambda r: r["J"]):
-        lines.append("| " + " | ".join(f"{r[n]:g}" for n in names)
-                     + f" | {r['deposit_volume']:.0f} | {r['h_D']:.2f} | {r['h_dep_max']:.2f} | "
-                     f"{r['h_max_path']:.2f} | {r['v_max']:.1f} | {r['entrained']:.0f} | "
-                     f"{r['t']:.0f} | {r['stop_reason']} | {r['J']:.4f} |")
+        lines.append(
+            "| "
+            + " | ".join(f"{r[n]:g}" for n in names)
+            + f" | {r['deposit_volume']:.0f} | {r['h_D']:.2f} | {r['h_dep_max']:.2f} | "
+            f"{r['h_max_path']:.2f} | {r['v_max']:.1f} | {r['entrained']:.0f} | "
+            f"{r['t']:.0f} | {r['stop_reason']} | {r['J']:.4f} |"
+        )
     (folder / "backanalysis.md").write_text("\n".join(lines) + "\n")
 
 
@@ -218,22 +269,30 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     grid = _parse_grid(args.grid) or SEARCH[args.case]
     names = list(grid)
-    jobs = [(args.case, dict(zip(names, vals, strict=True)))
-            for vals in itertools.product(*grid.values())]
+    jobs = [
+        (args.case, dict(zip(names, vals, strict=True)))
+        for vals in itertools.product(*grid.values())
+    ]
     t0 = time.perf_counter()
     rows = []
     with ProcessPoolExecutor(max_workers=max(1, args.workers)) as ex:
         for row in ex.map(_one, jobs):
             rows.append(row)
-            print(json.dumps({k: (round(v, 3) if isinstance(v, float) else v)
-                              for k, v in row.items()}), flush=True)
+            print(
+                json.dumps(
+                    {k: (round(v, 3) if isinstance(v, float) else v) for k, v in row.items()}
+                ),
+                flush=True,
+            )
     folder = Path(args.out) if args.out else ROOT / "data" / args.case
     write_tables(args.case, rows, names, folder)
     ok = [r for r in rows if r["penalty"] == 0]
     best = min(ok or rows, key=lambda r: r["J"])
-    print(f"{len(rows)} runs in {time.perf_counter() - t0:.0f} s; best J {best['J']:.4f}: "
-          + ", ".join(f"{n}={best[n]:g}" for n in names)
-          + ("" if ok else "  (NO feasible run)"))
+    print(
+        f"{len(rows)} runs in {time.perf_counter() - t0:.0f} s; best J {best['J']:.4f}: "
+        + ", ".join(f"{n}={best[n]:g}" for n in names)
+        + ("" if ok else "  (NO feasible run)")
+    )
     return 0 if math.isfinite(best["J"]) else 1
 
 

@@ -119,8 +119,9 @@ def compile_times():
         env = dict(os.environ, MAPLANG_CACHE_DIR=d)
         out = []
         for _ in range(2):
-            r = subprocess.run([sys.executable, "-c", _COLD], env=env, capture_output=True,
-                               text=True, check=True)
+            r = subprocess.run(
+                [sys.executable, "-c", _COLD], env=env, capture_output=True, text=True, check=True
+            )
             out.append(float(r.stdout.split()[0]))
     return {"cold_compile_s": out[0], "warm_load_s": out[1]}
 
@@ -137,8 +138,10 @@ def main(argv=None):
         ap.error(f"--reference {args.reference} not found")
     ref = load_reference(args.reference)
     ct = compile_times()
-    print(f"cold compile (trace + codegen + Numba, empty cache): {ct['cold_compile_s']:.1f} s; "
-          f"warm cache load (new process): {ct['warm_load_s']:.2f} s")
+    print(
+        f"cold compile (trace + codegen + Numba, empty cache): {ct['cold_compile_s']:.1f} s; "
+        f"warm cache load (new process): {ct['warm_load_s']:.2f} s"
+    )
     print("\n| n | threads | fused | ref | eager | numpy | fused/ref | fused/eager |")
     print("|---|---|---|---|---|---|---|---|")
     rows = []
@@ -150,9 +153,12 @@ def main(argv=None):
                 continue
             r = bench_size(ref, n, t, steps, args.repeat, eager_steps)
             rows.append({"n": n, "threads": t, **r})
-            print(f"| {n} | {t} | {r['fused']:.1f} | {r['ref']:.1f} | {r['eager']:.1f} | "
-                  f"{r['numpy']:.1f} | {r['fused'] / r['ref']:.2f} | "
-                  f"{r['fused'] / r['eager']:.1f} |", flush=True)
+            print(
+                f"| {n} | {t} | {r['fused']:.1f} | {r['ref']:.1f} | {r['eager']:.1f} | "
+                f"{r['numpy']:.1f} | {r['fused'] / r['ref']:.2f} | "
+                f"{r['fused'] / r['eager']:.1f} |",
+                flush=True,
+            )
     print("\nMcell-updates/s (interior cells x steps / best wall time).")
     if args.json:
         args.json.write_text(json.dumps({"compile": ct, "rows": rows}, indent=1))

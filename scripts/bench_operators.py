@@ -61,8 +61,16 @@ def np_areatotal(a, zones):
     return sums[zones]
 
 
-_OFFS = {1: (1, -1), 2: (1, 0), 3: (1, 1), 4: (0, -1), 6: (0, 1), 7: (-1, -1), 8: (-1, 0),
-         9: (-1, 1)}
+_OFFS = {
+    1: (1, -1),
+    2: (1, 0),
+    3: (1, 1),
+    4: (0, -1),
+    6: (0, 1),
+    7: (-1, -1),
+    8: (-1, 0),
+    9: (-1, 1),
+}
 
 
 def scipy_accuflux(ldd_codes, material):
@@ -111,17 +119,24 @@ def run_families(n: int, repeat: int, with_flow: bool):
     add("local", "sqrt(a*b+c) > 1 ? : (5 ops)", ml_local, lambda: np_local(a_np, b_np, c_np))
     add("local", "a + b", lambda: a + b, lambda: a_np + b_np)
     add("focal", "slope (Horn)", lambda: ml.slope(z), lambda: np_slope_horn(z_np, 10.0))
-    add("focal", "windowaverage 50 m", lambda: ml.windowaverage(a, 50.0),
-        lambda: np_windowaverage(a_np, 5))
-    add("zonal", "areatotal (50 zones)", lambda: ml.areatotal(a, zones),
-        lambda: np_areatotal(a_np, zones_np))
+    add(
+        "focal",
+        "windowaverage 50 m",
+        lambda: ml.windowaverage(a, 50.0),
+        lambda: np_windowaverage(a_np, 5),
+    )
+    add(
+        "zonal",
+        "areatotal (50 zones)",
+        lambda: ml.areatotal(a, zones),
+        lambda: np_areatotal(a_np, zones_np),
+    )
     add("global", "maptotal", lambda: ml.maptotal(a), lambda: np.nansum(a_np))
     if with_flow:
         drain = ml.lddcreate(z, 1e31, 1e31, 1e31, 1e31)
         codes = drain.values.astype(np.int64)
         add("flow", "lddcreate", lambda: ml.lddcreate(z, 1e31, 1e31, 1e31, 1e31), None)
-        add("flow", "accuflux", lambda: ml.accuflux(drain, a),
-            lambda: scipy_accuflux(codes, a_np))
+        add("flow", "accuflux", lambda: ml.accuflux(drain, a), lambda: scipy_accuflux(codes, a_np))
     return rows
 
 
@@ -142,8 +157,13 @@ def compile_times():
         env = dict(os.environ, NUMBA_CACHE_DIR=cache)
         out = []
         for _ in range(2):
-            r = subprocess.run([sys.executable, "-c", COMPILE_SNIPPET], env=env, check=True,
-                               capture_output=True, text=True)
+            r = subprocess.run(
+                [sys.executable, "-c", COMPILE_SNIPPET],
+                env=env,
+                check=True,
+                capture_output=True,
+                text=True,
+            )
             out.append(float(r.stdout.strip().splitlines()[-1]))
         return out
 
@@ -153,19 +173,28 @@ def main(argv=None):
     ap.add_argument("--sizes", type=int, nargs="+", default=[1000, 4000])
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--skip-compile", action="store_true")
-    ap.add_argument("--flow-max", type=int, default=1000,
-                    help="largest grid for the flow family (SciPy's sparse solve is slow above)")
+    ap.add_argument(
+        "--flow-max",
+        type=int,
+        default=1000,
+        help="largest grid for the flow family (SciPy's sparse solve is slow above)",
+    )
     args = ap.parse_args(argv)
-    print(f"{'family':7} {'operator':30} {'grid':>6} {'maplang s':>10} {'Mcell/s':>9} "
-          f"{'numpy s':>9} {'ratio':>7}")
+    print(
+        f"{'family':7} {'operator':30} {'grid':>6} {'maplang s':>10} {'Mcell/s':>9} "
+        f"{'numpy s':>9} {'ratio':>7}"
+    )
     for n in args.sizes:
-        for fam, name, size, t_ml, mcs, t_np, ratio in run_families(n, args.repeat,
-                                                                      n <= args.flow_max):
+        for fam, name, size, t_ml, mcs, t_np, ratio in run_families(
+            n, args.repeat, n <= args.flow_max
+        ):
             print(f"{fam:7} {name:30} {size:>6} {t_ml:10.4f} {mcs:9.1f} {t_np:9.4f} {ratio:7.2f}")
     if not args.skip_compile:
         cold, warm = compile_times()
-        print(f"\nimport + first call of the operators: cold cache {cold:.1f} s, "
-              f"cached {warm:.1f} s (ratio {cold / warm:.1f}x)")
+        print(
+            f"\nimport + first call of the operators: cold cache {cold:.1f} s, "
+            f"cached {warm:.1f} s (ratio {cold / warm:.1f}x)"
+        )
 
 
 if __name__ == "__main__":

@@ -66,8 +66,18 @@ def solver_rate(scheme, n, steps, schemes) -> float:
     """Mcell-updates/s of ``steps`` sub-steps (after one untimed sub-step)."""
     z, h, dx = synthetic(n)
     dem = Field.from_numpy(z, like=Grid.from_origin(0.0, 0.0, dx, (n, n), crs="EPSG:32633"))
-    s = RunoutSolver(dem, h, erodible=1.0, scheme=scheme, delta=25.0, xi=500.0, phi_int=0.0,
-                     stop_speed=0.0, t_end=1e9, schemes=schemes)
+    s = RunoutSolver(
+        dem,
+        h,
+        erodible=1.0,
+        scheme=scheme,
+        delta=25.0,
+        xi=500.0,
+        phi_int=0.0,
+        stop_speed=0.0,
+        t_end=1e9,
+        schemes=schemes,
+    )
     s.substep(1e9)
     t0 = time.perf_counter()
     for _ in range(steps):
@@ -94,11 +104,35 @@ def cli_rate(scheme, n, steps, tmp: Path) -> float:
     report(Field.from_numpy(z, like=grid), tmp / "dem.tif")
     report(Field.from_numpy(h, like=grid), tmp / "rel.tif")
     t_end = steps * 0.45 * dx / (2.0 * math.sqrt(9.81 * 2.0))  # about `steps` sub-steps
-    cmd = [sys.executable, "-m", "maplang", str(MODEL), "--quiet", "--set",
-           f"dem={tmp / 'dem.tif'}", "--set", f"release={tmp / 'rel.tif'}", "--set",
-           "erodible=1", "--set", f"scheme={scheme}", "--set", "delta=25", "--set", "xi=500",
-           "--set", "phi_int=0", "--set", "stop_speed=0", "--set", f"t_end={t_end}",
-           "--set", f"dt_report={t_end}", "--out", str(tmp / f"out_{scheme}")]
+    cmd = [
+        sys.executable,
+        "-m",
+        "maplang",
+        str(MODEL),
+        "--quiet",
+        "--set",
+        f"dem={tmp / 'dem.tif'}",
+        "--set",
+        f"release={tmp / 'rel.tif'}",
+        "--set",
+        "erodible=1",
+        "--set",
+        f"scheme={scheme}",
+        "--set",
+        "delta=25",
+        "--set",
+        "xi=500",
+        "--set",
+        "phi_int=0",
+        "--set",
+        "stop_speed=0",
+        "--set",
+        f"t_end={t_end}",
+        "--set",
+        f"dt_report={t_end}",
+        "--out",
+        str(tmp / f"out_{scheme}"),
+    ]
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
     sec = time.perf_counter() - t0
@@ -114,9 +148,20 @@ def avakot(scheme, schemes, t_end=200.0):
     dem = readmap(inp / "avaKot.asc")
     rel = rasterize_polygons(inp / "REL" / "relKot.shp", dem, 1.0)
     t0 = time.perf_counter()
-    s = RunoutSolver(dem, rel, scheme=scheme, rheology="voellmy", delta=math.degrees(
-        math.atan(0.4)), xi=9810.0, phi_int=0.0, t_end=t_end, stop_speed=0.01,
-        dt_report=1.0, h_min=0.01, schemes=schemes)
+    s = RunoutSolver(
+        dem,
+        rel,
+        scheme=scheme,
+        rheology="voellmy",
+        delta=math.degrees(math.atan(0.4)),
+        xi=9810.0,
+        phi_int=0.0,
+        t_end=t_end,
+        stop_speed=0.01,
+        dt_report=1.0,
+        h_min=0.01,
+        schemes=schemes,
+    )
     s.record()
     while not s.stopped:
         s.master_step()
@@ -126,16 +171,29 @@ def avakot(scheme, schemes, t_end=200.0):
 def time_avaframe():
     py = ROOT / ".venv-avaframe" / "bin" / "python"
     if not py.exists():
-        return None, "no .venv-avaframe (python -m venv .venv-avaframe && "\
-            ".venv-avaframe/bin/pip install avaframe)"
+        return (
+            None,
+            "no .venv-avaframe (python -m venv .venv-avaframe && "
+            ".venv-avaframe/bin/pip install avaframe)",
+        )
     work = Path(tempfile.mkdtemp(prefix="avakot_"))
     shutil.copytree(AVAKOT, work / "avaKot")
     for p in (work / "avaKot").rglob("*"):
         p.chmod(0o755 if p.is_dir() else 0o644)
     t0 = time.perf_counter()
-    proc = subprocess.run([str(py), "-m", "avaframe.com9MoTVoellmy.runCom9MoTVoellmy",
-                           str(work / "avaKot"), "-st", "null"], capture_output=True,
-                          text=True, cwd=work)
+    proc = subprocess.run(
+        [
+            str(py),
+            "-m",
+            "avaframe.com9MoTVoellmy.runCom9MoTVoellmy",
+            str(work / "avaKot"),
+            "-st",
+            "null",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=work,
+    )
     sec = time.perf_counter() - t0
     shutil.rmtree(work, ignore_errors=True)
     if proc.returncode != 0:
@@ -176,15 +234,19 @@ def main(argv=None):
     schemes = inspect.getmodule(load_model_class(MODEL)).SCHEMES
     n, k = args.size, args.steps
     ref1 = reference_rate(n, max(k, 5), 1)
-    print(f"fully wet {n}x{n}, Mcell-updates/s; hand-fused reference kernel (1 thread) "
-          f"{ref1:.1f}", flush=True)
+    print(
+        f"fully wet {n}x{n}, Mcell-updates/s; hand-fused reference kernel (1 thread) {ref1:.1f}",
+        flush=True,
+    )
     for scheme in ("massmov2d", "fv"):
         rates = {}
         for t in (1, 2):
             numba.set_num_threads(t)
             rates[t] = solver_rate(scheme, n, k, schemes)
-        line = (f"  {scheme:9s} solver 1 thread {rates[1]:.2f} ({rates[1] / ref1:.3f}x the "
-                f"reference), 2 threads {rates[2]:.2f} ({rates[2] / rates[1]:.2f}x of 1)")
+        line = (
+            f"  {scheme:9s} solver 1 thread {rates[1]:.2f} ({rates[1] / ref1:.3f}x the "
+            f"reference), 2 threads {rates[2]:.2f} ({rates[2] / rates[1]:.2f}x of 1)"
+        )
         if not args.no_cli:
             numba.set_num_threads(1)
             with tempfile.TemporaryDirectory() as tmp:
@@ -192,8 +254,9 @@ def main(argv=None):
             line += f"; CLI {cr:.2f} ({cr / ref1:.3f}x the reference)"
         print(line, flush=True)
     for scheme in ("massmov2d", "fv"):
-        print(f"import + first sub-step, warm caches, {scheme}: {startup(scheme):.2f} s",
-              flush=True)
+        print(
+            f"import + first sub-step, warm caches, {scheme}: {startup(scheme):.2f} s", flush=True
+        )
     if args.no_avaframe or not AVAKOT.exists():
         return 0
     numba.set_num_threads(1)
@@ -201,9 +264,11 @@ def main(argv=None):
     for scheme in ("massmov2d", "fv"):
         avakot(scheme, schemes, t_end=2.0)  # compile / load outside the timing
         sec, s = avakot(scheme, schemes)
-        line = (f"avaKot {scheme} (mu 0.4, xi 9810, 1 thread): {sec:.1f} s wall for {s.t:.0f} "
-                f"s simulated (stopped by {s.stop_reason}), {s.n_sub} sub-steps, peak h_max "
-                f"{s.hmax.values.max():.2f} m")
+        line = (
+            f"avaKot {scheme} (mu 0.4, xi 9810, 1 thread): {sec:.1f} s wall for {s.t:.0f} "
+            f"s simulated (stopped by {s.stop_reason}), {s.n_sub} sub-steps, peak h_max "
+            f"{s.hmax.values.max():.2f} m"
+        )
         if asec is not None:
             line += f"; {asec / sec:.1f}x AvaFrame com9MoTVoellmy ({asec:.1f} s)"
         print(line, flush=True)

@@ -37,8 +37,15 @@ MODEL = ROOT / "models" / "runout_mc.py"
 
 
 def timed_run(case: Path, out: Path, samples: int, **kw) -> float:
-    opts = RunOptions(samples=samples, seed=1, out=str(out), config=str(case), quiet=True,
-                      set=["figures=false"], **kw)
+    opts = RunOptions(
+        samples=samples,
+        seed=1,
+        out=str(out),
+        config=str(case),
+        quiet=True,
+        set=["figures=false"],
+        **kw,
+    )
     t0 = time.perf_counter()
     rc = run_model(MODEL, opts)
     if rc != 0:
@@ -71,9 +78,16 @@ def profile_sample(case: Path, n: int = 3) -> dict:
         if "shallow_flow" in fname and func.startswith("_k"):
             kernel += tt
     total = sum(v[2] for v in st.stats.values())
-    return {"samples": n, "wall_s": wall, "profiled_s": total, "kernel_s": kernel,
-            "python_s": total - kernel, "substeps": subs,
-            "us_per_substep": 1e6 * wall / max(subs, 1), "stats": st}
+    return {
+        "samples": n,
+        "wall_s": wall,
+        "profiled_s": total,
+        "kernel_s": kernel,
+        "python_s": total - kernel,
+        "substeps": subs,
+        "us_per_substep": 1e6 * wall / max(subs, 1),
+        "stats": st,
+    }
 
 
 def main(argv=None) -> int:
@@ -94,26 +108,40 @@ def main(argv=None) -> int:
         if not args.no_dask and importlib.util.find_spec("distributed") is not None:
             from distributed import LocalCluster
 
-            with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                              dashboard_address=None) as cluster:
-                t = timed_run(case, tmp / "dask", args.samples, executor="dask",
-                              scheduler=cluster.scheduler_address)
+            with LocalCluster(
+                n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+            ) as cluster:
+                t = timed_run(
+                    case,
+                    tmp / "dask",
+                    args.samples,
+                    executor="dask",
+                    scheduler=cluster.scheduler_address,
+                )
             rows.append(("Dask LocalCluster, 2 workers", t))
         print(f"case {args.case}, {args.samples} samples, seed 1 (one run of this script)")
         base = rows[0][1]
         for name, t in rows:
-            print(f"  {name:30s} {t:7.2f} s  {args.samples / t:6.2f} samples/s  "
-                  f"speed-up {base / t:4.2f}")
+            print(
+                f"  {name:30s} {t:7.2f} s  {args.samples / t:6.2f} samples/s  "
+                f"speed-up {base / t:4.2f}"
+            )
         best = min(t for _, t in rows) / args.samples
         print(f"  -> 2000 samples at the best rate: {2000 * best / 60:.1f} min")
         prof = profile_sample(case)
-        print(f"profile of {prof['samples']} samples (serial, cProfile on): "
-              f"{prof['wall_s']:.2f} s wall, {prof['substeps']} sub-steps, "
-              f"{prof['us_per_substep']:.0f} us per sub-step")
-        print(f"  Numba kernels (shallow_flow _k*): {prof['kernel_s']:.2f} s "
-              f"({100 * prof['kernel_s'] / prof['profiled_s']:.0f} %)")
-        print(f"  Python around them (per-operator overhead): {prof['python_s']:.2f} s "
-              f"({100 * prof['python_s'] / prof['profiled_s']:.0f} %)")
+        print(
+            f"profile of {prof['samples']} samples (serial, cProfile on): "
+            f"{prof['wall_s']:.2f} s wall, {prof['substeps']} sub-steps, "
+            f"{prof['us_per_substep']:.0f} us per sub-step"
+        )
+        print(
+            f"  Numba kernels (shallow_flow _k*): {prof['kernel_s']:.2f} s "
+            f"({100 * prof['kernel_s'] / prof['profiled_s']:.0f} %)"
+        )
+        print(
+            f"  Python around them (per-operator overhead): {prof['python_s']:.2f} s "
+            f"({100 * prof['python_s'] / prof['profiled_s']:.0f} %)"
+        )
         prof["stats"].sort_stats("tottime").print_stats(12)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

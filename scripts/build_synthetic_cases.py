@@ -122,8 +122,10 @@ class CaseGeometry:
 
     @property
     def shape(self) -> tuple[int, int]:
-        return (int(round(2 * self.half_width / self.cellsize)),
-                int(round(self.length / self.cellsize)))
+        return (
+            int(round(2 * self.half_width / self.cellsize)),
+            int(round(self.length / self.cellsize)),
+        )
 
     @property
     def s_channel(self) -> float:
@@ -142,58 +144,113 @@ class CaseGeometry:
 
 # Table 4.2 (observations and mean parameters) and Table 4.3 (Monte Carlo) of the thesis
 THESIS = {
-    "peringalam": {"initial_volume_m3": 437.0, "deposit_volume_m3": 1533.0,
-                   "deposit_depth_D_m": 5.2, "max_depth_observed_m": 6.4,
-                   "max_depth_simulated_m": 6.6,
-                   "rho": 2000.0, "rho_bed": 2000.0, "phi_int": 35.0, "delta": 34.0,
-                   "xi": 250.0,
-                   "table_4_3": {"h_max_D": {"mean": 5.39, "sd": 0.49},
-                                 "h_max": {"mean": 6.407, "sd": 0.53},
-                                 "v_max_R": {"mean": 13.6, "sd": 0.81},
-                                 "v_max_D": {"mean": 5.24, "sd": 1.3},
-                                 "v_max": {"mean": 26.49, "sd": 2.4},
-                                 "h_max_R": {"mean": 1.37, "sd": None},
-                                 "deposit_volume": {"mean": 1885.0, "sd": 197.68},
-                                 "p_h_D_ge_observed": 0.35},
-                   # thesis 4.7: shares of the deposition area
-                   "zone_shares": {"p_reach": 0.42, "p_depth_0_2": 0.28,
-                                   "p_depth_gt_6_any": 0.01}},
-    "kaipalli": {"initial_volume_m3": 2276.25, "deposit_volume_m3": None,
-                 "deposit_depth_D_m": None, "max_depth_observed_m": 6.7,
-                 "rho": 1650.0, "rho_bed": 2000.0, "phi_int": 33.0, "delta": 29.0,
-                 "xi": 275.0,
-                 "table_4_3": {"h_max_D": {"mean": 5.5, "sd": 0.75},
-                               "h_max": {"mean": 6.44, "sd": 0.54},
-                               "v_max_R": {"mean": 10.23, "sd": 0.44},
-                               "v_max_D": {"mean": 3.3, "sd": 0.62},
-                               "v_max": {"mean": 31.26, "sd": 1.46}},
-                 "zone_shares": {"p_reach": 0.90, "p_depth_0_2": 0.49,
-                                 "p_depth_gt_6_any": 0.012}},
+    "peringalam": {
+        "initial_volume_m3": 437.0,
+        "deposit_volume_m3": 1533.0,
+        "deposit_depth_D_m": 5.2,
+        "max_depth_observed_m": 6.4,
+        "max_depth_simulated_m": 6.6,
+        "rho": 2000.0,
+        "rho_bed": 2000.0,
+        "phi_int": 35.0,
+        "delta": 34.0,
+        "xi": 250.0,
+        "table_4_3": {
+            "h_max_D": {"mean": 5.39, "sd": 0.49},
+            "h_max": {"mean": 6.407, "sd": 0.53},
+            "v_max_R": {"mean": 13.6, "sd": 0.81},
+            "v_max_D": {"mean": 5.24, "sd": 1.3},
+            "v_max": {"mean": 26.49, "sd": 2.4},
+            "h_max_R": {"mean": 1.37, "sd": None},
+            "deposit_volume": {"mean": 1885.0, "sd": 197.68},
+            "p_h_D_ge_observed": 0.35,
+        },
+        # thesis 4.7: shares of the deposition area
+        "zone_shares": {"p_reach": 0.42, "p_depth_0_2": 0.28, "p_depth_gt_6_any": 0.01},
+    },
+    "kaipalli": {
+        "initial_volume_m3": 2276.25,
+        "deposit_volume_m3": None,
+        "deposit_depth_D_m": None,
+        "max_depth_observed_m": 6.7,
+        "rho": 1650.0,
+        "rho_bed": 2000.0,
+        "phi_int": 33.0,
+        "delta": 29.0,
+        "xi": 275.0,
+        "table_4_3": {
+            "h_max_D": {"mean": 5.5, "sd": 0.75},
+            "h_max": {"mean": 6.44, "sd": 0.54},
+            "v_max_R": {"mean": 10.23, "sd": 0.44},
+            "v_max_D": {"mean": 3.3, "sd": 0.62},
+            "v_max": {"mean": 31.26, "sd": 1.46},
+        },
+        "zone_shares": {"p_reach": 0.90, "p_depth_0_2": 0.49, "p_depth_gt_6_any": 0.012},
+    },
 }
 
 #: the back-analysed cases (values from data/<case>/backanalysis.md, the best run of the search)
 CASES = {
-    "peringalam": CaseGeometry(name="peringalam", release_volume=437.0, erodible_depth=1.4,
-                               floor_width=8.0, incision_depth=3.0, slope_fan_top=30.0),
-    "kaipalli": CaseGeometry(name="kaipalli", release_volume=2276.25, len_hollow=90.0,
-                             len_channel=200.0, half_width=70.0, slope_hollow=46.0,
-                             slope_channel=42.0, slope_channel_end=40.0, side_hollow=26.0,
-                             side_valley=26.0, side_floor=26.0, slope_fan_top=20.0,
-                             slope_tail=-22.0, release_length=44.0, release_width=28.0,
-                             floor_width=6.0, erodible_depth=0.6, incision_depth=5.0,
-                             rough_seed=2009,
-                             d_offset=16.0),
+    "peringalam": CaseGeometry(
+        name="peringalam",
+        release_volume=437.0,
+        erodible_depth=1.4,
+        floor_width=8.0,
+        incision_depth=3.0,
+        slope_fan_top=30.0,
+    ),
+    "kaipalli": CaseGeometry(
+        name="kaipalli",
+        release_volume=2276.25,
+        len_hollow=90.0,
+        len_channel=200.0,
+        half_width=70.0,
+        slope_hollow=46.0,
+        slope_channel=42.0,
+        slope_channel_end=40.0,
+        side_hollow=26.0,
+        side_valley=26.0,
+        side_floor=26.0,
+        slope_fan_top=20.0,
+        slope_tail=-22.0,
+        release_length=44.0,
+        release_width=28.0,
+        floor_width=6.0,
+        erodible_depth=0.6,
+        incision_depth=5.0,
+        rough_seed=2009,
+        d_offset=16.0,
+    ),
 }
 
 
 def tiny_geometry(**changes) -> CaseGeometry:
     """A tiny case (8 m cells, about 10 x 30 cells) of the same kind, for CI tests."""
-    g = CaseGeometry(name="tiny", release_volume=300.0, cellsize=8.0, len_hollow=48.0,
-                     len_channel=96.0, len_floor=64.0, len_tail=32.0, blend=16.0,
-                     half_width=40.0, floor_hollow=8.0, incision_depth=2.0, channel_width=16.0,
-                     sinuosity_amplitude=6.0, sinuosity_wavelength=96.0, floor_width=24.0,
-                     erodible_depth=0.3, erodible_width=16.0, rough_rms=0.1, rough_lmax=64.0,
-                     release_length=32.0, release_width=32.0, release_top=8.0, d_offset=16.0)
+    g = CaseGeometry(
+        name="tiny",
+        release_volume=300.0,
+        cellsize=8.0,
+        len_hollow=48.0,
+        len_channel=96.0,
+        len_floor=64.0,
+        len_tail=32.0,
+        blend=16.0,
+        half_width=40.0,
+        floor_hollow=8.0,
+        incision_depth=2.0,
+        channel_width=16.0,
+        sinuosity_amplitude=6.0,
+        sinuosity_wavelength=96.0,
+        floor_width=24.0,
+        erodible_depth=0.3,
+        erodible_width=16.0,
+        rough_rms=0.1,
+        rough_lmax=64.0,
+        release_length=32.0,
+        release_width=32.0,
+        release_top=8.0,
+        d_offset=16.0,
+    )
     return replace(g, **changes)
 
 
@@ -227,9 +284,19 @@ def longitudinal_profile(s: np.ndarray, g: CaseGeometry) -> np.ndarray:
     ``z(s) = z_0 - int_0^s tan(theta(u)) du``, with z = 100 m at the slope break.
     """
     fine = np.arange(0.0, g.length + 0.05, 0.05)
-    drop = np.concatenate([[0.0], np.cumsum(
-        0.5 * (np.tan(np.radians(slope_angle(fine[1:], g)))
-               + np.tan(np.radians(slope_angle(fine[:-1], g)))) * 0.05)])
+    drop = np.concatenate(
+        [
+            [0.0],
+            np.cumsum(
+                0.5
+                * (
+                    np.tan(np.radians(slope_angle(fine[1:], g)))
+                    + np.tan(np.radians(slope_angle(fine[:-1], g)))
+                )
+                * 0.05
+            ),
+        ]
+    )
     z = -drop
     z += 100.0 - np.interp(g.s_break, fine, z)
     return np.interp(s, fine, z)
@@ -240,8 +307,11 @@ def centreline(s: np.ndarray, g: CaseGeometry) -> np.ndarray:
     channel reach and tapered to 0 at both of its ends (sine-squared window)."""
     u = np.clip((np.asarray(s, float) - g.s_channel) / g.len_channel, 0.0, 1.0)
     window = np.sin(math.pi * u) ** 2
-    return g.sinuosity_amplitude * np.sin(2 * math.pi * (s - g.s_channel)
-                                          / g.sinuosity_wavelength) * window
+    return (
+        g.sinuosity_amplitude
+        * np.sin(2 * math.pi * (s - g.s_channel) / g.sinuosity_wavelength)
+        * window
+    )
 
 
 def roughness(shape: tuple[int, int], g: CaseGeometry) -> np.ndarray:
@@ -282,9 +352,12 @@ def build(g: CaseGeometry):
     b = g.floor_hollow + (g.floor_valley - g.floor_hollow) * wc
     incision = g.incision_depth * wc * (1.0 - _smoothstep((S - g.s_break) / g.blend + 0.5))
     upper = side * (np.sqrt(d**2 + b**2) - b) + incision * (
-        1.0 - np.exp(-(d / (0.5 * g.channel_width)) ** 2))
-    lower = (np.tan(np.radians(g.side_floor)) * _softplus(ad - 0.5 * g.floor_width, 2.0)
-             + np.tan(np.radians(g.fan_cross)) * ad)
+        1.0 - np.exp(-((d / (0.5 * g.channel_width)) ** 2))
+    )
+    lower = (
+        np.tan(np.radians(g.side_floor)) * _softplus(ad - 0.5 * g.floor_width, 2.0)
+        + np.tan(np.radians(g.fan_cross)) * ad
+    )
     # the valley floor takes over from the channel over the slope break
     wf = _smoothstep((S - g.s_break) / g.blend + 0.5)
     rough = roughness((ny, nx), g)
@@ -302,8 +375,11 @@ def build(g: CaseGeometry):
 
     # erodible colluvium: the scour channel's floor, tapered across and at both ends
     along = ((S >= g.s_channel) & (S < g.s_break)).astype(float)
-    across = np.where(ad < 0.5 * g.erodible_width,
-                      np.sqrt(np.cos(math.pi * np.minimum(ad / g.erodible_width, 0.5))), 0.0)
+    across = np.where(
+        ad < 0.5 * g.erodible_width,
+        np.sqrt(np.cos(math.pi * np.minimum(ad / g.erodible_width, 0.5))),
+        0.0,
+    )
     erodible = g.erodible_depth * along * across
     if not (erodible > 0).any():
         raise ValueError(f"{g.name}: the erodible channel floor covers no cell")
@@ -328,9 +404,11 @@ def build(g: CaseGeometry):
     meta = {
         "case": g.name,
         "synthetic": True,
-        "note": ("SYNTHETIC terrain: the thesis's DEMs are not public; terrain and erodible "
-                 "depth back-analysed (scripts/backanalysis.py) against the thesis's Table 4.2, "
-                 "not surveyed"),
+        "note": (
+            "SYNTHETIC terrain: the thesis's DEMs are not public; terrain and erodible "
+            "depth back-analysed (scripts/backanalysis.py) against the thesis's Table 4.2, "
+            "not surveyed"
+        ),
         "crs": CRS,
         "cellsize_m": g.cellsize,
         "shape": [ny, nx],
@@ -340,8 +418,10 @@ def build(g: CaseGeometry):
         "erodible_volume_m3": float(erodible.sum() * cs2),
         "zones": ZONE_CODES,
         "zone_cells": {k: int((zones == v).sum()) for k, v in ZONE_CODES.items()},
-        "points": {"D": {"x": xd, "y": yd, "row": id_, "col": jd},
-                   "R": {"x": xr, "y": yr, "row": ir, "col": jr}},
+        "points": {
+            "D": {"x": xd, "y": yd, "row": id_, "col": jd},
+            "R": {"x": xr, "y": yr, "row": ir, "col": jr},
+        },
         "thesis": THESIS.get(g.name, {}),
     }
     return dem, release, erodible, zones, grid, meta
@@ -352,8 +432,11 @@ def write_case(g: CaseGeometry, out: Path) -> Path:
     dem, release, erodible, zones, grid, meta = build(g)
     folder = Path(out) / g.name
     folder.mkdir(parents=True, exist_ok=True)
-    tags = {"case": g.name, "synthetic": "SYNTHETIC terrain, not surveyed",
-            "source": "scripts/build_synthetic_cases.py"}
+    tags = {
+        "case": g.name,
+        "synthetic": "SYNTHETIC terrain, not surveyed",
+        "source": "scripts/build_synthetic_cases.py",
+    }
     report(Field.from_numpy(dem, like=grid), folder / "dem.tif", tags=tags)
     report(Field.from_numpy(release, like=grid), folder / "release.tif", tags=tags)
     report(Field.from_numpy(erodible, like=grid), folder / "erodible.tif", tags=tags)
@@ -372,9 +455,11 @@ def main(argv=None) -> int:
     for name in args.case:
         folder = write_case(CASES[name], Path(args.out))
         meta = json.loads((folder / "case.json").read_text())
-        print(f"{folder}: SYNTHETIC {name}, grid {meta['shape']} @ {meta['cellsize_m']} m, "
-              f"release {meta['release_volume_m3']:.2f} m3, erodible "
-              f"{meta['erodible_volume_m3']:.1f} m3")
+        print(
+            f"{folder}: SYNTHETIC {name}, grid {meta['shape']} @ {meta['cellsize_m']} m, "
+            f"release {meta['release_volume_m3']:.2f} m3, erodible "
+            f"{meta['erodible_volume_m3']:.1f} m3"
+        )
     return 0
 
 

@@ -55,8 +55,11 @@ import numpy as np  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 
 # the analysis is redone when any of these is newer than a case's summary.json
-SOURCES = (ROOT / "models" / "column_collapse.py", ROOT / "maplang" / "analysis" / "granular.py",
-           ROOT / "maplang" / "analysis" / "dump.py")
+SOURCES = (
+    ROOT / "models" / "column_collapse.py",
+    ROOT / "maplang" / "analysis" / "granular.py",
+    ROOT / "maplang" / "analysis" / "dump.py",
+)
 COLORS = {0.88: "tab:blue", 2.64: "tab:orange", 5.2: "tab:green", 8.86: "tab:red"}
 STYLE = {"rigid": "--", "erodible": "-", "smooth": ":"}
 
@@ -85,8 +88,17 @@ def analyse_runs(runs: Path, out: Path, force: bool = False) -> list[dict]:
         s = json.loads(summ.read_text())
         series = _read_series(dest / "series.csv")
         profile = _read_series(dest / "profile.csv")
-        records.append(dict(case=case_dir.name, bed=info["bed"], a_nominal=info["aspect_ratio"],
-                            run=info, summary=s, series=series, profile=profile))
+        records.append(
+            dict(
+                case=case_dir.name,
+                bed=info["bed"],
+                a_nominal=info["aspect_ratio"],
+                run=info,
+                summary=s,
+                series=series,
+                profile=profile,
+            )
+        )
     if not records:
         raise SystemExit(f"no run.json under {runs}/*/ (run scripts/run_column_collapse.py first)")
     return records
@@ -118,20 +130,38 @@ def fig_runout(records, out):
             continue
         a = [r["summary"]["aspect_ratio"] for r in rs]
         y = [_nan(r["summary"]["runout_norm"]) for r in rs]
-        ax.plot(a, y, mk, ms=7, mfc="none" if bed == "rigid" else None,
-                label=f"DEM, {bed} bed", color="k" if bed != "erodible" else "tab:red")
+        ax.plot(
+            a,
+            y,
+            mk,
+            ms=7,
+            mfc="none" if bed == "rigid" else None,
+            label=f"DEM, {bed} bed",
+            color="k" if bed != "erodible" else "tab:red",
+        )
     aa = np.linspace(0.5, 10, 200)
     ax.plot(aa[aa < 1.8], 1.2 * aa[aa < 1.8], "b-", lw=1, label="Lube et al. 2005: 1.2 a")
-    ax.plot(aa[aa > 2.8], 1.9 * aa[aa > 2.8] ** (2 / 3), "b-.", lw=1,
-            label="Lube et al. 2005: 1.9 a$^{2/3}$")
+    ax.plot(
+        aa[aa > 2.8],
+        1.9 * aa[aa > 2.8] ** (2 / 3),
+        "b-.",
+        lw=1,
+        label="Lube et al. 2005: 1.9 a$^{2/3}$",
+    )
     rig = [r for r in records if r["bed"] == "rigid"]
     if rig:
         a = [r["summary"]["aspect_ratio"] for r in rig]
         y = [_nan(r["summary"]["runout_norm"]) for r in rig]
         for ex, name in ((0.9, "wide"), (0.65, "narrow")):
             c = fit_prefactor(a, y, ex)
-            ax.plot(aa, c * aa**ex, ":", lw=1, color="gray" if name == "wide" else "tab:purple",
-                    label=f"Balmforth & Kerswell 2005 ({name}): {c:.2f} a$^{{{ex}}}$ (fitted c)")
+            ax.plot(
+                aa,
+                c * aa**ex,
+                ":",
+                lw=1,
+                color="gray" if name == "wide" else "tab:purple",
+                label=f"Balmforth & Kerswell 2005 ({name}): {c:.2f} a$^{{{ex}}}$ (fitted c)",
+            )
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("aspect ratio a = H$_i$/L$_i$")
@@ -147,11 +177,20 @@ def fig_height(records, out):
     fig, ax = plt.subplots(figsize=(5, 4))
     for bed, mk in (("rigid", "s"), ("erodible", "o")):
         rs = [r for r in records if r["bed"] == bed]
-        ax.plot([r["summary"]["aspect_ratio"] for r in rs],
-                [_nan(r["summary"]["H_f_norm"]) for r in rs], mk, label=f"DEM, {bed} bed")
+        ax.plot(
+            [r["summary"]["aspect_ratio"] for r in rs],
+            [_nan(r["summary"]["H_f_norm"]) for r in rs],
+            mk,
+            label=f"DEM, {bed} bed",
+        )
     aa = np.linspace(0.5, 10, 200)
-    ax.plot(aa, np.where(aa < 1.15, aa, aa**0.4), "b-", lw=1,
-            label="Lube et al. 2005: a (a<1.15), a$^{0.4}$")
+    ax.plot(
+        aa,
+        np.where(aa < 1.15, aa, aa**0.4),
+        "b-",
+        lw=1,
+        label="Lube et al. 2005: a (a<1.15), a$^{0.4}$",
+    )
     ax.set_xlabel("aspect ratio a")
     ax.set_ylabel("H$_f$/L$_i$")
     ax.legend(fontsize=8)
@@ -163,13 +202,16 @@ def fig_height(records, out):
 
 def _series_panels(records, key, ylabel, fname, transform=None):
     beds = [b for b in ("erodible", "rigid") if any(r["bed"] == b for r in records)]
-    fig, axes = plt.subplots(1, len(beds) + 1, figsize=(4.2 * (len(beds) + 1), 3.6),
-                             sharey=True)
+    fig, axes = plt.subplots(1, len(beds) + 1, figsize=(4.2 * (len(beds) + 1), 3.6), sharey=True)
     for ax, bed in zip(axes, beds, strict=False):
         for r in sorted((r for r in records if r["bed"] == bed), key=lambda r: r["a_nominal"]):
             y = transform(r) if transform else r["series"][key]
-            ax.plot(r["series"]["T"], y, color=COLORS.get(r["a_nominal"]),
-                    label=f"a = {r['a_nominal']:g}")
+            ax.plot(
+                r["series"]["T"],
+                y,
+                color=COLORS.get(r["a_nominal"]),
+                label=f"a = {r['a_nominal']:g}",
+            )
         ax.set_title(f"{bed} bed")
         ax.set_xlabel("T = t/sqrt(H$_i$/g)")
         ax.grid(alpha=0.3)
@@ -179,8 +221,13 @@ def _series_panels(records, key, ylabel, fname, transform=None):
         if r["bed"] not in ("rigid", "erodible"):
             continue
         y = transform(r) if transform else r["series"][key]
-        ax.plot(r["series"]["T"], y, STYLE[r["bed"]], color=COLORS.get(r["a_nominal"]),
-                label=f"a = {r['a_nominal']:g}, {r['bed']}")
+        ax.plot(
+            r["series"]["T"],
+            y,
+            STYLE[r["bed"]],
+            color=COLORS.get(r["a_nominal"]),
+            label=f"a = {r['a_nominal']:g}, {r['bed']}",
+        )
     ax.set_title("erodible (solid) vs rigid (dashed)")
     ax.set_xlabel("T = t/sqrt(H$_i$/g)")
     ax.grid(alpha=0.3)
@@ -201,12 +248,23 @@ def fig_energies(records, out):
             s, e0 = r["series"], r["summary"]["E_0_column"]
             pe_bed = r["summary"]["pe_bed_initial"]
             ls = STYLE[r["bed"]]
-            ax.plot(s["T"], (s["pe"] - pe_bed) / e0, ls, color="tab:blue",
-                    label=f"potential ({r['bed']})")
-            ax.plot(s["T"], (s["ke_trans"] + s["ke_rot"]) / e0, ls, color="tab:red",
-                    label=f"kinetic ({r['bed']})")
-            ax.plot(s["T"], s["e_diss"] / e0, ls, color="tab:green",
-                    label=f"dissipated ({r['bed']})")
+            ax.plot(
+                s["T"],
+                (s["pe"] - pe_bed) / e0,
+                ls,
+                color="tab:blue",
+                label=f"potential ({r['bed']})",
+            )
+            ax.plot(
+                s["T"],
+                (s["ke_trans"] + s["ke_rot"]) / e0,
+                ls,
+                color="tab:red",
+                label=f"kinetic ({r['bed']})",
+            )
+            ax.plot(
+                s["T"], s["e_diss"] / e0, ls, color="tab:green", label=f"dissipated ({r['bed']})"
+            )
         ax.set_title(f"a = {a:g}")
         ax.set_xlabel("T")
         ax.grid(alpha=0.3)
@@ -221,8 +279,12 @@ def fig_dissipated(records, out):
     fig, ax = plt.subplots(figsize=(5, 4))
     for bed, mk in (("rigid", "s--"), ("erodible", "o-")):
         rs = sorted((r for r in records if r["bed"] == bed), key=lambda r: r["a_nominal"])
-        ax.plot([r["summary"]["aspect_ratio"] for r in rs],
-                [_nan(r["summary"]["e_diss_final_norm"]) for r in rs], mk, label=f"{bed} bed")
+        ax.plot(
+            [r["summary"]["aspect_ratio"] for r in rs],
+            [_nan(r["summary"]["e_diss_final_norm"]) for r in rs],
+            mk,
+            label=f"{bed} bed",
+        )
     ax.set_xlabel("aspect ratio a")
     ax.set_ylabel("E$_{diss}$ / E$_{0,col}$ at the end")
     ax.grid(alpha=0.3)
@@ -241,10 +303,13 @@ def fig_profiles(records, out):
                 continue
             li = r["summary"]["L_i"]
             p = r["profile"]
-            ax.plot(p["x"] / li, p["profile_surface"] / li, STYLE.get(r["bed"], "-"),
-                    label=f"{r['bed']} (surface)")
-            ax.axvline(r["summary"]["L_f"] / li, ls=STYLE.get(r["bed"], "-"), color="gray",
-                       lw=0.8)
+            ax.plot(
+                p["x"] / li,
+                p["profile_surface"] / li,
+                STYLE.get(r["bed"], "-"),
+                label=f"{r['bed']} (surface)",
+            )
+            ax.axvline(r["summary"]["L_f"] / li, ls=STYLE.get(r["bed"], "-"), color="gray", lw=0.8)
         ax.set_ylabel(f"a={a:g}\nz/L$_i$")
         ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
@@ -255,12 +320,22 @@ def fig_profiles(records, out):
 
 
 TABLE = [
-    ("case", "case"), ("a", "aspect_ratio"), ("grains (col/bed)", None),
-    ("(L_f-L_i)/L_i", "runout_norm"), ("Lube 1.2a", "runout_norm_lube_linear"),
-    ("Lube 1.9a^(2/3)", "runout_norm_lube_power"), ("H_f/L_i", "H_f_norm"),
-    ("Lube H_f/L_i", "H_f_norm_lube"), ("cn0", "cn_initial"), ("cn_min", "cn_min"),
-    ("cn_end", "cn_final"), ("KE_peak/E0col", "ke_peak_norm"), ("T(KE_peak)", "T_ke_peak"),
-    ("Ediss/E0col", "e_diss_final_norm"), ("T_rest", "T_rest"), ("bed entrained", None),
+    ("case", "case"),
+    ("a", "aspect_ratio"),
+    ("grains (col/bed)", None),
+    ("(L_f-L_i)/L_i", "runout_norm"),
+    ("Lube 1.2a", "runout_norm_lube_linear"),
+    ("Lube 1.9a^(2/3)", "runout_norm_lube_power"),
+    ("H_f/L_i", "H_f_norm"),
+    ("Lube H_f/L_i", "H_f_norm_lube"),
+    ("cn0", "cn_initial"),
+    ("cn_min", "cn_min"),
+    ("cn_end", "cn_final"),
+    ("KE_peak/E0col", "ke_peak_norm"),
+    ("T(KE_peak)", "T_ke_peak"),
+    ("Ediss/E0col", "e_diss_final_norm"),
+    ("T_rest", "T_rest"),
+    ("bed entrained", None),
 ]
 
 
@@ -314,8 +389,14 @@ def continuum_runs(records, out, delta=25.0, phi_bed=20.0):
         done.add((r["a_nominal"], r["bed"]))
         s, run = r["summary"], r["run"]
         d, li, hi = s["d_mean"], s["L_i"], s["H_i"]
-        grid = deposit_grid(0.0, run["length"], 0.0, run["width"], run["width"] / max(
-            1, round(run["width"] / d)), crs=LOCAL_FRAME)
+        grid = deposit_grid(
+            0.0,
+            run["length"],
+            0.0,
+            run["width"],
+            run["width"] / max(1, round(run["width"] / d)),
+            crs=LOCAL_FRAME,
+        )
         cell = grid.cellsize
         x = grid.xcoords()
         rel = np.zeros(grid.shape)
@@ -327,10 +408,22 @@ def continuum_runs(records, out, delta=25.0, phi_bed=20.0):
         maps = {}
         for name, arr in (("dem", np.zeros(grid.shape)), ("release", rel), ("erodible", ero)):
             maps[name] = report(Field.from_numpy(arr, like=grid), case / "inputs" / f"{name}.tif")
-        sets = dict(dem=maps["dem"], release=maps["release"], erodible=maps["erodible"],
-                    rheology="coulomb", delta=delta, phi_int=delta, rho=0.57 * 2650.0,
-                    rho_bed=0.57 * 2650.0, phi_bed=phi_bed, t_end=5.0, stop_speed=0.002,
-                    stop_energy=0.0, dt_report=0.01, h_min=1e-4)
+        sets = dict(
+            dem=maps["dem"],
+            release=maps["release"],
+            erodible=maps["erodible"],
+            rheology="coulomb",
+            delta=delta,
+            phi_int=delta,
+            rho=0.57 * 2650.0,
+            rho_bed=0.57 * 2650.0,
+            phi_bed=phi_bed,
+            t_end=5.0,
+            stop_speed=0.002,
+            stop_energy=0.0,
+            dt_report=0.01,
+            h_min=1e-4,
+        )
         cmd = [sys.executable, "-m", "maplang", str(model), "--out", str(case), "--quiet"]
         for k, v in sets.items():
             cmd += ["--set", f"{k}={v}"]
@@ -345,32 +438,56 @@ def continuum_runs(records, out, delta=25.0, phi_bed=20.0):
         with open(case / "mass_balance.csv") as fh:
             bal = list(csv.DictReader(fh))
         rel_err = max((abs(float(q.get("rel_error", 0) or 0)) for q in bal), default=0.0)
-        rows.append(dict(case=r["case"], a=s["aspect_ratio"], bed=r["bed"],
-                         dem_runout_norm=s["runout_norm"], continuum_runout_norm=(lf - li) / li,
-                         continuum_H_f_norm=float(h.max()) / li, dem_H_f_norm=s["H_f_norm"],
-                         continuum_t_stop=float(bal[-1].get("t", "nan")) if bal else math.nan,
-                         eroded_volume_per_width=float(erosion.sum()) * cell * cell
-                         / run["width"], mass_error=rel_err))
+        rows.append(
+            dict(
+                case=r["case"],
+                a=s["aspect_ratio"],
+                bed=r["bed"],
+                dem_runout_norm=s["runout_norm"],
+                continuum_runout_norm=(lf - li) / li,
+                continuum_H_f_norm=float(h.max()) / li,
+                dem_H_f_norm=s["H_f_norm"],
+                continuum_t_stop=float(bal[-1].get("t", "nan")) if bal else math.nan,
+                eroded_volume_per_width=float(erosion.sum()) * cell * cell / run["width"],
+                mass_error=rel_err,
+            )
+        )
     with open(out / "continuum.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
-    head = ["case", "a", "DEM (L_f-L_i)/L_i", "continuum (L_f-L_i)/L_i", "DEM H_f/L_i",
-            "continuum H_f/L_i", "continuum eroded m3/m"]
+    head = [
+        "case",
+        "a",
+        "DEM (L_f-L_i)/L_i",
+        "continuum (L_f-L_i)/L_i",
+        "DEM H_f/L_i",
+        "continuum H_f/L_i",
+        "continuum eroded m3/m",
+    ]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for q in rows:
-        lines.append(f"| {q['case']} | {q['a']:.3g} | {q['dem_runout_norm']:.3g} | "
-                     f"{q['continuum_runout_norm']:.3g} | {q['dem_H_f_norm']:.3g} | "
-                     f"{q['continuum_H_f_norm']:.3g} | {q['eroded_volume_per_width']:.3g} |")
+        lines.append(
+            f"| {q['case']} | {q['a']:.3g} | {q['dem_runout_norm']:.3g} | "
+            f"{q['continuum_runout_norm']:.3g} | {q['dem_H_f_norm']:.3g} | "
+            f"{q['continuum_H_f_norm']:.3g} | {q['eroded_volume_per_width']:.3g} |"
+        )
     (out / "continuum.md").write_text(
         f"Coulomb, delta = phi_int = {delta} deg, phi_bed = {phi_bed} deg\n\n"
-        + "\n".join(lines) + "\n")
+        + "\n".join(lines)
+        + "\n"
+    )
     fig, ax = plt.subplots(figsize=(5.5, 4.2))
     for bed, mk in (("rigid", "s"), ("erodible", "o")):
         q = [q for q in rows if q["bed"] == bed]
         ax.plot([v["a"] for v in q], [v["dem_runout_norm"] for v in q], mk, label=f"DEM, {bed}")
-        ax.plot([v["a"] for v in q], [v["continuum_runout_norm"] for v in q], mk + "--",
-                mfc="none", label=f"depth-averaged, {bed}")
+        ax.plot(
+            [v["a"] for v in q],
+            [v["continuum_runout_norm"] for v in q],
+            mk + "--",
+            mfc="none",
+            label=f"depth-averaged, {bed}",
+        )
     aa = np.linspace(0.5, 10, 100)
     ax.plot(aa[aa < 1.8], 1.2 * aa[aa < 1.8], "b-", lw=1, label="Lube 2005")
     ax.plot(aa[aa > 2.8], 1.9 * aa[aa > 2.8] ** (2 / 3), "b-", lw=1)
@@ -391,11 +508,19 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("runs", type=Path, help="folder of run folders (run_column_collapse.py)")
     ap.add_argument("out", type=Path, help="analysis + figure folder")
-    ap.add_argument("--extra-runs", type=Path, action="append", default=[],
-                    help="more run folders (e.g. the smooth-bed case), analysed and tabulated")
+    ap.add_argument(
+        "--extra-runs",
+        type=Path,
+        action="append",
+        default=[],
+        help="more run folders (e.g. the smooth-bed case), analysed and tabulated",
+    )
     ap.add_argument("--force", action="store_true", help="re-run the analysis of every case")
-    ap.add_argument("--continuum", action="store_true",
-                    help="also run the depth-averaged solver on the same collapses")
+    ap.add_argument(
+        "--continuum",
+        action="store_true",
+        help="also run the depth-averaged solver on the same collapses",
+    )
     ap.add_argument("--delta", type=float, default=25.0, help="continuum friction angle, deg")
     ap.add_argument("--phi-bed", type=float, default=20.0, help="erodible-layer friction, deg")
     args = ap.parse_args(argv)
@@ -406,11 +531,21 @@ def main(argv=None):
     main_recs = [r for r in records if r["bed"] in ("rigid", "erodible")]
     fig_runout(records, args.out)
     fig_height(main_recs, args.out)
-    _series_panels(main_recs, "cn_mean", "bulk coordination number (column grains)",
-                   args.out / "fig_coordination.png")
-    _series_panels(main_recs, None, "kinetic energy / E$_{0,col}$", args.out / "fig_kinetic.png",
-                   transform=lambda r: (r["series"]["ke_trans"] + r["series"]["ke_rot"])
-                   / r["summary"]["E_0_column"])
+    _series_panels(
+        main_recs,
+        "cn_mean",
+        "bulk coordination number (column grains)",
+        args.out / "fig_coordination.png",
+    )
+    _series_panels(
+        main_recs,
+        None,
+        "kinetic energy / E$_{0,col}$",
+        args.out / "fig_kinetic.png",
+        transform=lambda r: (
+            (r["series"]["ke_trans"] + r["series"]["ke_rot"]) / r["summary"]["E_0_column"]
+        ),
+    )
     _series_panels(main_recs, "v_mean_norm", "V / sqrt(g H$_i$)", args.out / "fig_velocity.png")
     fig_energies(main_recs, args.out)
     fig_dissipated(main_recs, args.out)

@@ -58,11 +58,18 @@ def release_from(init_out: Path, step: int) -> Field:
     return Field.from_numpy(h, like=fs, mask=fs.mask)
 
 
-def synthetic_dem(path: Path, rows=24, cols=10, cell=5.0, slope_deg=40.0, apron_deg=5.0,
-                  slope_rows=14) -> Path:
+def synthetic_dem(
+    path: Path, rows=24, cols=10, cell=5.0, slope_deg=40.0, apron_deg=5.0, slope_rows=14
+) -> Path:
     """A planar slope steepest at the top, draining south onto a gentle apron; GeoTIFF (m)."""
-    drop = np.where(np.arange(rows) < slope_rows, np.tan(np.radians(slope_deg)),
-                    np.tan(np.radians(apron_deg))) * cell
+    drop = (
+        np.where(
+            np.arange(rows) < slope_rows,
+            np.tan(np.radians(slope_deg)),
+            np.tan(np.radians(apron_deg)),
+        )
+        * cell
+    )
     z = 500.0 - np.concatenate([[0.0], np.cumsum(drop[:-1])])
     z = np.repeat(z[:, None], cols, axis=1) + 0.01 * np.arange(cols)[None, :]  # no exact flats
     grid = Grid.from_origin(440000.0, 1_000_000.0, cell, (rows, cols), crs="EPSG:32618")
@@ -70,8 +77,17 @@ def synthetic_dem(path: Path, rows=24, cols=10, cell=5.0, slope_deg=40.0, apron_
 
 
 def run_initiation(dem: Path, zones_toml: Path, out: Path, steps: int, extra=()) -> float:
-    sets = ["method=iverson", f"dem={dem}", "depth=1.5", f"zone_table={zones_toml}",
-            "rain=0.9", "rain_unit=ksat", "dt=3600.0", "nz=15", *extra]
+    sets = [
+        "method=iverson",
+        f"dem={dem}",
+        "depth=1.5",
+        f"zone_table={zones_toml}",
+        "rain=0.9",
+        "rain_unit=ksat",
+        "dt=3600.0",
+        "nz=15",
+        *extra,
+    ]
     args = [str(INITIATION), "--steps", str(steps), "--quiet", "--out", str(out)]
     for s in sets:
         args += ["--set", s]
@@ -89,8 +105,18 @@ def _maplang(args) -> float:
 
 
 def run_runout(dem: Path, release: Path, out: Path, extra=()) -> float:
-    args = [str(RUNOUT), "--quiet", "--set", f"dem={dem}", "--set", f"release={release}",
-            "--set", "release_in_dem=true", "--out", str(out)]
+    args = [
+        str(RUNOUT),
+        "--quiet",
+        "--set",
+        f"dem={dem}",
+        "--set",
+        f"release={release}",
+        "--set",
+        "release_in_dem=true",
+        "--out",
+        str(out),
+    ]
     for s in extra:
         args += ["--set", s]
     return _maplang(args)
@@ -114,16 +140,23 @@ def chain(init_out: Path, dem: Path, out: Path, step=None, runout_sets=(), secon
     print(f"release: {n} cells, volume {vol:.3f} m3 (step {step}) -> {path}")
     if n == 0:
         raise SystemExit("no unstable cell at that step: nothing to release")
-    summary = {"initiation_out": str(init_out), "step": step, "release_cells": n,
-               "release_volume_m3": vol, "seconds": dict(seconds or {})}
+    summary = {
+        "initiation_out": str(init_out),
+        "step": step,
+        "release_cells": n,
+        "release_volume_m3": vol,
+        "seconds": dict(seconds or {}),
+    }
     summary["seconds"]["runout"] = run_runout(dem, path, out / "runout", runout_sets)
     with open(out / "runout" / "mass_balance.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     summary["runout_volume_initial_m3"] = float(rows[0]["volume_initial"])
     summary["runout_last_record"] = {k: float(x) for k, x in rows[-1].items()}
     (out / "chain.json").write_text(json.dumps(summary, indent=1))
-    print(f"runout: initial volume {summary['runout_volume_initial_m3']:.3f} m3, "
-          f"t = {summary['runout_last_record']['t']:.1f} s; outputs in {out / 'runout'}")
+    print(
+        f"runout: initial volume {summary['runout_volume_initial_m3']:.3f} m3, "
+        f"t = {summary['runout_last_record']['t']:.1f} s; outputs in {out / 'runout'}"
+    )
     return summary
 
 
@@ -134,8 +167,9 @@ def synthetic(out: Path, steps=12, runout_sets=("t_end=60.0",), **dem_kw) -> dic
     zones = out / "zones.toml"
     zones.write_text(SYNTHETIC_ZONES)
     t_init = run_initiation(dem, zones, out / "initiation", steps)
-    return chain(out / "initiation", dem, out, runout_sets=runout_sets,
-                 seconds={"initiation": t_init})
+    return chain(
+        out / "initiation", dem, out, runout_sets=runout_sets, seconds={"initiation": t_init}
+    )
 
 
 def main():
@@ -145,8 +179,13 @@ def main():
     ap.add_argument("--synthetic", action="store_true", help="run the whole chain on a test slope")
     ap.add_argument("--step", type=int, default=None, help="step to use (default: the last)")
     ap.add_argument("--out", type=Path, default=Path("out/chain"))
-    ap.add_argument("--runout-set", action="append", default=[], metavar="K=V",
-                    help="extra --set for models/runout.py (repeatable)")
+    ap.add_argument(
+        "--runout-set",
+        action="append",
+        default=[],
+        metavar="K=V",
+        help="extra --set for models/runout.py (repeatable)",
+    )
     a = ap.parse_args()
     if a.synthetic:
         synthetic(a.out, runout_sets=a.runout_set or ("t_end=60.0",))

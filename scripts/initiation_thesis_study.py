@@ -83,8 +83,20 @@ def run_ga(beta, frac, suction, phi_b):
         if k:
             F = greenampt_front(sl, F, (d - DAYS[k - 1]) * 86400.0, frac * KS, KS, dth, sf)
         zw = Field.from_numpy(F.values / (dth.values * cb), like=g)
-        out[k] = greenampt_fs(sl, H, zw, psi0, C, PHI, GAMMA, gamma_w=GW, strength="phib",
-                              phi_b=phi_b, se0=se0, nz=100)[0].values[0]
+        out[k] = greenampt_fs(
+            sl,
+            H,
+            zw,
+            psi0,
+            C,
+            PHI,
+            GAMMA,
+            gamma_w=GW,
+            strength="phib",
+            phi_b=phi_b,
+            se0=se0,
+            nz=100,
+        )[0].values[0]
     return out
 
 
@@ -93,9 +105,23 @@ def run_iverson(beta, frac):
     d0 = KS / (MV * GW / 1e3)
     fs = []
     for d in DAYS:
-        fs.append(iverson_fs(Field.full(beta, g), H, H, KS, d0, C, PHI, GAMMA, [frac * KS],
-                             [0.0, 1e9], max(d, 1e-6) * 86400.0, nz=50, gamma_w=GW)[0]
-                  .values[0, 0])
+        fs.append(
+            iverson_fs(
+                Field.full(beta, g),
+                H,
+                H,
+                KS,
+                d0,
+                C,
+                PHI,
+                GAMMA,
+                [frac * KS],
+                [0.0, 1e9],
+                max(d, 1e-6) * 86400.0,
+                nz=50,
+                gamma_w=GW,
+            )[0].values[0, 0]
+        )
     return np.array(fs)
 
 
@@ -110,8 +136,14 @@ def run_runoff(beta, frac, infil_fraction, phi_b=PHI, suction=60.0):
     thesis' SEEP/W slope surface); otherwise the Green–Ampt case. FS(t) over DAYS."""
     g = row(1)
     s = np.array([suction])
-    theta_i = fredlund_xing(Field.from_numpy(s[None, :], like=g), SWCC["theta_s"], SWCC["a"],
-                            SWCC["n"], SWCC["m"], SWCC["psi_r"])
+    theta_i = fredlund_xing(
+        Field.from_numpy(s[None, :], like=g),
+        SWCC["theta_s"],
+        SWCC["a"],
+        SWCC["n"],
+        SWCC["m"],
+        SWCC["psi_r"],
+    )
     dth = Field.from_numpy(SWCC["theta_s"] - theta_i.values, like=g)
     psi0 = Field.full(-suction * 1e3 / GW, g)
     sf = Field.full(suction * 1e3 / GW, g)
@@ -121,11 +153,24 @@ def run_runoff(beta, frac, infil_fraction, phi_b=PHI, suction=60.0):
     out = np.empty(DAYS.size)
     for k, d in enumerate(DAYS):
         if k:
-            F = greenampt_front(sl, F, (d - DAYS[k - 1]) * 86400.0, infil_fraction * frac * KS,
-                                KS, dth, sf)
+            F = greenampt_front(
+                sl, F, (d - DAYS[k - 1]) * 86400.0, infil_fraction * frac * KS, KS, dth, sf
+            )
         zw = Field.from_numpy(F.values / (dth.values * cb), like=g)
-        out[k] = greenampt_fs(sl, H, zw, psi0, C, PHI, GAMMA, gamma_w=GW, strength="phib",
-                              phi_b=phi_b, se0=1.0, nz=200)[0].values[0, 0]
+        out[k] = greenampt_fs(
+            sl,
+            H,
+            zw,
+            psi0,
+            C,
+            PHI,
+            GAMMA,
+            gamma_w=GW,
+            strength="phib",
+            phi_b=phi_b,
+            se0=1.0,
+            nz=200,
+        )[0].values[0, 0]
     return out
 
 
@@ -143,8 +188,14 @@ def run_profile(beta, frac, s_top=750.0, s_base=None, phi_b=PHI, infil_fraction=
     else:
         suction = s_top + (s_base - s_top) * z / H
     g = row(nz)
-    theta_i = fredlund_xing(Field.from_numpy(suction[None, :], like=g), SWCC["theta_s"],
-                            SWCC["a"], SWCC["n"], SWCC["m"], SWCC["psi_r"]).values[0]
+    theta_i = fredlund_xing(
+        Field.from_numpy(suction[None, :], like=g),
+        SWCC["theta_s"],
+        SWCC["a"],
+        SWCC["n"],
+        SWCC["m"],
+        SWCC["psi_r"],
+    ).values[0]
     store = np.concatenate([[0.0], np.cumsum((SWCC["theta_s"] - theta_i) * H / nz)])
     zz = np.concatenate([[0.0], z])
     sl = Field.full(beta, g)
@@ -153,9 +204,17 @@ def run_profile(beta, frac, s_top=750.0, s_base=None, phi_b=PHI, infil_fraction=
         water = infil_fraction * frac * KS * d * 86400.0
         zf = float(np.interp(water, store, zz)) if water < store[-1] else H
         psi = np.where(z <= zf, 0.0, -suction * 1e3 / GW)
-        fs = infinite_slope_fs(sl, Field.from_numpy(z[None, :], like=g),
-                               Field.from_numpy(psi[None, :], like=g), C, PHI, GAMMA,
-                               gamma_w=GW, strength="phib", phi_b=phi_b).values[0]
+        fs = infinite_slope_fs(
+            sl,
+            Field.from_numpy(z[None, :], like=g),
+            Field.from_numpy(psi[None, :], like=g),
+            C,
+            PHI,
+            GAMMA,
+            gamma_w=GW,
+            strength="phib",
+            phi_b=phi_b,
+        ).values[0]
         out[k] = min(fs.min(), fs_wet_front(beta, zf) if zf > 0 else np.inf)
     return out
 
@@ -176,13 +235,17 @@ def thesis_variants(out: Path) -> dict:
     """
     k7 = int(np.searchsorted(DAYS, 7.0))
     k21 = int(np.searchsorted(DAYS, 21.0))
-    res = {"z_front_matching_thesis_m": {},
-           "rain_7d_m": 0.4 * KS * 7 * 86400, "max_storage_5m_m": SWCC["theta_s"] * H}
+    res = {
+        "z_front_matching_thesis_m": {},
+        "rain_7d_m": 0.4 * KS * 7 * 86400,
+        "max_storage_5m_m": SWCC["theta_s"] * H,
+    }
     for beta in SLOPES:
         b = math.radians(beta)
         t = math.tan(math.radians(PHI)) / math.tan(b)
         res["z_front_matching_thesis_m"][beta] = C / (
-            GAMMA * math.sin(b) * math.cos(b) * (THESIS_FS_7D[beta] - t))
+            GAMMA * math.sin(b) * math.cos(b) * (THESIS_FS_7D[beta] - t)
+        )
     fracs = np.geomspace(0.005, 0.5, 81)
     err = []
     for f in fracs:
@@ -193,25 +256,35 @@ def thesis_variants(out: Path) -> dict:
     for key in ("A_runoff_60kPa", "B_profile_750kPa", "C_profile_and_runoff"):
         res[key] = {"fs_7d": {}, "fs_21d": {}}
     fig, axs = plt.subplots(1, 3, figsize=(13, 4), sharey=True)
-    print(f"\nrain in 7 d at 0.4 k_sat: {res['rain_7d_m']:.2f} m; a dry 5 m column stores at most "
-          f"{res['max_storage_5m_m']:.2f} m")
-    print(f"Variants at 0.4 k_sat. A: 60 kPa, {best:.4f} of the rain infiltrates; B: 750 kPa at "
-          f"the surface, hydrostatic decrease, all rain infiltrates; C: B with {best:.4f} "
-          "infiltrating (fitted)")
-    print(f"{'slope':>5} | thesis 7d | GA 7d | A 7d  | A 21d | B 7d  | C 7d  | C 21d | "
-          f"z_f for thesis (m)")
+    print(
+        f"\nrain in 7 d at 0.4 k_sat: {res['rain_7d_m']:.2f} m; a dry 5 m column stores at most "
+        f"{res['max_storage_5m_m']:.2f} m"
+    )
+    print(
+        f"Variants at 0.4 k_sat. A: 60 kPa, {best:.4f} of the rain infiltrates; B: 750 kPa at "
+        f"the surface, hydrostatic decrease, all rain infiltrates; C: B with {best:.4f} "
+        "infiltrating (fitted)"
+    )
+    print(
+        f"{'slope':>5} | thesis 7d | GA 7d | A 7d  | A 21d | B 7d  | C 7d  | C 21d | "
+        f"z_f for thesis (m)"
+    )
     for j, beta in enumerate(SLOPES):
         base = run_ga(beta, 0.4, np.array([60.0]), PHI)[:, 0]
-        curves = {"A_runoff_60kPa": run_runoff(beta, 0.4, best),
-                  "B_profile_750kPa": run_profile(beta, 0.4),
-                  "C_profile_and_runoff": run_profile(beta, 0.4, infil_fraction=best)}
+        curves = {
+            "A_runoff_60kPa": run_runoff(beta, 0.4, best),
+            "B_profile_750kPa": run_profile(beta, 0.4),
+            "C_profile_and_runoff": run_profile(beta, 0.4, infil_fraction=best),
+        }
         for key, c in curves.items():
             res[key]["fs_7d"][beta] = float(c[k7])
             res[key]["fs_21d"][beta] = float(c[k21])
         a_, b_, c_ = curves.values()
-        print(f"{beta:5.0f} | {THESIS_FS_7D[beta]:9.3f} | {base[k7]:5.3f} | {a_[k7]:5.3f} | "
-              f"{a_[k21]:5.3f} | {b_[k7]:5.3f} | {c_[k7]:5.3f} | {c_[k21]:5.3f} | "
-              f"{res['z_front_matching_thesis_m'][beta]:.3f}")
+        print(
+            f"{beta:5.0f} | {THESIS_FS_7D[beta]:9.3f} | {base[k7]:5.3f} | {a_[k7]:5.3f} | "
+            f"{a_[k21]:5.3f} | {b_[k7]:5.3f} | {c_[k7]:5.3f} | {c_[k21]:5.3f} | "
+            f"{res['z_front_matching_thesis_m'][beta]:.3f}"
+        )
         axs[j].plot(DAYS, base, label="Green–Ampt, 60 kPa, all rain infiltrates")
         axs[j].plot(DAYS, a_, label=f"A: 60 kPa, {best:.3f} of the rain infiltrates")
         axs[j].plot(DAYS, b_, "--", label="B: 750 kPa at surface, hydrostatic, all rain")
@@ -242,8 +315,10 @@ def main():
     g1 = row(1)
     fig, axs = plt.subplots(1, 3, figsize=(13, 4), sharey=True)
     fig2, axs2 = plt.subplots(1, 3, figsize=(13, 4), sharey=True)
-    print(f"{'slope':>5} {'rain':>4} | FS dry 5m | FS t=0 | FS 7d (phib=phi) | FS 7d (phib=15)"
-          f" | thesis 7d | t fail (d) | PoF 7d | PoF 21d | FOSM 21d | Iverson 7d")
+    print(
+        f"{'slope':>5} {'rain':>4} | FS dry 5m | FS t=0 | FS 7d (phib=phi) | FS 7d (phib=15)"
+        f" | thesis 7d | t fail (d) | PoF 7d | PoF 21d | FOSM 21d | Iverson 7d"
+    )
     for j, beta in enumerate(SLOPES):
         dry = infinite_slope_fs(Field.full(beta, g1), H, 0.0, C, PHI, GAMMA).values[0, 0]
         for frac in RAINS:
@@ -256,23 +331,36 @@ def main():
             dn = run_ga(beta, frac, np.array([42.0]), PHI)[:, 0]
             sig = np.abs(up - dn) / 2.0
             with np.errstate(divide="ignore", invalid="ignore"):
-                fosm = np.where(sig > 0, stats.norm.cdf((1 - det) / np.where(sig > 0, sig, 1)),
-                                (det < 1).astype(float))
+                fosm = np.where(
+                    sig > 0,
+                    stats.norm.cdf((1 - det) / np.where(sig > 0, sig, 1)),
+                    (det < 1).astype(float),
+                )
             iv = run_iverson(beta, frac)
             k7 = int(np.searchsorted(DAYS, 7.0))
             k21 = int(np.searchsorted(DAYS, 21.0))
             fail = DAYS[np.argmax(det < 1)] if np.any(det < 1) else None
             key = f"{beta:.0f}deg_{frac}ksat"
             summary["cases"][key] = dict(
-                fs_dry_5m=dry, fs_t0=det[0], fs_7d=det[k7], fs_7d_phib15=det15[k7],
+                fs_dry_5m=dry,
+                fs_t0=det[0],
+                fs_7d=det[k7],
+                fs_7d_phib15=det15[k7],
                 thesis_fs_7d=THESIS_FS_7D[beta] if frac == 0.4 else None,
-                t_fail_days=fail, pof_7d=pof[k7], pof_21d=pof[k21], fosm_21d=fosm[k21],
-                iverson_fs_7d=iv[k7], fs=det.tolist(), pof=pof.tolist(),
+                t_fail_days=fail,
+                pof_7d=pof[k7],
+                pof_21d=pof[k21],
+                fosm_21d=fosm[k21],
+                iverson_fs_7d=iv[k7],
+                fs=det.tolist(),
+                pof=pof.tolist(),
             )
             th = f"{THESIS_FS_7D[beta]:.3f}" if frac == 0.4 else "  -  "
-            print(f"{beta:5.0f} {frac:4.1f} | {dry:9.3f} | {det[0]:6.3f} | {det[k7]:16.3f} | "
-                  f"{det15[k7]:15.3f} | {th:>9} | {fail!s:>10} | {pof[k7]:6.3f} | "
-                  f"{pof[k21]:7.3f} | {fosm[k21]:8.3f} | {iv[k7]:.3f}")
+            print(
+                f"{beta:5.0f} {frac:4.1f} | {dry:9.3f} | {det[0]:6.3f} | {det[k7]:16.3f} | "
+                f"{det15[k7]:15.3f} | {th:>9} | {fail!s:>10} | {pof[k7]:6.3f} | "
+                f"{pof[k21]:7.3f} | {fosm[k21]:8.3f} | {iv[k7]:.3f}"
+            )
             axs[j].plot(DAYS, det, label=f"{frac} k_sat (phi_b = phi')")
             axs[j].plot(DAYS, det15, "--", label=f"{frac} k_sat (phi_b = 15°)")
             axs2[j].plot(DAYS, pof, label=f"{frac} k_sat MC")
@@ -299,10 +387,13 @@ def main():
         t = math.tan(math.radians(PHI))
         req[beta] = ((THESIS_FS_7D[beta] - t / math.tan(b)) * den - C) / t / 1e3
     summary["suction_needed_at_5m_for_thesis_fs_7d_kpa"] = req
-    print("suction (kPa, phi_b = phi') still acting at 5 m that the thesis FS after 7 d implies:",
-          {k: round(v, 1) for k, v in req.items()})
-    th_i = fredlund_xing(Field.full(60.0, g1), SWCC["theta_s"], SWCC["a"], SWCC["n"], SWCC["m"],
-                         SWCC["psi_r"]).values[0, 0]
+    print(
+        "suction (kPa, phi_b = phi') still acting at 5 m that the thesis FS after 7 d implies:",
+        {k: round(v, 1) for k, v in req.items()},
+    )
+    th_i = fredlund_xing(
+        Field.full(60.0, g1), SWCC["theta_s"], SWCC["a"], SWCC["n"], SWCC["m"], SWCC["psi_r"]
+    ).values[0, 0]
     dth = SWCC["theta_s"] - th_i
     crit = {}
     for beta in SLOPES:
@@ -310,21 +401,27 @@ def main():
         t = math.tan(math.radians(PHI))
         zc = C / (GAMMA * math.sin(b) * math.cos(b) * (1 - t / math.tan(b)))
         # infiltration rate that brings the front to z_c only after 21 days (thesis PoF > 50 %)
-        crit[beta] = dict(z_crit_m=zc, infiltration_for_21d_over_0p4ksat=dth * zc / (21 * 86400)
-                          / (0.4 * KS))
+        crit[beta] = dict(
+            z_crit_m=zc, infiltration_for_21d_over_0p4ksat=dth * zc / (21 * 86400) / (0.4 * KS)
+        )
     summary["dtheta_at_60kPa"] = dth
     summary["wetted_critical_depth"] = crit
-    print(f"dtheta at 60 kPa = {dth:.3f}; front depth after 7 d at 0.4 k_sat = "
-          f"{0.4 * KS * 7 * 86400 / dth:.1f} m (soil 5 m)")
-    print("wetted-zone critical depth z_c and the fraction of 0.4 k_sat rain that may infiltrate "
-          "for the front to reach z_c only after 21 d:",
-          {k: (round(v['z_crit_m'], 2), round(v['infiltration_for_21d_over_0p4ksat'], 4))
-           for k, v in crit.items()})
+    print(
+        f"dtheta at 60 kPa = {dth:.3f}; front depth after 7 d at 0.4 k_sat = "
+        f"{0.4 * KS * 7 * 86400 / dth:.1f} m (soil 5 m)"
+    )
+    print(
+        "wetted-zone critical depth z_c and the fraction of 0.4 k_sat rain that may infiltrate "
+        "for the front to reach z_c only after 21 d:",
+        {
+            k: (round(v["z_crit_m"], 2), round(v["infiltration_for_21d_over_0p4ksat"], 4))
+            for k, v in crit.items()
+        },
+    )
     variants = thesis_variants(out)
     summary["variants_7d_0p4ksat"] = variants
     (out / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
-    print(f"wrote {out}/fs_vs_time.png, pof_vs_time.png, variants_fs_vs_time.png, "
-          "summary.json")
+    print(f"wrote {out}/fs_vs_time.png, pof_vs_time.png, variants_fs_vs_time.png, summary.json")
 
 
 if __name__ == "__main__":

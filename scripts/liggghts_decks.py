@@ -69,23 +69,28 @@ DUMP_COLUMNS = "id type x y z vx vy vz omegax omegay omegaz radius c_cn"
 
 
 def _template(fid: str, seed: int, atom_type: int, density: float, radius: float) -> str:
-    return (f"fix {fid} all particletemplate/sphere {seed} atom_type {atom_type} "
-            f"density constant {density} radius constant {radius}")
+    return (
+        f"fix {fid} all particletemplate/sphere {seed} atom_type {atom_type} "
+        f"density constant {density} radius constant {radius}"
+    )
 
 
 def _insert(fid: str, seed: int, dist: str, fraction: str, region: str) -> str:
     # general keywords (maxattempt ...) must precede the pack keywords
-    return (f"fix {fid} all insert/pack seed {seed} distributiontemplate {dist} "
-            "vel constant 0 0 0 insert_every once maxattempt 2000 overlapcheck yes all_in yes "
-            f"volumefraction_region {fraction} region {region}")
+    return (
+        f"fix {fid} all insert/pack seed {seed} distributiontemplate {dist} "
+        "vel constant 0 0 0 insert_every once maxattempt 2000 overlapcheck yes all_in yes "
+        f"volumefraction_region {fraction} region {region}"
+    )
 
 
 def _block(rid: str, *bounds: float) -> str:
     return f"region {rid} block " + " ".join(f"{b}" for b in bounds) + " units box"
 
 
-def _split_insert(prefix: str, dist: str, fraction: str, bounds, axis: int, max_len: float,
-                  seeds) -> tuple[str, list[str]]:
+def _split_insert(
+    prefix: str, dist: str, fraction: str, bounds, axis: int, max_len: float, seeds
+) -> tuple[str, list[str]]:
     """Insertion into ``bounds`` split along ``axis`` into pieces of at most ``max_len``.
 
     fix insert/pack checks each trial position against every grain near its region, so one
@@ -110,8 +115,11 @@ def lube_runout(a: float) -> float:
     Between 1.8 and 2.8 (their transition) the larger of the two is returned; it is used here
     only to size the domain.
     """
-    return 1.2 * a if a < 1.8 else (1.9 * a ** (2.0 / 3.0) if a > 2.8 else max(1.2 * a,
-                                                                           1.9 * a ** (2 / 3)))
+    return (
+        1.2 * a
+        if a < 1.8
+        else (1.9 * a ** (2.0 / 3.0) if a > 2.8 else max(1.2 * a, 1.9 * a ** (2 / 3)))
+    )
 
 
 @dataclass
@@ -194,19 +202,28 @@ class CollapseCase:
         bed_b = (self.L_i + 0.1 * d, lx - 0.1 * d, 0, w, zf + 0.05 * d, zf + h_bed_ins)
         base_b = (0, lx, 0, w, 0, 1.6 * d)
         if self.split_insertion:
-            seeds = iter(_primes(3 + math.ceil(h_ins / (12 * d)) + math.ceil(lx / (24 * d))
-                                 + math.ceil(lx / (48 * d)), start=P[-1] + 1))
+            seeds = iter(
+                _primes(
+                    3
+                    + math.ceil(h_ins / (12 * d))
+                    + math.ceil(lx / (24 * d))
+                    + math.ceil(lx / (48 * d)),
+                    start=P[-1] + 1,
+                )
+            )
             col_ins, col_ids = _split_insert("ins", "pdd1", "0.35", col_b, 2, 12 * d, seeds)
             bed_ins, bed_ids = _split_insert("insbed", "pdd2", "0.35", bed_b, 0, 24 * d, seeds)
-            base_ins, base_ids = _split_insert("insbase", "pddb", "0.30", base_b, 0, 48 * d,
-                                               seeds)
+            base_ins, base_ids = _split_insert("insbase", "pddb", "0.30", base_b, 0, 48 * d, seeds)
         else:
-            col_ins = _block("colreg", *col_b) + "\n" + _insert("ins", P[12], "pdd1", "0.35",
-                                                                  "colreg")
-            bed_ins = _block("bedreg", *bed_b) + "\n" + _insert("insbed", P[4], "pdd2", "0.35",
-                                                                  "bedreg")
+            col_ins = (
+                _block("colreg", *col_b) + "\n" + _insert("ins", P[12], "pdd1", "0.35", "colreg")
+            )
+            bed_ins = (
+                _block("bedreg", *bed_b) + "\n" + _insert("insbed", P[4], "pdd2", "0.35", "bedreg")
+            )
             base_ins = f"region basereg block 0 {lx} 0 {w} 0 {1.6 * d} units box\n" + _insert(
-                "insbase", P[7], "pddb", "0.30", "basereg")
+                "insbase", P[7], "pddb", "0.30", "basereg"
+            )
             col_ids, bed_ids, base_ids = ["ins"], ["insbed"], ["insbase"]
         unfix_col = "\n".join(f"unfix {i}" for i in col_ids)
         unfix_bed = "\n".join(f"unfix {i}" for i in bed_ids) if self.bed == "erodible" else ""
@@ -224,9 +241,9 @@ class CollapseCase:
         if self.bed == "erodible":
             bed_lines = f"""
 # erodible layer (type 2): inserted over the fixed layer from the gate to the end wall
-{_template('pts4', P[0], 2, self.density, 0.45 * d)}
-{_template('pts5', P[1], 2, self.density, 0.50 * d)}
-{_template('pts6', P[2], 2, self.density, 0.55 * d)}
+{_template("pts4", P[0], 2, self.density, 0.45 * d)}
+{_template("pts5", P[1], 2, self.density, 0.50 * d)}
+{_template("pts6", P[2], 2, self.density, 0.55 * d)}
 fix pdd2 all particledistribution/discrete {P[3]} 3 pts4 0.25 pts5 0.5 pts6 0.25
 {bed_ins}
 """
@@ -243,7 +260,7 @@ fix pdd2 all particledistribution/discrete {P[3]} 3 pts4 0.25 pts5 0.5 pts6 0.25
             floor_lines = f"""
 # rough rigid bed: a disordered monolayer of grains (type 3, diameter d) dropped on the floor
 # plane, settled without rotation (fix nve, so omega stays 0), then frozen (fix freeze)
-{_template('ptsb', P[5], 3, self.density, r)}
+{_template("ptsb", P[5], 3, self.density, r)}
 fix pddb all particledistribution/discrete {P[6]} 1 ptsb 1.0
 {base_ins}
 fix integr0 all nve
@@ -290,9 +307,9 @@ fix gate all wall/gran model hertz tangential history primitive type 1 xplane {s
 
 {floor_lines}
 # column grains (type 1): three sizes 0.9/1.0/1.1 d, 25/50/25 % by volume
-{_template('pts1', P[8], 1, self.density, 0.45 * d)}
-{_template('pts2', P[9], 1, self.density, 0.50 * d)}
-{_template('pts3', P[10], 1, self.density, 0.55 * d)}
+{_template("pts1", P[8], 1, self.density, 0.45 * d)}
+{_template("pts2", P[9], 1, self.density, 0.50 * d)}
+{_template("pts3", P[10], 1, self.density, 0.55 * d)}
 fix pdd1 all particledistribution/discrete {P[11]} 3 pts1 0.25 pts2 0.5 pts3 0.25
 {col_ins}
 {bed_lines}

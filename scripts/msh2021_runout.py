@@ -80,27 +80,51 @@ def scores(res, obs_dod, cell_area):
     sim = (np.nan_to_num(res.h_max) >= THRESH) | (np.abs(sd) >= THRESH)
     tp, fp, fn = int((obs & sim).sum()), int((~obs & sim).sum()), int((obs & ~sim).sum())
     simd = np.abs(sd) >= THRESH  # like for like: simulated DoD vs observed DoD
-    tpd, fpd, fnd = (int((obs & simd).sum()), int((~obs & simd).sum()),
-                     int((obs & ~simd).sum()))
+    tpd, fpd, fnd = (int((obs & simd).sum()), int((~obs & simd).sum()), int((obs & ~simd).sum()))
     o = np.nan_to_num(obs_dod)
     return dict(
-        TP=tp, FP=fp, FN=fn, F1=2 * tp / max(2 * tp + fp + fn, 1),
-        TP_dod=tpd, FP_dod=fpd, FN_dod=fnd, F1_dod=2 * tpd / max(2 * tpd + fpd + fnd, 1),
+        TP=tp,
+        FP=fp,
+        FN=fn,
+        F1=2 * tp / max(2 * tp + fp + fn, 1),
+        TP_dod=tpd,
+        FP_dod=fpd,
+        FN_dod=fnd,
+        F1_dod=2 * tpd / max(2 * tpd + fpd + fnd, 1),
         obs_eroded_m3=float(-o[o < 0].sum() * cell_area),
         obs_deposited_m3=float(o[o > 0].sum() * cell_area),
         sim_eroded_m3=float(-sd[sd < 0].sum() * cell_area),
         sim_deposited_m3=float(sd[sd > 0].sum() * cell_area),
         sim_entrained_m3=float(res.mass_balance[-1]["entrained_bed"]),
-        t_end_s=float(res.t), stop_reason=res.stop_reason, substeps=int(res.n_substeps),
+        t_end_s=float(res.t),
+        stop_reason=res.stop_reason,
+        substeps=int(res.n_substeps),
         max_rel_mass_error=float(res.max_rel_mass_error),
     )
 
 
 def run(dem, release, delta, xi, phi_bed, c_bed, t_end=300.0, stop_energy=0.01):
-    return simulate(dem, release, erodible=REGOLITH, params=dict(
-        scheme="fv", rheology="voellmy", delta=delta, xi=xi, phi_bed=phi_bed, c_bed=c_bed,
-        phi_int=0.0, rho=2000.0, rho_bed=2000.0, t_end=t_end, stop_speed=0.05,
-        stop_energy=stop_energy, dt_report=2.0, release_in_dem=True))
+    return simulate(
+        dem,
+        release,
+        erodible=REGOLITH,
+        params=dict(
+            scheme="fv",
+            rheology="voellmy",
+            delta=delta,
+            xi=xi,
+            phi_bed=phi_bed,
+            c_bed=c_bed,
+            phi_int=0.0,
+            rho=2000.0,
+            rho_bed=2000.0,
+            t_end=t_end,
+            stop_speed=0.05,
+            stop_energy=stop_energy,
+            dt_report=2.0,
+            release_in_dem=True,
+        ),
+    )
 
 
 def figure(path, dem, obs_dod, res, title):
@@ -111,21 +135,28 @@ def figure(path, dem, obs_dod, res, title):
     from matplotlib.colors import LightSource
 
     z = dem.to_numpy()
-    hs = LightSource(azdeg=315, altdeg=45).hillshade(np.nan_to_num(z, nan=np.nanmean(z)),
-                                                      vert_exag=2, dx=10, dy=10)
+    hs = LightSource(azdeg=315, altdeg=45).hillshade(
+        np.nan_to_num(z, nan=np.nanmean(z)), vert_exag=2, dx=10, dy=10
+    )
     fig, axs = plt.subplots(1, 3, figsize=(13, 6), constrained_layout=True)
     lim = 8.0
-    for ax, data, t in ((axs[0], obs_dod, "observed DoD (m)"),
-                        (axs[1], np.where(np.abs(np.nan_to_num(res.dod)) >= THRESH, res.dod,
-                                          np.nan), "simulated DoD (m)")):
+    for ax, data, t in (
+        (axs[0], obs_dod, "observed DoD (m)"),
+        (
+            axs[1],
+            np.where(np.abs(np.nan_to_num(res.dod)) >= THRESH, res.dod, np.nan),
+            "simulated DoD (m)",
+        ),
+    ):
         ax.imshow(hs, cmap="gray")
         im = ax.imshow(data, cmap="RdBu", vmin=-lim, vmax=lim)
         ax.set_title(t)
         ax.set_axis_off()
     fig.colorbar(im, ax=axs[:2], shrink=0.7, label="elevation change (m)")
     axs[2].imshow(hs, cmap="gray")
-    im2 = axs[2].imshow(np.where(np.nan_to_num(res.h_max) >= THRESH, res.h_max, np.nan),
-                        cmap="viridis")
+    im2 = axs[2].imshow(
+        np.where(np.nan_to_num(res.h_max) >= THRESH, res.h_max, np.nan), cmap="viridis"
+    )
     axs[2].set_title("simulated max thickness (m)")
     axs[2].set_axis_off()
     fig.colorbar(im2, ax=axs[2], shrink=0.7)
@@ -140,29 +171,40 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="only the best-guess parameters")
     args = ap.parse_args(argv)
     if not DATA.exists():
-        print(f"error: {DATA} not found (the ../shared folder beside the checkout)",
-              file=sys.stderr)
+        print(
+            f"error: {DATA} not found (the ../shared folder beside the checkout)", file=sys.stderr
+        )
         return 2
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     dem, release, obs = load()
     area = dem.grid.cellarea
-    grid = [(12.0, 500.0, 5000.0)] if args.quick else list(itertools.product(
-        (9.0, 12.0, 15.0, 18.0, 21.0, 25.0), (500.0, 1000.0, 2000.0), (500.0, 2000.0, 10000.0)))
+    grid = (
+        [(12.0, 500.0, 5000.0)]
+        if args.quick
+        else list(
+            itertools.product(
+                (9.0, 12.0, 15.0, 18.0, 21.0, 25.0),
+                (500.0, 1000.0, 2000.0),
+                (500.0, 2000.0, 10000.0),
+            )
+        )
+    )
     rows, best = [], None
     for delta, xi, c_bed in grid:
         phi_bed = delta + 5.0
         t0 = time.perf_counter()
         res = run(dem, release, delta, xi, phi_bed, c_bed)
         sc = scores(res, obs, area)
-        sc.update(delta=delta, xi=xi, phi_bed=phi_bed, c_bed=c_bed,
-                  wall_s=time.perf_counter() - t0)
+        sc.update(delta=delta, xi=xi, phi_bed=phi_bed, c_bed=c_bed, wall_s=time.perf_counter() - t0)
         rows.append(sc)
-        print(f"delta {delta:4.1f} xi {xi:6.0f} c_bed {c_bed:6.0f}: F1 {sc['F1']:.3f} "
-              f"(DoD {sc['F1_dod']:.3f}) "
-              f"eroded {sc['sim_eroded_m3']:8.0f} deposited {sc['sim_deposited_m3']:8.0f} m3 "
-              f"t {sc['t_end_s']:.0f} s ({sc['stop_reason']}, {sc['wall_s']:.1f} s wall)",
-              flush=True)
+        print(
+            f"delta {delta:4.1f} xi {xi:6.0f} c_bed {c_bed:6.0f}: F1 {sc['F1']:.3f} "
+            f"(DoD {sc['F1_dod']:.3f}) "
+            f"eroded {sc['sim_eroded_m3']:8.0f} deposited {sc['sim_deposited_m3']:8.0f} m3 "
+            f"t {sc['t_end_s']:.0f} s ({sc['stop_reason']}, {sc['wall_s']:.1f} s wall)",
+            flush=True,
+        )
         if best is None or sc["F1"] > best[0]["F1"]:
             best = (sc, res)
     with open(out / "calibration.csv", "w", newline="") as f:
@@ -173,9 +215,14 @@ def main(argv=None):
     for name in ("h_max", "v_max", "h_final", "deposit", "erosion", "dem_final", "dod"):
         report(Field.from_numpy(getattr(res, name), like=dem), out / f"{name}.tif")
     (out / "scores.json").write_text(json.dumps(sc, indent=2))
-    figure(out / "msh2021_runout.png", dem, obs, res,
-           f"MSH 2021, fv Voellmy delta={sc['delta']:g} xi={sc['xi']:g} "
-           f"phi_bed={sc['phi_bed']:g} c_bed={sc['c_bed']:g}: F1={sc['F1']:.2f}")
+    figure(
+        out / "msh2021_runout.png",
+        dem,
+        obs,
+        res,
+        f"MSH 2021, fv Voellmy delta={sc['delta']:g} xi={sc['xi']:g} "
+        f"phi_bed={sc['phi_bed']:g} c_bed={sc['c_bed']:g}: F1={sc['F1']:.2f}",
+    )
     print(json.dumps(sc, indent=2))
     return 0
 

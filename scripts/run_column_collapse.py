@@ -78,8 +78,10 @@ def run_case(case: CollapseCase, outdir: Path, force: bool = False, nice: int = 
         dumps=len(list(rundir.glob("dump_*.txt"))),
     )
     record.write_text(json.dumps(info, indent=2))
-    print(f"{case.name}: {info['mobile_grains']} grains, T_final {info['T_final']:.2f}, "
-          f"at rest {info['at_rest']}, {wall:.0f} s")
+    print(
+        f"{case.name}: {info['mobile_grains']} grains, T_final {info['T_final']:.2f}, "
+        f"at rest {info['at_rest']}, {wall:.0f} s"
+    )
     return info
 
 

@@ -220,37 +220,62 @@ CLI_CASES = [
     # runout: the DEM
     ("runout-dem-missing", RUNOUT, _runout(dem="{missing}"), ["missing.tif"]),
     ("runout-dem-not-a-raster", RUNOUT, _runout(dem="{garbage}"), ["garbage.tif"]),
-    ("runout-dem-negative-cellsize", RUNOUT, _runout(dem="{neg_cellsize}"),
-     ["neg_cellsize.asc", "cell size"]),
+    (
+        "runout-dem-negative-cellsize",
+        RUNOUT,
+        _runout(dem="{neg_cellsize}"),
+        ["neg_cellsize.asc", "cell size"],
+    ),
     ("runout-dem-zero-cellsize", RUNOUT, _runout(dem="{zero_cellsize}"), ["zero_cellsize.asc"]),
-    ("runout-dem-nan-cellsize", RUNOUT, _runout(dem="{nan_cellsize}"),
-     ["nan_cellsize.asc", "not finite"]),
-    ("runout-dem-truncated-map", RUNOUT, _runout(dem="{truncated_map}"),
-     ["truncated.map", "truncated"]),
-    ("runout-dem-truncated-tif", RUNOUT, _runout(dem="{truncated_tif}"),
-     ["truncated.tif", "GDAL"]),
+    (
+        "runout-dem-nan-cellsize",
+        RUNOUT,
+        _runout(dem="{nan_cellsize}"),
+        ["nan_cellsize.asc", "not finite"],
+    ),
+    (
+        "runout-dem-truncated-map",
+        RUNOUT,
+        _runout(dem="{truncated_map}"),
+        ["truncated.map", "truncated"],
+    ),
+    ("runout-dem-truncated-tif", RUNOUT, _runout(dem="{truncated_tif}"), ["truncated.tif", "GDAL"]),
     ("runout-dem-truncated-asc", RUNOUT, _runout(dem="{truncated_asc}"), ["truncated.asc"]),
     ("runout-dem-two-bands", RUNOUT, _runout(dem="{two_bands}"), ["two_bands.tif", "2 bands"]),
     ("runout-dem-one-cell-1e300", RUNOUT, _runout(dem="{one_huge}"), ["one_huge.tif", "row 5"]),
     ("runout-dem-all-cells-1e300", RUNOUT, _runout(dem="{all_huge}"), ["all_huge.tif"]),
     ("runout-dem-infinite-cell", RUNOUT, _runout(dem="{inf}"), ["inf.tif", "non-finite"]),
-    ("runout-dem-implausible-elevation", RUNOUT, _runout(dem="{too_high}"),
-     ["too_high.tif", "elevation", "row 7, col 2"]),
-    ("runout-dem-geographic", RUNOUT, _runout(dem="{geographic}"),
-     ["geographic.tif", "geographic"]),
+    (
+        "runout-dem-implausible-elevation",
+        RUNOUT,
+        _runout(dem="{too_high}"),
+        ["too_high.tif", "elevation", "row 7, col 2"],
+    ),
+    (
+        "runout-dem-geographic",
+        RUNOUT,
+        _runout(dem="{geographic}"),
+        ["geographic.tif", "geographic"],
+    ),
     ("runout-dem-rotated", RUNOUT, _runout(dem="{rotated}"), ["rotated.tif", "rotated (20 deg"]),
     ("runout-dem-nonsquare", RUNOUT, _runout(dem="{nonsquare}"), ["dem", "non-square"]),
     ("runout-dem-is-a-folder", RUNOUT, _runout(dem="{tmp}"), ["dem"]),
     # runout: the other inputs
-    ("runout-release-other-grid", RUNOUT, _runout(release="{other_grid}"),
-     ["different grids"]),
+    ("runout-release-other-grid", RUNOUT, _runout(release="{other_grid}"), ["different grids"]),
     ("runout-release-truncated", RUNOUT, _runout(release="{truncated_tif}"), ["truncated.tif"]),
-    ("runout-release-polygons-malformed", RUNOUT,
-     _runout(release="{bad_polygons}", release_thickness="1"), ["bad.geojson"]),
-    ("runout-release-polygons-missing", RUNOUT,
-     _runout(release="{tmp}/nothing.geojson", release_thickness="1"), ["nothing.geojson"]),
-    ("runout-erodible-other-grid", RUNOUT, _runout(erodible="{other_grid}"),
-     ["different grids"]),
+    (
+        "runout-release-polygons-malformed",
+        RUNOUT,
+        _runout(release="{bad_polygons}", release_thickness="1"),
+        ["bad.geojson"],
+    ),
+    (
+        "runout-release-polygons-missing",
+        RUNOUT,
+        _runout(release="{tmp}/nothing.geojson", release_thickness="1"),
+        ["nothing.geojson"],
+    ),
+    ("runout-erodible-other-grid", RUNOUT, _runout(erodible="{other_grid}"), ["different grids"]),
     ("runout-erodible-missing", RUNOUT, _runout(erodible="{missing}"), ["missing.tif"]),
     ("runout-points-off-grid", RUNOUT, _runout(points="A:0:0"), ["points", "A"]),
     ("runout-bad-crs-setting", RUNOUT, _runout(crs="EPSG:nonsense"), ["crs", "nonsense"]),
@@ -259,13 +284,25 @@ CLI_CASES = [
     ("mc-dem-truncated-map", MC, _mc(dem="{truncated_map}"), ["truncated.map"]),
     ("mc-dem-one-cell-1e300", MC, _mc(dem="{one_huge}"), ["one_huge.tif"]),
     ("mc-dem-geographic", MC, _mc(dem="{geographic}"), ["geographic.tif"]),
-    ("mc-release-other-grid", MC, _mc(release="{other_grid}"),
-     ["release", "other_grid.tif", "different grids"]),
+    (
+        "mc-release-other-grid",
+        MC,
+        _mc(release="{other_grid}"),
+        ["release", "other_grid.tif", "different grids"],
+    ),
     ("mc-zones-other-grid", MC, _mc(zones="{other_grid}"), ["zones", "other_grid.tif"]),
-    ("mc-zones-without-deposition-code", MC, _mc(zones="{zones}", deposition_code="7"),
-     ["zones", "zones.tif"]),
-    ("mc-observed-dod-other-grid", MC, _mc(observed_dod="{other_grid}"),
-     ["observed_dod", "other_grid.tif"]),
+    (
+        "mc-zones-without-deposition-code",
+        MC,
+        _mc(zones="{zones}", deposition_code="7"),
+        ["zones", "zones.tif"],
+    ),
+    (
+        "mc-observed-dod-other-grid",
+        MC,
+        _mc(observed_dod="{other_grid}"),
+        ["observed_dod", "other_grid.tif"],
+    ),
     ("mc-erodible-two-bands", MC, _mc(erodible="{two_bands}"), ["two_bands.tif"]),
     ("mc-bad-elevation-range", MC, _mc(elevation_range="9000,-500"), ["elevation_range"]),
     ("mc-reference-not-json", MC, _mc(reference="{bad_json}"), ["bad_reference.json"]),
@@ -277,27 +314,51 @@ CLI_CASES = [
     ("init-zones-other-grid", INIT, _init(zones="{other_grid}"), ["zones", "other_grid.tif"]),
     ("init-zone-table-bad-toml", INIT, _init(zone_table="{bad_toml}"), ["bad_zones.toml"]),
     ("init-rain-series-bad", INIT, _init(rain_series="{bad_rain}"), ["rain.csv"]),
-    ("init-depth-raster-other-grid", INIT, _init(depth="{other_grid}"),
-     ["depth", "other_grid.tif"]),
+    (
+        "init-depth-raster-other-grid",
+        INIT,
+        _init(depth="{other_grid}"),
+        ["depth", "other_grid.tif"],
+    ),
     # postanalysis
-    ("post-pre-and-dod-other-grids", POST, _post(pre="{dem}", dod="{other_grid}"),
-     ["other_grid.tif", "dem.tif"]),
+    (
+        "post-pre-and-dod-other-grids",
+        POST,
+        _post(pre="{dem}", dod="{other_grid}"),
+        ["other_grid.tif", "dem.tif"],
+    ),
     ("post-pre-truncated", POST, _post(pre="{truncated_tif}", post="{dem}"), ["truncated.tif"]),
-    ("post-probability-out-of-range", POST,
-     _post(dod="{release}", probability="{prob_bad}"), ["prob_bad.tif"]),
+    (
+        "post-probability-out-of-range",
+        POST,
+        _post(dod="{release}", probability="{prob_bad}"),
+        ["prob_bad.tif"],
+    ),
     ("post-path-malformed", POST, _post(dod="{release}", path="1 2, x y"), ["path"]),
-    ("post-path-vector-malformed", POST, _post(dod="{release}", path="{bad_polygons}"),
-     ["bad.geojson"]),
+    (
+        "post-path-vector-malformed",
+        POST,
+        _post(dod="{release}", path="{bad_polygons}"),
+        ["bad.geojson"],
+    ),
     ("post-post-without-pre", POST, _post(post="{dem}"), ["pre"]),
     ("post-no-input", POST, _post(), ["no input raster"]),
     ("post-dod-one-cell-1e300", POST, _post(dod="{one_huge}"), ["one_huge.tif"]),
     # column_collapse
     ("collapse-no-dump-matches", COLL, _coll(dumps="{tmp}/nothing_*.txt"), ["nothing_"]),
     ("collapse-dump-truncated", COLL, _coll(dumps="{trunc_dump}"), ["trunc_dump.txt"]),
-    ("collapse-dump-missing-column", COLL, _coll(dumps="{noradius_dumps}"),
-     ["noradius_0.txt", "radius"]),
-    ("collapse-single-snapshot", COLL, _coll(dumps="{tmp}/dump.txt"),
-     ["dump.txt", "two snapshots"]),
+    (
+        "collapse-dump-missing-column",
+        COLL,
+        _coll(dumps="{noradius_dumps}"),
+        ["noradius_0.txt", "radius"],
+    ),
+    (
+        "collapse-single-snapshot",
+        COLL,
+        _coll(dumps="{tmp}/dump.txt"),
+        ["dump.txt", "two snapshots"],
+    ),
     ("collapse-column-types-bad", COLL, _coll(column_types="a,b"), ["column_types"]),
     ("collapse-z-floor-bad", COLL, _coll(z_floor="low"), ["z_floor"]),
     ("collapse-not-a-dump", COLL, _coll(dumps="{garbage}"), ["garbage.tif"]),
@@ -311,9 +372,7 @@ def run_cli(model, args, out, cwd=REPO, python=sys.executable, timeout=300):
     cmd = [python, "-m", "maplang", model, *args]
     if "--out" not in args:
         cmd += ["--out", str(out)]
-    return subprocess.run(
-        cmd, cwd=cwd, env=ENV, capture_output=True, text=True, timeout=timeout
-    )
+    return subprocess.run(cmd, cwd=cwd, env=ENV, capture_output=True, text=True, timeout=timeout)
 
 
 def fill(args, files: dict, tmp: Path) -> list[str]:
@@ -371,31 +430,79 @@ def _grid_cellsize(t):
 
 
 LIBRARY_CASES = [
-    ("readmap-negative-cellsize", lambda f: readmap(f["neg_cellsize"]),
-     maplang.GeoreferenceError, ["neg_cellsize.asc"]),
-    ("readmap-truncated-map", lambda f: readmap(f["truncated_map"]),
-     maplang.RasterReadError, ["truncated.map", "implies 832"]),
-    ("readmap-truncated-tif", lambda f: readmap(f["truncated_tif"]),
-     maplang.RasterReadError, ["truncated.tif"]),
-    ("readmap-two-bands", lambda f: readmap(f["two_bands"]),
-     maplang.RasterReadError, ["two_bands.tif"]),
-    ("readmap-all-1e300", lambda f: readmap(f["all_huge"]),
-     maplang.RasterValueError, ["all_huge.tif", "144 cell(s)"]),
+    (
+        "readmap-negative-cellsize",
+        lambda f: readmap(f["neg_cellsize"]),
+        maplang.GeoreferenceError,
+        ["neg_cellsize.asc"],
+    ),
+    (
+        "readmap-truncated-map",
+        lambda f: readmap(f["truncated_map"]),
+        maplang.RasterReadError,
+        ["truncated.map", "implies 832"],
+    ),
+    (
+        "readmap-truncated-tif",
+        lambda f: readmap(f["truncated_tif"]),
+        maplang.RasterReadError,
+        ["truncated.tif"],
+    ),
+    (
+        "readmap-two-bands",
+        lambda f: readmap(f["two_bands"]),
+        maplang.RasterReadError,
+        ["two_bands.tif"],
+    ),
+    (
+        "readmap-all-1e300",
+        lambda f: readmap(f["all_huge"]),
+        maplang.RasterValueError,
+        ["all_huge.tif", "144 cell(s)"],
+    ),
     ("readmap-garbage", lambda f: readmap(f["garbage"]), maplang.RasterReadError, ["garbage"]),
-    ("check-elevation-range", lambda f: maplang.io.check_elevation(readmap(f["too_high"]), "dem"),
-     maplang.RasterValueError, ["dem", "12000"]),
-    ("grid-rotated-cellsize", lambda f: _grid_cellsize(T * Affine.rotation(20.0)),
-     maplang.GeoreferenceError, ["rotated", "20 deg"]),
-    ("grid-nonsquare-cellsize", lambda f: _grid_cellsize(Affine(10, 0, 0, 0, -5, 0)),
-     maplang.GeoreferenceError, ["non-square", "10 x 5"]),
-    ("grid-zero-cellsize", lambda f: Grid.from_origin(0, 0, 0.0, SHAPE),
-     maplang.GeoreferenceError, ["cellsize"]),
-    ("grid-bad-crs", lambda f: Grid(SHAPE, T, "EPSG:nonsense"), maplang.GeoreferenceError,
-     ["EPSG:nonsense"]),
-    ("report-into-a-file", lambda f: report(readmap(f["dem"]), Path(f["a_file"]) / "x.tif"),
-     maplang.OutputWriteError, ["x.tif", "a_file is a file, not a folder"]),
-    ("report-onto-a-folder", lambda f: report(readmap(f["dem"]), f["folder_tif"]),
-     maplang.OutputWriteError, ["folder.tif", "is a folder"]),
+    (
+        "check-elevation-range",
+        lambda f: maplang.io.check_elevation(readmap(f["too_high"]), "dem"),
+        maplang.RasterValueError,
+        ["dem", "12000"],
+    ),
+    (
+        "grid-rotated-cellsize",
+        lambda f: _grid_cellsize(T * Affine.rotation(20.0)),
+        maplang.GeoreferenceError,
+        ["rotated", "20 deg"],
+    ),
+    (
+        "grid-nonsquare-cellsize",
+        lambda f: _grid_cellsize(Affine(10, 0, 0, 0, -5, 0)),
+        maplang.GeoreferenceError,
+        ["non-square", "10 x 5"],
+    ),
+    (
+        "grid-zero-cellsize",
+        lambda f: Grid.from_origin(0, 0, 0.0, SHAPE),
+        maplang.GeoreferenceError,
+        ["cellsize"],
+    ),
+    (
+        "grid-bad-crs",
+        lambda f: Grid(SHAPE, T, "EPSG:nonsense"),
+        maplang.GeoreferenceError,
+        ["EPSG:nonsense"],
+    ),
+    (
+        "report-into-a-file",
+        lambda f: report(readmap(f["dem"]), Path(f["a_file"]) / "x.tif"),
+        maplang.OutputWriteError,
+        ["x.tif", "a_file is a file, not a folder"],
+    ),
+    (
+        "report-onto-a-folder",
+        lambda f: report(readmap(f["dem"]), f["folder_tif"]),
+        maplang.OutputWriteError,
+        ["folder.tif", "is a folder"],
+    ),
 ]
 
 
@@ -622,7 +729,8 @@ def test_sigkill_of_a_two_worker_run_leaves_no_process(small_mc, tmp_path):
             family = _descendants(proc.pid)
             # a sample has finished: its record, or the checkpoint that replaces records
             done = (out / ".maplang" / "checkpoint.npz").exists() or list(
-                (out / ".maplang" / "samples").glob("*.npz"))
+                (out / ".maplang" / "samples").glob("*.npz")
+            )
             if len(family) >= 4 and done:
                 break
             time.sleep(0.2)

@@ -108,7 +108,8 @@ def test_builder_is_deterministic_and_matches_committed_data(name, tmp_path):
         assert a.grid.crs == b.grid.crs
         np.testing.assert_array_equal(a.values, b.values, err_msg=f"{name}/{f}.tif")
     assert json.loads((folder / "case.json").read_text()) == json.loads(
-        (committed / "case.json").read_text())
+        (committed / "case.json").read_text()
+    )
 
 
 @pytest.mark.parametrize("name", CASES)

@@ -56,9 +56,11 @@ def test_energies_match_independent_recomputation(rigid):
         w2 = raw["omegax"] ** 2 + raw["omegay"] ** 2 + raw["omegaz"] ** 2
         assert res.series["ke_trans"][k] == pytest.approx(0.5 * np.sum(m * v2), rel=1e-12)
         assert res.series["ke_rot"][k] == pytest.approx(
-            0.5 * np.sum(0.4 * m * raw["radius"] ** 2 * w2), rel=1e-12)
-        assert res.series["pe"][k] == pytest.approx(np.sum(m * 9.81 * (raw["z"] - Z_FLOOR)),
-                                                    rel=1e-12)
+            0.5 * np.sum(0.4 * m * raw["radius"] ** 2 * w2), rel=1e-12
+        )
+        assert res.series["pe"][k] == pytest.approx(
+            np.sum(m * 9.81 * (raw["z"] - Z_FLOOR)), rel=1e-12
+        )
         col = raw["type"] == 1
         assert res.series["cn_mean"][k] == pytest.approx(raw["c_cn"][col].mean())
 
@@ -98,8 +100,9 @@ def test_thickness_raster_conserves_volume(rigid):
     assert np.sum(th.values) * cell * cell * 0.57 == pytest.approx(vol, rel=1e-12)
     prof = res.profile["profile_thickness"]
     assert prof.grid.shape[0] == 1
-    np.testing.assert_allclose(prof.values[0], th.values.sum(axis=0) / th.grid.nrows,
-                               rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(
+        prof.values[0], th.values.sum(axis=0) / th.grid.nrows, rtol=1e-9, atol=1e-15
+    )
 
 
 def test_erodible_bed_counts_and_entrainment(erodible):
@@ -125,12 +128,31 @@ def test_model_in_process_writes_outputs(tmp_path):
     m.z_floor = "0.003"
     StaticFramework(m, out=tmp_path, quiet=True).run()
     summ = json.loads((tmp_path / "summary.json").read_text())
-    for key in ("aspect_ratio", "L_f", "H_f", "runout_norm", "cn_initial", "cn_min", "cn_final",
-                "ke_peak", "t_rest", "bed_grains_entrained"):
+    for key in (
+        "aspect_ratio",
+        "L_f",
+        "H_f",
+        "runout_norm",
+        "cn_initial",
+        "cn_min",
+        "cn_final",
+        "ke_peak",
+        "t_rest",
+        "bed_grains_entrained",
+    ):
         assert key in summ
     header = (tmp_path / "series.csv").read_text().splitlines()[0].split(",")
-    assert header[:9] == ["t", "T", "ke_trans", "ke_rot", "pe", "e_diss", "cn_mean",
-                          "v_mean_norm", "front_x"]
+    assert header[:9] == [
+        "t",
+        "T",
+        "ke_trans",
+        "ke_rot",
+        "pe",
+        "e_diss",
+        "cn_mean",
+        "v_mean_norm",
+        "front_x",
+    ]
     f = readmap(tmp_path / "deposit_thickness.tif")
     assert f.grid.crs is not None and f.grid.crs.axis_info[0].unit_name == "metre"
     assert float(np.nanmax(f.values)) > 0
@@ -142,15 +164,30 @@ def test_model_in_process_writes_outputs(tmp_path):
 
 def test_model_cli(tmp_path):
     out = tmp_path / "cli"
-    cmd = [sys.executable, "-m", "maplang", str(ROOT / "models" / "column_collapse.py"),
-           "--set", f"dumps={DATA / 'a0.88_erodible' / 'dump_*.txt'}", "--set", "L_i=0.03",
-           "--set", "z_floor=0.003", "--out", str(out), "--quiet"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "maplang",
+        str(ROOT / "models" / "column_collapse.py"),
+        "--set",
+        f"dumps={DATA / 'a0.88_erodible' / 'dump_*.txt'}",
+        "--set",
+        "L_i=0.03",
+        "--set",
+        "z_floor=0.003",
+        "--out",
+        str(out),
+        "--quiet",
+    ]
     proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr
     summ = json.loads((out / "summary.json").read_text())
     assert summ["n_bed"] > 0 and math.isfinite(summ["runout_norm"])
-    bad = subprocess.run(cmd[:4] + ["--set", f"dumps={tmp_path / 'none_*.txt'}", "--out",
-                                    str(tmp_path / "x")], capture_output=True, text=True)
+    bad = subprocess.run(
+        cmd[:4] + ["--set", f"dumps={tmp_path / 'none_*.txt'}", "--out", str(tmp_path / "x")],
+        capture_output=True,
+        text=True,
+    )
     assert bad.returncode != 0 and "no file matches" in bad.stderr
 
 
@@ -203,9 +240,16 @@ def test_figures_and_table_from_committed_runs(tmp_path):
     figs = load_script("scripts/figures_column_collapse.py")
 
     figs.main([str(DATA), str(tmp_path)])
-    for name in ("fig_runout_vs_a.png", "fig_coordination.png", "fig_energies.png",
-                 "fig_velocity.png", "fig_kinetic.png", "fig_dissipated_vs_a.png",
-                 "fig_height_vs_a.png", "fig_profiles.png"):
+    for name in (
+        "fig_runout_vs_a.png",
+        "fig_coordination.png",
+        "fig_energies.png",
+        "fig_velocity.png",
+        "fig_kinetic.png",
+        "fig_dissipated_vs_a.png",
+        "fig_height_vs_a.png",
+        "fig_profiles.png",
+    ):
         assert (tmp_path / name).stat().st_size > 1000
     table = (tmp_path / "summary_table.md").read_text().splitlines()
     assert len(table) == 2 + 2 and "a0.88_rigid" in table[2] and "a0.88_erodible" in table[3]
@@ -214,5 +258,6 @@ def test_figures_and_table_from_committed_runs(tmp_path):
     row = [c.strip() for c in table[2].strip("|").split("|")]
     a = float(row[head.index("a")])
     assert float(row[head.index("Lube 1.2a")]) == pytest.approx(1.2 * a, rel=1e-2)
-    assert figs.fit_prefactor([1.0, 2.0, 4.0], [3.0, 3.0 * 2**0.9, 3.0 * 4**0.9], 0.9) == \
-        pytest.approx(3.0)
+    assert figs.fit_prefactor(
+        [1.0, 2.0, 4.0], [3.0, 3.0 * 2**0.9, 3.0 * 4**0.9], 0.9
+    ) == pytest.approx(3.0)

@@ -18,8 +18,7 @@ from maplang.analysis.dump import (
 COLS = ["id", "type", "x", "y", "z", "vx", "vy", "vz", "radius", "c_cn"]
 
 
-def dump_text(step, data: dict, order, box=((0, 1), (0, 2), (0, 3)), flags="ff pp ff",
-              tilt=None):
+def dump_text(step, data: dict, order, box=((0, 1), (0, 2), (0, 3)), flags="ff pp ff", tilt=None):
     n = len(data["id"])
     lines = ["ITEM: TIMESTEP", str(step), "ITEM: NUMBER OF ATOMS", str(n)]
     if tilt is None:
@@ -30,8 +29,9 @@ def dump_text(step, data: dict, order, box=((0, 1), (0, 2), (0, 3)), flags="ff p
         lines += [f"{lo} {hi} {t}" for (lo, hi), t in zip(box, tilt, strict=True)]
     lines.append("ITEM: ATOMS " + " ".join(order))
     for i in range(n):
-        fmt = [str(int(data[c][i])) if c in ("id", "type") else repr(float(data[c][i]))
-               for c in order]
+        fmt = [
+            str(int(data[c][i])) if c in ("id", "type") else repr(float(data[c][i])) for c in order
+        ]
         lines.append(" ".join(fmt))
     return "\n".join(lines) + "\n"
 
@@ -44,8 +44,9 @@ def random_data(rng, n=7):
     return data
 
 
-@pytest.mark.parametrize("order", list(itertools.islice(itertools.permutations(COLS), 0, None,
-                                                        400000))[:8])
+@pytest.mark.parametrize(
+    "order", list(itertools.islice(itertools.permutations(COLS), 0, None, 400000))[:8]
+)
 def test_any_column_order_and_sorted_by_id(tmp_path, rng, order):
     data = random_data(rng)
     p = tmp_path / "d.txt"

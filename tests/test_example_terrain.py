@@ -21,10 +21,22 @@ def test_terrain_example_cli(tmp_path):
     ml.report(dem, tmp_path / "dem.tif")
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     subprocess.run(
-        [sys.executable, "-m", "maplang", str(ROOT / "models/examples/terrain_analysis.py"),
-         "--set", f"dem={tmp_path / 'dem.tif'}", "--set", "smooth=0", "--out",
-         str(tmp_path / "out"), "--quiet"],
-        check=True, env=env, cwd=tmp_path,
+        [
+            sys.executable,
+            "-m",
+            "maplang",
+            str(ROOT / "models/examples/terrain_analysis.py"),
+            "--set",
+            f"dem={tmp_path / 'dem.tif'}",
+            "--set",
+            "smooth=0",
+            "--out",
+            str(tmp_path / "out"),
+            "--quiet",
+        ],
+        check=True,
+        env=env,
+        cwd=tmp_path,
     )
     s = ml.readmap(tmp_path / "out" / "slope.tif")
     np.testing.assert_allclose(s.values, ml.slope(dem).values)

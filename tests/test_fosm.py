@@ -75,7 +75,10 @@ def test_dry_passes_write_nothing(tmp_path):
     _run(tmp_path, n=3)
     # the samples write OUT/<s>/y_000t.tif and y.csv; the FOSM passes (7 runs) add no file
     assert sorted(p.name for p in tmp_path.iterdir() if p.is_dir() and p.name.isdigit()) == [
-        "1", "2", "3"]
+        "1",
+        "2",
+        "3",
+    ]
     assert not (tmp_path / "0").exists()
     assert not list(tmp_path.glob("y_0*.tif")) and not (tmp_path / "y.csv").exists()
     assert (tmp_path / "p_below.tif").exists() and (tmp_path / "1" / "y.csv").exists()

@@ -140,9 +140,22 @@ def test_cli_refuses_a_batch_that_does_not_fit(tmp_path):
     )
     out = tmp_path / "out"
     proc = subprocess.run(
-        [sys.executable, "-m", "maplang", str(model), "--samples", "4", "--batch", "4",
-         "--out", str(out), "--quiet"],
-        capture_output=True, text=True, timeout=120,
+        [
+            sys.executable,
+            "-m",
+            "maplang",
+            str(model),
+            "--samples",
+            "4",
+            "--batch",
+            "4",
+            "--out",
+            str(out),
+            "--quiet",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert proc.returncode == 2, proc.stderr
     assert "--batch 4 needs" in proc.stderr and "Traceback" not in proc.stderr
@@ -154,7 +167,11 @@ def test_report_inside_a_batch_is_refused(tmp_path):
             self.report(self.x0, "x0")
 
     fw = MonteCarloFramework(
-        StaticFramework(Reporter(), out=tmp_path), 3, out=tmp_path, quiet=True, batch=3,
+        StaticFramework(Reporter(), out=tmp_path),
+        3,
+        out=tmp_path,
+        quiet=True,
+        batch=3,
         on_error="continue",
     )
     fw.run()
@@ -185,8 +202,14 @@ class BatchPile(StaticModel, MonteCarloModel):
 
 def pile_batches(out, batch, resume=False):
     MonteCarloFramework(
-        StaticFramework(BatchPile()), 17, out=out, seed=11, resume=resume, batch=batch,
-        checkpoint_every=0.0, quiet=True,
+        StaticFramework(BatchPile()),
+        17,
+        out=out,
+        seed=11,
+        resume=resume,
+        batch=batch,
+        checkpoint_every=0.0,
+        quiet=True,
     ).run()
 
 

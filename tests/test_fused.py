@@ -121,9 +121,19 @@ def test_focal_operators_bit_identical(maps):
 
     def focal(a, b):
         u = a + b  # focal operators of an intermediate materialise it
-        return (slope(a), aspect(u), gradx(u), grady(a), laplacian(u), windowaverage(u, 6.0),
-                windowtotal(a, 6.0), windowmaximum(u, 6.0), windowminimum(a, 6.0),
-                windowaverage(u, 10.0), slope(a) + shift(laplacian(u), 0, 1))
+        return (
+            slope(a),
+            aspect(u),
+            gradx(u),
+            grady(a),
+            laplacian(u),
+            windowaverage(u, 6.0),
+            windowtotal(a, 6.0),
+            windowmaximum(u, 6.0),
+            windowminimum(a, 6.0),
+            windowaverage(u, 10.0),
+            slope(a) + shift(laplacian(u), 0, 1),
+        )
 
     f = fused(focal)
     for got, want in zip(f(a, b), focal(a, b), strict=True):
@@ -293,8 +303,12 @@ def test_disk_cache_loads_in_a_new_process(tmp_path):
         "          for s in k.signatures), float(np.nansum(r.values)))\n"
     )
     env = dict(os.environ, MAPLANG_CACHE_DIR=str(tmp_path))
-    runs = [subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
-                           text=True, check=True).stdout.split() for _ in range(2)]
+    runs = [
+        subprocess.run(
+            [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+        ).stdout.split()
+        for _ in range(2)
+    ]
     assert runs[0][1] == runs[1][1]
     assert int(runs[0][0]) == 0 and int(runs[1][0]) >= 1
     assert list(Path(tmp_path, "fused").glob("mlf_*.py"))
@@ -345,8 +359,7 @@ def test_region_with_materialised_intermediates(maps, grid):
             assert np.array_equal(o.values[inside], w.values[inside], equal_nan=True)
             assert (o.values[~inside] == 5.0).all()
         mask = Field.from_numpy(inside, grid)
-        assert tot == pytest.approx(maptotal(ifthen(mask, shift0(halo_x(a, b), 1, 1))),
-                                    rel=1e-12)
+        assert tot == pytest.approx(maptotal(ifthen(mask, shift0(halo_x(a, b), 1, 1))), rel=1e-12)
 
 
 def halo_x(a, b):

@@ -47,8 +47,11 @@ def test_massmov_batch_with_stopped_samples(grid):
     z = Field.from_numpy(np.add.outer(np.zeros(ny), np.linspace(30.0, 0.0, nx)), grid)
     h0 = np.zeros((3, ny, nx))
     h0[:, 1:-1, 1:-1] = 0.2 + rng.random((3, ny - 2, nx - 2))
-    state = [FieldBatch(h0.copy(), grid, "scalar"), FieldBatch.full(0.0, grid, 3),
-             FieldBatch.full(0.0, grid, 3)]
+    state = [
+        FieldBatch(h0.copy(), grid, "scalar"),
+        FieldBatch.full(0.0, grid, 3),
+        FieldBatch.full(0.0, grid, 3),
+    ]
     dts = np.array([0.02, 0.01, 0.03])
     params = (5.0, 9.81, 1.0, 0.27, 500.0, 1e-4)
     step = fused(massmov_step)
@@ -57,8 +60,11 @@ def test_massmov_batch_with_stopped_samples(grid):
     for _ in range(5):
         step(*state, z, dts, *params, out=state, region=region, active=active)
     for s in range(3):
-        single = [Field.from_numpy(h0[s].copy(), grid), Field.full(0.0, grid),
-                  Field.full(0.0, grid)]
+        single = [
+            Field.from_numpy(h0[s].copy(), grid),
+            Field.full(0.0, grid),
+            Field.full(0.0, grid),
+        ]
         for _ in range(5 if active[s] else 0):
             step(*single, z, float(dts[s]), *params, out=single, region=region)
         for b, one in zip(state, single, strict=True):

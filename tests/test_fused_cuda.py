@@ -49,7 +49,8 @@ print("ok")
 
 def test_cuda_simulator_matches_cpu(tmp_path):
     env = dict(os.environ, NUMBA_ENABLE_CUDASIM="1", MAPLANG_CACHE_DIR=str(tmp_path))
-    r = subprocess.run([sys.executable, "-c", CODE], env=env, capture_output=True, text=True,
-                       timeout=600)
+    r = subprocess.run(
+        [sys.executable, "-c", CODE], env=env, capture_output=True, text=True, timeout=600
+    )
     assert r.returncode == 0, r.stderr[-3000:]
     assert r.stdout.strip().endswith("ok")

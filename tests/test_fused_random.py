@@ -60,8 +60,9 @@ def ev(e, env):
         return fn(ev(e[4], env), e[2], e[3])
     if kind == "ite":
         x, y = ev(e[2], env), ev(e[3], env)
-        cond = {"<": x < y, "<=": x <= y, ">": x > y, ">=": x >= y, "==": x == y,
-                "!=": x != y}[e[1]]
+        cond = {"<": x < y, "<=": x <= y, ">": x > y, ">=": x >= y, "==": x == y, "!=": x != y}[
+            e[1]
+        ]
         return ml.ifthenelse(cond, ev(e[4], env), ev(e[5], env))
     if kind == "item":
         return ml.ifthenelse(env["m"], ev(e[1], env), ev(e[2], env))
@@ -89,14 +90,20 @@ def inputs(seed):
     a[rng.random(grid.shape) < 0.15] = np.nan
     b[rng.random(grid.shape) < 0.1] = np.nan
     m = rng.random(grid.shape) < 0.5
-    return (Field.from_numpy(a, grid), Field.from_numpy(b, grid),
-            Field.from_numpy(m, grid, mask=rng.random(grid.shape) < 0.1))
+    return (
+        Field.from_numpy(a, grid),
+        Field.from_numpy(b, grid),
+        Field.from_numpy(m, grid, mask=rng.random(grid.shape) < 0.1),
+    )
 
 
 @settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(roots=st.lists(exprs, min_size=1, max_size=3),
-       reduced=st.lists(st.tuples(st.sampled_from(RED), exprs, exprs), max_size=1),
-       seed=st.integers(0, 2**16), k=st.sampled_from([0.5, -2.0, 3.0]))
+@given(
+    roots=st.lists(exprs, min_size=1, max_size=3),
+    reduced=st.lists(st.tuples(st.sampled_from(RED), exprs, exprs), max_size=1),
+    seed=st.integers(0, 2**16),
+    k=st.sampled_from([0.5, -2.0, 3.0]),
+)
 def test_random_graphs_fused_equal_eager(roots, reduced, seed, k):
     a, b, m = inputs(seed)
     fn = program(roots, reduced)

@@ -35,19 +35,32 @@ SC_FRACTION = math.pi / 6  # solid fraction of a simple cubic packing
 def sc_block(nx, ny, nz, x0=0.0, z0=0.0):
     """Simple-cubic block of touching spheres (diameter D): centres at (i+1/2)D from x0/z0."""
     i, j, k = np.meshgrid(np.arange(nx), np.arange(ny), np.arange(nz), indexing="ij")
-    pos = np.column_stack([x0 + (i.ravel() + 0.5) * D, (j.ravel() + 0.5) * D,
-                           z0 + (k.ravel() + 0.5) * D])
+    pos = np.column_stack(
+        [x0 + (i.ravel() + 0.5) * D, (j.ravel() + 0.5) * D, z0 + (k.ravel() + 0.5) * D]
+    )
     return pos
 
 
-def snapshot(step, pos, types, vel=None, omega=None, radius=None, contacts=None, box_x=0.1,
-             width=None, ids=None):
+def snapshot(
+    step,
+    pos,
+    types,
+    vel=None,
+    omega=None,
+    radius=None,
+    contacts=None,
+    box_x=0.1,
+    width=None,
+    ids=None,
+):
     n = len(pos)
     width = width if width is not None else 4 * D
     cols = {
         "id": np.arange(1, n + 1, dtype=np.int64) if ids is None else ids,
         "type": np.asarray(types, dtype=np.int64),
-        "x": pos[:, 0], "y": pos[:, 1], "z": pos[:, 2],
+        "x": pos[:, 0],
+        "y": pos[:, 1],
+        "z": pos[:, 2],
     }
     vel = np.zeros((n, 3)) if vel is None else vel
     omega = np.zeros((n, 3)) if omega is None else omega
@@ -57,9 +70,15 @@ def snapshot(step, pos, types, vel=None, omega=None, radius=None, contacts=None,
     cols["radius"] = np.full(n, R) if radius is None else radius
     if contacts is not None:
         cols["c_cn"] = np.asarray(contacts, dtype=np.float64)
-    return Snapshot(path="synthetic", line=1, timestep=step, box_lo=np.zeros(3),
-                    box_hi=np.array([box_x, width, 0.1]), boundary=("ff", "pp", "ff"),
-                    columns=cols)
+    return Snapshot(
+        path="synthetic",
+        line=1,
+        timestep=step,
+        box_lo=np.zeros(3),
+        box_hi=np.array([box_x, width, 0.1]),
+        boundary=("ff", "pp", "ff"),
+        columns=cols,
+    )
 
 
 # -- energies ------------------------------------------------------------------------------
@@ -71,7 +90,8 @@ def test_two_grains_known_kinetic_energy():
     w = np.array([[0.0, 10.0, 0.0], [2.0, 0.0, 0.0]])
     inertia = [0.4 * m[0] * R**2, 0.4 * m[1] * (2 * R) ** 2]
     assert kinetic_energy_rotational(m, [R, 2 * R], w) == pytest.approx(
-        0.5 * inertia[0] * 100 + 0.5 * inertia[1] * 4)
+        0.5 * inertia[0] * 100 + 0.5 * inertia[1] * 4
+    )
 
 
 def test_potential_energy_of_block():
@@ -90,8 +110,14 @@ def test_potential_energy_of_block():
 def test_block_coordination_analytic():
     nx, ny, nz = 6, 4, 3
     pos = sc_block(nx, ny, nz)
-    c = contact_counts(pos, np.full(len(pos), R), [0, 0, 0], [1.0, ny * D, 1.0],
-                       periodic=(False, True, False), skin=1e-9)
+    c = contact_counts(
+        pos,
+        np.full(len(pos), R),
+        [0, 0, 0],
+        [1.0, ny * D, 1.0],
+        periodic=(False, True, False),
+        skin=1e-9,
+    )
     # x: 2 neighbours except at the two ends; y periodic: always 2; z: 2 except top and bottom
     want = 2 * (nx - 1) / nx + 2 + 2 * (nz - 1) / nz
     assert coordination_number(c) == pytest.approx(want)
@@ -127,8 +153,9 @@ def test_block_thickness_and_surface():
     nx, ny, nz = 5, 4, 3
     pos = sc_block(nx, ny, nz, x0=0.0, z0=0.0)
     grid = deposit_grid(0.0, 10 * D, 0.0, ny * D, D)
-    th, surf, cnt = rasterize_grains(pos, np.full(len(pos), R), grid, z_floor=0.0,
-                                     solid_fraction=SC_FRACTION)
+    th, surf, cnt = rasterize_grains(
+        pos, np.full(len(pos), R), grid, z_floor=0.0, solid_fraction=SC_FRACTION
+    )
     assert grid.shape == (ny, 10)
     want = np.zeros(grid.shape)
     want[:, :nx] = nz * D  # sc packing at its own solid fraction: thickness = stack height
@@ -183,19 +210,19 @@ def test_analyse_block_at_rest_and_entrained_bed():
     bed = sc_block(8, ny, 1, x0=4 * D)
     pos0 = np.vstack([col, bed])
     types = np.r_[np.ones(len(col)), np.full(len(bed), 2)]
-    cont = contact_counts(pos0, np.full(len(pos0), R), [0, 0, 0], [0.1, ny * D, 0.1],
-                          (False, True, False), skin=1e-9)
+    cont = contact_counts(
+        pos0, np.full(len(pos0), R), [0, 0, 0], [0.1, ny * D, 0.1], (False, True, False), skin=1e-9
+    )
     s0 = snapshot(0, pos0, types, contacts=cont, width=ny * D)
     pos1 = pos0.copy()
     nb0 = len(col)
-    pos1[nb0 + 28: nb0 + 31, 0] += 2 * D  # last-column bed grains: x=11.5D -> 13.5D
+    pos1[nb0 + 28 : nb0 + 31, 0] += 2 * D  # last-column bed grains: x=11.5D -> 13.5D
     pos1[nb0 + 0, 0] += 0.5 * D
     vel = np.zeros_like(pos1)
     vel[0] = [1.0, 0.0, 0.0]
     vel[1] = [0.0, 0.0, -2.0]
     s1 = snapshot(1000, pos1, types, vel=vel, contacts=cont, width=ny * D)
-    res = analyse_collapse([s0, s1], dt=1e-5, z_floor=0.0, solid_fraction=SC_FRACTION,
-                           density=RHO)
+    res = analyse_collapse([s0, s1], dt=1e-5, z_floor=0.0, solid_fraction=SC_FRACTION, density=RHO)
     sm, se = res.summary, res.series
     m = grain_mass(R, RHO)
     assert sm["L_i"] == pytest.approx(4 * D)

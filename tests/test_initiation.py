@@ -26,8 +26,9 @@ def _repo_cwd(monkeypatch, request):
 
 def _run(tmp_path, sets=(), config=CASE, steps=None):
     out = tmp_path / "out"
-    run_model(MODEL, RunOptions(config=config, out=str(out), quiet=True, set=list(sets),
-                                steps=steps))
+    run_model(
+        MODEL, RunOptions(config=config, out=str(out), quiet=True, set=list(sets), steps=steps)
+    )
     return out
 
 
@@ -106,9 +107,11 @@ def test_sinmap_probability_against_monte_carlo(rng):
         th = math.radians(deg)
         w = np.minimum(x * a / math.sin(th), 1.0)
         fs = (c + math.cos(th) * (1 - w * 0.5)) * t / math.sin(th)
-        fsmin = (0.0 + math.cos(th) * (1 - min(2e-3 * a / math.sin(th), 1) * 0.5)) * math.tan(
-            math.radians(30)
-        ) / math.sin(th)
+        fsmin = (
+            (0.0 + math.cos(th) * (1 - min(2e-3 * a / math.sin(th), 1) * 0.5))
+            * math.tan(math.radians(30))
+            / math.sin(th)
+        )
         if fsmin >= 1:
             assert si[k] == pytest.approx(min(fsmin, 10.0))
         else:
@@ -131,12 +134,19 @@ def test_pof_monte_carlo_and_fosm_against_exact_normal(tmp_path):
     )
     mean, sd = 15.0, 4.5
     case = tmp_path / "pof.toml"
-    sets = ["method=greenampt", f"dem={tmp_path / 'dem.tif'}", "depth=3.0",
-            f"zone_table={tmp_path / 'zones.toml'}", "rain=0.0", "dt=3600.0", "nz=30"]
+    sets = [
+        "method=greenampt",
+        f"dem={tmp_path / 'dem.tif'}",
+        "depth=3.0",
+        f"zone_table={tmp_path / 'zones.toml'}",
+        "rain=0.0",
+        "dt=3600.0",
+        "nz=30",
+    ]
     case.write_text(
         "[run]\nsamples = 400\nseed = 3\nsteps = 1\n"
         "[uncertain]\n"
-        f"suction0 = {{ dist = \"truncnormal\", mean = {mean}, sd = {sd}, min = 0.01, "
+        f'suction0 = {{ dist = "truncnormal", mean = {mean}, sd = {sd}, min = 0.01, '
         "max = 100.0 }\n"
     )
     out = tmp_path / "out"
@@ -207,8 +217,12 @@ def test_shalstab_and_sinmap_modes_run(tmp_path):
     shared_path("reference", "trigrs-tutorial")
     for method, name in (("shalstab", "shalstab_class.tif"), ("sinmap", "si.tif")):
         out = tmp_path / method
-        run_model(MODEL, RunOptions(config=CASE, out=str(out), quiet=True,
-                                    set=[f"method={method}", "depth=2.0"]))
+        run_model(
+            MODEL,
+            RunOptions(
+                config=CASE, out=str(out), quiet=True, set=[f"method={method}", "depth=2.0"]
+            ),
+        )
         a = readmap(out / name)
         assert a.shape == (10, 10) and np.count_nonzero(~a.mask) == 100
     shutil.rmtree(tmp_path)
@@ -227,10 +241,14 @@ def test_gauges_time_series_match_the_rasters(tmp_path):
     # a different soil depth in every cell, so every cell has its own FS
     report(Field.from_numpy(2.0 + 0.25 * np.arange(9.0).reshape(3, 3), like=g), tmp_path / "d.tif")
     xs, ys = g.xcoords(), g.ycoords()  # cell centres, ys[0] the north row
-    sets = ["method=greenampt", f"dem={tmp_path / 'dem.tif'}", f"depth={tmp_path / 'd.tif'}",
-            "rain=20.0",
-            f"zone_table={tmp_path / 'zones.toml'}",
-            f"gauges=mid:{xs[1]}:{ys[1]};corner:{xs[0]}:{ys[2]}"]
+    sets = [
+        "method=greenampt",
+        f"dem={tmp_path / 'dem.tif'}",
+        f"depth={tmp_path / 'd.tif'}",
+        "rain=20.0",
+        f"zone_table={tmp_path / 'zones.toml'}",
+        f"gauges=mid:{xs[1]}:{ys[1]};corner:{xs[0]}:{ys[2]}",
+    ]
     out = tmp_path / "out"
     run_model(MODEL, RunOptions(out=str(out), quiet=True, steps=3, set=sets))
     import csv
@@ -247,5 +265,9 @@ def test_gauges_time_series_match_the_rasters(tmp_path):
             if name == "fs":
                 assert a[2, 0] not in (a[0, 0], a[2, 2], a[0, 2]) and a[1, 1] != a[2, 0]
     with pytest.raises(Exception, match="'gauges'.*outside the grid"):
-        run_model(MODEL, RunOptions(out=str(tmp_path / "o2"), quiet=True, steps=1,
-                                    set=sets[:-1] + ["gauges=far:0:0"]))
+        run_model(
+            MODEL,
+            RunOptions(
+                out=str(tmp_path / "o2"), quiet=True, steps=1, set=sets[:-1] + ["gauges=far:0:0"]
+            ),
+        )

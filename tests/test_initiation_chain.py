@@ -17,8 +17,9 @@ REPO = Path(__file__).resolve().parents[1]
 
 @pytest.fixture(scope="module")
 def chain_mod():
-    spec = importlib.util.spec_from_file_location("initiation_chain",
-                                                  REPO / "scripts" / "initiation_chain.py")
+    spec = importlib.util.spec_from_file_location(
+        "initiation_chain", REPO / "scripts" / "initiation_chain.py"
+    )
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
@@ -28,8 +29,7 @@ def test_chain_on_a_tiny_slope(tmp_path, chain_mod, monkeypatch):
     monkeypatch.chdir(REPO)
     out = tmp_path / "chain"
     # 8 x 4 cells of 5 m: 5 rows at 40 degrees above a 5 degree apron; 3 h of rain, 5 s runout
-    s = chain_mod.synthetic(out, steps=3, runout_sets=("t_end=5.0",), rows=8, cols=4,
-                            slope_rows=5)
+    s = chain_mod.synthetic(out, steps=3, runout_sets=("t_end=5.0",), rows=8, cols=4, slope_rows=5)
     fs = readmap(out / "initiation" / "fs_0003.tif").values
     zfs = readmap(out / "initiation" / "zfs_0003.tif").values
     rel = readmap(out / "release.tif")
@@ -49,8 +49,10 @@ def test_chain_on_a_tiny_slope(tmp_path, chain_mod, monkeypatch):
         assert (out / "runout" / f"{name}.tif").exists()
     hmax = readmap(out / "runout" / "h_max.tif").values
     assert np.nanmax(hmax) > 0 and np.all(hmax >= expect - 1e-12)
-    assert json.loads((out / "chain.json").read_text())["runout_volume_initial_m3"] == s[
-        "runout_volume_initial_m3"]
+    assert (
+        json.loads((out / "chain.json").read_text())["runout_volume_initial_m3"]
+        == s["runout_volume_initial_m3"]
+    )
 
 
 def test_chain_refuses_an_empty_folder(tmp_path, chain_mod):

@@ -29,8 +29,9 @@ def test_geotiff_round_trip_keeps_values_crs_nodata_and_tags(tmp_path, rng, grid
         assert src.profile["compress"].lower() == "deflate"
 
 
-@pytest.mark.parametrize("conv,scale", [(ml.nominal, "nominal"), (ml.boolean, "boolean"),
-                                        (ml.ordinal, "ordinal")])
+@pytest.mark.parametrize(
+    "conv,scale", [(ml.nominal, "nominal"), (ml.boolean, "boolean"), (ml.ordinal, "ordinal")]
+)
 def test_integer_scales_round_trip(tmp_path, rng, grid, conv, scale):
     f = conv(random_scalar(rng, grid, low=-3, high=3))
     g = ml.readmap(ml.report(f, tmp_path / f"{scale}.tif"))
@@ -68,9 +69,18 @@ def test_pcraster_map_through_gdal(tmp_path, rng, grid):
     a = random_scalar(rng, grid)
     p = tmp_path / "a.map"
     data = a.to_numpy().astype(np.float32)
-    with rasterio.open(p, "w", driver="PCRaster", width=grid.ncols, height=grid.nrows, count=1,
-                       dtype="float32", transform=grid.transform, nodata=np.nan,
-                       PCRASTER_VALUESCALE="VS_SCALAR") as dst:
+    with rasterio.open(
+        p,
+        "w",
+        driver="PCRaster",
+        width=grid.ncols,
+        height=grid.nrows,
+        count=1,
+        dtype="float32",
+        transform=grid.transform,
+        nodata=np.nan,
+        PCRASTER_VALUESCALE="VS_SCALAR",
+    ) as dst:
         dst.write(data, 1)
     m = ml.readmap(p)
     assert m.scale is ml.ValueScale.SCALAR
@@ -99,8 +109,17 @@ def test_nan_and_nodata_in_input_both_become_mv(tmp_path, grid):
     a = np.ones(grid.shape, np.float32)
     a[0, 0], a[0, 1] = np.nan, -32768
     p = tmp_path / "in.tif"
-    with rasterio.open(p, "w", driver="GTiff", width=grid.ncols, height=grid.nrows, count=1,
-                       dtype="float32", transform=grid.transform, nodata=-32768) as dst:
+    with rasterio.open(
+        p,
+        "w",
+        driver="GTiff",
+        width=grid.ncols,
+        height=grid.nrows,
+        count=1,
+        dtype="float32",
+        transform=grid.transform,
+        nodata=-32768,
+    ) as dst:
         dst.write(a, 1)
     f = ml.readmap(p)
     assert f.mask[0, 0] and f.mask[0, 1] and f.mask.sum() == 2

@@ -65,8 +65,10 @@ def test_arithmetic_field_field_and_scalars(op, ab):
 
 def test_division_by_zero_is_mv(grid):
     a = Field.from_numpy(np.ones(grid.shape), like=grid)
-    z = Field.from_numpy(np.where(np.arange(grid.shape[1]) % 2 == 0, 0.0, 2.0)[None].repeat(
-        grid.shape[0], 0), like=grid)
+    z = Field.from_numpy(
+        np.where(np.arange(grid.shape[1]) % 2 == 0, 0.0, 2.0)[None].repeat(grid.shape[0], 0),
+        like=grid,
+    )
     r = a / z
     assert r.mask[:, 0].all() and not r.mask[:, 1].any()
     assert np.all(r.values[:, 1] == 0.5)
@@ -80,7 +82,7 @@ def test_power_rules(rng, grid):
         same(a**0.5, np_domain(np.where(ra < 0, np.nan, ra**0.5)))  # negative base, fractional
         same(2.0**a, np_domain(2.0**ra))
     zero = Field.from_numpy(np.zeros(grid.shape), like=grid)
-    assert (zero ** -1.0).mask.all()
+    assert (zero**-1.0).mask.all()
 
 
 def test_unary_minus_abs_and_math(rng, grid):

@@ -82,8 +82,12 @@ def test_points_forms_and_grid_check():
     assert m.gauges == (("D", 15.0, 25.0),)
     m.gauges = [[1, 2], ["X", 3, 4]]
     assert m.gauges == (("1", 1.0, 2.0), ("X", 3.0, 4.0))
-    for bad, match in (("D:1:2:3", "name:x:y"), ("D:1", "numbers"), ("D:a:2", "numbers"),
-                       ("D:1:2;D:3:4", "unique")):
+    for bad, match in (
+        ("D:1:2:3", "name:x:y"),
+        ("D:1", "numbers"),
+        ("D:a:2", "numbers"),
+        ("D:1:2;D:3:4", "unique"),
+    ):
         with pytest.raises(ParameterError, match=f"'gauges'.*{match}"):
             m.gauges = bad
     g = Grid.from_origin(0.0, 30.0, 10.0, (3, 4))  # x 0..40, y 0..30
@@ -141,7 +145,7 @@ def test_help_shows_kinds_and_units():
     assert "existing file" in line["table"]
 
 
-MODEL_FILE = '''
+MODEL_FILE = """
 from maplang import List, MapOrNumber, Points, StaticModel
 from maplang.framework import Path
 
@@ -158,7 +162,7 @@ class K(StaticModel):
         self.readparameter("gauges", dem)
 
     dem_path = ""
-'''
+"""
 
 
 def test_case_file_and_set_through_the_runner(tmp_path, monkeypatch):
@@ -166,7 +170,7 @@ def test_case_file_and_set_through_the_runner(tmp_path, monkeypatch):
     (tmp_path / "k.py").write_text(MODEL_FILE.replace('dem_path = ""', 'dem_path = "dem.tif"'))
     report(Field.full(1.0, Grid.from_origin(0.0, 2.0, 1.0, (2, 2))), tmp_path / "dem.tif")
     case = tmp_path / "case.toml"
-    case.write_text('[parameters]\nbounds = [1.0, 2.5]\ngauges = { D = [0.5, 1.5] }\n')
+    case.write_text("[parameters]\nbounds = [1.0, 2.5]\ngauges = { D = [0.5, 1.5] }\n")
     # the default table.toml does not exist: the run stops before initial() with the name
     with pytest.raises(ParameterError, match="'table' \\(default\\): no such file: table.toml"):
         run_model(tmp_path / "k.py", RunOptions(config=str(case), out="o", quiet=True))
@@ -174,13 +178,27 @@ def test_case_file_and_set_through_the_runner(tmp_path, monkeypatch):
     model, _, info = prepare(tmp_path / "k.py", RunOptions(config=str(case), set=["depth=4"]))
     assert model.bounds == (1.0, 2.5) and model.gauges == (("D", 0.5, 1.5),)
     assert info["parameters"]["depth"] == 4.0
-    assert run_model(tmp_path / "k.py", RunOptions(config=str(case), out="o", quiet=True,
-                                                   set=["depth=4"])) == 0
+    assert (
+        run_model(
+            tmp_path / "k.py", RunOptions(config=str(case), out="o", quiet=True, set=["depth=4"])
+        )
+        == 0
+    )
     assert np.all(readmap(tmp_path / "o" / "depth.tif").values == 4.0)
     assert load_case(case).parameters["bounds"] == [1.0, 2.5]
     # a point off the grid is a clear exit-2 error from the command line
-    rc = main([str(tmp_path / "k.py"), "--config", str(case), "--set", "gauges=D:9:9",
-               "--out", "o2", "--quiet"])
+    rc = main(
+        [
+            str(tmp_path / "k.py"),
+            "--config",
+            str(case),
+            "--set",
+            "gauges=D:9:9",
+            "--out",
+            "o2",
+            "--quiet",
+        ]
+    )
     assert rc == 2
 
 

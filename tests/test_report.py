@@ -30,7 +30,8 @@ def _builder():
     if "build_synthetic_cases" in sys.modules:
         return sys.modules["build_synthetic_cases"]
     spec = importlib.util.spec_from_file_location(
-        "build_synthetic_cases", ROOT / "scripts" / "build_synthetic_cases.py")
+        "build_synthetic_cases", ROOT / "scripts" / "build_synthetic_cases.py"
+    )
     mod = importlib.util.module_from_spec(spec)
     sys.modules["build_synthetic_cases"] = mod
     spec.loader.exec_module(mod)
@@ -81,12 +82,12 @@ def mc_out(tmp_path_factory):
     toml.write_text(f"""
 [parameters]
 case_name = "tiny SYNTHETIC"
-dem = "{folder / 'dem.tif'}"
-release = "{folder / 'release.tif'}"
-erodible = "{folder / 'erodible.tif'}"
-zones = "{folder / 'zones.tif'}"
-reference = "{ROOT / 'data' / 'peringalam' / 'case.json'}"
-points = "D:{d['x']}:{d['y']};R:{r['x']}:{r['y']}"
+dem = "{folder / "dem.tif"}"
+release = "{folder / "release.tif"}"
+erodible = "{folder / "erodible.tif"}"
+zones = "{folder / "zones.tif"}"
+reference = "{ROOT / "data" / "peringalam" / "case.json"}"
+points = "D:{d["x"]}:{d["y"]};R:{r["x"]}:{r["y"]}"
 observed_depth_D = 1.0
 t_end = 15.0
 
@@ -127,11 +128,23 @@ def test_mc_report_self_contained(mc_out):
 def _chromium_figures(html: Path) -> tuple[int, int, int]:
     exe = shutil.which("chromium") or shutil.which("chromium-browser")
     if exe is None:
-        pytest.skip("headless Chromium not installed (Debian package 'chromium'; .ci/run "
-                    "installs it)")
-    res = subprocess.run([exe, "--headless", "--no-sandbox", "--disable-gpu",
-                          "--virtual-time-budget=10000", "--dump-dom", html.as_uri()],
-                         capture_output=True, text=True, timeout=120)
+        pytest.skip(
+            "headless Chromium not installed (Debian package 'chromium'; .ci/run installs it)"
+        )
+    res = subprocess.run(
+        [
+            exe,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--virtual-time-budget=10000",
+            "--dump-dom",
+            html.as_uri(),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert res.returncode == 0, res.stderr[-2000:]
     body = re.search(r"<body[^>]*>", res.stdout).group(0)
     loaded = re.search(r'data-figures-loaded="(\d+)/(\d+)"', body)
@@ -157,17 +170,22 @@ def run_out(tmp_path):
         report(Field.from_numpy(a, like=g), tmp_path / f"{name}.tif")
     with open(tmp_path / "mass_balance.csv", "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["t", "volume_initial", "entrained_flow", "outflow", "volume_current",
-                    "rel_error"])
+        w.writerow(
+            ["t", "volume_initial", "entrained_flow", "outflow", "volume_current", "rel_error"]
+        )
         for t in range(6):
             w.writerow([t, 10.0, 2.0 * t, 0.0, 10.0 + 2.0 * t, 1e-15 * t])
     return tmp_path
 
 
 def test_run_report(run_out):
-    html = write_run_report(run_out, run_out / "dem.tif", title="test run",
-                            parameters={"xi": 250.0, "scheme": "fv"},
-                            points={"D": (700031.0, 1069989.0)})
+    html = write_run_report(
+        run_out,
+        run_out / "dem.tif",
+        title="test run",
+        parameters={"xi": 250.0, "scheme": "fv"},
+        points={"D": (700031.0, 1069989.0)},
+    )
     page = _check_self_contained(html)
     assert len(page.imgs) == 5  # 4 maps + mass balance
     text = html.read_text(encoding="utf-8")

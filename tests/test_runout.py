@@ -48,6 +48,7 @@ def Solver(*args, **kw):
     """A RunoutSolver with the script's massmov2d scheme available."""
     return RunoutSolver(*args, schemes=runout.SCHEMES, **kw)
 
+
 G = 9.81
 SCHEMES = ("fv", "massmov2d")
 
@@ -57,8 +58,12 @@ def _grid(shape, dx, crs="EPSG:32633"):
 
 
 def _solver(z, h0, dx, **kw):
-    return RunoutSolver(Field.from_numpy(np.asarray(z, float), like=_grid(np.shape(z), dx)),
-                        h0, schemes=runout.SCHEMES, **kw)
+    return RunoutSolver(
+        Field.from_numpy(np.asarray(z, float), like=_grid(np.shape(z), dx)),
+        h0,
+        schemes=runout.SCHEMES,
+        **kw,
+    )
 
 
 def _run_to(s, t):
@@ -81,13 +86,21 @@ def ritter_error(scheme, dx, T=6.0, L=100.0, x0=50.0):
         nx = int(round(L / dx))
         x = (np.arange(nx) + 0.5) * dx
         h0 = np.tile(np.where(x < x0, 1.0, 0.0), (3, 1))
-        s = _solver(np.zeros((3, nx)), h0, dx, scheme=scheme, rheology="coulomb", delta=0.0,
-                    phi_int=0.0, stop_speed=0.0, h_min=1e-6)
+        s = _solver(
+            np.zeros((3, nx)),
+            h0,
+            dx,
+            scheme=scheme,
+            rheology="coulomb",
+            delta=0.0,
+            phi_int=0.0,
+            stop_speed=0.0,
+            h_min=1e-6,
+        )
         _run_to(s, T)
         c0 = math.sqrt(G)
         xi = (x - x0) / T
-        he = np.where(xi < -c0, 1.0,
-                      np.where(xi > 2 * c0, 0.0, 4 / (9 * G) * (c0 - xi / 2) ** 2))
+        he = np.where(xi < -c0, 1.0, np.where(xi > 2 * c0, 0.0, 4 / (9 * G) * (c0 - xi / 2) ** 2))
         region = (xi >= -c0) & (xi <= 2 * c0)  # the disturbed zone only (stricter than all)
         h = s.h.values[1]
         _RITTER[key] = (np.abs(h - he)[region].sum() / he[region].sum(), s)
@@ -125,15 +138,25 @@ def test_mangeney_dam_break(scheme, tol):
     xi = xh / ct
     z = np.tile(-xh * math.tan(th), (3, 1))
     h0 = np.tile(np.where(xi < 0, 1.0 / ct, 0.0), (3, 1))
-    s = _solver(z, h0, dxh, scheme=scheme, rheology="coulomb", delta=21.0, phi_int=0.0,
-                stop_speed=0.0, h_min=1e-6)
+    s = _solver(
+        z,
+        h0,
+        dxh,
+        scheme=scheme,
+        rheology="coulomb",
+        delta=21.0,
+        phi_int=0.0,
+        stop_speed=0.0,
+        h_min=1e-6,
+    )
     _run_to(s, T)
     hn = s.h.values[1] * ct
     c0 = math.sqrt(G * ct)
     m = G * math.sin(th) - G * ct * math.tan(de)
     xa, xb = m * T * T / 2 - c0 * T, m * T * T / 2 + 2 * c0 * T
-    he = np.where(xi <= xa, 1.0,
-                  np.where(xi >= xb, 0.0, (2 * c0 - xi / T + m * T / 2) ** 2 / (9 * G * ct)))
+    he = np.where(
+        xi <= xa, 1.0, np.where(xi >= xb, 0.0, (2 * c0 - xi / T + m * T / 2) ** 2 / (9 * G * ct))
+    )
     region = (xi >= xa) & (xi <= xb)
     l1 = np.abs(hn - he)[region].sum() / he[region].sum()
     assert l1 < tol
@@ -155,14 +178,24 @@ def test_mangeney_front_within_ten_percent(scheme):
     xh = -45.0 * ct + (np.arange(nx) + 0.5) * dxh
     xi = xh / ct
     z = np.tile(-xh * math.tan(th), (3, 1))
-    s = _solver(z, np.tile(np.where(xi < 0, h / ct, 0.0), (3, 1)), dxh, scheme=scheme,
-                rheology="coulomb", delta=20.0, phi_int=0.0, stop_speed=0.0, h_min=1e-6)
+    s = _solver(
+        z,
+        np.tile(np.where(xi < 0, h / ct, 0.0), (3, 1)),
+        dxh,
+        scheme=scheme,
+        rheology="coulomb",
+        delta=20.0,
+        phi_int=0.0,
+        stop_speed=0.0,
+        h_min=1e-6,
+    )
     _run_to(s, T)
     hn = s.h.values[1] * ct
     c0 = math.sqrt(G * h * ct)
     m = G * math.sin(th) - G * ct * math.tan(de)
-    he = np.where(xi <= m * T * T / 2 - c0 * T, h,
-                  (2 * c0 - xi / T + m * T / 2) ** 2 / (9 * G * ct))
+    he = np.where(
+        xi <= m * T * T / 2 - c0 * T, h, (2 * c0 - xi / T + m * T / 2) ** 2 / (9 * G * ct)
+    )
     he = np.where(xi >= m * T * T / 2 + 2 * c0 * T, 0.0, he)
     front, exact = xi[np.nonzero(hn > 0.1)[0].max()], xi[np.nonzero(he > 0.1)[0].max()]
     assert abs(front - exact) < 0.10 * exact
@@ -181,9 +214,18 @@ def test_steady_voellmy_speed(scheme):
     z = np.tile(-xh * math.tan(th), (3, 1))
     outlet = np.zeros((3, nx))
     outlet[:, -1] = 1
-    s = _solver(z, np.full((3, nx), hn / ct), dx, scheme=scheme, rheology="voellmy",
-                delta=math.degrees(math.atan(mu)), xi=xi_c, phi_int=0.0, stop_speed=0.0,
-                outlet=outlet)
+    s = _solver(
+        z,
+        np.full((3, nx), hn / ct),
+        dx,
+        scheme=scheme,
+        rheology="voellmy",
+        delta=math.degrees(math.atan(mu)),
+        xi=xi_c,
+        phi_int=0.0,
+        stop_speed=0.0,
+        outlet=outlet,
+    )
     _run_to(s, T)
     p = int(470 / dx)  # downstream of the upstream rarefaction at t = 30 s
     us = s.mx.values[1, p] / s.h.values[1, p] / ct
@@ -204,8 +246,16 @@ def test_pile_at_rest(scheme, rheology):
     c = (n - 1) / 2
     yy, xx = np.mgrid[0:n, 0:n]
     h0 = np.maximum(0.0, 2.4 - 0.3 * np.hypot(xx - c, yy - c) * dx)  # surface slope 0.3
-    s = _solver(np.zeros((n, n)), h0, dx, scheme=scheme, rheology=rheology, delta=30.0,
-                phi_int=30.0, stop_speed=0.0)
+    s = _solver(
+        np.zeros((n, n)),
+        h0,
+        dx,
+        scheme=scheme,
+        rheology=rheology,
+        delta=30.0,
+        phi_int=30.0,
+        stop_speed=0.0,
+    )
     _run_to(s, 5.0)
     assert np.array_equal(s.h.values, h0)
     assert not s.mx.values.any() and not s.my.values.any()
@@ -218,8 +268,16 @@ def test_steep_pile_collapses(scheme):
     c = (n - 1) / 2
     yy, xx = np.mgrid[0:n, 0:n]
     h0 = np.maximum(0.0, 2.4 - 0.3 * np.hypot(xx - c, yy - c) * dx)
-    s = _solver(np.zeros((n, n)), h0, dx, scheme=scheme, rheology="coulomb", delta=10.0,
-                phi_int=0.0, stop_speed=0.0)
+    s = _solver(
+        np.zeros((n, n)),
+        h0,
+        dx,
+        scheme=scheme,
+        rheology="coulomb",
+        delta=10.0,
+        phi_int=0.0,
+        stop_speed=0.0,
+    )
     _run_to(s, 2.0)
     assert np.abs(s.h.values - h0).max() > 1e-3
 
@@ -230,8 +288,19 @@ def _block_on_profile(dx, th_deg, delta, xk, x_start, length, hb, T=None, stop=1
     xh = (np.arange(nx) + 0.5) * dx
     z = np.tile(np.where(xh < xk, (xk - xh) * math.tan(th), 0.0), (3, 1))
     h0 = np.tile(np.where((xh >= x_start) & (xh < x_start + length), hb, 0.0), (3, 1))
-    s = _solver(z, h0, dx, scheme="fv", rheology="coulomb", delta=delta, phi_int=0.0,
-                stop_speed=stop, t_end=T or 300.0, dt_report=0.5, h_min=1e-4)
+    s = _solver(
+        z,
+        h0,
+        dx,
+        scheme="fv",
+        rheology="coulomb",
+        delta=delta,
+        phi_int=0.0,
+        stop_speed=stop,
+        t_end=T or 300.0,
+        dt_report=0.5,
+        h_min=1e-4,
+    )
     return s, xh
 
 
@@ -283,8 +352,9 @@ def test_entrainment_rate_matches_formula(phi_bed):
     z = np.tile(-xh * math.tan(th), (n, 1))
     grid = _grid((n, n), dx)
     h, u = 2.0, 8.0  # vertical thickness, horizontal velocity (along x)
-    par = FlowParams(rheology="voellmy", xi=300.0, delta=20.0, rho=1900.0, rho_bed=2100.0,
-                     phi_bed=phi_bed)
+    par = FlowParams(
+        rheology="voellmy", xi=300.0, delta=20.0, rho=1900.0, rho_bed=2100.0, phi_bed=phi_bed
+    )
     f = lambda v: Field.from_numpy(np.full((n, n), v) if np.isscalar(v) else v, like=grid)
     H, MX, MY, Z, E = f(h), f(h * u), f(0.0), f(z), f(1.0)
     ero, hmax, vmax = f(0.0), f(0.0), f(0.0)
@@ -326,16 +396,30 @@ def test_mass_balance_with_entrainment_and_outflow(scheme):
     h0 = np.where((xx >= 2) & (xx < 6) & (abs(yy - n / 2) < 3), 3.0, 0.0)
     outlet = np.zeros((n, n))
     outlet[:, -1] = 1
-    res = simulate(Field.from_numpy(z, like=_grid((n, n), dx)), h0, erodible=0.8,
-                   params=dict(scheme=scheme, t_end=40.0, stop_speed=0.0, xi=300.0,
-                               delta=15.0, rho=1800.0, rho_bed=2000.0, dt_report=2.0),
-                   outlet=outlet)
+    res = simulate(
+        Field.from_numpy(z, like=_grid((n, n), dx)),
+        h0,
+        erodible=0.8,
+        params=dict(
+            scheme=scheme,
+            t_end=40.0,
+            stop_speed=0.0,
+            xi=300.0,
+            delta=15.0,
+            rho=1800.0,
+            rho_bed=2000.0,
+            dt_report=2.0,
+        ),
+        outlet=outlet,
+    )
     last = res.mass_balance[-1]
     assert last["entrained_bed"] > 0 and last["outflow"] > 0
     assert res.max_rel_mass_error < 1e-9
     vol = np.nansum(res.h_final) * dx * dx
-    assert vol == pytest.approx(last["volume_initial"] + last["entrained_flow"]
-                                - last["outflow"] + last["correction"], rel=1e-9)
+    assert vol == pytest.approx(
+        last["volume_initial"] + last["entrained_flow"] - last["outflow"] + last["correction"],
+        rel=1e-9,
+    )
     assert last["correction"] < 1e-9 * last["volume_initial"]
     assert np.nansum(res.erosion) * dx * dx == pytest.approx(last["entrained_bed"], rel=1e-9)
     assert (res.h_final[~np.isnan(res.h_final)] >= 0).all()
@@ -348,8 +432,11 @@ def test_closed_boundaries_keep_all_mass(scheme):
     xx = np.mgrid[0:n, 0:n][1]
     z = (n - xx) * dx * 0.6
     h0 = np.where((xx > 3) & (xx < 8), 2.0, 0.0)
-    res = simulate(Field.from_numpy(z, like=_grid((n, n), dx)), h0,
-                   params=dict(scheme=scheme, t_end=20.0, stop_speed=0.0, delta=10.0))
+    res = simulate(
+        Field.from_numpy(z, like=_grid((n, n), dx)),
+        h0,
+        params=dict(scheme=scheme, t_end=20.0, stop_speed=0.0, delta=10.0),
+    )
     assert res.mass_balance[-1]["outflow"] == 0.0
     assert np.nansum(res.h_final) * dx * dx == pytest.approx(h0.sum() * dx * dx, rel=1e-12)
 
@@ -362,9 +449,12 @@ def test_symmetry_on_a_bowl(scheme):
     r2 = ((xx - c) ** 2 + (yy - c) ** 2) * dx * dx
     z = 0.01 * r2 + 2.0 * np.exp(-r2 / 50.0)  # bowl with a central cone
     h0 = np.where(r2 <= 36.0, 2.0, 0.0)
-    res = simulate(Field.from_numpy(z, like=_grid((n, n), dx)), h0, erodible=0.5,
-                   params=dict(scheme=scheme, t_end=6.0, stop_speed=0.0, delta=12.0,
-                               phi_int=30.0))
+    res = simulate(
+        Field.from_numpy(z, like=_grid((n, n), dx)),
+        h0,
+        erodible=0.5,
+        params=dict(scheme=scheme, t_end=6.0, stop_speed=0.0, delta=12.0, phi_int=30.0),
+    )
     for a in (res.h_max, res.h_final, res.erosion, res.v_max):
         scale = np.abs(a).max()
         for b in (a[::-1, :], a[:, ::-1], a.T, a[::-1, ::-1].T):
@@ -378,9 +468,11 @@ def test_stopping_rule_ends_run_early():
     c = (n - 1) / 2
     yy, xx = np.mgrid[0:n, 0:n]
     h0 = np.where(np.hypot(xx - c, yy - c) <= 3.0, 3.0, 0.0)
-    res = simulate(Field.from_numpy(np.zeros((n, n)), like=_grid((n, n), dx)), h0,
-                   params=dict(scheme="fv", t_end=500.0, stop_speed=0.01, delta=25.0,
-                               phi_int=0.0, h_min=1e-4))
+    res = simulate(
+        Field.from_numpy(np.zeros((n, n)), like=_grid((n, n), dx)),
+        h0,
+        params=dict(scheme="fv", t_end=500.0, stop_speed=0.01, delta=25.0, phi_int=0.0, h_min=1e-4),
+    )
     assert res.t < 60.0
     assert res.mass_balance[-1]["max_speed"] < 0.01
     assert np.nansum(res.deposit) == pytest.approx(h0.sum(), rel=1e-9)
@@ -393,10 +485,22 @@ def test_bingham_and_earth_pressure_run():
     z = (n - xx) * dx * 0.4
     h0 = np.where((xx >= 1) & (xx < 4), 2.0, 0.0)
     for rheo in ("bingham", "coulomb"):
-        res = simulate(Field.from_numpy(z, like=_grid((n, n), dx)), h0, erodible=0.3,
-                       params=dict(scheme="fv", t_end=10.0, stop_speed=0.0, rheology=rheo,
-                                   tau_y=500.0, eta=50.0, r_u=0.3, delta=20.0,
-                                   phi_int=35.0))
+        res = simulate(
+            Field.from_numpy(z, like=_grid((n, n), dx)),
+            h0,
+            erodible=0.3,
+            params=dict(
+                scheme="fv",
+                t_end=10.0,
+                stop_speed=0.0,
+                rheology=rheo,
+                tau_y=500.0,
+                eta=50.0,
+                r_u=0.3,
+                delta=20.0,
+                phi_int=35.0,
+            ),
+        )
         assert res.max_rel_mass_error < 1e-9
         assert np.nanmax(res.v_max) > 0.1
 
@@ -455,13 +559,28 @@ def test_polygon_release_rasterized(tmp_path):
 
     dem = _dem()
     west, south, east, north = dem.grid.bounds
-    poly = {"type": "FeatureCollection", "crs": {"type": "name", "properties": {
-        "name": "urn:ogc:def:crs:EPSG::32633"}}, "features": [{
-            "type": "Feature", "properties": {}, "geometry": {
-                "type": "Polygon", "coordinates": [[[west + 10, north - 10], [west + 20,
-                                                    north - 10], [west + 20, north - 20],
-                                                   [west + 10, north - 20],
-                                                   [west + 10, north - 10]]]}}]}
+    poly = {
+        "type": "FeatureCollection",
+        "crs": {"type": "name", "properties": {"name": "urn:ogc:def:crs:EPSG::32633"}},
+        "features": [
+            {
+                "type": "Feature",
+                "properties": {},
+                "geometry": {
+                    "type": "Polygon",
+                    "coordinates": [
+                        [
+                            [west + 10, north - 10],
+                            [west + 20, north - 10],
+                            [west + 20, north - 20],
+                            [west + 10, north - 20],
+                            [west + 10, north - 10],
+                        ]
+                    ],
+                },
+            }
+        ],
+    }
     path = tmp_path / "rel.geojson"
     path.write_text(json.dumps(poly))
     rel = rasterize_polygons(path, dem, 1.5)
@@ -469,10 +588,14 @@ def test_polygon_release_rasterized(tmp_path):
     expected[2:4, 2:4] = 1.5
     assert np.array_equal(rel.values, expected)
     far = json.loads(json.dumps(poly))
-    far["features"][0]["geometry"]["coordinates"] = [[[west - 100, north + 100],
-                                                       [west - 90, north + 100],
-                                                       [west - 90, north + 90],
-                                                       [west - 100, north + 100]]]
+    far["features"][0]["geometry"]["coordinates"] = [
+        [
+            [west - 100, north + 100],
+            [west - 90, north + 100],
+            [west - 90, north + 90],
+            [west - 100, north + 100],
+        ]
+    ]
     path.write_text(json.dumps(far))
     with pytest.raises(InputError, match="overlap"):
         rasterize_polygons(path, dem, 1.0)
@@ -480,15 +603,24 @@ def test_polygon_release_rasterized(tmp_path):
     from pyproj import Transformer
 
     to_ll = Transformer.from_crs("EPSG:32633", "EPSG:4326", always_xy=True)
-    ring = [list(to_ll.transform(x, y)) for x, y in poly["features"][0]["geometry"][
-        "coordinates"][0]]
+    ring = [
+        list(to_ll.transform(x, y)) for x, y in poly["features"][0]["geometry"]["coordinates"][0]
+    ]
     ll = json.loads(json.dumps(poly))
     ll["crs"]["properties"]["name"] = "urn:ogc:def:crs:OGC:1.3:CRS84"
     ll["features"][0]["geometry"]["coordinates"] = [ring]
     path.write_text(json.dumps(ll))
     assert np.array_equal(rasterize_polygons(path, dem, 1.5).values, expected)
-    line = {"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {},
-            "geometry": {"type": "LineString", "coordinates": [[west, north], [east, south]]}}]}
+    line = {
+        "type": "FeatureCollection",
+        "features": [
+            {
+                "type": "Feature",
+                "properties": {},
+                "geometry": {"type": "LineString", "coordinates": [[west, north], [east, south]]},
+            }
+        ],
+    }
     path.write_text(json.dumps(line))
     with pytest.raises(InputError, match="LineString; expected polygons"):
         rasterize_polygons(path, dem, 1.0)
@@ -514,8 +646,11 @@ def test_film_below_friction_stays_still(scheme):
     z = np.tile((n - np.arange(n)) * math.tan(math.radians(15.0)), (n, 1))
     h0 = np.zeros((n, n))
     h0[6:18, 6:18] = 0.05
-    res = simulate(Field.from_numpy(z, like=_grid((n, n), dx)), h0,
-                   params=dict(scheme=scheme, delta=20.0, phi_int=0.0, t_end=50.0))
+    res = simulate(
+        Field.from_numpy(z, like=_grid((n, n), dx)),
+        h0,
+        params=dict(scheme=scheme, delta=20.0, phi_int=0.0, t_end=50.0),
+    )
     assert np.array_equal(np.nan_to_num(res.h_final), h0)
     assert res.stop_reason == "speed" and res.t <= 1.0
 
@@ -546,15 +681,23 @@ def test_energy_rule_stops_incline_to_flat():
     less than 1 % of the peak kinetic energy."""
     z, h0, dx = _incline_to_flat()
     dem = Field.from_numpy(z, like=_grid(z.shape, dx))
-    kw = dict(scheme="fv", rheology="voellmy", delta=20.0, xi=500.0, phi_int=0.0,
-              stop_speed=0.01, dt_report=1.0, t_end=200.0)
+    kw = dict(
+        scheme="fv",
+        rheology="voellmy",
+        delta=20.0,
+        xi=500.0,
+        phi_int=0.0,
+        stop_speed=0.01,
+        dt_report=1.0,
+        t_end=200.0,
+    )
     res = simulate(dem, h0, params=dict(kw, stop_energy=0.01))
     assert res.stop_reason == "energy" and res.t < 200.0
     mb = res.mass_balance
     ke = np.array([r["kinetic_energy"] for r in mb])
     assert ke[-1] < 0.01 * ke.max() and (ke[:-1][1:] >= 0.01 * ke.max()).all()
     assert res.max_rel_mass_error < 1e-9
-    assert np.nanmax(res.h_max[:, z.shape[1] // 2:]) > 0.1  # the mass reached the flat
+    assert np.nanmax(res.h_max[:, z.shape[1] // 2 :]) > 0.1  # the mass reached the flat
     res0 = simulate(dem, h0, params=dict(kw, stop_energy=0.0, t_end=res.t + 20.0))
     assert res0.stop_reason == "t_end" and res0.mass_balance[-1]["max_speed"] > 0.01
 
@@ -569,8 +712,18 @@ def test_active_region_matches_full_grid_sweep(scheme):
     h0 = np.where(np.hypot(xx - 20, yy - 40) < 8, 2.0, 0.0)
     out = []
     for track in (True, False):
-        s = _solver(z, h0, dx, scheme=scheme, erodible=0.5, delta=20.0, xi=500.0,
-                    phi_int=30.0, stop_speed=0.0, t_end=8.0)
+        s = _solver(
+            z,
+            h0,
+            dx,
+            scheme=scheme,
+            erodible=0.5,
+            delta=20.0,
+            xi=500.0,
+            phi_int=30.0,
+            stop_speed=0.0,
+            t_end=8.0,
+        )
         s.track = track
         cells = []
         while s.t < 8.0:
@@ -600,8 +753,14 @@ def test_threads_give_bit_identical_results(scheme):
     try:
         for t in (1, 2):
             numba.set_num_threads(t)
-            res.append(simulate(dem, rel, erodible=0.5, params=dict(
-                scheme=scheme, delta=20.0, xi=500.0, phi_int=30.0, t_end=6.0)))
+            res.append(
+                simulate(
+                    dem,
+                    rel,
+                    erodible=0.5,
+                    params=dict(scheme=scheme, delta=20.0, xi=500.0, phi_int=30.0, t_end=6.0),
+                )
+            )
     finally:
         numba.set_num_threads(before)
     for name in ("h_final", "h_max", "v_max", "erosion", "dod"):
@@ -619,8 +778,17 @@ def test_substeps_scale_with_one_over_cfl(scheme):
     h0[:, :100] = 1.0
     n = []
     for cfl in (0.4, 0.2, 0.1):
-        s = _solver(z, h0, 0.5, scheme=scheme, rheology="coulomb", delta=0.0, phi_int=0.0,
-                    stop_speed=0.0, cfl=cfl)
+        s = _solver(
+            z,
+            h0,
+            0.5,
+            scheme=scheme,
+            rheology="coulomb",
+            delta=0.0,
+            phi_int=0.0,
+            stop_speed=0.0,
+            cfl=cfl,
+        )
         _run_to(s, 2.0)
         n.append(s.n_sub)
     assert n[1] / n[0] == pytest.approx(2.0, rel=0.05)
@@ -632,8 +800,16 @@ def _k_after_one_substep(scheme, sign):
     u = +0.5 m/s per cell from the centre) or converges (sign < 0)."""
     n = 9
     xx = np.mgrid[0:n, 0:n][1] - n // 2
-    s = _solver(np.zeros((n, n)), np.ones((n, n)), 1.0, scheme=scheme, rheology="coulomb",
-                delta=0.0, phi_int=30.0, stop_speed=0.0)
+    s = _solver(
+        np.zeros((n, n)),
+        np.ones((n, n)),
+        1.0,
+        scheme=scheme,
+        rheology="coulomb",
+        delta=0.0,
+        phi_int=30.0,
+        stop_speed=0.0,
+    )
     s.mx._data[:] = sign * 0.5 * xx
     s.substep(1e-3)
     return s.k.values[n // 2, n // 2], s.p
@@ -649,29 +825,49 @@ def test_rankine_k_active_where_diverging_passive_where_converging(scheme):
     assert k_con == pytest.approx(1.0 + p.k_relax * (kp - 1.0), rel=1e-12)
 
 
-@pytest.mark.parametrize("scheme", [
-    "massmov2d",
-    pytest.param("fv", marks=pytest.mark.xfail(strict=True, reason=(
-        "known bug: fv's cell-centred k switching is unstable in a dam break (k flips between "
-        "k_a and k_p from cell to cell, the velocity oscillates); see docs/runout.md"))),
-])
+@pytest.mark.parametrize(
+    "scheme",
+    [
+        "massmov2d",
+        pytest.param(
+            "fv",
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason=(
+                    "known bug: fv's cell-centred k switching is unstable in a dam break (k "
+                    "flips between k_a and k_p from cell to cell, the velocity oscillates); "
+                    "see docs/runout.md"
+                ),
+            ),
+        ),
+    ],
+)
 def test_dam_break_spreads_with_the_active_earth_pressure(scheme):
     """A dam break diverges everywhere, so k -> k_a: the wave runs as Ritter's with g k_a, the
     front at 2 sqrt(k_a g h0) t (0.58 of the hydrostatic front; k_p would make it 1.7 times
-    faster) and the rarefaction back into the reservoir: its h = 0.9 h0 level at -0.85 sqrt(k g h0)
-t. That level is asserted (the front's tip converges onto dry ground, so k is not k_a there)."""
+    faster) and the rarefaction back into the reservoir: its h = 0.9 h0 level at
+    -0.85 sqrt(k g h0) t. That level is asserted (the front's tip converges onto dry ground, so
+    k is not k_a there)."""
     dx, T, x0 = 0.2, 4.0, 50.0
     nx = int(100 / dx)
     x = (np.arange(nx) + 0.5) * dx
     h0 = np.tile(np.where(x < x0, 1.0, 0.0), (3, 1))
     fronts = {}
     for phi in (0.0, 30.0):
-        s = _solver(np.zeros((3, nx)), h0, dx, scheme=scheme, rheology="coulomb", delta=0.0,
-                    phi_int=phi, stop_speed=0.0, h_min=1e-6)
+        s = _solver(
+            np.zeros((3, nx)),
+            h0,
+            dx,
+            scheme=scheme,
+            rheology="coulomb",
+            delta=0.0,
+            phi_int=phi,
+            stop_speed=0.0,
+            h_min=1e-6,
+        )
         _run_to(s, T)
         h = s.h.values[1]
-        fronts[phi] = (x[np.nonzero(h > 1e-3)[0].max()] - x0,
-                       x0 - x[np.nonzero(h < 0.9)[0].min()])
+        fronts[phi] = (x[np.nonzero(h > 1e-3)[0].max()] - x0, x0 - x[np.nonzero(h < 0.9)[0].min()])
     ka = s.p.k_active
     assert fronts[30.0][1] / fronts[0.0][1] == pytest.approx(math.sqrt(ka), rel=0.1)
     assert fronts[30.0][0] < 0.9 * fronts[0.0][0]  # the tip converges (k_p): not a clean c
@@ -702,8 +898,16 @@ def test_forced_negatives_enter_the_correction_and_the_balance_stays_exact(monke
     nx = 40
     h0 = np.ones((3, nx))
     h0[:, 0] = 1e-3  # a thin cell pushed empty by its fast neighbour
-    s = _solver(np.zeros((3, nx)), h0, 1.0, scheme="massmov2d", rheology="coulomb",
-                delta=0.0, phi_int=0.0, stop_speed=0.0)
+    s = _solver(
+        np.zeros((3, nx)),
+        h0,
+        1.0,
+        scheme="massmov2d",
+        rheology="coulomb",
+        delta=0.0,
+        phi_int=0.0,
+        stop_speed=0.0,
+    )
     s.mx._data[:] = 10.0 * h0
     s.record()
     s.dt_report = s.t_end = 0.5
@@ -712,4 +916,5 @@ def test_forced_negatives_enter_the_correction_and_the_balance_stays_exact(monke
     assert (s.h.values >= 0).all()
     assert abs(rec["rel_error"]) < 1e-13
     assert rec["volume_current"] == pytest.approx(
-        rec["volume_initial"] - rec["outflow"] + rec["correction"], rel=1e-14)
+        rec["volume_initial"] - rec["outflow"] + rec["correction"], rel=1e-14
+    )

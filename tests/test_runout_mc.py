@@ -22,8 +22,17 @@ MODEL = ROOT / "models" / "runout_mc.py"
 B = load_script("scripts/build_synthetic_cases.py")
 runout_mc = load_script("models/runout_mc.py")
 
-MAPS = ("p_reach", "p_depth_0_2", "p_depth_2_4", "p_depth_4_6", "p_depth_gt_6", "h_max_mean",
-        "h_max_sd", "v_max_mean", "v_max_sd")
+MAPS = (
+    "p_reach",
+    "p_depth_0_2",
+    "p_depth_2_4",
+    "p_depth_4_6",
+    "p_depth_gt_6",
+    "h_max_mean",
+    "h_max_sd",
+    "v_max_mean",
+    "v_max_sd",
+)
 
 # a tiny SYNTHETIC valley of the builder's kind: 8 m cells, 10 x 30 cells; short runs
 TINY = B.tiny_geometry()
@@ -39,11 +48,11 @@ def tiny_case(tmp_path_factory):
     toml.write_text(f"""
 [parameters]
 case_name = "tiny SYNTHETIC"
-dem = "{folder / 'dem.tif'}"
-release = "{folder / 'release.tif'}"
-erodible = "{folder / 'erodible.tif'}"
-zones = "{folder / 'zones.tif'}"
-points = "D:{d['x']}:{d['y']};R:{r['x']}:{r['y']}"
+dem = "{folder / "dem.tif"}"
+release = "{folder / "release.tif"}"
+erodible = "{folder / "erodible.tif"}"
+zones = "{folder / "zones.tif"}"
+points = "D:{d["x"]}:{d["y"]};R:{r["x"]}:{r["y"]}"
 observed_depth_D = 1.0
 scheme = "fv"
 t_end = 15.0
@@ -58,8 +67,7 @@ delta = {{ dist = "truncnormal", mean = 30.0, sd = 4.0, min = 0.0, max = 40.0 }}
 
 
 def run(toml, out, samples=5, seed=3, **kw):
-    opts = RunOptions(samples=samples, seed=seed, out=str(out), config=str(toml), quiet=True,
-                      **kw)
+    opts = RunOptions(samples=samples, seed=seed, out=str(out), config=str(toml), quiet=True, **kw)
     assert run_model(MODEL, opts) == 0
     return out
 
@@ -87,9 +95,14 @@ def test_aggregates_match_numpy(tiny_case, tmp_path):
     assert [r["status"] for r in rows] == ["ok"] * 5
     # rerun every sample's simulation directly and aggregate with NumPy
     model = runout_mc.RunoutMC()
-    for k, v in {"dem": folder / "dem.tif", "release": folder / "release.tif",
-                 "erodible": folder / "erodible.tif", "zones": folder / "zones.tif",
-                 "t_end": 15.0, "scheme": "fv"}.items():
+    for k, v in {
+        "dem": folder / "dem.tif",
+        "release": folder / "release.tif",
+        "erodible": folder / "erodible.tif",
+        "zones": folder / "zones.tif",
+        "t_end": 15.0,
+        "scheme": "fv",
+    }.items():
         setattr(model, k, str(v) if isinstance(v, Path) else v)
     model.points = ""
     model.premcloop()
@@ -105,8 +118,10 @@ def test_aggregates_match_numpy(tiny_case, tmp_path):
     off = np.isnan(hmax[0])
     ref = {
         "p_reach": (np.nan_to_num(hmax) >= 0.1).mean(0),
-        "h_max_mean": hmax.mean(0), "h_max_sd": hmax.std(0, ddof=1),
-        "v_max_mean": vmax.mean(0), "v_max_sd": vmax.std(0, ddof=1),
+        "h_max_mean": hmax.mean(0),
+        "h_max_sd": hmax.std(0, ddof=1),
+        "v_max_mean": vmax.mean(0),
+        "v_max_sd": vmax.std(0, ddof=1),
     }
     edges = [0.1, 2.0, 4.0, 6.0, 1e6]
     for j, name in enumerate(("0_2", "2_4", "4_6", "gt_6")):
@@ -114,8 +129,9 @@ def test_aggregates_match_numpy(tiny_case, tmp_path):
         ref[f"p_depth_{name}"] = ((hfin >= lo) & (hfin < hi)).mean(0)
     for name, want in ref.items():
         got = readmap(out / f"{name}.tif").values
-        np.testing.assert_allclose(got, np.where(off, np.nan, want), rtol=1e-10, atol=1e-12,
-                                   err_msg=name)
+        np.testing.assert_allclose(
+            got, np.where(off, np.nan, want), rtol=1e-10, atol=1e-12, err_msg=name
+        )
     # per-sample table: scalars against the arrays
     dr, dc = meta["points"]["D"]["row"], meta["points"]["D"]["col"]
     rr, rc = meta["points"]["R"]["row"], meta["points"]["R"]["col"]
@@ -143,16 +159,27 @@ def test_aggregates_match_numpy(tiny_case, tmp_path):
 def test_same_across_executors(tiny_case, tmp_path):
     toml = tiny_case[0]
     serial = outputs(run(toml, tmp_path / "serial", samples=4, seed=7))
-    assert_same(serial, outputs(run(toml, tmp_path / "procs", samples=4, seed=7,
-                                    executor="processes", workers=2)))
+    assert_same(
+        serial,
+        outputs(run(toml, tmp_path / "procs", samples=4, seed=7, executor="processes", workers=2)),
+    )
     if importlib.util.find_spec("distributed") is None:
         pytest.skip("dask.distributed is not installed (optional extra maplang[dask])")
     from distributed import LocalCluster
 
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
-                      dashboard_address=None) as cluster:
-        got = outputs(run(toml, tmp_path / "dask", samples=4, seed=7, executor="dask",
-                          scheduler=cluster.scheduler_address))
+    with LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None
+    ) as cluster:
+        got = outputs(
+            run(
+                toml,
+                tmp_path / "dask",
+                samples=4,
+                seed=7,
+                executor="dask",
+                scheduler=cluster.scheduler_address,
+            )
+        )
     assert_same(serial, got)
 
 
@@ -177,10 +204,13 @@ def test_summarise_against_scipy():
     rng = np.random.default_rng(1)
     hd = rng.normal(5.0, 0.5, 200)
     vol = rng.normal(1500.0, 100.0, 200)
-    rows = [{"status": "ok", "h_max_D": str(a), "deposit_volume": str(b), "xi": "250",
-             "delta": "34"} for a, b in zip(hd, vol, strict=True)]
-    rows.append({"status": "ok", "h_max_D": "nan", "deposit_volume": "", "xi": "250",
-                 "delta": "34"})
+    rows = [
+        {"status": "ok", "h_max_D": str(a), "deposit_volume": str(b), "xi": "250", "delta": "34"}
+        for a, b in zip(hd, vol, strict=True)
+    ]
+    rows.append(
+        {"status": "ok", "h_max_D": "nan", "deposit_volume": "", "xi": "250", "delta": "34"}
+    )
     ref = {"h_max_D": {"mean": 5.39, "sd": 0.49}, "p_h_D_ge_observed": 0.35}
     s = runout_mc.summarise(rows, ref, observed_depth_D=5.2)
     t = {r["output"]: r for r in s["table"]}
@@ -216,8 +246,13 @@ def test_zone_statistics_against_numpy():
 
 def test_bad_zone_code_names_file(tiny_case, tmp_path):
     toml = tiny_case[0]
-    opts = RunOptions(samples=2, out=str(tmp_path / "bad"), config=str(toml), quiet=True,
-                      set=["deposition_code=9"])
+    opts = RunOptions(
+        samples=2,
+        out=str(tmp_path / "bad"),
+        config=str(toml),
+        quiet=True,
+        set=["deposition_code=9"],
+    )
     with pytest.raises(ValueError, match="zones .*deposition code 9"):
         run_model(MODEL, opts)
 
@@ -229,7 +264,8 @@ def test_zone_share_counts_cells_exactly_at_the_level():
     g = make_grid((2, 4))
     p = np.array([[8, 8, 7, 9], [10, 0, 8, 3]]) / 10.0  # as the aggregate computes them
     zone = np.array([[1, 1, 1, 1], [1, 1, 0, 0]], np.uint8)
-    rows = runout_mc.zone_statistics({"p_reach": Field.from_numpy(p, like=g)},
-                                     Field.from_numpy(zone == 1, like=g), level=0.8)
+    rows = runout_mc.zone_statistics(
+        {"p_reach": Field.from_numpy(p, like=g)}, Field.from_numpy(zone == 1, like=g), level=0.8
+    )
     assert rows[0]["zone_cells"] == 6
     assert rows[0]["share"] == 4 / 6  # 0.8, 0.8, 0.9, 1.0 of 0.8, 0.8, 0.7, 0.9, 1.0, 0.0

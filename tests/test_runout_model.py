@@ -30,12 +30,37 @@ def _case(tmp_path):
 def test_model_cli_writes_outputs_and_balance(tmp_path, scheme):
     dem, release, vol0 = _case(tmp_path)
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "maplang", str(ROOT / "models" / "runout.py"), "--quiet",
-           "--set", f"dem={dem}", "--set", f"release={release}", "--set", "erodible=0.5",
-           "--set", f"scheme={scheme}", "--set", "t_end=6", "--set", "dt_report=2",
-           "--set", "delta=20", "--set", "stop_speed=0",
-           "--set", "stack_every=2", "--set", "outlet=edges",
-           "--set", "points=P:500037.5:3999962.5", "--out", str(out)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "maplang",
+        str(ROOT / "models" / "runout.py"),
+        "--quiet",
+        "--set",
+        f"dem={dem}",
+        "--set",
+        f"release={release}",
+        "--set",
+        "erodible=0.5",
+        "--set",
+        f"scheme={scheme}",
+        "--set",
+        "t_end=6",
+        "--set",
+        "dt_report=2",
+        "--set",
+        "delta=20",
+        "--set",
+        "stop_speed=0",
+        "--set",
+        "stack_every=2",
+        "--set",
+        "outlet=edges",
+        "--set",
+        "points=P:500037.5:3999962.5",
+        "--out",
+        str(out),
+    ]
     proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr
     for name in ("h_max", "v_max", "h_final", "deposit", "erosion", "dem_final", "dod"):
@@ -45,8 +70,10 @@ def test_model_cli_writes_outputs_and_balance(tmp_path, scheme):
     assert max(abs(float(r["rel_error"])) for r in rows) < 1e-9
     h = readmap(out / "h_final.tif").to_numpy(mv=0.0)
     last = rows[-1]
-    assert h.sum() * 25.0 == float(last["volume_current"]) or abs(
-        h.sum() * 25.0 / float(last["volume_current"]) - 1) < 1e-12
+    assert (
+        h.sum() * 25.0 == float(last["volume_current"])
+        or abs(h.sum() * 25.0 / float(last["volume_current"]) - 1) < 1e-12
+    )
     assert any(p.name.startswith("h_") and p.name[2:6].isdigit() for p in out.iterdir())
     # point series (framework CSV): one row per master step (t = 2, 4, 6 s); the last is the
     # final state at the point's cell
@@ -60,9 +87,25 @@ def test_model_cli_writes_outputs_and_balance(tmp_path, scheme):
 
 def test_model_cli_bad_parameter_names_it(tmp_path):
     dem, release, _ = _case(tmp_path)
-    proc = subprocess.run([sys.executable, "-m", "maplang", str(ROOT / "models" / "runout.py"),
-                           "--quiet", "--set", f"dem={dem}", "--set", f"release={release}",
-                           "--set", "xi=-5", "--out", str(tmp_path / "o")],
-                          capture_output=True, text=True, cwd=ROOT)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "maplang",
+            str(ROOT / "models" / "runout.py"),
+            "--quiet",
+            "--set",
+            f"dem={dem}",
+            "--set",
+            f"release={release}",
+            "--set",
+            "xi=-5",
+            "--out",
+            str(tmp_path / "o"),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
     assert proc.returncode != 0 and "xi" in proc.stderr
     assert not (tmp_path / "o" / "h_max.tif").exists()

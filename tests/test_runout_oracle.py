@@ -49,28 +49,23 @@ def fused_step(h, mx, my, z, e, c2, zx, zy, dt, dx, h1, mx1, my1, rowbuf):
     amax = 0.0
     # north faces of row 0 are walls
     for j in range(nx):
-        hh, u, v, a = _state(h[0, j], mx[0, j], my[0, j],
-                   c2[0, j])
+        hh, u, v, a = _state(h[0, j], mx[0, j], my[0, j], c2[0, j])
         f0, f1, f2 = _hll_fused(hh, -v, u, a, hh, v, u, a)
         rowbuf[j, 0], rowbuf[j, 1], rowbuf[j, 2] = 0.0, f1, f2
     for i in range(ny):
-        hh, u, v, a = _state(h[i, 0], mx[i, 0], my[i, 0],
-                   c2[i, 0])
+        hh, u, v, a = _state(h[i, 0], mx[i, 0], my[i, 0], c2[i, 0])
         w0, w1, w2 = _hll_fused(hh, -u, v, a, hh, u, v, a)
         w0 = 0.0
         for j in range(nx):
-            hc, uc, vc, ac = _state(h[i, j], mx[i, j], my[i, j],
-                   c2[i, j])
+            hc, uc, vc, ac = _state(h[i, j], mx[i, j], my[i, j], c2[i, j])
             if j + 1 < nx:
-                he, ue, ve, ae = _state(h[i, j + 1], mx[i, j + 1], my[i, j + 1],
-                   c2[i, j + 1])
+                he, ue, ve, ae = _state(h[i, j + 1], mx[i, j + 1], my[i, j + 1], c2[i, j + 1])
                 e0, e1, e2 = _hll_fused(hc, uc, vc, ac, he, ue, ve, ae)
             else:
                 e0, e1, e2 = _hll_fused(hc, uc, vc, ac, hc, -uc, vc, ac)
                 e0 = 0.0
             if i + 1 < ny:
-                hs, us, vs, as_ = _state(h[i + 1, j], mx[i + 1, j], my[i + 1, j],
-                   c2[i + 1, j])
+                hs, us, vs, as_ = _state(h[i + 1, j], mx[i + 1, j], my[i + 1, j], c2[i + 1, j])
                 s0, s1, s2 = _hll_fused(hc, vc, uc, ac, hs, vs, us, as_)
             else:
                 s0, s1, s2 = _hll_fused(hc, vc, uc, ac, hc, -vc, uc, ac)
@@ -133,8 +128,17 @@ def test_fv_substeps_follow_the_hand_fused_oracle():
     z = 0.6 * (n * dx - xx) + 3.0 * np.sin(yy / 40.0) * np.cos(xx / 55.0)
     h0 = np.full((n, n), 2.0)
     dem = Field.from_numpy(z, like=Grid.from_origin(0.0, 0.0, dx, (n, n), crs="EPSG:32633"))
-    s = RunoutSolver(dem, h0, erodible=1.0, scheme="fv", delta=25.0, xi=XI, phi_int=0.0,
-                     stop_speed=0.0, t_end=1e9)
+    s = RunoutSolver(
+        dem,
+        h0,
+        erodible=1.0,
+        scheme="fv",
+        delta=25.0,
+        xi=XI,
+        phi_int=0.0,
+        stop_speed=0.0,
+        t_end=1e9,
+    )
     # oracle state; slope by central differences, one-sided at the edges (as the library)
     zo, e = z.copy(), np.full(z.shape, 1.0)
     h, mx, my = h0.copy(), np.zeros_like(h0), np.zeros_like(h0)

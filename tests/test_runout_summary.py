@@ -19,16 +19,21 @@ def test_flow_path_medians_exclude_the_zone_and_unreached_cells():
     h[1, 1] = np.nan  # an MV of the mean height counts as 0
     zone = np.zeros((6, 8), bool)
     zone[:, 6:] = True
-    theta, hm = flow_path_medians(Field.from_numpy(z, like=g), Field.from_numpy(p, like=g),
-                                  Field.from_numpy(h, like=g), Field.from_numpy(zone, like=g))
+    theta, hm = flow_path_medians(
+        Field.from_numpy(z, like=g),
+        Field.from_numpy(p, like=g),
+        Field.from_numpy(h, like=g),
+        Field.from_numpy(zone, like=g),
+    )
     gy, gx = np.gradient(z, g.cellsize)
     slope = np.degrees(np.arctan(np.hypot(gx, gy)))
     path = (p >= 0.5) & ~zone
     assert theta == pytest.approx(np.median(slope[path]), rel=1e-14)
     assert hm == pytest.approx(np.median(np.nan_to_num(h)[path]), rel=1e-14)
     # no reached cell outside the zone: no medians
-    none = flow_path_medians(Field.from_numpy(z, like=g), Field.from_numpy(p * 0.4, like=g),
-                             Field.from_numpy(h, like=g))
+    none = flow_path_medians(
+        Field.from_numpy(z, like=g), Field.from_numpy(p * 0.4, like=g), Field.from_numpy(h, like=g)
+    )
     assert none == (None, None)
 
 

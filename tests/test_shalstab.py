@@ -49,7 +49,8 @@ def _python() -> Path:
         subprocess.run([sys.executable, "-m", "venv", str(VENV)], check=True)
         r = subprocess.run(
             [str(py), "-m", "pip", "install", "-q", "shalstab==1.0.3", "numpy<2.3"],
-            capture_output=True, text=True,
+            capture_output=True,
+            text=True,
         )
         if r.returncode != 0:
             pytest.fail(f"could not install the shalstab package into {VENV}:\n{r.stderr[-2000:]}")
@@ -64,9 +65,15 @@ def ref():
     if not (out / "DONE").exists():
         py = _python()
         r = subprocess.run(
-            [str(py), str(REPO / "scripts" / "shalstab_reference.py"), str(d / "dem.tif"),
-             str(d / "geology.geojson"), str(out)],
-            capture_output=True, text=True,
+            [
+                str(py),
+                str(REPO / "scripts" / "shalstab_reference.py"),
+                str(d / "dem.tif"),
+                str(d / "geology.geojson"),
+                str(out),
+            ],
+            capture_output=True,
+            text=True,
         )
         if r.returncode != 0:
             pytest.fail(f"shalstab reference run failed:\n{r.stderr[-3000:]}")
@@ -88,9 +95,15 @@ def _ours(ref, slope_rad):
         return Field.from_numpy(a, like=dem)
 
     q, unc = shalstab_qcrit(
-        f(np.degrees(slope_rad)), f(ref["area"]), dem.grid.cellsize, f(ref["thickness"]),
-        f(ref["cohesion"] * 1e3), f(np.degrees(ref["phi"])), f(ref["gamma"] * 1e3 / 9.81),
-        f(ref["ks"] * ref["thickness"] * np.cos(slope_rad)), rho_w=1000.0,
+        f(np.degrees(slope_rad)),
+        f(ref["area"]),
+        dem.grid.cellsize,
+        f(ref["thickness"]),
+        f(ref["cohesion"] * 1e3),
+        f(np.degrees(ref["phi"])),
+        f(ref["gamma"] * 1e3 / 9.81),
+        f(ref["ks"] * ref["thickness"] * np.cos(slope_rad)),
+        rho_w=1000.0,
     )
     u = np.where(unc.values == 9, 1, np.where(unc.values == 1, 2, 0))
     return q.values * 86.4e6, u, q, unc
@@ -121,9 +134,15 @@ def _agreement(ref, slope_rad, area, thickness):
         return Field.from_numpy(a, like=dem)
 
     q, unc = shalstab_qcrit(
-        f(np.degrees(slope_rad)), f(area), dem.grid.cellsize, f(thickness),
-        f(ref["cohesion"] * 1e3), f(np.degrees(ref["phi"])), f(ref["gamma"] * 1e3 / 9.81),
-        f(ref["ks"] * thickness * np.cos(slope_rad)), rho_w=1000.0,
+        f(np.degrees(slope_rad)),
+        f(area),
+        dem.grid.cellsize,
+        f(thickness),
+        f(ref["cohesion"] * 1e3),
+        f(np.degrees(ref["phi"])),
+        f(ref["gamma"] * 1e3 / 9.81),
+        f(ref["ks"] * thickness * np.cos(slope_rad)),
+        rho_w=1000.0,
     )
     u = np.where(unc.values == 9, 1, np.where(unc.values == 1, 2, 0))
     ref_u = np.nan_to_num(ref["uncond"], nan=0.0)
@@ -178,10 +197,12 @@ def test_each_tool_with_its_own_slope_and_routing(ref):
     horn = np.arctan(slope(dem).values)
     thick = catani_depth(Field.from_numpy(np.degrees(horn), like=dem)).values
     own = _agreement(ref, horn, area, thick)
-    print(f"SHALSTAB, each tool its own slope/routing/Catani depth: {own}; steepest slope: "
-          f"package {pkg_slope_deg:.2f} deg, maplang {np.degrees(np.nanmax(horn)):.2f} deg; "
-          f"median depth package {np.nanmedian(ref['thickness']):.2f} m, maplang "
-          f"{np.nanmedian(thick):.2f} m")
+    print(
+        f"SHALSTAB, each tool its own slope/routing/Catani depth: {own}; steepest slope: "
+        f"package {pkg_slope_deg:.2f} deg, maplang {np.degrees(np.nanmax(horn)):.2f} deg; "
+        f"median depth package {np.nanmedian(ref['thickness']):.2f} m, maplang "
+        f"{np.nanmedian(thick):.2f} m"
+    )
     # the documented cause: the package's steepest 'slope' is a spurious ~90 deg cell
     assert pkg_slope_deg > 89.0 > np.degrees(np.nanmax(horn))
     assert np.nanmedian(ref["thickness"]) > np.nanmedian(thick)

@@ -53,24 +53,46 @@ def tut():
         np.vectorize(TOPOINDEX_TO_LDD.get)(dirs).astype(np.uint8), like=sl, scale="ldd"
     )
     return dict(
-        slope=sl, zmax=readmap(d / "zmax.asc"), dwt=readmap(d / "depthwt.asc"),
-        rizero=readmap(d / "rizero.asc"), ks=zmap("ks"), d0=zmap("d0"), c=zmap("c"),
-        phi=zmap("phi"), uws=zmap("uws"), ldd=ldd,
+        slope=sl,
+        zmax=readmap(d / "zmax.asc"),
+        dwt=readmap(d / "depthwt.asc"),
+        rizero=readmap(d / "rizero.asc"),
+        ks=zmap("ks"),
+        d0=zmap("d0"),
+        c=zmap("c"),
+        phi=zmap("phi"),
+        uws=zmap("uws"),
+        ldd=ldd,
         infil=[readmap(d / f"TRinfilratPer{k}tutorial.asc") for k in (1, 2)],
     )
 
 
 def _run(tut, infil, t, profile=False):
     return iverson_fs(
-        tut["slope"], tut["zmax"], tut["dwt"], tut["ks"], tut["d0"], tut["c"], tut["phi"],
-        tut["uws"], infil, TIMES, t, iz=tut["rizero"], nz=10, gamma_w=9.8e3, profile=profile,
+        tut["slope"],
+        tut["zmax"],
+        tut["dwt"],
+        tut["ks"],
+        tut["d0"],
+        tut["c"],
+        tut["phi"],
+        tut["uws"],
+        infil,
+        TIMES,
+        t,
+        iz=tut["rizero"],
+        nz=10,
+        gamma_w=9.8e3,
+        profile=profile,
     )
 
 
 def _parse_list():
-    lines = shared_path(
-        "reference", "trigrs-tutorial", "tutorial", "TRlist_z_p_fs_tutorial.txt"
-    ).read_text().splitlines()
+    lines = (
+        shared_path("reference", "trigrs-tutorial", "tutorial", "TRlist_z_p_fs_tutorial.txt")
+        .read_text()
+        .splitlines()
+    )
     assert "Finite-depth no-flow boundary" in lines[1]
     rows = []
     i = 4
@@ -148,8 +170,21 @@ def test_infinite_depth_against_scipy_formula():
     slope_deg, d, ks, d0, iz, rate = 30.0, 1.2, 1e-5, 1e-4, 1e-6, 4e-6
     t = 3600.0 * 5
     fs, zmin, pmin, psi, _ = iverson_fs(
-        Field.full(slope_deg, g), 3.0, d, ks, d0, 5e3, 33.0, 2e4, [rate], [0.0, 7200.0], t,
-        iz=iz, nz=6, finite=False, profile=True,
+        Field.full(slope_deg, g),
+        3.0,
+        d,
+        ks,
+        d0,
+        5e3,
+        33.0,
+        2e4,
+        [rate],
+        [0.0, 7200.0],
+        t,
+        iz=iz,
+        nz=6,
+        finite=False,
+        profile=True,
     )
     b = math.radians(slope_deg)
     beta = math.cos(b) ** 2 - iz / ks
@@ -192,8 +227,21 @@ def _tstar_case(series, nterms=100, nz=40):
     d0 = Field.from_numpy((tstar * d * d / tau * math.cos(b) ** 2)[None, :], like=g)
     # water table at the base, I/K = 1e-4: the cap beta Z is never reached
     psi = iverson_fs(
-        Field.full(30.0, g), d, d, 1e-5, d0, 4e3, 30.0, 2e4, [1e-9], [0.0, 1e9], tau, nz=nz,
-        profile=True, series=series, nterms=nterms,
+        Field.full(30.0, g),
+        d,
+        d,
+        1e-5,
+        d0,
+        4e3,
+        30.0,
+        2e4,
+        [1e-9],
+        [0.0, 1e9],
+        tau,
+        nz=nz,
+        profile=True,
+        series=series,
+        nterms=nterms,
     )[3][:, 0, :]
     return psi, tstar, d, tau
 

@@ -216,8 +216,9 @@ def coordination_number(contacts) -> float:
     return float(c.mean()) if c.size else math.nan
 
 
-def contact_counts(positions, radius, box_lo, box_hi, periodic=(False, False, False),
-                   skin: float = 0.0) -> np.ndarray:
+def contact_counts(
+    positions, radius, box_lo, box_hi, periodic=(False, False, False), skin: float = 0.0
+) -> np.ndarray:
     """Number of grains touching each grain: ``|x_i - x_j| <= R_i + R_j + skin``.
 
     Periodic directions use the minimum image (LIGGGHTS ``compute contact/atom``, which counts
@@ -343,8 +344,14 @@ def _rasterize_grains_kernel(x, y, vol, top, x0, y_north, cx, cy, vol_out, top_o
             top_out[r, c] = top[k]
 
 
-def rasterize_grains(positions, radius, grid: Grid, z_floor: float = 0.0,
-                     solid_fraction: float = 0.57, periodic_y: tuple | None = None):
+def rasterize_grains(
+    positions,
+    radius,
+    grid: Grid,
+    z_floor: float = 0.0,
+    solid_fraction: float = 0.57,
+    periodic_y: tuple | None = None,
+):
     """Equivalent thickness, surface height and grain count per cell of ``grid``.
 
     thickness = sum of grain volumes in the cell / (cell area * solid_fraction)   [m]
@@ -389,8 +396,9 @@ def rasterize_grains(positions, radius, grid: Grid, z_floor: float = 0.0,
     vol_out = np.zeros(grid.shape)
     top_out = np.zeros(grid.shape)
     cnt_out = np.zeros(grid.shape, dtype=np.int32)
-    _rasterize_grains_kernel(pos[:, 0].copy(), y, vol, top, t.c, t.f, cx, cy, vol_out, top_out,
-                             cnt_out)
+    _rasterize_grains_kernel(
+        pos[:, 0].copy(), y, vol, top, t.c, t.f, cx, cy, vol_out, top_out, cnt_out
+    )
     thickness = vol_out / (cx * cy * solid_fraction)
     return (
         Field.from_numpy(thickness, like=grid),
@@ -399,8 +407,9 @@ def rasterize_grains(positions, radius, grid: Grid, z_floor: float = 0.0,
     )
 
 
-def runout_front(x, radius, thickness_profile, grid: Grid, threshold: float,
-                 x_wall: float = 0.0) -> float:
+def runout_front(
+    x, radius, thickness_profile, grid: Grid, threshold: float, x_wall: float = 0.0
+) -> float:
     """Front of the continuous deposit (m from ``x_wall``); see the module doc.
 
     x, radius: the grains that built ``thickness_profile`` (a 1-row Field on ``grid``);
@@ -424,8 +433,10 @@ def runout_front(x, radius, thickness_profile, grid: Grid, threshold: float,
     float
         m from ``x_wall``, or NaN.
     """
-    h = np.asarray(thickness_profile.values if isinstance(thickness_profile, Field)
-                   else thickness_profile, dtype=np.float64).reshape(-1)
+    h = np.asarray(
+        thickness_profile.values if isinstance(thickness_profile, Field) else thickness_profile,
+        dtype=np.float64,
+    ).reshape(-1)
     occ = h >= threshold
     if not occ.any():
         return math.nan
@@ -617,8 +628,19 @@ def analyse_collapse(
     bed_ids0 = ids0[bed0] if ids0 is not None else None
     bed_pos0 = pos0[bed0]
 
-    names = ["t", "T", "ke_trans", "ke_rot", "pe", "e_diss", "cn_mean", "cn_mobile",
-             "v_mean_norm", "front_x", "bed_entrained"]
+    names = [
+        "t",
+        "T",
+        "ke_trans",
+        "ke_rot",
+        "pe",
+        "e_diss",
+        "cn_mean",
+        "cn_mobile",
+        "v_mean_norm",
+        "front_x",
+        "bed_entrained",
+    ]
     rows = {k: [] for k in names}
     e0 = None
     step0 = first.timestep
@@ -639,28 +661,34 @@ def analyse_collapse(
         pe = potential_energy(mass[mob], pos[mob, 2], z_floor, g)
         if e0 is None:
             e0 = pe + ke_t + ke_r
-            e0_col = potential_energy(mass[colm], pos[colm, 2], z_floor, g) + \
-                kinetic_energy_translational(mass[colm], vel[colm]) + \
-                kinetic_energy_rotational(mass[colm], rad[colm], omg[colm])
+            e0_col = (
+                potential_energy(mass[colm], pos[colm, 2], z_floor, g)
+                + kinetic_energy_translational(mass[colm], vel[colm])
+                + kinetic_energy_rotational(mass[colm], rad[colm], omg[colm])
+            )
             pe_bed0 = pe - potential_energy(mass[colm], pos[colm, 2], z_floor, g)
         if s.has(contact_column):
             cn = np.asarray(s[contact_column], dtype=np.float64)
         else:
             cn = contact_counts(pos, rad, s.box_lo, s.box_hi, s.periodic).astype(np.float64)
-        thick_c, _, _ = rasterize_grains(pos[colm], rad[colm], prof_grid, z_floor,
-                                         solid_fraction, ywrap)
-        front = runout_front(pos[colm, 0], rad[colm], thick_c, prof_grid, front_threshold * d,
-                             x_wall)
+        thick_c, _, _ = rasterize_grains(
+            pos[colm], rad[colm], prof_grid, z_floor, solid_fraction, ywrap
+        )
+        front = runout_front(
+            pos[colm, 0], rad[colm], thick_c, prof_grid, front_threshold * d, x_wall
+        )
         speed = np.sqrt(np.einsum("ij,ij->i", vel[colm], vel[colm]))
         n_ent = 0
         if bed0.any():
             if ids0 is not None and s.has("id"):
                 bmask = _types_mask(types, bed_types)
                 ids, bpos = s["id"][bmask], pos[bmask]
-                common, i0, i1 = np.intersect1d(bed_ids0, ids, assume_unique=True,
-                                                return_indices=True)
-                n_ent = int(entrained_mask(bed_pos0[i0], bpos[i1], d, s.box_length, s.periodic)
-                            .sum())
+                common, i0, i1 = np.intersect1d(
+                    bed_ids0, ids, assume_unique=True, return_indices=True
+                )
+                n_ent = int(
+                    entrained_mask(bed_pos0[i0], bpos[i1], d, s.box_length, s.periodic).sum()
+                )
             elif s.natoms == first.natoms:
                 bpos = pos[_types_mask(types, bed_types)]
                 n_ent = int(entrained_mask(bed_pos0, bpos, d, s.box_length, s.periodic).sum())
@@ -690,8 +718,7 @@ def analyse_collapse(
     plan_col = rasterize_grains(pos[colm], rad[colm], plan_grid, z_floor, solid_fraction, ywrap)
     prof_all = rasterize_grains(pos[mob], rad[mob], prof_grid, z_floor, solid_fraction, ywrap)
     prof_col = rasterize_grains(pos[colm], rad[colm], prof_grid, z_floor, solid_fraction, ywrap)
-    L_f = runout_front(pos[colm, 0], rad[colm], prof_col[0], prof_grid, front_threshold * d,
-                       x_wall)
+    L_f = runout_front(pos[colm, 0], rad[colm], prof_col[0], prof_grid, front_threshold * d, x_wall)
     ncells = min(prof_grid.ncols, max(1, math.ceil((L_f + 1e-12) / cell))) if L_f == L_f else 0
     surf = prof_all[1].values.reshape(-1)
     H_f = float(surf[:ncells].max()) if ncells else math.nan
@@ -759,15 +786,32 @@ def analyse_collapse(
         "cell": cell,
         "n_snapshots": len(snaps),
     }
-    plan = {"deposit_thickness": plan_all[0], "deposit_thickness_column": plan_col[0],
-            "deposit_surface": plan_all[1]}
-    profile = {"profile_thickness": prof_all[0], "profile_thickness_column": prof_col[0],
-               "profile_surface": prof_all[1]}
+    plan = {
+        "deposit_thickness": plan_all[0],
+        "deposit_thickness_column": plan_col[0],
+        "deposit_surface": plan_all[1],
+    }
+    profile = {
+        "profile_thickness": prof_all[0],
+        "profile_thickness_column": prof_col[0],
+        "profile_surface": prof_all[1],
+    }
     return CollapseResult(summary=summary, series=series, plan=plan, profile=profile)
 
 
-SERIES_COLUMNS = ("t", "T", "ke_trans", "ke_rot", "pe", "e_diss", "cn_mean", "v_mean_norm",
-                  "front_x", "cn_mobile", "bed_entrained")
+SERIES_COLUMNS = (
+    "t",
+    "T",
+    "ke_trans",
+    "ke_rot",
+    "pe",
+    "e_diss",
+    "cn_mean",
+    "v_mean_norm",
+    "front_x",
+    "cn_mobile",
+    "bed_entrained",
+)
 
 
 def _jsonable(v):

@@ -178,8 +178,14 @@ def _start_point(start: str, pre: Field | None, observed: Field | None) -> tuple
     return float(pre.grid.xcoords()[c]), float(pre.grid.ycoords()[r])
 
 
-def path_vertices(path: str, grid, ldd: Field | None = None, start: str = "",
-                  pre: Field | None = None, observed: Field | None = None):
+def path_vertices(
+    path: str,
+    grid,
+    ldd: Field | None = None,
+    start: str = "",
+    pre: Field | None = None,
+    observed: Field | None = None,
+):
     """The vertices of a profile path and a description of where they came from.
 
     Parameters
@@ -229,9 +235,11 @@ def profile_rows(prof: T.Profile) -> tuple[list[str], list[list[float]]]:
     """
     names = list(prof.values)
     header = ["s", "x", "y"] + names + [f"{n}_crossmax" for n in names]
-    cols = [prof.s, prof.x, prof.y] + [prof.values[n] for n in names] + [
-        prof.cross_max[n] for n in names
-    ]
+    cols = (
+        [prof.s, prof.x, prof.y]
+        + [prof.values[n] for n in names]
+        + [prof.cross_max[n] for n in names]
+    )
     rows = [[round(float(v), 6) for v in row] for row in zip(*cols, strict=True)]
     return header, rows
 

@@ -156,11 +156,13 @@ class FusedFunction:
             if isinstance(v, FieldBatch | np.ndarray):
                 n = v.samples if isinstance(v, FieldBatch) else len(v)
                 if isinstance(v, np.ndarray) and v.ndim != 1:
-                    raise TypeError(f"{self.__name__}: argument {name}: per-sample numbers "
-                                    "must be a 1-D array")
+                    raise TypeError(
+                        f"{self.__name__}: argument {name}: per-sample numbers must be a 1-D array"
+                    )
                 if samples is not None and n != samples:
-                    raise ValueError(f"{self.__name__}: argument {name} has {n} samples, "
-                                     f"others {samples}")
+                    raise ValueError(
+                        f"{self.__name__}: argument {name} has {n} samples, others {samples}"
+                    )
                 samples = n
             if isinstance(v, Field | FieldBatch):
                 if isinstance(v._data, SymNumber) or not hasattr(v._data, "shape"):
@@ -201,10 +203,15 @@ class FusedFunction:
                 raise ValueError(f"{self.__name__}: active= needs FieldBatch arguments")
             results = exe.run([f._data for f in fields], numbers, out, region)
         else:
-            numbers = [np.asarray(v, dtype=np.float64) if isinstance(v, np.ndarray)
-                       and v.dtype.kind != "f" and v.dtype.kind != "i" else v for v in numbers]
-            results = exe.run_batch([f._data for f in fields], numbers, samples, active, out,
-                                    region)
+            numbers = [
+                np.asarray(v, dtype=np.float64)
+                if isinstance(v, np.ndarray) and v.dtype.kind != "f" and v.dtype.kind != "i"
+                else v
+                for v in numbers
+            ]
+            results = exe.run_batch(
+                [f._data for f in fields], numbers, samples, active, out, region
+            )
         return results[0] if single else tuple(results)
 
     def _check_out(self, exe, out, grid, samples=None):
@@ -223,8 +230,9 @@ class FusedFunction:
             if not isinstance(t, want):
                 raise TypeError(f"{self.__name__}: out[{j}] must be a {want.__name__}")
             if samples is not None and t.samples != samples:
-                raise ValueError(f"{self.__name__}: out[{j}] has {t.samples} samples, not "
-                                 f"{samples}")
+                raise ValueError(
+                    f"{self.__name__}: out[{j}] has {t.samples} samples, not {samples}"
+                )
             grid.check_same(t.grid, f"{self.__name__} out[{j}] and the arguments")
             if t.scale is not o.scale or t.dtype != o.node.dtype:
                 raise ValueError(
@@ -334,8 +342,11 @@ class FusedFunction:
         >>> twice.n_compiles
         0
         """
-        return sum(len(getattr(k, "signatures", getattr(k, "overloads", ())))
-                   for e in self._exes.values() for k in e.kernels.values())
+        return sum(
+            len(getattr(k, "signatures", getattr(k, "overloads", ())))
+            for e in self._exes.values()
+            for k in e.kernels.values()
+        )
 
 
 def _by_name(module: str, qualname: str):

@@ -302,8 +302,9 @@ class BatchExecutable(Executable):
         plan, grid = self.plan, self.grid
         nr, nc = grid.shape
         r0, r1, jlo, jhi, full = _spans(region, nr, nc)
-        active = (np.ones(S, np.uint8) if active is None
-                  else np.ascontiguousarray(active, dtype=np.uint8))
+        active = (
+            np.ones(S, np.uint8) if active is None else np.ascontiguousarray(active, dtype=np.uint8)
+        )
         if active.shape != (S,):
             raise ValueError(f"fused: active= must have one flag per sample ({S})")
         on = np.flatnonzero(active)
@@ -321,8 +322,10 @@ class BatchExecutable(Executable):
             if out is not None:
                 dst = out[j]._data
                 buf = dst
-                if any(np.may_share_memory(dst, a) and not self._direct_ok(j, i)
-                       for i, a in enumerate(arrays)):
+                if any(
+                    np.may_share_memory(dst, a) and not self._direct_ok(j, i)
+                    for i, a in enumerate(arrays)
+                ):
                     buf = np.empty_like(dst)
                     copy_back.append((buf, dst))
                 env[f"o{j}"] = buf
@@ -343,10 +346,21 @@ class BatchExecutable(Executable):
                 vals[n.id] = _typed(res, on, n.dtype)
             elif what == "kernel":
                 args, margin, _ = self.meta[n]
-                ext = ((r0, r1, jlo, jhi) if margin == (0, 0, 0, 0)
-                       else _extent(r0, r1, jlo, jhi, margin, nr, nc))
-                env.update(er0=ext[0], er1=ext[1], ejlo=ext[2], ejhi=ext[3],
-                           rr0=r0, rr1=r1, jlo=jlo, jhi=jhi)
+                ext = (
+                    (r0, r1, jlo, jhi)
+                    if margin == (0, 0, 0, 0)
+                    else _extent(r0, r1, jlo, jhi, margin, nr, nc)
+                )
+                env.update(
+                    er0=ext[0],
+                    er1=ext[1],
+                    ejlo=ext[2],
+                    ejhi=ext[3],
+                    rr0=r0,
+                    rr1=r1,
+                    jlo=jlo,
+                    jhi=jhi,
+                )
                 call = base + [env[a] if e else vals[a] for e, a in self._fetch[n]]
                 self.kernels[n](*call)
             elif what == "reduce":
@@ -383,8 +397,9 @@ class BatchExecutable(Executable):
         results = []
         for j, o in enumerate(plan.outputs):
             if o.kind == "field":
-                results.append(out[j] if out is not None
-                               else FieldBatch(env[f"o{j}"], grid, o.scale))
+                results.append(
+                    out[j] if out is not None else FieldBatch(env[f"o{j}"], grid, o.scale)
+                )
             elif o.kind == "number":
                 results.append(vals[o.node.id])
             else:
@@ -394,8 +409,11 @@ class BatchExecutable(Executable):
 
 _ELEMENTWISE = {
     float: lambda a: np.asarray(a, dtype=np.float64),
-    operator.add: np.add, operator.sub: np.subtract, operator.mul: np.multiply,
-    operator.neg: np.negative, abs: np.abs,
+    operator.add: np.add,
+    operator.sub: np.subtract,
+    operator.mul: np.multiply,
+    operator.neg: np.negative,
+    abs: np.abs,
 }
 
 

@@ -134,8 +134,9 @@ class _Flattener:
             out.append(
                 ast.Assign(
                     [ast.Name(v, ast.Store())],
-                    _call(ast.Name(cond, ast.Load()), ast.Name(a, ast.Load()),
-                          ast.Name(b, ast.Load())),
+                    _call(
+                        ast.Name(cond, ast.Load()), ast.Name(a, ast.Load()), ast.Name(b, ast.Load())
+                    ),
                     lineno=0,
                 )
             )

@@ -298,8 +298,9 @@ class Backend:
         rhi = max([0] + [o[0] for o in guards])
         clo = max([0] + [-o[1] for o in guards])
         chi = max([0] + [o[1] for o in guards])
-        scal = sorted({int(t[1:]) for lines in (unchecked, checked_lines)
-                       for t in _names(lines, "s")})
+        scal = sorted(
+            {int(t[1:]) for lines in (unchecked, checked_lines) for t in _names(lines, "s")}
+        )
         arrays = sorted({i for i, _ in reads} | {n.id for n in st.scratch})
         args = ["nr", "nc", "er0", "er1", "ejlo", "ejhi", "rr0", "rr1", "jlo", "jhi"]
         args += [f"a{i}" for i in arrays] + [f"o{j}" for j, _ in st.outputs]
@@ -321,13 +322,17 @@ class Backend:
         src = []
         body = list(row_head)
         if guards:
-            edge = row_head + init + [
-                "na = ca - c0",
-                "for q in range(na + c1 - cb):",
-                "    c = c0 + q if q < na else cb + q - na",
-                *["    " + s for s in checked_lines],
-                f"return ({accs},)" if accs else "return 0",
-            ]
+            edge = (
+                row_head
+                + init
+                + [
+                    "na = ca - c0",
+                    "for q in range(na + c1 - cb):",
+                    "    c = c0 + q if q < na else cb + q - na",
+                    *["    " + s for s in checked_lines],
+                    f"return ({accs},)" if accs else "return 0",
+                ]
+            )
             src += [self.row_decorator, f"def edge_{HASH}_{k}({ri}, ca, cb, {', '.join(args)}):"]
             src += ["    " + s for s in edge] + ["", ""]
             body += [
@@ -341,8 +346,10 @@ class Backend:
             ]
             for i, red in enumerate(st.reductions):
                 body += [f"b{red.id} = e[{2 * i}]", f"n{red.id} = e[{2 * i + 1}]"]
-            body += ["for c in range(ca, cb):  # interior columns",
-                     *["    " + s for s in unchecked]]
+            body += [
+                "for c in range(ca, cb):  # interior columns",
+                *["    " + s for s in unchecked],
+            ]
         else:
             body += init + ["for c in range(c0, c1):", *["    " + s for s in unchecked]]
         for red in st.reductions:
@@ -404,8 +411,12 @@ def margins(plan: Plan, stage_reads: dict) -> dict:
         for nid, (dr, dc) in stage_reads[k]:
             if nid in plan.scratch and plan.nodes[nid].kind not in ("input", "eager"):
                 cur = need.get(nid, (0, 0, 0, 0))
-                want = (m[0] + max(-dr, 0), m[1] + max(dr, 0), m[2] + max(-dc, 0),
-                        m[3] + max(dc, 0))
+                want = (
+                    m[0] + max(-dr, 0),
+                    m[1] + max(dr, 0),
+                    m[2] + max(-dc, 0),
+                    m[3] + max(dc, 0),
+                )
                 need[nid] = tuple(max(a, b) for a, b in zip(cur, want, strict=True))
     return stage_margin
 

@@ -29,11 +29,7 @@ BLOCK = (16, 16)
 class CudaBackend(Backend):
     branch_free = False  # numba.cuda kernels keep their branches (the simulator runs Python)
     decorator = "@cuda.jit"
-    header = (
-        "import math\n\n"
-        "import numpy as np\n"
-        "from numba import cuda\n"
-    )
+    header = "import math\n\nimport numpy as np\nfrom numba import cuda\n"
 
     def cell(self, op, array, off):
         raise FusedTraceError(f"fused(device='cuda'): the focal operator {op} is CPU-only")
@@ -122,18 +118,33 @@ class CudaExecutable(Executable):
                 vals[n.id] = n.attrs["fn"](*[vals[d.id] for d in n.args])
             elif what == "kernel":
                 args, margin, _ = self.meta[n]
-                ext = ((r0, r1, jlo, jhi) if margin == (0, 0, 0, 0)
-                       else _extent(r0, r1, jlo, jhi, margin, nr, nc))
-                env.update(er0=ext[0], er1=ext[1], ejlo=ext[2], ejhi=ext[3],
-                           rr0=r0, rr1=r1, jlo=jlo, jhi=jhi)
+                ext = (
+                    (r0, r1, jlo, jhi)
+                    if margin == (0, 0, 0, 0)
+                    else _extent(r0, r1, jlo, jhi, margin, nr, nc)
+                )
+                env.update(
+                    er0=ext[0],
+                    er1=ext[1],
+                    ejlo=ext[2],
+                    ejhi=ext[3],
+                    rr0=r0,
+                    rr1=r1,
+                    jlo=jlo,
+                    jhi=jhi,
+                )
                 host = [nr, nc] + [env[a] if e else vals[a] for e, a in self._fetch[n]]
-                dev = [cuda.to_device(np.ascontiguousarray(a)) if isinstance(a, np.ndarray)
-                       else a for a in host]
+                dev = [
+                    cuda.to_device(np.ascontiguousarray(a)) if isinstance(a, np.ndarray) else a
+                    for a in host
+                ]
                 blocks = (max(1, -(-(ext[1] - ext[0]) // BLOCK[0])), max(1, -(-nc // BLOCK[1])))
                 self.kernels[n][blocks, BLOCK](*dev)
                 for name, h, d in zip(args[2:], host[2:], dev[2:], strict=True):
-                    if isinstance(h, np.ndarray) and (name.startswith(("o", "rb")) or (
-                            name[0] == "a" and int(name[1:]) in plan.scratch)):
+                    if isinstance(h, np.ndarray) and (
+                        name.startswith(("o", "rb"))
+                        or (name[0] == "a" and int(name[1:]) in plan.scratch)
+                    ):
                         h[...] = d.copy_to_host()
             elif what == "reduce":
                 pv = np.zeros(nr, dtype=n.dtype)
@@ -146,16 +157,18 @@ class CudaExecutable(Executable):
                 else:
                     vals[n.id] = _combine_extreme(pv, pn, r0, r1, op == "max")
             elif what == "eager":
-                raise FusedTraceError("fused(device='cuda'): operators with no fused form are "
-                                      "CPU-only")
+                raise FusedTraceError(
+                    "fused(device='cuda'): operators with no fused form are CPU-only"
+                )
         if out is not None:
             for j, arr in results_arrays.items():
                 _copy_spans(arr, out[j]._data, r0, r1, jlo, jhi)
         results = []
         for j, o in enumerate(plan.outputs):
             if o.kind == "field":
-                results.append(out[j] if out is not None
-                               else Field(results_arrays[j], grid, o.scale))
+                results.append(
+                    out[j] if out is not None else Field(results_arrays[j], grid, o.scale)
+                )
             elif o.kind == "number":
                 results.append(vals[o.node.id])
             else:

@@ -24,8 +24,11 @@ import numpy as np
 from ..ops import _kernel, focal, local
 from . import cells
 
-_MV_TEST = {"f": "({x} != {x})", "int32": "({x} == np.int32(-2147483648))",
-            "uint8": "({x} == np.uint8(255))"}
+_MV_TEST = {
+    "f": "({x} != {x})",
+    "int32": "({x} == np.int32(-2147483648))",
+    "uint8": "({x} == np.uint8(255))",
+}
 _MV_VALUE = {"f": "np.nan", "int32": "np.int32(-2147483648)", "uint8": "np.uint8(255)"}
 
 
@@ -38,11 +41,18 @@ def _key(dtype) -> str:
 def _parsed(name: str):
     src = textwrap.dedent(inspect.getsource(getattr(local, name)._py))
     fn = ast.parse(src).body[0]
-    body = [s for s in fn.body
-            if not (isinstance(s, ast.Expr) and isinstance(s.value, ast.Constant))]
+    body = [
+        s for s in fn.body if not (isinstance(s, ast.Expr) and isinstance(s.value, ast.Constant))
+    ]
     params = [a.arg for a in fn.args.args]
-    assigned = sorted({t.id for node in ast.walk(fn) for t in getattr(node, "targets", [])
-                       if isinstance(t, ast.Name)})
+    assigned = sorted(
+        {
+            t.id
+            for node in ast.walk(fn)
+            for t in getattr(node, "targets", [])
+            if isinstance(t, ast.Name)
+        }
+    )
     return params, assigned, body
 
 
@@ -62,7 +72,7 @@ class _Rewrite(ast.NodeTransformer):
             if isinstance(arg, ast.Name) and arg.id in self.dtypes:
                 key = _key(self.dtypes[arg.id])
                 x = ast.unparse(self.visit(arg))
-                text = (_MV_TEST[key].format(x=x) if f.id == "is_mv" else _MV_VALUE[key])
+                text = _MV_TEST[key].format(x=x) if f.id == "is_mv" else _MV_VALUE[key]
                 return ast.parse(text, mode="eval").body
         self.generic_visit(node)
         return node
@@ -94,7 +104,7 @@ def inline_lines(name: str, args: list[str], dtypes: list, result: str, suffix: 
                 out.append(f"{pad}if {ast.unparse(rw.visit(st.test))}:")
                 out += block(st.body, depth + 1)
                 out.append(f"{pad}else:")
-                out += block(st.orelse + stmts[i + 1:], depth + 1)
+                out += block(st.orelse + stmts[i + 1 :], depth + 1)
                 return out
             text = ast.unparse(rw.visit(st))
             out += [pad + line for line in text.splitlines()]

@@ -326,8 +326,14 @@ def full_node(value, dtype) -> Node:
 
 def shift_node(arg: Node, dr: int, dc: int, fill, mv_to_fill: bool) -> Node:
     """``arg`` read at (row + dr, col + dc); ``fill`` off the map (and for MV if mv_to_fill)."""
-    return Node("shift", (arg,), arg.dtype, offset=(int(dr), int(dc)), fill=fill,
-                mv_to_fill=bool(mv_to_fill))
+    return Node(
+        "shift",
+        (arg,),
+        arg.dtype,
+        offset=(int(dr), int(dc)),
+        fill=fill,
+        mv_to_fill=bool(mv_to_fill),
+    )
 
 
 def focal_node(op: str, arg: Node, consts=(), dtype=np.float64) -> Node:

@@ -167,13 +167,16 @@ def build_plan(graph, outputs: list[Output], n_inputs: int, n_params: int) -> Pl
             stages[level0[n.args[0].id]].reductions.append(n)
     steps = []
     for k in range(nlev):
-        steps += [("number", n) for n in nodes if n.id in live and n.kind == "pyfn"
-                  and avail[n.id] == k]
-        steps += [("eager", n) for n in nodes if n.id in live and n.kind == "eager"
-                  and level0[n.id] == k]
+        steps += [
+            ("number", n) for n in nodes if n.id in live and n.kind == "pyfn" and avail[n.id] == k
+        ]
+        steps += [
+            ("eager", n) for n in nodes if n.id in live and n.kind == "eager" and level0[n.id] == k
+        ]
         st = stages[k]
         if st.outputs or st.scratch or st.reductions:
             steps.append(("kernel", k))
             steps += [("reduce", n) for n in st.reductions]
-    return Plan(nodes, outputs, n_inputs, n_params, scratch, level0, avail, stages, steps, live,
-                full_margin)
+    return Plan(
+        nodes, outputs, n_inputs, n_params, scratch, level0, avail, stages, steps, live, full_margin
+    )

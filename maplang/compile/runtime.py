@@ -142,10 +142,16 @@ class Executable:
         self._inputs = [(f"a{n.id}", n.attrs["index"]) for n in plan.nodes if n.kind == "input"]
         self._params = [(n.id, n.attrs["index"]) for n in plan.nodes if n.kind == "param"]
         self._consts = {n.id: n.attrs["value"] for n in plan.nodes if n.kind == "const"}
-        self._fetch = {k: [(a in _ENV_NAMES or not a.startswith("s"), a if a[0] != "s" else
-                            int(a[1:])) for a in args[2:]] for k, (args, _, _) in meta.items()}
-        self.out_stage = {j: plan.level0[o.node.id] for j, o in enumerate(plan.outputs)
-                          if o.kind == "field"}
+        self._fetch = {
+            k: [
+                (a in _ENV_NAMES or not a.startswith("s"), a if a[0] != "s" else int(a[1:]))
+                for a in args[2:]
+            ]
+            for k, (args, _, _) in meta.items()
+        }
+        self.out_stage = {
+            j: plan.level0[o.node.id] for j, o in enumerate(plan.outputs) if o.kind == "field"
+        }
 
     def _buffers(self, nr, nc):
         pool = getattr(self._local, "pool", None)
@@ -192,8 +198,7 @@ class Executable:
         else:
             for j, o in field_outs:
                 dt = o.node.dtype
-                env[f"o{j}"] = (np.empty((nr, nc), dt) if full
-                                else np.full((nr, nc), o.scale.mv, dt))
+                env[f"o{j}"] = np.empty((nr, nc), dt) if full else np.full((nr, nc), o.scale.mv, dt)
         base = [nr, nc]
         for what, n in plan.steps:
             if what == "number":
@@ -204,8 +209,16 @@ class Executable:
                     ext = (r0, r1, jlo, jhi)
                 else:
                     ext = _extent(r0, r1, jlo, jhi, margin, nr, nc)
-                env.update(er0=ext[0], er1=ext[1], ejlo=ext[2], ejhi=ext[3],
-                           rr0=r0, rr1=r1, jlo=jlo, jhi=jhi)
+                env.update(
+                    er0=ext[0],
+                    er1=ext[1],
+                    ejlo=ext[2],
+                    ejhi=ext[3],
+                    rr0=r0,
+                    rr1=r1,
+                    jlo=jlo,
+                    jhi=jhi,
+                )
                 call = base + [env[a] if from_env else vals[a] for from_env, a in self._fetch[n]]
                 self.kernels[n](*call)
             elif what == "reduce":

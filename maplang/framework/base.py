@@ -202,6 +202,7 @@ class ModelBase:
         if name not in params or not hasattr(params[name], "field"):
             raise FrameworkError(f"readparameter({name!r}): not a MapOrNumber or Points parameter")
         return params[name].field(self, getattr(self, name), like)
+
     def _parameter_of(self, name) -> str | None:
         """The Parameter whose value is ``name`` (a file name), or None."""
         try:

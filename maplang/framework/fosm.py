@@ -94,7 +94,7 @@ def design_moments(model) -> dict[str, tuple[float, float]]:
         rows = list(csv.DictReader(fh))
     params = parameters_of(type(model))
     out = {}
-    for name in (rows[0] if rows else {}):
+    for name in rows[0] if rows else {}:
         if name not in params:
             continue
         v = np.array([float(r[name]) for r in rows if r[name] not in ("", None)])
@@ -102,8 +102,9 @@ def design_moments(model) -> dict[str, tuple[float, float]]:
     return out
 
 
-def derivative(model, output: str, parameter: str, h: float | None = None,
-               at: dict | None = None) -> Field:
+def derivative(
+    model, output: str, parameter: str, h: float | None = None, at: dict | None = None
+) -> Field:
     """Central-difference derivative of a collected output with respect to a parameter.
 
     dY/dp ~ (Y(p + h) - Y(p - h)) / (2 h), the other parameters at ``at`` (default: the

@@ -988,7 +988,9 @@ class MonteCarloFramework:
 
         together = bool(getattr(model, "batch_capable", False))
         size = choose_batch(
-            len(todo), self._workers, model.batch_bytes_per_sample() if together else None,
+            len(todo),
+            self._workers,
+            model.batch_bytes_per_sample() if together else None,
             self._batch,
         )
         ctx.batch_size = size

@@ -272,8 +272,9 @@ class MapOrNumber(Parameter):
 
     def _init_type(self):
         if isinstance(self.default, bool) or not isinstance(self.default, int | float | str):
-            raise TypeError(f"MapOrNumber default must be a number or a string, got "
-                            f"{self.default!r}")
+            raise TypeError(
+                f"MapOrNumber default must be a number or a string, got {self.default!r}"
+            )
         self.type = object
         self.keywords = tuple(self.keywords)
         if self.range is not None:
@@ -472,9 +473,7 @@ class List(Parameter):
         if isinstance(value, str):
             value = [t.strip() for t in value.split(",")] if value.strip() else []
         if not isinstance(value, list | tuple):
-            raise ParameterError(
-                f"{where}: expected a list of {_TYPES[self.item]}s, got {value!r}"
-            )
+            raise ParameterError(f"{where}: expected a list of {_TYPES[self.item]}s, got {value!r}")
         self._elem.name = f"{self.name}[]"
         return tuple(self._elem.validate(v, source) for v in value)
 

@@ -76,8 +76,9 @@ def _is_named(points) -> bool:
     return (
         isinstance(points, list | tuple)
         and len(points) > 0
-        and all(isinstance(p, list | tuple) and len(p) == 3 and isinstance(p[0], str)
-                for p in points)
+        and all(
+            isinstance(p, list | tuple) and len(p) == 3 and isinstance(p[0], str) for p in points
+        )
     )
 
 

@@ -42,8 +42,8 @@ def _routeexcess_kernel(ldd, supply, capacity, dr, dc, infil, runoff, runon, out
         for j in range(nx):
             k = i * nx + j
             code = ldd[i, j]
-            ok = code >= 1 and code <= 9 and not (
-                np.isnan(supply[i, j]) or np.isnan(capacity[i, j])
+            ok = (
+                code >= 1 and code <= 9 and not (np.isnan(supply[i, j]) or np.isnan(capacity[i, j]))
             )
             valid[k] = ok
             runon[i, j] = 0.0

@@ -101,8 +101,10 @@ def _lookup(table: dict, key: str, ids: Field, op: str, missing: str, convert, l
     values = np.array([convert(table[int(v)][key], int(v)) for v in known])
     out_index = np.searchsorted(np.asarray(known, dtype=np.int64), ids.values.astype(np.int64))
     out_index = np.clip(out_index, 0, max(len(known) - 1, 0))
-    hit = valid & (np.asarray(known, dtype=np.int64)[out_index] == ids.values) if known else (
-        np.zeros(ids.shape, bool)
+    hit = (
+        valid & (np.asarray(known, dtype=np.int64)[out_index] == ids.values)
+        if known
+        else (np.zeros(ids.shape, bool))
     )
     return values, out_index, hit
 

@@ -287,8 +287,26 @@ class FlowParams:
         return self._packed
 
 
-(_P_RHEO, _P_G, _P_MU, _P_XI, _P_RHO, _P_RHOB, _P_TAUY, _P_ETA, _P_RU, _P_MUBED, _P_CBED,
- _P_VMIN, _P_HMIN, _P_KA, _P_KP, _P_KRELAX, _P_SMOOTH, _P_ALPHA) = range(18)
+(
+    _P_RHEO,
+    _P_G,
+    _P_MU,
+    _P_XI,
+    _P_RHO,
+    _P_RHOB,
+    _P_TAUY,
+    _P_ETA,
+    _P_RU,
+    _P_MUBED,
+    _P_CBED,
+    _P_VMIN,
+    _P_HMIN,
+    _P_KA,
+    _P_KP,
+    _P_KRELAX,
+    _P_SMOOTH,
+    _P_ALPHA,
+) = range(18)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -406,8 +424,7 @@ def _k_prim(h, mx, my, k, c2a, dom, p, u, v, a, rows, lo, hi, ext, part):
 
 
 @njit(cache=True, error_model="numpy")
-def _face_lock(hl, hr, zl, zr, c2l, c2r, ml1, ml2, mr1, mr2, dx, code, mu, ru, tauy, rho, g,
-               hmin):
+def _face_lock(hl, hr, zl, zr, c2l, c2r, ml1, ml2, mr1, mr2, dx, code, mu, ru, tauy, rho, g, hmin):
     """True when both cells are at rest and static friction holds the surface step, or both
     are thinner than ``hmin`` (films that carry no momentum exchange no mass either)."""
     if ml1 != 0.0 or ml2 != 0.0 or mr1 != 0.0 or mr2 != 0.0 or (hl <= 0.0 and hr <= 0.0):
@@ -420,8 +437,33 @@ def _face_lock(hl, hr, zl, zr, c2l, c2r, ml1, ml2, mr1, mr2, dx, code, mu, ru, t
 
 
 @njit(cache=True, error_model="numpy")
-def _row_faces(i, h, u, v, a, mx, my, z, c2a, dom, outl, dx, fx, fy, lx, ly, lo, hi,
-               code, mu, ru, tauy, rho, g, hmin):
+def _row_faces(
+    i,
+    h,
+    u,
+    v,
+    a,
+    mx,
+    my,
+    z,
+    c2a,
+    dom,
+    outl,
+    dx,
+    fx,
+    fy,
+    lx,
+    ly,
+    lo,
+    hi,
+    code,
+    mu,
+    ru,
+    tauy,
+    rho,
+    g,
+    hmin,
+):
     """HLL fluxes of the west faces of row i's active cells (+ the east rim face) and of the
     north faces of row i over the active columns of rows i-1 and i."""
     ny, nx = h.shape
@@ -434,17 +476,35 @@ def _row_faces(i, h, u, v, a, mx, my, z, c2a, dom, outl, dx, fx, fy, lx, ly, lo,
             lx[i, j] = 1
             if lin and rin:
                 hl, hr = h[i, j - 1], h[i, j]
-                if _face_lock(hl, hr, z[i, j - 1], z[i, j], c2a[i, j - 1], c2a[i, j],
-                              mx[i, j - 1], my[i, j - 1], mx[i, j], my[i, j], dx, code, mu,
-                              ru, tauy, rho, g, hmin):
+                if _face_lock(
+                    hl,
+                    hr,
+                    z[i, j - 1],
+                    z[i, j],
+                    c2a[i, j - 1],
+                    c2a[i, j],
+                    mx[i, j - 1],
+                    my[i, j - 1],
+                    mx[i, j],
+                    my[i, j],
+                    dx,
+                    code,
+                    mu,
+                    ru,
+                    tauy,
+                    rho,
+                    g,
+                    hmin,
+                ):
                     al, ar = a[i, j - 1], a[i, j]
                     fx[i, j, 0] = 0.0
                     fx[i, j, 1] = 0.25 * (al * al * hl + ar * ar * hr)
                     fx[i, j, 2] = 0.0
                     continue
                 lx[i, j] = 0
-                f0, f1, f2 = _face(hl, u[i, j - 1], v[i, j - 1], a[i, j - 1],
-                                   hr, u[i, j], v[i, j], a[i, j], heps)
+                f0, f1, f2 = _face(
+                    hl, u[i, j - 1], v[i, j - 1], a[i, j - 1], hr, u[i, j], v[i, j], a[i, j], heps
+                )
             elif lin:  # east edge of the domain
                 hl, ul, vl, al = h[i, j - 1], u[i, j - 1], v[i, j - 1], a[i, j - 1]
                 if outl[i, j - 1] != 0 and ul > 0.0:
@@ -477,17 +537,35 @@ def _row_faces(i, h, u, v, a, mx, my, z, c2a, dom, outl, dx, fx, fy, lx, ly, lo,
         ly[i, j] = 1
         if lin and rin:
             hl, hr = h[i - 1, j], h[i, j]
-            if _face_lock(hl, hr, z[i - 1, j], z[i, j], c2a[i - 1, j], c2a[i, j],
-                          mx[i - 1, j], my[i - 1, j], mx[i, j], my[i, j], dx, code, mu, ru,
-                          tauy, rho, g, hmin):
+            if _face_lock(
+                hl,
+                hr,
+                z[i - 1, j],
+                z[i, j],
+                c2a[i - 1, j],
+                c2a[i, j],
+                mx[i - 1, j],
+                my[i - 1, j],
+                mx[i, j],
+                my[i, j],
+                dx,
+                code,
+                mu,
+                ru,
+                tauy,
+                rho,
+                g,
+                hmin,
+            ):
                 al, ar = a[i - 1, j], a[i, j]
                 fy[i, j, 0] = 0.0
                 fy[i, j, 1] = 0.25 * (al * al * hl + ar * ar * hr)
                 fy[i, j, 2] = 0.0
                 continue
             ly[i, j] = 0
-            f0, f1, f2 = _face(hl, v[i - 1, j], u[i - 1, j], a[i - 1, j],
-                               hr, v[i, j], u[i, j], a[i, j], heps)
+            f0, f1, f2 = _face(
+                hl, v[i - 1, j], u[i - 1, j], a[i - 1, j], hr, v[i, j], u[i, j], a[i, j], heps
+            )
         elif lin:  # south edge
             hl, ul, vl, al = h[i - 1, j], v[i - 1, j], u[i - 1, j], a[i - 1, j]
             if outl[i - 1, j] != 0 and ul > 0.0:
@@ -519,8 +597,33 @@ def _k_fv_faces(h, u, v, a, mx, my, z, c2a, dom, outl, p, dx, fx, fy, lx, ly, ro
     g, hmin = p[_P_G], p[_P_HMIN]
     code, mu, ru, tauy, rho = int(p[_P_RHEO]), p[_P_MU], p[_P_RU], p[_P_TAUY], p[_P_RHO]
     for i in prange(rows[0], rows[1] + 2):
-        _row_faces(i, h, u, v, a, mx, my, z, c2a, dom, outl, dx, fx, fy, lx, ly, lo, hi,
-                   code, mu, ru, tauy, rho, g, hmin)
+        _row_faces(
+            i,
+            h,
+            u,
+            v,
+            a,
+            mx,
+            my,
+            z,
+            c2a,
+            dom,
+            outl,
+            dx,
+            fx,
+            fy,
+            lx,
+            ly,
+            lo,
+            hi,
+            code,
+            mu,
+            ru,
+            tauy,
+            rho,
+            g,
+            hmin,
+        )
     return 0
 
 
@@ -532,8 +635,12 @@ def _row_limit(i, h, dom, fx, fy, r, lam, lo, hi):
         lam[i, j] = 1.0
         if dom[i, j] == 0:
             continue
-        out = (max(fx[i, j + 1, 0], 0.0) + max(-fx[i, j, 0], 0.0)
-               + max(fy[i + 1, j, 0], 0.0) + max(-fy[i, j, 0], 0.0)) * r
+        out = (
+            max(fx[i, j + 1, 0], 0.0)
+            + max(-fx[i, j, 0], 0.0)
+            + max(fy[i + 1, j, 0], 0.0)
+            + max(-fy[i, j, 0], 0.0)
+        ) * r
         if out > h[i, j]:
             lam[i, j] = h[i, j] / out if out > 0.0 else 0.0
             n += 1
@@ -606,15 +713,45 @@ def _k_fv_limit(h, dom, fx, fy, dt, dx, lam, rows, lo, hi, part, has_outlet):
 
 
 @njit(cache=True, error_model="numpy")
-def _row_update(i, h, mx, my, u, v, zxa, zya, c2a, k, dom, g, hmin, ka, kp, krelax, r, dt,
-                fx, fy, lx, ly, lo, hi):
+def _row_update(
+    i,
+    h,
+    mx,
+    my,
+    u,
+    v,
+    zxa,
+    zya,
+    c2a,
+    k,
+    dom,
+    g,
+    hmin,
+    ka,
+    kp,
+    krelax,
+    r,
+    dt,
+    fx,
+    fy,
+    lx,
+    ly,
+    lo,
+    hi,
+):
     ny, nx = h.shape
     corr = 0.0
     for j in range(lo[i], hi[i] + 1):
         if dom[i, j] == 0:
             continue
-        if mx[i, j] == 0.0 and my[i, j] == 0.0 and lx[i, j] and lx[i, j + 1] \
-                and ly[i, j] and ly[i + 1, j]:
+        if (
+            mx[i, j] == 0.0
+            and my[i, j] == 0.0
+            and lx[i, j]
+            and lx[i, j + 1]
+            and ly[i, j]
+            and ly[i + 1, j]
+        ):
             continue  # at rest with every face locked: static equilibrium holds
         hh = h[i, j]
         hn = hh - r * (fx[i, j + 1, 0] - fx[i, j, 0] + fy[i + 1, j, 0] - fy[i, j, 0])
@@ -642,8 +779,9 @@ def _row_update(i, h, mx, my, u, v, zxa, zya, c2a, k, dom, g, hmin, ka, kp, krel
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
-def _k_fv_update(h, mx, my, u, v, zxa, zya, c2a, k, dom, p, dx, dt, fx, fy, lx, ly, rows, lo,
-                 hi, part):
+def _k_fv_update(
+    h, mx, my, u, v, zxa, zya, c2a, k, dom, p, dx, dt, fx, fy, lx, ly, rows, lo, hi, part
+):
     """In-place conservative update from the face fluxes + slope gravity (eqs 4.4-4.6);
     k relaxed to its Rankine target. Returns the volume of round-off negatives zeroed."""
     g, hmin = p[_P_G], p[_P_HMIN]
@@ -651,8 +789,32 @@ def _k_fv_update(h, mx, my, u, v, zxa, zya, c2a, k, dom, p, dx, dt, fx, fy, lx, 
     r = dt / dx
     i0, i1 = rows[0], rows[1]
     for i in prange(i0, i1 + 1):
-        part[i, 3] = _row_update(i, h, mx, my, u, v, zxa, zya, c2a, k, dom, g, hmin, ka, kp,
-                                 krelax, r, dt, fx, fy, lx, ly, lo, hi)
+        part[i, 3] = _row_update(
+            i,
+            h,
+            mx,
+            my,
+            u,
+            v,
+            zxa,
+            zya,
+            c2a,
+            k,
+            dom,
+            g,
+            hmin,
+            ka,
+            kp,
+            krelax,
+            r,
+            dt,
+            fx,
+            fy,
+            lx,
+            ly,
+            lo,
+            hi,
+        )
     corr = 0.0
     for i in range(i0, i1 + 1):
         corr += part[i, 3]
@@ -685,10 +847,6 @@ def _face(hl, ul, vl, al, hr, ur, vr, ar, heps):
     f1 = (sr * fl1 - sl * fr1 + sl * sr * (mr - ml)) * inv
     f2 = (sr * ml * vl - sl * mr * vr + sl * sr * (hr * vr - hl * vl)) * inv
     return f0, f1, f2
-
-
-
-
 
 
 @njit(cache=True, error_model="numpy")
@@ -737,8 +895,7 @@ def _resist_fac_sp(code, g, mu, xi, ru, tauy, eta, rho, h, sp, sp2, vs2, c2, cs,
 
 
 @njit(cache=True, error_model="numpy")
-def _row_resist(i, h, mx, my, z, zxa, zya, c2a, csa, e, dom, p, dt, fric, hmax, vmax, ero,
-                lo, hi):
+def _row_resist(i, h, mx, my, z, zxa, zya, c2a, csa, e, dom, p, dt, fric, hmax, vmax, ero, lo, hi):
     g, hmin, vmin = p[_P_G], p[_P_HMIN], p[_P_VMIN]
     rho, rhob = p[_P_RHO], p[_P_RHOB]
     code, mu, xi, ru = int(p[_P_RHEO]), p[_P_MU], p[_P_XI], p[_P_RU]
@@ -792,8 +949,7 @@ def _row_resist(i, h, mx, my, z, zxa, zya, c2a, csa, e, dom, p, dt, fric, hmax, 
         fac = 1.0
         if fric:
             sp = math.sqrt(sp2)
-            fac = _resist_fac_sp(code, g, mu, xi, ru, tauy, eta, rho, hh, sp, sp2, vs2, c2, cs,
-                                 dt)
+            fac = _resist_fac_sp(code, g, mu, xi, ru, tauy, eta, rho, hh, sp, sp2, vs2, c2, cs, dt)
             mx[i, j] = uu * fac * hh
             my[i, j] = vv * fac * hh
         if hh > hmax[i, j]:
@@ -805,15 +961,17 @@ def _row_resist(i, h, mx, my, z, zxa, zya, c2a, csa, e, dom, p, dt, fric, hmax, 
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
-def _k_resist_entrain(h, mx, my, z, zxa, zya, c2a, csa, e, dom, p, dx, dt, fric, hmax, vmax,
-                      ero, rows, lo, hi, part):
+def _k_resist_entrain(
+    h, mx, my, z, zxa, zya, c2a, csa, e, dom, p, dx, dt, fric, hmax, vmax, ero, rows, lo, hi, part
+):
     """In place over the active region: entrainment on (h, z, e, ero), basal resistance on
     (mx, my) if ``fric``, running maxima of h and of the along-slope speed. Returns the
     entrained bed volume (m^3)."""
     i0, i1 = rows[0], rows[1]
     for i in prange(i0, i1 + 1):
-        part[i, 0] = _row_resist(i, h, mx, my, z, zxa, zya, c2a, csa, e, dom, p, dt, fric,
-                                 hmax, vmax, ero, lo, hi)
+        part[i, 0] = _row_resist(
+            i, h, mx, my, z, zxa, zya, c2a, csa, e, dom, p, dt, fric, hmax, vmax, ero, lo, hi
+        )
     ent = 0.0
     for i in range(i0, i1 + 1):
         ent += part[i, 0]
@@ -913,8 +1071,6 @@ def _k_sum(a, dom):
     return s
 
 
-
-
 # ---------------------------------------------------------------------------------------------
 # array-level driver pieces (used by the Field operators and by models.runout.simulate)
 # ---------------------------------------------------------------------------------------------
@@ -966,7 +1122,7 @@ class FlowWork:
         i0, i1 = int(self.rows[0]), int(self.rows[1])
         if i1 < i0:
             return np.array([0, -1, 0, -1], dtype=np.int64)
-        lo, hi = self.lo[i0:i1 + 1], self.hi[i0:i1 + 1]
+        lo, hi = self.lo[i0 : i1 + 1], self.hi[i0 : i1 + 1]
         ok = lo <= hi
         if not ok.any():
             return np.array([0, -1, 0, -1], dtype=np.int64)
@@ -977,14 +1133,25 @@ class FlowWork:
         i0, i1 = int(self.rows[0]), int(self.rows[1])
         if i1 < i0:
             return 0
-        return int(np.maximum(self.hi[i0:i1 + 1] - self.lo[i0:i1 + 1] + 1, 0).sum())
+        return int(np.maximum(self.hi[i0 : i1 + 1] - self.lo[i0 : i1 + 1] + 1, 0).sum())
 
 
 def _slope(z, dom, dx, work):
     if not work.slope_ok:
         ny = z.shape[0]
-        _k_slope_rows(z, dom, dx, work.zx, work.zy, work.c2, work.cs,
-                      np.array([0, ny - 1], dtype=np.int64), work.lo, work.hi, True)
+        _k_slope_rows(
+            z,
+            dom,
+            dx,
+            work.zx,
+            work.zy,
+            work.c2,
+            work.cs,
+            np.array([0, ny - 1], dtype=np.int64),
+            work.lo,
+            work.hi,
+            True,
+        )
         work.slope_ok = True
 
 
@@ -999,20 +1166,76 @@ def step_arrays(h, mx, my, z, k, dom, outl, p, dx, dt_limit, cfl, work):
     zx, zy, c2 = work.zx, work.zy, work.c2
     _slope(z, dom, dx, work)
     part = work.part
-    amax = _k_prim(h, mx, my, k, c2, dom, p, work.u, work.v, work.wave, work.rows,
-                   work.lo, work.hi, work.ext, part)
+    amax = _k_prim(
+        h,
+        mx,
+        my,
+        k,
+        c2,
+        dom,
+        p,
+        work.u,
+        work.v,
+        work.wave,
+        work.rows,
+        work.lo,
+        work.hi,
+        work.ext,
+        part,
+    )
     if amax <= 0.0 or work.rows[1] < work.rows[0]:
         return 0.0, 0.0, 0.0, 0
     if not work.track:
         work.set_full()
     dt = min(cfl * dx / amax, dt_limit)
     rows, lo, hi = work.rows, work.lo, work.hi
-    _k_fv_faces(h, work.u, work.v, work.wave, mx, my, z, c2, dom, outl, p, dx, fx, fy,
-                work.lx, work.ly, rows, lo, hi)
-    nlim, outflow = _k_fv_limit(h, dom, fx, fy, dt, dx, work.lam, rows, lo, hi, part,
-                                bool(outl.any()))
-    corr = _k_fv_update(h, mx, my, work.u, work.v, zx, zy, c2, k, dom, p, dx, dt, fx, fy,
-                        work.lx, work.ly, rows, lo, hi, part)
+    _k_fv_faces(
+        h,
+        work.u,
+        work.v,
+        work.wave,
+        mx,
+        my,
+        z,
+        c2,
+        dom,
+        outl,
+        p,
+        dx,
+        fx,
+        fy,
+        work.lx,
+        work.ly,
+        rows,
+        lo,
+        hi,
+    )
+    nlim, outflow = _k_fv_limit(
+        h, dom, fx, fy, dt, dx, work.lam, rows, lo, hi, part, bool(outl.any())
+    )
+    corr = _k_fv_update(
+        h,
+        mx,
+        my,
+        work.u,
+        work.v,
+        zx,
+        zy,
+        c2,
+        k,
+        dom,
+        p,
+        dx,
+        dt,
+        fx,
+        fy,
+        work.lx,
+        work.ly,
+        rows,
+        lo,
+        hi,
+        part,
+    )
     return dt, outflow, corr, nlim
 
 
@@ -1045,10 +1268,7 @@ def _check_grids(*fields):
         g.check_same(f.grid, f"{fields[0][0]} and {name}")
 
 
-
-
-def flow_step(h, mx, my, z, k, dt_limit, params: FlowParams, domain=None, outlet=None,
-              work=None):
+def flow_step(h, mx, my, z, k, dt_limit, params: FlowParams, domain=None, outlet=None, work=None):
     """One CFL-limited fv transport sub-step of eqs 4.4-4.6, IN PLACE on ``h, mx, my, k``.
 
     HLL mass and momentum fluxes, slope gravity and earth pressure; the resistance and
@@ -1104,13 +1324,37 @@ def flow_step(h, mx, my, z, k, dt_limit, params: FlowParams, domain=None, outlet
     outl = np.zeros_like(dom) if outlet is None else _dom(outlet, h)
     work = work or FlowWork(h.shape)
     dt, out, corr, _ = step_arrays(
-        _arr(h, "h"), _arr(mx, "mx"), _arr(my, "my"), _arr(z, "z"), _arr(k, "k"),
-        dom, outl, params.rheo_array(), h.grid.cellsize, float(dt_limit), params.cfl, work)
+        _arr(h, "h"),
+        _arr(mx, "mx"),
+        _arr(my, "my"),
+        _arr(z, "z"),
+        _arr(k, "k"),
+        dom,
+        outl,
+        params.rheo_array(),
+        h.grid.cellsize,
+        float(dt_limit),
+        params.cfl,
+        work,
+    )
     return dt, out, corr
 
 
-def basal_resistance(h, mx, my, z, erodible, erosion, hmax, vmax, dt, params: FlowParams,
-                     domain=None, friction=True, work=None) -> float:
+def basal_resistance(
+    h,
+    mx,
+    my,
+    z,
+    erodible,
+    erosion,
+    hmax,
+    vmax,
+    dt,
+    params: FlowParams,
+    domain=None,
+    friction=True,
+    work=None,
+) -> float:
     """Basal resistance (Table 2.1) and entrainment (eqs 4.2-4.3) over ``dt``, IN PLACE.
 
     Updates ``h`` (entrained mass), ``mx, my`` (resistance), ``z`` and ``erodible`` (bed
@@ -1164,21 +1408,58 @@ def basal_resistance(h, mx, my, z, erodible, erosion, hmax, vmax, dt, params: Fl
     >>> hmax.values.tolist()
     [[1.0, 0.0], [0.0, 0.0]]
     """
-    _check_grids(("h", h), ("mx", mx), ("my", my), ("z", z), ("erodible", erodible),
-                 ("erosion", erosion), ("hmax", hmax), ("vmax", vmax))
+    _check_grids(
+        ("h", h),
+        ("mx", mx),
+        ("my", my),
+        ("z", z),
+        ("erodible", erodible),
+        ("erosion", erosion),
+        ("hmax", hmax),
+        ("vmax", vmax),
+    )
     dom = _dom(domain, h)
     za = _arr(z, "z")
     if work is None:
         work = FlowWork(h.shape)
     _slope(za, dom, h.grid.cellsize, work)
-    ent = _k_resist_entrain(_arr(h, "h"), _arr(mx, "mx"), _arr(my, "my"), za, work.zx,
-                            work.zy, work.c2, work.cs, _arr(erodible, "erodible"), dom,
-                            params.rheo_array(), h.grid.cellsize, float(dt), bool(friction),
-                            _arr(hmax, "hmax"), _arr(vmax, "vmax"), _arr(erosion, "erosion"),
-                            work.rows, work.lo, work.hi, work.part)
+    ent = _k_resist_entrain(
+        _arr(h, "h"),
+        _arr(mx, "mx"),
+        _arr(my, "my"),
+        za,
+        work.zx,
+        work.zy,
+        work.c2,
+        work.cs,
+        _arr(erodible, "erodible"),
+        dom,
+        params.rheo_array(),
+        h.grid.cellsize,
+        float(dt),
+        bool(friction),
+        _arr(hmax, "hmax"),
+        _arr(vmax, "vmax"),
+        _arr(erosion, "erosion"),
+        work.rows,
+        work.lo,
+        work.hi,
+        work.part,
+    )
     if ent > 0.0:  # the bed moved: refresh its slope where it can have changed
-        _k_slope_rows(za, dom, h.grid.cellsize, work.zx, work.zy, work.c2, work.cs, work.rows,
-                      work.lo, work.hi, False)
+        _k_slope_rows(
+            za,
+            dom,
+            h.grid.cellsize,
+            work.zx,
+            work.zy,
+            work.c2,
+            work.cs,
+            work.rows,
+            work.lo,
+            work.hi,
+            False,
+        )
     return ent
 
 
@@ -1217,8 +1498,19 @@ def _slope_arrays(z, dom, dx):
     """(zx, zy, c2, cs) of the whole grid (0, 0, 1, 1 off the domain)."""
     zx, zy, c2, cs = (np.empty(z.shape) for _ in range(4))
     ny, nx = z.shape
-    _k_slope_rows(z, dom, dx, zx, zy, c2, cs, np.array([0, ny - 1], dtype=np.int64),
-                  np.zeros(ny, np.int64), np.full(ny, nx - 1, np.int64), True)
+    _k_slope_rows(
+        z,
+        dom,
+        dx,
+        zx,
+        zy,
+        c2,
+        cs,
+        np.array([0, ny - 1], dtype=np.int64),
+        np.zeros(ny, np.int64),
+        np.full(ny, nx - 1, np.int64),
+        True,
+    )
     return zx, zy, c2, cs
 
 
@@ -1368,8 +1660,7 @@ def _speed_energy(h, mx, my, z, params, domain, work, out):
         zx, zy = work.zx, work.zy
     else:
         zx, zy = _slope_arrays(_arr(z, "z"), dom, h.grid.cellsize)[:2]
-    return _k_speed(_arr(h, "h"), _arr(mx, "mx"), _arr(my, "my"), zx, zy, dom, params.h_min,
-                    out)
+    return _k_speed(_arr(h, "h"), _arr(mx, "mx"), _arr(my, "my"), zx, zy, dom, params.h_min, out)
 
 
 def flow_volume(h, domain=None) -> float:

@@ -177,22 +177,43 @@ def _fs_grid_kernel(z, psi, slope_deg, c, phi_deg, gs, gw, mode, phib_deg, se, o
             b = slope_deg[i, j]
             ph = phi_deg[i, j]
             if (
-                math.isnan(zz) or math.isnan(p) or math.isnan(b) or math.isnan(ph)
-                or math.isnan(c[i, j]) or math.isnan(gs[i, j])
+                math.isnan(zz)
+                or math.isnan(p)
+                or math.isnan(b)
+                or math.isnan(ph)
+                or math.isnan(c[i, j])
+                or math.isnan(gs[i, j])
             ):
                 out[i, j] = np.nan
                 continue
             br = math.radians(b)
             out[i, j] = _fs_point(
-                zz, p, math.sin(br), math.cos(br), math.tan(br), c[i, j],
-                math.tan(math.radians(ph)), gs[i, j], gw, mode,
-                math.tan(math.radians(phib_deg[i, j])), se[i, j],
+                zz,
+                p,
+                math.sin(br),
+                math.cos(br),
+                math.tan(br),
+                c[i, j],
+                math.tan(math.radians(ph)),
+                gs[i, j],
+                gw,
+                mode,
+                math.tan(math.radians(phib_deg[i, j])),
+                se[i, j],
             )
 
 
 def infinite_slope_fs(
-    slope, depth, psi, cohesion, phi, gamma_s, gamma_w=GAMMA_W, strength="ignore",
-    phi_b=0.0, se=1.0,
+    slope,
+    depth,
+    psi,
+    cohesion,
+    phi,
+    gamma_s,
+    gamma_w=GAMMA_W,
+    strength="ignore",
+    phi_b=0.0,
+    se=1.0,
 ) -> Field:
     """Infinite-slope factor of safety (TRIGRS form), see the module doc.
 
@@ -239,9 +260,17 @@ def infinite_slope_fs(
     grid = _grid_of(slope, depth, psi, cohesion, phi, gamma_s)
     out = np.empty(grid.shape)
     _fs_grid_kernel(
-        _arr(depth, grid, "depth"), _arr(psi, grid, "psi"), _arr(slope, grid, "slope"),
-        _arr(cohesion, grid, "cohesion"), _arr(phi, grid, "phi"), _arr(gamma_s, grid, "gamma_s"),
-        float(gamma_w), _mode(strength), _arr(phi_b, grid, "phi_b"), _arr(se, grid, "se"), out,
+        _arr(depth, grid, "depth"),
+        _arr(psi, grid, "psi"),
+        _arr(slope, grid, "slope"),
+        _arr(cohesion, grid, "cohesion"),
+        _arr(phi, grid, "phi"),
+        _arr(gamma_s, grid, "gamma_s"),
+        float(gamma_w),
+        _mode(strength),
+        _arr(phi_b, grid, "phi_b"),
+        _arr(se, grid, "se"),
+        out,
     )
     return _out(out, grid)
 
@@ -359,8 +388,29 @@ def _iverson_psi(z, d, beta, dlz, d1, ks, rates, tb, t, nterms, finite, form):
 
 @njit(parallel=True, cache=True, error_model="numpy")
 def _iverson_kernel(
-    slope_deg, zmax, dwt, iz, ks, d0, c, phi_deg, gs, rates, tb, t, nz, gw, nterms, finite,
-    form, fs_min, z_min, p_min, prof_psi, prof_fs, want_profile,
+    slope_deg,
+    zmax,
+    dwt,
+    iz,
+    ks,
+    d0,
+    c,
+    phi_deg,
+    gs,
+    rates,
+    tb,
+    t,
+    nz,
+    gw,
+    nterms,
+    finite,
+    form,
+    fs_min,
+    z_min,
+    p_min,
+    prof_psi,
+    prof_fs,
+    want_profile,
 ):
     ny, nx = slope_deg.shape
     for i in prange(ny):
@@ -368,9 +418,15 @@ def _iverson_kernel(
             b = slope_deg[i, j]
             zm = zmax[i, j]
             bad = (
-                math.isnan(b) or math.isnan(zm) or math.isnan(dwt[i, j]) or math.isnan(iz[i, j])
-                or math.isnan(ks[i, j]) or math.isnan(d0[i, j]) or math.isnan(c[i, j])
-                or math.isnan(phi_deg[i, j]) or math.isnan(gs[i, j])
+                math.isnan(b)
+                or math.isnan(zm)
+                or math.isnan(dwt[i, j])
+                or math.isnan(iz[i, j])
+                or math.isnan(ks[i, j])
+                or math.isnan(d0[i, j])
+                or math.isnan(c[i, j])
+                or math.isnan(phi_deg[i, j])
+                or math.isnan(gs[i, j])
             )
             for k in range(rates.shape[0]):
                 if math.isnan(rates[k, i, j]):
@@ -398,7 +454,17 @@ def _iverson_kernel(
             for k in range(nz + 1):
                 zz = zm * k / nz
                 p = _iverson_psi(
-                    zz, dwt[i, j], beta, zm, d1, ks[i, j], rates[:, i, j], tb, t, nterms, finite,
+                    zz,
+                    dwt[i, j],
+                    beta,
+                    zm,
+                    d1,
+                    ks[i, j],
+                    rates[:, i, j],
+                    tb,
+                    t,
+                    nterms,
+                    finite,
                     form,
                 )
                 f = _fs_point(zz, p, sd, cd, td, c[i, j], tphi, gs[i, j], gw, 0, 0.0, 1.0)
@@ -415,8 +481,24 @@ def _iverson_kernel(
 
 
 def iverson_fs(
-    slope, zmax, depthwt, ks, d0, cohesion, phi, gamma_s, rates, times, t, iz=0.0, nz=10,
-    gamma_w=GAMMA_W, finite=True, nterms=100, profile=False, series="auto",
+    slope,
+    zmax,
+    depthwt,
+    ks,
+    d0,
+    cohesion,
+    phi,
+    gamma_s,
+    rates,
+    times,
+    t,
+    iz=0.0,
+    nz=10,
+    gamma_w=GAMMA_W,
+    finite=True,
+    nterms=100,
+    profile=False,
+    series="auto",
 ):
     """Minimum factor of safety over depth with TRIGRS's Iverson (2000) pressure head.
 
@@ -508,10 +590,29 @@ def iverson_fs(
     prof_psi = np.empty(shp)
     prof_fs = np.empty(shp)
     _iverson_kernel(
-        _arr(slope, grid, "slope"), zm, _arr(depthwt, grid, "depthwt"), _arr(iz, grid, "iz"),
-        ksa, _arr(d0, grid, "d0"), _arr(cohesion, grid, "cohesion"), _arr(phi, grid, "phi"),
-        _arr(gamma_s, grid, "gamma_s"), rr, times, float(t), int(nz), float(gamma_w),
-        int(nterms), bool(finite), form, fs_min, z_min, p_min, prof_psi, prof_fs, bool(profile),
+        _arr(slope, grid, "slope"),
+        zm,
+        _arr(depthwt, grid, "depthwt"),
+        _arr(iz, grid, "iz"),
+        ksa,
+        _arr(d0, grid, "d0"),
+        _arr(cohesion, grid, "cohesion"),
+        _arr(phi, grid, "phi"),
+        _arr(gamma_s, grid, "gamma_s"),
+        rr,
+        times,
+        float(t),
+        int(nz),
+        float(gamma_w),
+        int(nterms),
+        bool(finite),
+        form,
+        fs_min,
+        z_min,
+        p_min,
+        prof_psi,
+        prof_fs,
+        bool(profile),
     )
     res = (_out(fs_min, grid), _out(z_min, grid), _out(p_min, grid))
     if profile:
@@ -569,8 +670,12 @@ def _ga_front_kernel(slope_deg, f0, dt, rain, ks, dtheta, sf, out_f):
         for j in range(nx):
             b = slope_deg[i, j]
             if (
-                math.isnan(b) or math.isnan(f0[i, j]) or math.isnan(rain[i, j])
-                or math.isnan(ks[i, j]) or math.isnan(dtheta[i, j]) or math.isnan(sf[i, j])
+                math.isnan(b)
+                or math.isnan(f0[i, j])
+                or math.isnan(rain[i, j])
+                or math.isnan(ks[i, j])
+                or math.isnan(dtheta[i, j])
+                or math.isnan(sf[i, j])
             ):
                 out_f[i, j] = np.nan
                 continue
@@ -624,16 +729,35 @@ def greenampt_front(slope, cumulative, dt, rain, ks, dtheta, sf) -> Field:
         raise ValueError("dtheta: theta_s - theta_i must be > 0")
     out = np.empty(grid.shape)
     _ga_front_kernel(
-        _arr(slope, grid, "slope"), _arr(cumulative, grid, "cumulative"), float(dt),
-        _arr(rain, grid, "rain"), _arr(ks, grid, "ks"), dth, _arr(sf, grid, "sf"), out,
+        _arr(slope, grid, "slope"),
+        _arr(cumulative, grid, "cumulative"),
+        float(dt),
+        _arr(rain, grid, "rain"),
+        _arr(ks, grid, "ks"),
+        dth,
+        _arr(sf, grid, "sf"),
+        out,
     )
     return _out(out, grid)
 
 
 @njit(parallel=True, cache=True, error_model="numpy")
 def _ga_fs_kernel(
-    slope_deg, zmax, zw, psi0, c, phi_deg, gs, gw, mode, phib_deg, se0, nz,
-    fs_min, z_min, p_min,
+    slope_deg,
+    zmax,
+    zw,
+    psi0,
+    c,
+    phi_deg,
+    gs,
+    gw,
+    mode,
+    phib_deg,
+    se0,
+    nz,
+    fs_min,
+    z_min,
+    p_min,
 ):
     ny, nx = slope_deg.shape
     for i in prange(ny):
@@ -641,9 +765,15 @@ def _ga_fs_kernel(
             b = slope_deg[i, j]
             zm = zmax[i, j]
             if (
-                math.isnan(b) or math.isnan(zm) or math.isnan(zw[i, j]) or math.isnan(psi0[i, j])
-                or math.isnan(c[i, j]) or math.isnan(phi_deg[i, j]) or math.isnan(gs[i, j])
-                or math.isnan(phib_deg[i, j]) or math.isnan(se0[i, j])
+                math.isnan(b)
+                or math.isnan(zm)
+                or math.isnan(zw[i, j])
+                or math.isnan(psi0[i, j])
+                or math.isnan(c[i, j])
+                or math.isnan(phi_deg[i, j])
+                or math.isnan(gs[i, j])
+                or math.isnan(phib_deg[i, j])
+                or math.isnan(se0[i, j])
             ):
                 fs_min[i, j] = np.nan
                 z_min[i, j] = np.nan
@@ -681,8 +811,18 @@ def _ga_fs_kernel(
 
 
 def greenampt_fs(
-    slope, zmax, front_depth, psi0, cohesion, phi, gamma_s, gamma_w=GAMMA_W,
-    strength="phib", phi_b=None, se0=1.0, nz=50,
+    slope,
+    zmax,
+    front_depth,
+    psi0,
+    cohesion,
+    phi,
+    gamma_s,
+    gamma_w=GAMMA_W,
+    strength="phib",
+    phi_b=None,
+    se0=1.0,
+    nz=50,
 ):
     """Minimum FS over depth with a Green–Ampt front at vertical depth ``front_depth`` (m).
 
@@ -735,10 +875,21 @@ def greenampt_fs(
     z_min = np.empty(grid.shape)
     p_min = np.empty(grid.shape)
     _ga_fs_kernel(
-        _arr(slope, grid, "slope"), _arr(zmax, grid, "zmax"), _arr(front_depth, grid, "front"),
-        _arr(psi0, grid, "psi0"), _arr(cohesion, grid, "cohesion"), _arr(phi, grid, "phi"),
-        _arr(gamma_s, grid, "gamma_s"), float(gamma_w), _mode(strength),
-        _arr(phi_b, grid, "phi_b"), _arr(se0, grid, "se0"), int(nz), fs_min, z_min, p_min,
+        _arr(slope, grid, "slope"),
+        _arr(zmax, grid, "zmax"),
+        _arr(front_depth, grid, "front"),
+        _arr(psi0, grid, "psi0"),
+        _arr(cohesion, grid, "cohesion"),
+        _arr(phi, grid, "phi"),
+        _arr(gamma_s, grid, "gamma_s"),
+        float(gamma_w),
+        _mode(strength),
+        _arr(phi_b, grid, "phi_b"),
+        _arr(se0, grid, "se0"),
+        int(nz),
+        fs_min,
+        z_min,
+        p_min,
     )
     return _out(fs_min, grid), _out(z_min, grid), _out(p_min, grid)
 
@@ -790,8 +941,13 @@ def fredlund_xing(suction_kpa, theta_s, a, n, m, psi_r=1500.0) -> Field:
     grid = _grid_of(suction_kpa, theta_s, a, n, m, psi_r)
     out = np.empty(grid.shape)
     _fx_kernel(
-        _arr(suction_kpa, grid, "suction"), _arr(theta_s, grid, "theta_s"), _arr(a, grid, "a"),
-        _arr(n, grid, "n"), _arr(m, grid, "m"), _arr(psi_r, grid, "psi_r"), out,
+        _arr(suction_kpa, grid, "suction"),
+        _arr(theta_s, grid, "theta_s"),
+        _arr(a, grid, "a"),
+        _arr(n, grid, "n"),
+        _arr(m, grid, "m"),
+        _arr(psi_r, grid, "psi_r"),
+        out,
     )
     return _out(out, grid)
 
@@ -807,8 +963,13 @@ def _shalstab_kernel(slope_deg, area, b, z, c, phi_deg, rho_s, rho_w, t, out_q, 
             th = slope_deg[i, j]
             a = area[i, j]
             if (
-                math.isnan(th) or math.isnan(a) or math.isnan(z[i, j]) or math.isnan(c[i, j])
-                or math.isnan(phi_deg[i, j]) or math.isnan(rho_s[i, j]) or math.isnan(t[i, j])
+                math.isnan(th)
+                or math.isnan(a)
+                or math.isnan(z[i, j])
+                or math.isnan(c[i, j])
+                or math.isnan(phi_deg[i, j])
+                or math.isnan(rho_s[i, j])
+                or math.isnan(t[i, j])
             ):
                 out_q[i, j] = np.nan
                 out_cls[i, j] = -(2**31)
@@ -834,8 +995,9 @@ def _shalstab_kernel(slope_deg, area, b, z, c, phi_deg, rho_s, rho_w, t, out_q, 
                 out_cls[i, j] = 0 if q <= 0.0 else -1  # classified by the wrapper
 
 
-def shalstab_qcrit(slope, area, cellwidth, depth, cohesion, phi, rho_s, transmissivity,
-                   rho_w=1000.0):
+def shalstab_qcrit(
+    slope, area, cellwidth, depth, cohesion, phi, rho_s, transmissivity, rho_w=1000.0
+):
     """SHALSTAB critical steady recharge (m/s) and unconditional classes.
 
     Montgomery & Dietrich (1994) with root/soil cohesion (Montgomery et al. 1998; Dietrich et
@@ -875,10 +1037,17 @@ def shalstab_qcrit(slope, area, cellwidth, depth, cohesion, phi, rho_s, transmis
     q = np.empty(grid.shape)
     cls = np.empty(grid.shape, dtype=np.int32)
     _shalstab_kernel(
-        _arr(slope, grid, "slope"), _arr(area, grid, "area"), _arr(cellwidth, grid, "cellwidth"),
-        _arr(depth, grid, "depth"), _arr(cohesion, grid, "cohesion"), _arr(phi, grid, "phi"),
-        _arr(rho_s, grid, "rho_s"), float(rho_w), _arr(transmissivity, grid, "transmissivity"),
-        q, cls,
+        _arr(slope, grid, "slope"),
+        _arr(area, grid, "area"),
+        _arr(cellwidth, grid, "cellwidth"),
+        _arr(depth, grid, "depth"),
+        _arr(cohesion, grid, "cohesion"),
+        _arr(phi, grid, "phi"),
+        _arr(rho_s, grid, "rho_s"),
+        float(rho_w),
+        _arr(transmissivity, grid, "transmissivity"),
+        q,
+        cls,
     )
     return _out(q, grid), Field(cls, grid, ValueScale.NOMINAL)
 
@@ -907,7 +1076,7 @@ def shalstab_class(qcrit: Field, uncond: Field, bounds_mm_day=(50, 100, 200, 400
     u = uncond.values
     cls = np.full(q.shape, np.int32(-(2**31)), dtype=np.int32)
     graded = (u == 0) | (u == -1)
-    cls[graded] = (2 + np.searchsorted(np.asarray(bounds_mm_day, float), q[graded], "right"))
+    cls[graded] = 2 + np.searchsorted(np.asarray(bounds_mm_day, float), q[graded], "right")
     cls[u == 1] = 1
     cls[u == 9] = 9
     return Field(cls.astype(np.int32), qcrit.grid, ValueScale.NOMINAL)
@@ -999,7 +1168,16 @@ def sinmap_si(slope, area_per_width, c_range, phi_range, rt_range, r=0.5, nq=24)
     ps = [_arr(v, grid, "phi_range") for v in phi_range]
     xs = [_arr(v, grid, "rt_range") for v in rt_range]
     _sinmap_kernel(
-        _arr(slope, grid, "slope"), _arr(area_per_width, grid, "area_per_width"),
-        cs[0], cs[1], ps[0], ps[1], xs[0], xs[1], float(r), int(nq), out,
+        _arr(slope, grid, "slope"),
+        _arr(area_per_width, grid, "area_per_width"),
+        cs[0],
+        cs[1],
+        ps[0],
+        ps[1],
+        xs[0],
+        xs[1],
+        float(r),
+        int(nq),
+        out,
     )
     return _out(out, grid)

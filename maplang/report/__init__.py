@@ -56,8 +56,12 @@ _TEMPLATES = Path(__file__).with_name("templates")
 
 
 def _env() -> Environment:
-    return Environment(loader=FileSystemLoader(_TEMPLATES), autoescape=select_autoescape(),
-                       trim_blocks=True, lstrip_blocks=True)
+    return Environment(
+        loader=FileSystemLoader(_TEMPLATES),
+        autoescape=select_autoescape(),
+        trim_blocks=True,
+        lstrip_blocks=True,
+    )
 
 
 def embed_png(path) -> str:
@@ -110,8 +114,12 @@ def _fmt(x, nd: int = 3) -> str:
     if isinstance(x, int | np.integer):
         return str(int(x))
     if isinstance(x, list | tuple):  # a List or Points value: "1; 2" or "D:x:y; R:x:y"
-        return "; ".join(":".join(e if isinstance(e, str) else f"{float(e):.10g}" for e in v)
-                         if isinstance(v, list | tuple) else _fmt(v, nd) for v in x)
+        return "; ".join(
+            ":".join(e if isinstance(e, str) else f"{float(e):.10g}" for e in v)
+            if isinstance(v, list | tuple)
+            else _fmt(v, nd)
+            for v in x
+        )
     x = float(x)
     if x.is_integer() and abs(x) < 1e9:
         return str(int(x))
@@ -163,21 +171,35 @@ def style_geotiffs(folder, depth_max: dict | None = None) -> list[dict]:
         if kind is not None:
             vmax = (depth_max or {}).get(tif.stem)
             qml = write_qml(tif, kind, vmin=0.0 if vmax is not None else None, vmax=vmax).name
-        rows.append({"name": tif.name, "href": tif.name, "qml": qml,
-                     "description": _DESCRIPTIONS.get(tif.stem, "")})
+        rows.append(
+            {
+                "name": tif.name,
+                "href": tif.name,
+                "qml": qml,
+                "description": _DESCRIPTIONS.get(tif.stem, ""),
+            }
+        )
     return rows
 
 
 _DESCRIPTIONS = {
     "p_reach": "probability that the runout reaches the cell",
-    "p_depth_0_2": "probability of a deposit of 0-2 m", "p_depth_2_4": "... 2-4 m",
-    "p_depth_4_6": "... 4-6 m", "p_depth_gt_6": "... more than 6 m",
-    "h_max_mean": "mean of the maximum flow height (m)", "h_max_sd": "its sd (m)",
-    "v_max_mean": "mean of the maximum speed (m/s)", "v_max_sd": "its sd (m/s)",
-    "dod_mean": "mean DEM of difference (m)", "dod_sd": "its sd (m)",
-    "h_max": "maximum flow height (m)", "v_max": "maximum speed (m/s)",
-    "h_final": "final flow thickness (m)", "deposit": "final thickness at rest (m)",
-    "erosion": "bed lowering (m)", "dem_final": "eroded bed + final thickness (m)",
+    "p_depth_0_2": "probability of a deposit of 0-2 m",
+    "p_depth_2_4": "... 2-4 m",
+    "p_depth_4_6": "... 4-6 m",
+    "p_depth_gt_6": "... more than 6 m",
+    "h_max_mean": "mean of the maximum flow height (m)",
+    "h_max_sd": "its sd (m)",
+    "v_max_mean": "mean of the maximum speed (m/s)",
+    "v_max_sd": "its sd (m/s)",
+    "dod_mean": "mean DEM of difference (m)",
+    "dod_sd": "its sd (m)",
+    "h_max": "maximum flow height (m)",
+    "v_max": "maximum speed (m/s)",
+    "h_final": "final flow thickness (m)",
+    "deposit": "final thickness at rest (m)",
+    "erosion": "bed lowering (m)",
+    "dem_final": "eroded bed + final thickness (m)",
     "dod": "DEM of difference (m)",
 }
 
@@ -191,18 +213,32 @@ def _render(template: str, out: Path, **ctx) -> Path:
 
 def _zone_rows(zones: list[dict], thesis: dict | None, any_gt6: float | None) -> list[dict]:
     thesis = thesis or {}
-    labels = {"p_reach": "P(reach) ≥ 0.8", "p_depth_0_2": "P(deposit 0–2 m) ≥ 0.8",
-              "p_depth_2_4": "P(deposit 2–4 m) ≥ 0.8", "p_depth_4_6": "P(deposit 4–6 m) ≥ 0.8",
-              "p_depth_gt_6": "P(deposit > 6 m) ≥ 0.8"}
+    labels = {
+        "p_reach": "P(reach) ≥ 0.8",
+        "p_depth_0_2": "P(deposit 0–2 m) ≥ 0.8",
+        "p_depth_2_4": "P(deposit 2–4 m) ≥ 0.8",
+        "p_depth_4_6": "P(deposit 4–6 m) ≥ 0.8",
+        "p_depth_gt_6": "P(deposit > 6 m) ≥ 0.8",
+    }
     rows = []
     for z in zones:
         t = thesis.get(z["map"])
-        rows.append({"label": labels.get(z["map"], z["map"]), "ours": _pct(z["share"]),
-                     "thesis": _pct(t) if t is not None else "–"})
+        rows.append(
+            {
+                "label": labels.get(z["map"], z["map"]),
+                "ours": _pct(z["share"]),
+                "thesis": _pct(t) if t is not None else "–",
+            }
+        )
     if any_gt6 is not None:
         t = thesis.get("p_depth_gt_6_any")
-        rows.append({"label": "any P(deposit > 6 m) > 0", "ours": _pct(any_gt6),
-                     "thesis": ("< " + _pct(t)) if t is not None else "–"})
+        rows.append(
+            {
+                "label": "any P(deposit > 6 m) > 0",
+                "ours": _pct(any_gt6),
+                "thesis": ("< " + _pct(t)) if t is not None else "–",
+            }
+        )
     return rows
 
 
@@ -212,11 +248,20 @@ def _pct(x) -> str:
     return f"{100 * float(x):.1f} %"
 
 
-def write_mc_report(out_dir, summary: dict, *, figures: dict, parameters: dict | None = None,
-                    units: dict | None = None, distributions: dict | None = None,
-                    thesis_zones: dict | None = None, notes: list[str] | None = None,
-                    synthetic: str | None = None, config: str = "", depth_max: dict | None = None
-                    ) -> Path:
+def write_mc_report(
+    out_dir,
+    summary: dict,
+    *,
+    figures: dict,
+    parameters: dict | None = None,
+    units: dict | None = None,
+    distributions: dict | None = None,
+    thesis_zones: dict | None = None,
+    notes: list[str] | None = None,
+    synthetic: str | None = None,
+    config: str = "",
+    depth_max: dict | None = None,
+) -> Path:
     """Write ``out_dir/report.html`` for a Monte Carlo output folder; returns its path.
 
     summary: the ``summary.json`` dict of ``models/runout_mc.py`` (``table``, ``zones``,
@@ -273,48 +318,97 @@ def write_mc_report(out_dir, summary: dict, *, figures: dict, parameters: dict |
     for r in summary.get("table", []):
         tm = r.get("thesis_mean")
         ratio = (r["mean"] / tm) if tm else None
-        table.append({"description": r["description"], "unit": r["unit"],
-                      "mean": _fmt(r["mean"]), "sd": _fmt(r["sd"]),
-                      "thesis_mean": _fmt(tm), "thesis_sd": _fmt(r.get("thesis_sd")),
-                      "ratio": _fmt(ratio, 2)})
+        table.append(
+            {
+                "description": r["description"],
+                "unit": r["unit"],
+                "mean": _fmt(r["mean"]),
+                "sd": _fmt(r["sd"]),
+                "thesis_mean": _fmt(tm),
+                "thesis_sd": _fmt(r.get("thesis_sd")),
+                "ratio": _fmt(ratio, 2),
+            }
+        )
     dists = []
     for name, text in (distributions or {}).items():
         s = summary.get(f"sampled_{name}", {})
-        dists.append({"name": name, "dist": text, **{k: _fmt(s.get(k)) for k in
-                                                      ("mean", "sd", "min", "max")}})
+        dists.append(
+            {
+                "name": name,
+                "dist": text,
+                **{k: _fmt(s.get(k)) for k in ("mean", "sd", "min", "max")},
+            }
+        )
     p_obs = summary.get("p_h_max_D_ge_observed")
     if p_obs:
         p_obs = {k: _fmt(v) if k != "thesis" else v for k, v in p_obs.items()}
-    titles = {"p_reach": "P(runout reaches)", "p_depth_0_2": "P(deposit 0–2 m)",
-              "p_depth_2_4": "P(deposit 2–4 m)", "p_depth_4_6": "P(deposit 4–6 m)",
-              "p_depth_gt_6": "P(deposit > 6 m)", "h_max_mean": "mean of max flow height",
-              "v_max_mean": "mean of max speed"}
+    titles = {
+        "p_reach": "P(runout reaches)",
+        "p_depth_0_2": "P(deposit 0–2 m)",
+        "p_depth_2_4": "P(deposit 2–4 m)",
+        "p_depth_4_6": "P(deposit 4–6 m)",
+        "p_depth_gt_6": "P(deposit > 6 m)",
+        "h_max_mean": "mean of max flow height",
+        "v_max_mean": "mean of max speed",
+    }
     maps = [_fig(figures[k], t) for k, t in titles.items() if k in figures]
     hist = [_fig(p, k[5:].replace("_", " ")) for k, p in figures.items() if k.startswith("hist_")]
     cdfs = [_fig(p, k[4:].replace("_", " ")) for k, p in figures.items() if k.startswith("cdf_")]
-    scatter = [_fig(figures["scatter_xi_delta"], "sampled xi and delta")] \
-        if "scatter_xi_delta" in figures else []
+    scatter = (
+        [_fig(figures["scatter_xi_delta"], "sampled xi and delta")]
+        if "scatter_xi_delta" in figures
+        else []
+    )
     mass = [_fig(p, k[5:].replace("_", " ")) for k, p in figures.items() if k.startswith("mass_")]
     n_fig = len(maps) + len(hist) + len(cdfs) + len(scatter) + len(mass)
-    params = [{"name": k, "value": _fmt(v) if not isinstance(v, str) else v,
-               "unit": units.get(k, "")} for k, v in (parameters or {}).items()]
-    others = [p.name for p in sorted(out_dir.glob("*.csv")) + sorted(out_dir.glob("*.md"))
-              + sorted(out_dir.glob("*.json")) if p.name != "report.html"]
+    params = [
+        {"name": k, "value": _fmt(v) if not isinstance(v, str) else v, "unit": units.get(k, "")}
+        for k, v in (parameters or {}).items()
+    ]
+    others = [
+        p.name
+        for p in sorted(out_dir.glob("*.csv"))
+        + sorted(out_dir.glob("*.md"))
+        + sorted(out_dir.glob("*.json"))
+        if p.name != "report.html"
+    ]
     return _render(
-        "mc_report.html.j2", out_dir / "report.html",
-        title=f"Monte Carlo runout: {summary.get('case', '')}", synthetic=synthetic,
-        samples=summary.get("samples"), h_reach=summary.get("h_reach_m"), config=config,
-        parameters=params, distributions=dists, table=table, p_obs=p_obs,
-        zone_rows=_zone_rows(summary.get("zones", []), thesis_zones,
-                             summary.get("zone_any_gt_6")),
-        notes=notes or [], maps=maps, histograms=hist, cdfs=cdfs, scatter=scatter, mass=mass,
-        mass_text=summary.get("mass_text", ""), n_figures=n_fig, geotiffs=geotiffs,
-        other_files=others, generator="models/runout_mc.py")
+        "mc_report.html.j2",
+        out_dir / "report.html",
+        title=f"Monte Carlo runout: {summary.get('case', '')}",
+        synthetic=synthetic,
+        samples=summary.get("samples"),
+        h_reach=summary.get("h_reach_m"),
+        config=config,
+        parameters=params,
+        distributions=dists,
+        table=table,
+        p_obs=p_obs,
+        zone_rows=_zone_rows(summary.get("zones", []), thesis_zones, summary.get("zone_any_gt_6")),
+        notes=notes or [],
+        maps=maps,
+        histograms=hist,
+        cdfs=cdfs,
+        scatter=scatter,
+        mass=mass,
+        mass_text=summary.get("mass_text", ""),
+        n_figures=n_fig,
+        geotiffs=geotiffs,
+        other_files=others,
+        generator="models/runout_mc.py",
+    )
 
 
-def write_run_report(out_dir, dem=None, *, title: str = "Runout run", parameters: dict | None
-                     = None, release=None, points: dict | None = None,
-                     synthetic: str | None = None) -> Path:
+def write_run_report(
+    out_dir,
+    dem=None,
+    *,
+    title: str = "Runout run",
+    parameters: dict | None = None,
+    release=None,
+    points: dict | None = None,
+    synthetic: str | None = None,
+) -> Path:
     """Write ``out_dir/report.html`` for one runout run's folder; returns its path.
 
     Reads what ``models/runout.py`` wrote there: ``h_max.tif``, ``v_max.tif``, ``deposit.tif``,
@@ -365,11 +459,13 @@ def write_run_report(out_dir, dem=None, *, title: str = "Runout run", parameters
         dem = readmap(dem)
     results = []
     maps = []
-    for stem, label, cmap in (("h_max", "maximum flow height (m)", "viridis_r"),
-                              ("v_max", "maximum speed (m/s)", "plasma"),
-                              ("deposit", "deposit thickness at rest (m)", "viridis_r"),
-                              ("erosion", "bed lowering by erosion (m)", "Blues"),
-                              ("dod", "DEM of difference (m)", "RdBu_r")):
+    for stem, label, cmap in (
+        ("h_max", "maximum flow height (m)", "viridis_r"),
+        ("v_max", "maximum speed (m/s)", "plasma"),
+        ("deposit", "deposit thickness at rest (m)", "viridis_r"),
+        ("erosion", "bed lowering by erosion (m)", "Blues"),
+        ("dod", "DEM of difference (m)", "RdBu_r"),
+    ):
         tif = out_dir / f"{stem}.tif"
         if not tif.exists():
             continue
@@ -378,9 +474,18 @@ def write_run_report(out_dir, dem=None, *, title: str = "Runout run", parameters
         if np.isfinite(a).any():
             results.append({"name": f"largest {label}", "value": _fmt(float(np.nanmax(a)))})
         path = fig_dir / f"{stem}.png"
-        plot.map_figure(f, dem, title=f"{title}: {label}", label=label, cmap=cmap,
-                        transparent=0.0, diverging=stem == "dod", release=release,
-                        points=points, path=path)
+        plot.map_figure(
+            f,
+            dem,
+            title=f"{title}: {label}",
+            label=label,
+            cmap=cmap,
+            transparent=0.0,
+            diverging=stem == "dod",
+            release=release,
+            points=points,
+            path=path,
+        )
         maps.append(_fig(path, label))
     mass = []
     mb = out_dir / "mass_balance.csv"
@@ -389,24 +494,48 @@ def write_run_report(out_dir, dem=None, *, title: str = "Runout run", parameters
             rows = list(csv.DictReader(fh))
         if rows:
             t = [float(r["t"]) for r in rows]
-            series = {k: [float(r[k]) for r in rows] for k in
-                      ("volume_current", "entrained_flow", "outflow") if k in rows[0]}
+            series = {
+                k: [float(r[k]) for r in rows]
+                for k in ("volume_current", "entrained_flow", "outflow")
+                if k in rows[0]
+            }
             path = fig_dir / "mass_balance.png"
-            plot.curves(t, series, xlabel="time (s)", ylabel="volume (m3 of flow)",
-                        title=f"{title}: mass balance", path=path)
+            plot.curves(
+                t,
+                series,
+                xlabel="time (s)",
+                ylabel="volume (m3 of flow)",
+                title=f"{title}: mass balance",
+                path=path,
+            )
             mass.append(_fig(path, "volume of flow, entrained and outflow over time"))
             last = rows[-1]
-            results += [{"name": "simulated time (s)", "value": _fmt(float(last["t"]))},
-                        {"name": "initial volume (m3)",
-                         "value": _fmt(float(last["volume_initial"]))},
-                        {"name": "final volume (m3)", "value": _fmt(float(last["volume_current"]))},
-                        {"name": "largest relative mass error", "value": _fmt(
-                            max(abs(float(r["rel_error"])) for r in rows))}]
+            results += [
+                {"name": "simulated time (s)", "value": _fmt(float(last["t"]))},
+                {"name": "initial volume (m3)", "value": _fmt(float(last["volume_initial"]))},
+                {"name": "final volume (m3)", "value": _fmt(float(last["volume_current"]))},
+                {
+                    "name": "largest relative mass error",
+                    "value": _fmt(max(abs(float(r["rel_error"])) for r in rows)),
+                },
+            ]
     geotiffs = style_geotiffs(out_dir)
-    params = [{"name": k, "value": _fmt(v) if not isinstance(v, str) else v}
-              for k, v in (parameters or {}).items()]
+    params = [
+        {"name": k, "value": _fmt(v) if not isinstance(v, str) else v}
+        for k, v in (parameters or {}).items()
+    ]
     others = [p.name for p in sorted(out_dir.glob("*.csv"))]
-    return _render("run_report.html.j2", out_dir / "report.html", title=title,
-                   synthetic=synthetic, parameters=params, results=results, maps=maps,
-                   mass=mass, n_figures=len(maps) + len(mass), geotiffs=geotiffs,
-                   other_files=others, generator="models/runout.py")
+    return _render(
+        "run_report.html.j2",
+        out_dir / "report.html",
+        title=title,
+        synthetic=synthetic,
+        parameters=params,
+        results=results,
+        maps=maps,
+        mass=mass,
+        n_figures=len(maps) + len(mass),
+        geotiffs=geotiffs,
+        other_files=others,
+        generator="models/runout.py",
+    )

@@ -18,6 +18,17 @@ from .parameters import SOLVER_KEYS, RunoutParameters, solver_params
 from .region import Window, wet_box
 from .solver import RunoutResult, RunoutSolver, simulate
 
-__all__ = ["SOLVER_KEYS", "RunoutInputError", "RunoutParameters", "RunoutResult",
-           "RunoutSolver", "Window", "check_dem", "prepare_inputs", "read_release", "simulate",
-           "solver_params", "wet_box"]
+__all__ = [
+    "SOLVER_KEYS",
+    "RunoutInputError",
+    "RunoutParameters",
+    "RunoutResult",
+    "RunoutSolver",
+    "Window",
+    "check_dem",
+    "prepare_inputs",
+    "read_release",
+    "simulate",
+    "solver_params",
+    "wet_box",
+]

@@ -28,8 +28,15 @@ class MassBalance:
         """The balance at time ``t`` (s) with ``current`` m^3 of flow on the grid."""
         ent_flow = self.entrained * self.rho_bed / self.rho
         expected = self.initial + ent_flow - self.outflow + self.correction
-        return dict(t=t, substeps=substeps, volume_initial=self.initial,
-                    entrained_bed=self.entrained, entrained_flow=ent_flow, outflow=self.outflow,
-                    correction=self.correction, volume_current=current,
-                    rel_error=(current - expected) / max(expected, 1e-300),
-                    mass_kg=current * self.rho)
+        return dict(
+            t=t,
+            substeps=substeps,
+            volume_initial=self.initial,
+            entrained_bed=self.entrained,
+            entrained_flow=ent_flow,
+            outflow=self.outflow,
+            correction=self.correction,
+            volume_current=current,
+            rel_error=(current - expected) / max(expected, 1e-300),
+            mass_kg=current * self.rho,
+        )

@@ -18,11 +18,23 @@ def fv_substep(s, dt_limit: float):
     Returns ``(dt, outflow_m3, correction_m3, entrained_bed_m3)``; ``dt = 0`` when nothing
     flows."""
     s.work.track = s.track
-    dt, out, corr = flow_step(s.h, s.mx, s.my, s.z, s.k, dt_limit, s.p, s.dom, s.outlet,
-                              s.work)
+    dt, out, corr = flow_step(s.h, s.mx, s.my, s.z, s.k, dt_limit, s.p, s.dom, s.outlet, s.work)
     if dt == 0.0:
         return 0.0, 0.0, 0.0, 0.0
     s.active_cells = s.work.active_cells()
-    ent = basal_resistance(s.h, s.mx, s.my, s.z, s.e, s.erosion, s.hmax, s.vmax, dt, s.p,
-                           s.dom, friction=True, work=s.work)
+    ent = basal_resistance(
+        s.h,
+        s.mx,
+        s.my,
+        s.z,
+        s.e,
+        s.erosion,
+        s.hmax,
+        s.vmax,
+        dt,
+        s.p,
+        s.dom,
+        friction=True,
+        work=s.work,
+    )
     return dt, out, corr, ent

@@ -49,11 +49,13 @@ def check_dem(dem: Field, name="dem") -> np.ndarray:
     if g.is_geographic:
         raise RunoutInputError(
             f"{name}: geographic CRS ({g.crs.name}); the runout model needs a projected CRS in "
-            "metres (reproject the DEM, e.g. to UTM)")
+            "metres (reproject the DEM, e.g. to UTM)"
+        )
     if not g.is_square:
         raise RunoutInputError(
             f"{name}: non-square or rotated cells ({g.cellsize_x} x {g.cellsize_y}); resample the "
-            "DEM to square cells")
+            "DEM to square cells"
+        )
     missing = dem.mask
     if missing.all():
         raise RunoutInputError(f"{name}: every cell is nodata")
@@ -68,7 +70,8 @@ def check_dem(dem: Field, name="dem") -> np.ndarray:
             raise RunoutInputError(
                 f"{name}: {where.shape[0]} nodata cell(s) in {holes.size} hole(s) inside the flow "
                 f"domain, first at row {r}, col {c} (x={x:.1f}, y={y:.1f}); fill the holes "
-                "(e.g. interpolate) before running")
+                "(e.g. interpolate) before running"
+            )
     return (~missing).astype(np.uint8)
 
 
@@ -86,17 +89,19 @@ def prepare_inputs(dem: Field, release, erodible=0.0, outlet=None):
     if (r < 0).any():
         i, j = np.argwhere(r < 0)[0]
         raise RunoutInputError(
-            f"release: negative thickness {r[i, j]:g} m at row {i}, col {j}; thickness must be "
-            ">= 0")
+            f"release: negative thickness {r[i, j]:g} m at row {i}, col {j}; thickness must be >= 0"
+        )
     if not (r > 0).any():
-        raise RunoutInputError("release: no cell with positive thickness (release outside the "
-                               "DEM or empty)")
+        raise RunoutInputError(
+            "release: no cell with positive thickness (release outside the DEM or empty)"
+        )
     on_nodata = (r > 0) & (dom == 0)
     if on_nodata.any():
         i, j = np.argwhere(on_nodata)[0]
         raise RunoutInputError(
             f"release: {int(on_nodata.sum())} released cell(s) lie on DEM nodata, first at row "
-            f"{i}, col {j}")
+            f"{i}, col {j}"
+        )
     ero = _as_field(erodible, dem, "erodible").to_numpy(mv=0.0)
     if (ero < 0).any():
         raise RunoutInputError("erodible: negative erodible depth; depths must be >= 0")
@@ -133,4 +138,3 @@ def edge_outlet(shape) -> np.ndarray:
     a = np.zeros(shape, np.uint8)
     a[0, :] = a[-1, :] = a[:, 0] = a[:, -1] = 1
     return a
-

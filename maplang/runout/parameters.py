@@ -18,53 +18,103 @@ class RunoutParameters:
     """Inputs, rheology, entrainment, numerics and stopping of one runout simulation."""
 
     dem = Parameter("dem.tif", help="pre-event DEM raster (projected CRS, metres, square cells)")
-    release = Parameter("release.tif", help="release thickness raster (m), or a polygon file "
-                        "(.shp/.gpkg/.geojson) filled with release_thickness")
-    release_thickness = Parameter(0.0, unit="m", range=(0.0, None),
-                                  help="thickness inside release polygons")
-    erodible = MapOrNumber(0.0, unit="m", range=(0.0, None),
-                           help="erodible-layer depth: a raster or one number")
-    release_in_dem = Parameter(False, help="the DEM surface includes the release mass (a "
-                               "pre-event DEM): the bed under it is dem - release")
-    points = Points("", help="named points 'name:x:y;...' (map coordinates): the runout model "
-                    "writes time series of h and v there, the Monte Carlo the per-sample "
-                    "maxima at D and R")
+    release = Parameter(
+        "release.tif",
+        help="release thickness raster (m), or a polygon file "
+        "(.shp/.gpkg/.geojson) filled with release_thickness",
+    )
+    release_thickness = Parameter(
+        0.0, unit="m", range=(0.0, None), help="thickness inside release polygons"
+    )
+    erodible = MapOrNumber(
+        0.0, unit="m", range=(0.0, None), help="erodible-layer depth: a raster or one number"
+    )
+    release_in_dem = Parameter(
+        False,
+        help="the DEM surface includes the release mass (a "
+        "pre-event DEM): the bed under it is dem - release",
+    )
+    points = Points(
+        "",
+        help="named points 'name:x:y;...' (map coordinates): the runout model "
+        "writes time series of h and v there, the Monte Carlo the per-sample "
+        "maxima at D and R",
+    )
     outlet = Parameter("", help="raster (non-zero = open boundary) or 'edges'; empty = closed")
-    scheme = Parameter("massmov2d", choices=("massmov2d", "fv"),
-                       help="numerical scheme (fv: the one meeting the analytic tolerances)")
-    rheology = Parameter("voellmy", choices=("voellmy", "coulomb", "bingham"),
-                         help="basal resistance law")
+    scheme = Parameter(
+        "massmov2d",
+        choices=("massmov2d", "fv"),
+        help="numerical scheme (fv: the one meeting the analytic tolerances)",
+    )
+    rheology = Parameter(
+        "voellmy", choices=("voellmy", "coulomb", "bingham"), help="basal resistance law"
+    )
     xi = Parameter(250.0, unit="m/s2", range=(1e-9, None), help="Voellmy turbulence coefficient")
     delta = Parameter(34.0, unit="deg", range=(0.0, 89.999), help="basal friction angle")
-    phi_int = Parameter(35.0, unit="deg", range=(0.0, 89.999),
-                        help="internal friction angle (Rankine k; 0 = hydrostatic k = 1)")
+    phi_int = Parameter(
+        35.0,
+        unit="deg",
+        range=(0.0, 89.999),
+        help="internal friction angle (Rankine k; 0 = hydrostatic k = 1)",
+    )
     rho = Parameter(2000.0, unit="kg/m3", range=(1e-9, None), help="flow density")
     rho_bed = Parameter(2000.0, unit="kg/m3", range=(1e-9, None), help="erodible-bed density")
     tau_y = Parameter(1000.0, unit="Pa", range=(0.0, None), help="Bingham yield stress")
     eta = Parameter(100.0, unit="Pa s", range=(1e-12, None), help="Bingham viscosity")
     r_u = Parameter(0.0, range=(0.0, 0.999), help="pore-pressure ratio (Coulomb)")
-    phi_bed = Parameter(-1.0, unit="deg", range=(-1.0, 89.999),
-                        help="bed friction angle for tau_res (negative: same as delta)")
+    phi_bed = Parameter(
+        -1.0,
+        unit="deg",
+        range=(-1.0, 89.999),
+        help="bed friction angle for tau_res (negative: same as delta)",
+    )
     c_bed = Parameter(0.0, unit="Pa", range=(0.0, None), help="bed cohesion for tau_res")
     v_min = Parameter(0.1, unit="m/s", range=(1e-9, None), help="no entrainment below this speed")
-    h_min = Parameter(1e-3, unit="m", range=(1e-12, None),
-                      help="thinner cells carry no momentum")
+    h_min = Parameter(1e-3, unit="m", range=(1e-12, None), help="thinner cells carry no momentum")
     t_end = Parameter(300.0, unit="s", range=(1e-9, None), help="simulated time limit")
-    stop_speed = Parameter(0.01, unit="m/s", range=(0.0, None),
-                           help="stop when every speed is below this (0 disables)")
-    stop_energy = Parameter(0.01, range=(0.0, 0.999),
-                            help="stop when the kinetic energy is below this fraction of its "
-                            "peak (0 disables; AvaFrame com1DFA's stopCrit)")
+    stop_speed = Parameter(
+        0.01, unit="m/s", range=(0.0, None), help="stop when every speed is below this (0 disables)"
+    )
+    stop_energy = Parameter(
+        0.01,
+        range=(0.0, 0.999),
+        help="stop when the kinetic energy is below this fraction of its "
+        "peak (0 disables; AvaFrame com1DFA's stopCrit)",
+    )
     dt_report = Parameter(1.0, unit="s", range=(1e-9, None), help="master step (balance log)")
     cfl = Parameter(0.45, range=(1e-3, 0.5), help="Courant number of the sub-steps")
-    smoothing = Parameter(0.2, range=(0.0, 1.0), help="massmov2d: weight f of the Lax-type "
-                          "smoothing per sub-step (docs/runout.md: accuracy)")
+    smoothing = Parameter(
+        0.2,
+        range=(0.0, 1.0),
+        help="massmov2d: weight f of the Lax-type "
+        "smoothing per sub-step (docs/runout.md: accuracy)",
+    )
 
 
 #: parameter names passed on to :func:`maplang.runout.simulate`
-SOLVER_KEYS = ("scheme", "rheology", "xi", "delta", "phi_int", "rho", "rho_bed", "tau_y", "eta",
-               "r_u", "phi_bed", "c_bed", "v_min", "h_min", "t_end", "stop_speed", "stop_energy",
-               "dt_report", "cfl", "smoothing", "release_in_dem")
+SOLVER_KEYS = (
+    "scheme",
+    "rheology",
+    "xi",
+    "delta",
+    "phi_int",
+    "rho",
+    "rho_bed",
+    "tau_y",
+    "eta",
+    "r_u",
+    "phi_bed",
+    "c_bed",
+    "v_min",
+    "h_min",
+    "t_end",
+    "stop_speed",
+    "stop_energy",
+    "dt_report",
+    "cfl",
+    "smoothing",
+    "release_in_dem",
+)
 
 
 def solver_params(model) -> dict:

@@ -24,10 +24,14 @@ def wet_box(h: np.ndarray, margin: int):
     rows = np.flatnonzero((h > 0).any(axis=1))
     if rows.size == 0:
         return None
-    cols = np.flatnonzero((h[rows[0]:rows[-1] + 1] > 0).any(axis=0))
+    cols = np.flatnonzero((h[rows[0] : rows[-1] + 1] > 0).any(axis=0))
     ny, nx = h.shape
-    return (max(int(rows[0]) - margin, 0), min(int(rows[-1]) + margin, ny - 1),
-            max(int(cols[0]) - margin, 0), min(int(cols[-1]) + margin, nx - 1))
+    return (
+        max(int(rows[0]) - margin, 0),
+        min(int(rows[-1]) + margin, ny - 1),
+        max(int(cols[0]) - margin, 0),
+        min(int(cols[-1]) + margin, nx - 1),
+    )
 
 
 class Window:
@@ -39,8 +43,9 @@ class Window:
         r0, r1, c0, c1 = box
         self.slices = (slice(r0, r1 + 1), slice(c0, c1 + 1))
         west, north = grid.transform @ (c0, r0)
-        self.grid = Grid.from_origin(west, north, grid.cellsize, (r1 - r0 + 1, c1 - c0 + 1),
-                                     crs=grid.crs)
+        self.grid = Grid.from_origin(
+            west, north, grid.cellsize, (r1 - r0 + 1, c1 - c0 + 1), crs=grid.crs
+        )
         self.full = box == (0, grid.shape[0] - 1, 0, grid.shape[1] - 1)
 
     @property

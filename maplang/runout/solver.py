@@ -78,15 +78,30 @@ class RunoutSolver:
     taken against the DEM as given. ``schemes``: ``{name: substep}`` adding schemes to ``fv``.
     """
 
-    def __init__(self, dem: Field, release, erodible=0.0, outlet=None, scheme="massmov2d",
-                 t_end=300.0, stop_speed=0.01, dt_report=1.0, dt_max=None,
-                 release_in_dem=False, stop_energy=0.01, schemes=None, **params):
+    def __init__(
+        self,
+        dem: Field,
+        release,
+        erodible=0.0,
+        outlet=None,
+        scheme="massmov2d",
+        t_end=300.0,
+        stop_speed=0.01,
+        dt_report=1.0,
+        dt_max=None,
+        release_in_dem=False,
+        stop_energy=0.01,
+        schemes=None,
+        **params,
+    ):
         available = {"fv": fv_substep, **(schemes or {})}
         if scheme not in SCHEMES:
             raise RunoutInputError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
         if scheme not in available:
-            raise RunoutInputError(f"scheme {scheme!r} is the map-algebra script "
-                                   "models/runout.py: run it or call its simulate()")
+            raise RunoutInputError(
+                f"scheme {scheme!r} is the map-algebra script "
+                "models/runout.py: run it or call its simulate()"
+            )
         self.substep_fn = available[scheme]
         _check_number("t_end", t_end, t_end > 0, "> 0")
         _check_number("stop_speed", stop_speed, stop_speed >= 0, ">= 0")
@@ -103,8 +118,7 @@ class RunoutSolver:
         self.dt_report = float(dt_report)
         self.dt_max = math.inf if dt_max is None else float(dt_max)
         self.dom, self.outlet = dom, outl
-        f = lambda a: Field(np.ascontiguousarray(a, dtype=np.float64), self.grid,
-                            ValueScale.SCALAR)
+        f = lambda a: Field(np.ascontiguousarray(a, dtype=np.float64), self.grid, ValueScale.SCALAR)
         self.z0 = z.copy()  # the surface the DoD is taken against
         if release_in_dem:  # the DEM's surface is the top of the release mass: bed below it
             z = z - h0
@@ -177,16 +191,25 @@ class RunoutSolver:
         rest = self.speed().to_numpy() < max(self.stop_speed, 1e-9)
         z = self.z.to_numpy()
         return RunoutResult(
-            grid=self.grid, h_max=nan(self.hmax.to_numpy()), v_max=nan(self.vmax.to_numpy()),
-            h_final=nan(h), deposit=nan(np.where(rest, h, 0.0)),
-            erosion=nan(self.erosion.to_numpy()), dem_final=nan(z + h),
-            dod=nan(z + h - self.z0), t=self.t, n_substeps=self.n_sub,
-            mass_balance=list(self.records), points=points or {},
-            stop_reason=self.stop_reason)
+            grid=self.grid,
+            h_max=nan(self.hmax.to_numpy()),
+            v_max=nan(self.vmax.to_numpy()),
+            h_final=nan(h),
+            deposit=nan(np.where(rest, h, 0.0)),
+            erosion=nan(self.erosion.to_numpy()),
+            dem_final=nan(z + h),
+            dod=nan(z + h - self.z0),
+            t=self.t,
+            n_substeps=self.n_sub,
+            mass_balance=list(self.records),
+            points=points or {},
+            stop_reason=self.stop_reason,
+        )
 
 
-def simulate(dem, release, erodible=0.0, params=None, outlet=None, points=None,
-             callback=None, schemes=None) -> RunoutResult:
+def simulate(
+    dem, release, erodible=0.0, params=None, outlet=None, points=None, callback=None, schemes=None
+) -> RunoutResult:
     """Run one runout simulation without file I/O; the Monte Carlo entry point.
 
     dem: Field (or 2-D array with ``params['cellsize']``); release: thickness Field/array (m);
@@ -203,8 +226,9 @@ def simulate(dem, release, erodible=0.0, params=None, outlet=None, points=None,
         cs = params.pop("cellsize", None)
         if cs is None:
             raise RunoutInputError("dem given as an array needs params['cellsize'] (m)")
-        dem = Field.from_numpy(np.asarray(dem, float),
-                               like=Grid.from_origin(0.0, 0.0, cs, np.shape(dem), crs=None))
+        dem = Field.from_numpy(
+            np.asarray(dem, float), like=Grid.from_origin(0.0, 0.0, cs, np.shape(dem), crs=None)
+        )
     solver = RunoutSolver(dem, release, erodible, outlet, schemes=schemes, **params)
     series = {name: [] for name in (points or {})}
     solver.record()

@@ -69,15 +69,22 @@ def normal_summary(v: np.ndarray) -> dict:
     from scipy import stats
 
     mu, sd = stats.norm.fit(v)
-    return {"n": int(v.size), "mean": float(mu), "sd": float(sd),
-            "sd_ddof1": float(v.std(ddof=1)) if v.size > 1 else float("nan"),
-            "min": float(v.min()), "max": float(v.max()),
-            "p05": float(np.percentile(v, 5)), "p50": float(np.percentile(v, 50)),
-            "p95": float(np.percentile(v, 95))}
+    return {
+        "n": int(v.size),
+        "mean": float(mu),
+        "sd": float(sd),
+        "sd_ddof1": float(v.std(ddof=1)) if v.size > 1 else float("nan"),
+        "min": float(v.min()),
+        "max": float(v.max()),
+        "p05": float(np.percentile(v, 5)),
+        "p50": float(np.percentile(v, 50)),
+        "p95": float(np.percentile(v, 95)),
+    }
 
 
-def summarise(rows: list[dict], outputs, reference: dict | None = None,
-              observed_depth_D=-1.0) -> dict:
+def summarise(
+    rows: list[dict], outputs, reference: dict | None = None, observed_depth_D=-1.0
+) -> dict:
     """Table 4.3 of the per-sample outputs, the sampled xi and delta, and P(h_max_D >= obs).
 
     Parameters
@@ -109,29 +116,46 @@ def summarise(rows: list[dict], outputs, reference: dict | None = None,
         if v.size == 0:
             continue
         ref = reference.get(key, {}) if key else {}
-        table.append({"output": col, "description": desc, "unit": unit, **normal_summary(v),
-                      "thesis_mean": ref.get("mean"), "thesis_sd": ref.get("sd")})
+        table.append(
+            {
+                "output": col,
+                "description": desc,
+                "unit": unit,
+                **normal_summary(v),
+                "thesis_mean": ref.get("mean"),
+                "thesis_sd": ref.get("sd"),
+            }
+        )
     out = {"table": table}
     for name in ("xi", "delta"):
         v = column(rows, name)
         if v.size:
-            out[f"sampled_{name}"] = {"mean": float(v.mean()), "sd": float(v.std(ddof=1))
-                                      if v.size > 1 else float("nan"),
-                                      "min": float(v.min()), "max": float(v.max())}
+            out[f"sampled_{name}"] = {
+                "mean": float(v.mean()),
+                "sd": float(v.std(ddof=1)) if v.size > 1 else float("nan"),
+                "min": float(v.min()),
+                "max": float(v.max()),
+            }
     hd = column(rows, "h_max_D")
     if observed_depth_D is not None and observed_depth_D >= 0 and hd.size:
         mu, sd = stats.norm.fit(hd)
-        fit = float(stats.norm.sf(observed_depth_D, mu, sd)) if sd > 0 else float(
-            mu >= observed_depth_D)
+        fit = (
+            float(stats.norm.sf(observed_depth_D, mu, sd))
+            if sd > 0
+            else float(mu >= observed_depth_D)
+        )
         out["p_h_max_D_ge_observed"] = {
             "observed_depth_m": float(observed_depth_D),
-            "empirical": float((hd >= observed_depth_D).mean()), "normal_fit": fit,
-            "thesis": reference.get("p_h_D_ge_observed")}
+            "empirical": float((hd >= observed_depth_D).mean()),
+            "normal_fit": fit,
+            "thesis": reference.get("p_h_D_ge_observed"),
+        }
     return out
 
 
-def flow_path_medians(dem: Field, p_reach: Field, h_max_mean: Field,
-                      zone: Field | None = None, level: float = 0.5):
+def flow_path_medians(
+    dem: Field, p_reach: Field, h_max_mean: Field, zone: Field | None = None, level: float = 0.5
+):
     """Median slope (deg) and median mean-maximum flow height (m) on the flow path.
 
     The flow path is the cells with ``p_reach >= level`` outside ``zone`` (a boolean Field, the

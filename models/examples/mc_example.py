@@ -12,8 +12,13 @@ class SlopeFailure(StaticModel, MonteCarloModel):
     dem = Path("models/examples/data/hillside.tif", help="DEM, metres")
     depth = Parameter(1.5, unit="m", range=(0.1, 10.0), help="soil depth (vertical)")
     gamma = Parameter(19.0, unit="kN/m3", range=(10.0, 25.0), help="soil unit weight")
-    phi = Parameter(32.0, unit="deg", range=(15, 45), help="friction angle",
-                    dist=TruncNormal(mean=32, sd=3, min=22, max=42))
+    phi = Parameter(
+        32.0,
+        unit="deg",
+        range=(15, 45),
+        help="friction angle",
+        dist=TruncNormal(mean=32, sd=3, min=22, max=42),
+    )
     c = Parameter(3.0, unit="kPa", range=(0, 20), help="cohesion", dist=Uniform(min=0.5, max=6))
 
     def premcloop(self):
