@@ -2,11 +2,12 @@
 
 The inlined scalar kernels and the bounds-checked neighbour reads are full of conditionals
 (``x if c else y`` and small ``if``/``else`` statements assigning one value). As Python
-branches every one is a basic block, and Numba's SSA reconstruction and type inference grow
-faster than linearly with the number of blocks: a runout sub-step of a few thousand lines did
-not compile in ten minutes (or hit Python's recursion limit). Written as ``_sel(c, a, b)`` (an
-intrinsic that emits one ``select`` instruction) the cell code is one straight block that
-compiles in seconds and that LLVM vectorises.
+branches every one is a basic block (so is each short-circuit ``and``/``or``), and Numba's SSA
+reconstruction and type inference grow faster than linearly with the number of blocks: a
+runout sub-step of a few thousand lines did not compile in ten minutes (or hit Python's
+recursion limit). Written as ``_sel(c, a, b)`` (an intrinsic that emits one ``select``
+instruction) and ``&``/``|`` of booleans, the cell code is one straight block that compiles in
+seconds and that LLVM can vectorise.
 
 Both operands of a select are evaluated. That is safe here: the operands are arithmetic on
 values already in registers (IEEE arithmetic under ``error_model='numpy'`` never traps), and
@@ -49,9 +50,33 @@ def _call(test, a, b):
 
 
 class _IfExp(ast.NodeTransformer):
+    """Conditional expressions to selects; ``and``/``or`` of tests and chained comparisons
+    to ``&``/``|`` of booleans (short-circuit evaluation is control flow too)."""
+
     def visit_IfExp(self, node):
         self.generic_visit(node)
         return _call(node.test, node.body, node.orelse)
+
+    def visit_BoolOp(self, node):
+        self.generic_visit(node)
+        op = ast.BitAnd() if isinstance(node.op, ast.And) else ast.BitOr()
+        out = node.values[0]
+        for v in node.values[1:]:
+            out = ast.BinOp(out, op, v)
+        return out
+
+    def visit_Compare(self, node):
+        self.generic_visit(node)
+        if len(node.ops) == 1:
+            return node
+        parts, left = [], node.left
+        for op, right in zip(node.ops, node.comparators, strict=True):
+            parts.append(ast.Compare(left, [op], [right]))
+            left = right
+        out = parts[0]
+        for p in parts[1:]:
+            out = ast.BinOp(out, ast.BitAnd(), p)
+        return out
 
 
 def _target(st):
