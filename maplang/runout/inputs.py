@@ -122,7 +122,42 @@ def prepare_inputs(dem: Field, release, erodible=0.0, outlet=None):
 
 def read_release(release: str, dem: Field, thickness: float, readmap) -> Field:
     """The release thickness (m) on the DEM's grid: a raster read with ``readmap``, or a polygon
-    file (by suffix, see :data:`maplang.vector.POLYGON_SUFFIXES`) filled with ``thickness``."""
+    file (by suffix, see :data:`maplang.vector.POLYGON_SUFFIXES`) filled with ``thickness``.
+
+    Parameters
+    ----------
+    release : str
+        Path of a raster, or of a polygon file (``.shp``, ``.gpkg``, ``.geojson``, ...).
+    dem : Field
+        The DEM; polygons are rasterized on its grid.
+    thickness : float
+        Release thickness inside the polygons (m); must be > 0 for a polygon file.
+    readmap : callable
+        ``readmap(path) -> Field`` used for a raster (the model's ``readmap``).
+
+    Returns
+    -------
+    Field
+        Release thickness (m) on the DEM's grid.
+
+    Raises
+    ------
+    RunoutInputError
+        A polygon file that does not exist, or ``thickness <= 0`` with one.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang.field import Field
+    >>> from maplang.grid import Grid
+    >>> dem = Field.from_numpy(np.zeros((2, 2)), like=Grid.from_origin(0.0, 20.0, 10.0, (2, 2)))
+    >>> read_release("release.tif", dem, 0.0, readmap=lambda path: "read " + path)
+    'read release.tif'
+    >>> read_release("missing.shp", dem, 1.0, readmap=None)
+    Traceback (most recent call last):
+    ...
+    maplang.runout.inputs.RunoutInputError: release: no such polygon file: missing.shp
+    """
     path = Path(release)
     if path.suffix.lower() in POLYGON_SUFFIXES:
         if not path.exists():

@@ -15,7 +15,28 @@ __all__ = ["RunoutParameters", "SOLVER_KEYS", "solver_params"]
 
 
 class RunoutParameters:
-    """Inputs, rheology, entrainment, numerics and stopping of one runout simulation."""
+    """Inputs, rheology, entrainment, numerics and stopping of one runout simulation.
+
+    A mixin: a model class derives from it (and from a framework model class) to get these
+    :class:`~maplang.Parameter` declarations; each attribute's ``help`` gives its meaning.
+
+    Parameters
+    ----------
+    None
+        The class has no constructor arguments; values come from the model's parameter file
+        and command line.
+
+    Returns
+    -------
+    None
+
+    Examples
+    --------
+    >>> RunoutParameters.xi.default, RunoutParameters.delta.default
+    (250.0, 34.0)
+    >>> RunoutParameters.scheme.default
+    'massmov2d'
+    """
 
     dem = Parameter("dem.tif", help="pre-event DEM raster (projected CRS, metres, square cells)")
     release = Parameter(
@@ -119,7 +140,28 @@ SOLVER_KEYS = (
 
 def solver_params(model) -> dict:
     """``params`` of :func:`~maplang.runout.simulate` from a model's current values
-    (``phi_bed < 0`` means: the same as ``delta``)."""
+    (``phi_bed < 0`` means: the same as ``delta``).
+
+    Parameters
+    ----------
+    model : object
+        Anything with an attribute for each name in :data:`SOLVER_KEYS` (a model deriving from
+        :class:`RunoutParameters`).
+
+    Returns
+    -------
+    dict
+        ``{name: value}`` for :data:`SOLVER_KEYS`; a negative ``phi_bed`` becomes ``None``.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace
+    >>> m = SimpleNamespace(**{k: 1.0 for k in SOLVER_KEYS})
+    >>> m.phi_bed = -1.0
+    >>> p = solver_params(m)
+    >>> p["phi_bed"] is None, p["xi"], len(p) == len(SOLVER_KEYS)
+    (True, 1.0, True)
+    """
     p = {k: getattr(model, k) for k in SOLVER_KEYS}
     if p["phi_bed"] < 0:
         p["phi_bed"] = None

@@ -38,7 +38,35 @@ class RunoutResult:
     """Outputs of :func:`simulate` (arrays on the DEM grid, NaN off the flow domain):
     ``h_max``, ``v_max`` (max along-slope speed), ``h_final``, ``deposit`` (final thickness
     where at rest, ``|v| < max(stop_speed, 1e-9)``), ``erosion`` (bed lowering, m),
-    ``dem_final`` (eroded bed + final thickness), ``dod`` (``dem_final - dem``)."""
+    ``dem_final`` (eroded bed + final thickness), ``dod`` (``dem_final - dem``).
+
+    Parameters
+    ----------
+    grid : Grid
+        The DEM's grid.
+    h_max, v_max, h_final, deposit, erosion, dem_final, dod : numpy.ndarray
+        Output maps (m, m/s), as above.
+    t : float
+        Simulated time at the end (s).
+    n_substeps : int
+        Sub-steps taken.
+    mass_balance : list of dict
+        One :meth:`RunoutSolver.record` per master step.
+    points : dict
+        ``{name: [(t, h, |v|), ...]}`` time series at the requested points.
+    stop_reason : str
+        ``"speed"``, ``"energy"``, ``"t_end"`` or ``"callback"``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang.grid import Grid
+    >>> a = np.zeros((2, 2))
+    >>> r = RunoutResult(Grid.from_origin(0.0, 20.0, 10.0, (2, 2)), *[a] * 7, t=5.0,
+    ...                  n_substeps=12, mass_balance=[{"rel_error": -1e-9}])
+    >>> r.max_rel_mass_error, r.map("h_max").to_numpy().shape
+    (1e-09, (2, 2))
+    """
 
     grid: Grid
     h_max: np.ndarray
@@ -57,11 +85,48 @@ class RunoutResult:
     def map(self, name: str) -> Field:
         """Output ``name`` (``"h_max"``, ``"v_max"``, ``"h_final"``, ``"deposit"``,
         ``"erosion"``, ``"dem_final"``, ``"dod"``) as a scalar Field on :attr:`grid`, MV off
-        the flow domain."""
+        the flow domain.
+
+        Parameters
+        ----------
+        name : str
+            One of the output array names above.
+
+        Returns
+        -------
+        Field
+            Scalar Field on :attr:`grid`.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from maplang.grid import Grid
+        >>> a = np.array([[1.0, np.nan]])
+        >>> r = RunoutResult(Grid.from_origin(0.0, 10.0, 10.0, (1, 2)), *[a] * 7, t=0.0,
+        ...                  n_substeps=0)
+        >>> r.map("deposit").to_numpy()
+        array([[ 1., nan]])
+        """
         return Field.from_numpy(getattr(self, name), like=self.grid)
 
     @property
     def max_rel_mass_error(self) -> float:
+        """Largest ``|rel_error|`` of the mass balance over the master steps (0 if none).
+
+        Returns
+        -------
+        float
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from maplang.grid import Grid
+        >>> a = np.zeros((1, 1))
+        >>> r = RunoutResult(Grid.from_origin(0.0, 10.0, 10.0, (1, 1)), *[a] * 7, t=0.0,
+        ...                  n_substeps=0, mass_balance=[{"rel_error": 2e-6}, {"rel_error": -3e-6}])
+        >>> r.max_rel_mass_error
+        3e-06
+        """
         return max((abs(r["rel_error"]) for r in self.mass_balance), default=0.0)
 
 
@@ -76,6 +141,53 @@ class RunoutSolver:
     ``release_in_dem``: the DEM is a pre-event surface that already holds the release mass
     (a landslide scar), so the bed under the release is ``dem - release``; the DoD is always
     taken against the DEM as given. ``schemes``: ``{name: substep}`` adding schemes to ``fv``.
+
+    Parameters
+    ----------
+    dem : Field
+        DEM (m) on a projected grid with square cells.
+    release : Field or numpy.ndarray
+        Release thickness (m).
+    erodible : Field, numpy.ndarray or float
+        Erodible-layer depth (m).
+    outlet : Field, numpy.ndarray or None
+        Open-boundary mask (non-zero = open); ``None`` = closed.
+    scheme : str
+        ``"fv"``, or ``"massmov2d"`` when given in ``schemes``.
+    t_end, dt_report : float
+        Simulated time limit and master step (s), > 0.
+    stop_speed : float
+        Speed stopping threshold (m/s), >= 0 (0 disables).
+    dt_max : float or None
+        Upper bound on a sub-step (s); ``None`` = no bound.
+    release_in_dem : bool
+        The DEM surface holds the release mass.
+    stop_energy : float
+        Energy stopping fraction in [0, 1) (0 disables).
+    schemes : dict or None
+        Extra ``{name: substep(solver, dt_limit)}`` functions.
+    **params
+        :class:`~maplang.ops.shallow_flow.FlowParams` names (``rheology``, ``xi``, ...).
+
+    Raises
+    ------
+    RunoutInputError
+        An unknown scheme, a parameter out of range, or inputs that do not fit the DEM.
+
+    Examples
+    --------
+    Construction only; stepping compiles the Numba kernels, too slow for a doctest.
+
+    >>> import numpy as np
+    >>> from maplang.field import Field
+    >>> from maplang.grid import Grid
+    >>> g = Grid.from_origin(0.0, 40.0, 10.0, (4, 4), crs=None)
+    >>> dem = Field.from_numpy(np.repeat([[15.0], [10.0], [5.0], [0.0]], 4, axis=1), like=g)
+    >>> release = np.zeros((4, 4)); release[1, 1] = 2.0
+    >>> s = RunoutSolver(dem, release, scheme="fv", t_end=10.0)
+    >>> s.t, s.v_initial, s.stopped
+    (0.0, 200.0, False)
+    >>> s.master_step()  # doctest: +SKIP
     """
 
     def __init__(
@@ -144,7 +256,30 @@ class RunoutSolver:
     correction = property(lambda self: self.balance.correction)
 
     def substep(self, dt_limit: float) -> float:
-        """One CFL sub-step of at most ``dt_limit`` s; returns the step (0: nothing flows)."""
+        """One CFL sub-step of at most ``dt_limit`` s; returns the step (0: nothing flows).
+
+        Parameters
+        ----------
+        dt_limit : float
+            Largest step allowed (s), further bounded by ``dt_max``.
+
+        Returns
+        -------
+        float
+            The step taken (s); 0 when nothing flows (state unchanged).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from maplang.field import Field
+        >>> from maplang.grid import Grid
+        >>> g = Grid.from_origin(0.0, 40.0, 10.0, (4, 4), crs=None)
+        >>> dem = Field.from_numpy(np.repeat([[15.0], [10.0], [5.0], [0.0]], 4, axis=1), like=g)
+        >>> release = np.zeros((4, 4)); release[1, 1] = 2.0
+        >>> s = RunoutSolver(dem, release, scheme="fv", t_end=10.0)
+        >>> # skipped: compiles the flow kernels, too slow for a doctest
+        >>> dt = s.substep(0.5)  # doctest: +SKIP
+        """
         dt, out, corr, ent = self.substep_fn(self, min(dt_limit, self.dt_max))
         if dt == 0.0:
             return 0.0
@@ -154,17 +289,76 @@ class RunoutSolver:
         return dt
 
     def advance(self, t_target: float) -> None:
-        """Sub-step until ``t_target`` (s); a state where nothing flows jumps to it."""
+        """Sub-step until ``t_target`` (s); a state where nothing flows jumps to it.
+
+        Parameters
+        ----------
+        t_target : float
+            Simulated time to reach (s).
+
+        Returns
+        -------
+        None
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from maplang.field import Field
+        >>> from maplang.grid import Grid
+        >>> g = Grid.from_origin(0.0, 40.0, 10.0, (4, 4), crs=None)
+        >>> dem = Field.from_numpy(np.repeat([[15.0], [10.0], [5.0], [0.0]], 4, axis=1), like=g)
+        >>> release = np.zeros((4, 4)); release[1, 1] = 2.0
+        >>> s = RunoutSolver(dem, release, scheme="fv", t_end=10.0)
+        >>> # skipped: compiles the flow kernels, too slow for a doctest
+        >>> s.advance(2.0)  # doctest: +SKIP
+        """
         while self.t < t_target - 1e-12:
             if self.substep(t_target - self.t) == 0.0:
                 self.t = t_target
                 break
 
     def volume(self) -> float:
+        """Flow volume on the flow domain (m^3).
+
+        Returns
+        -------
+        float
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from maplang.field import Field
+        >>> from maplang.grid import Grid
+        >>> g = Grid.from_origin(0.0, 40.0, 10.0, (4, 4), crs=None)
+        >>> dem = Field.from_numpy(np.repeat([[15.0], [10.0], [5.0], [0.0]], 4, axis=1), like=g)
+        >>> release = np.zeros((4, 4)); release[1, 1] = 2.0
+        >>> s = RunoutSolver(dem, release, scheme="fv", t_end=10.0)
+        >>> s.volume()
+        200.0
+        """
         return flow_volume(self.h, self.dom)
 
     def record(self) -> dict:
-        """Append and return the mass balance, the largest speed and the kinetic energy."""
+        """Append and return the mass balance, the largest speed and the kinetic energy.
+
+        Returns
+        -------
+        dict
+            :meth:`MassBalance.record`'s keys plus ``max_speed`` (m/s), ``kinetic_energy`` and
+            ``kinetic_energy_peak`` (J).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from maplang.field import Field
+        >>> from maplang.grid import Grid
+        >>> g = Grid.from_origin(0.0, 40.0, 10.0, (4, 4), crs=None)
+        >>> dem = Field.from_numpy(np.repeat([[15.0], [10.0], [5.0], [0.0]], 4, axis=1), like=g)
+        >>> release = np.zeros((4, 4)); release[1, 1] = 2.0
+        >>> s = RunoutSolver(dem, release, scheme="fv", t_end=10.0)
+        >>> # skipped: compiles the speed kernel, too slow for a doctest
+        >>> rec = s.record()  # doctest: +SKIP
+        """
         _, vmax, ke = speed_and_energy(self.h, self.mx, self.my, self.z, self.p, self.dom)
         self.rule.observe(ke)
         rec = self.balance.record(self.t, self.n_sub, self.volume())
@@ -173,7 +367,25 @@ class RunoutSolver:
         return rec
 
     def master_step(self) -> dict:
-        """Advance one report interval (or to t_end); record the balance; apply stopping."""
+        """Advance one report interval (or to t_end); record the balance; apply stopping.
+
+        Returns
+        -------
+        dict
+            The record of :meth:`record`; :attr:`stopped` and :attr:`stop_reason` are set.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from maplang.field import Field
+        >>> from maplang.grid import Grid
+        >>> g = Grid.from_origin(0.0, 40.0, 10.0, (4, 4), crs=None)
+        >>> dem = Field.from_numpy(np.repeat([[15.0], [10.0], [5.0], [0.0]], 4, axis=1), like=g)
+        >>> release = np.zeros((4, 4)); release[1, 1] = 2.0
+        >>> s = RunoutSolver(dem, release, scheme="fv", t_end=10.0)
+        >>> # skipped: compiles the flow kernels, too slow for a doctest
+        >>> rec = s.master_step()  # doctest: +SKIP
+        """
         self.advance(min(self.t + self.dt_report, self.t_end))
         rec = self.record()
         self.stop_reason = self.rule.check(self.t, rec["max_speed"], rec["kinetic_energy"])
@@ -181,10 +393,50 @@ class RunoutSolver:
         return rec
 
     def speed(self) -> Field:
-        """Along-slope speed (m/s) as a Field."""
+        """Along-slope speed (m/s) as a Field.
+
+        Returns
+        -------
+        Field
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from maplang.field import Field
+        >>> from maplang.grid import Grid
+        >>> g = Grid.from_origin(0.0, 40.0, 10.0, (4, 4), crs=None)
+        >>> dem = Field.from_numpy(np.repeat([[15.0], [10.0], [5.0], [0.0]], 4, axis=1), like=g)
+        >>> release = np.zeros((4, 4)); release[1, 1] = 2.0
+        >>> s = RunoutSolver(dem, release, scheme="fv", t_end=10.0)
+        >>> # skipped: compiles the speed kernel, too slow for a doctest
+        >>> v = s.speed()  # doctest: +SKIP
+        """
         return flow_speed(self.h, self.mx, self.my, self.z, self.p, self.dom)[0]
 
     def result(self, points=None) -> RunoutResult:
+        """The outputs of the current state, NaN off the flow domain.
+
+        Parameters
+        ----------
+        points : dict or None
+            Point time series to attach (see :func:`simulate`).
+
+        Returns
+        -------
+        RunoutResult
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from maplang.field import Field
+        >>> from maplang.grid import Grid
+        >>> g = Grid.from_origin(0.0, 40.0, 10.0, (4, 4), crs=None)
+        >>> dem = Field.from_numpy(np.repeat([[15.0], [10.0], [5.0], [0.0]], 4, axis=1), like=g)
+        >>> release = np.zeros((4, 4)); release[1, 1] = 2.0
+        >>> s = RunoutSolver(dem, release, scheme="fv", t_end=10.0)
+        >>> # skipped: compiles the speed kernel, too slow for a doctest
+        >>> r = s.result()  # doctest: +SKIP
+        """
         off = self.dom == 0
         nan = lambda a: np.where(off, np.nan, a)
         h = self.h.to_numpy()
@@ -220,6 +472,40 @@ def simulate(
     ...). points: ``{name: (row, col)}`` for time series of h and |v| at every master step.
     callback(solver, record) is called after each master step; it may end the run by setting
     ``solver.stopped = True`` (``stop_reason`` "callback"). schemes: see :class:`RunoutSolver`.
+
+    Parameters
+    ----------
+    dem : Field or numpy.ndarray
+        DEM (m); an array needs ``params["cellsize"]`` (m).
+    release : Field or numpy.ndarray
+        Release thickness (m).
+    erodible : Field, numpy.ndarray or float
+        Erodible-layer depth (m).
+    params : dict or None
+        Solver and flow parameters, as above.
+    outlet : Field, numpy.ndarray or None
+        Open-boundary mask; ``None`` = closed.
+    points : dict or None
+        ``{name: (row, col)}``.
+    callback : callable or None
+        ``callback(solver, record)`` after each master step.
+    schemes : dict or None
+        Extra sub-step functions.
+
+    Returns
+    -------
+    RunoutResult
+
+    Examples
+    --------
+    A run compiles the Numba kernels (seconds), too slow for a doctest:
+
+    >>> import numpy as np
+    >>> dem = np.repeat([[15.0], [10.0], [5.0], [0.0]], 4, axis=1)
+    >>> release = np.zeros((4, 4)); release[1, 1] = 2.0
+    >>> r = simulate(dem, release, params={"cellsize": 10.0, "scheme": "fv"})  # doctest: +SKIP
+    >>> r.stop_reason in ("speed", "energy", "t_end")  # doctest: +SKIP
+    True
     """
     params = dict(params or {})
     if not isinstance(dem, Field):
