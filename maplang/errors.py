@@ -40,43 +40,148 @@ class InputError(ValueError):
     """A bad input (file, parameter, grid, CRS, polygon, ...) or environment (disk, path).
 
     The message names the input and says what was expected.
+
+    Parameters
+    ----------
+    message : str
+        What went wrong, naming the input.
+
+    Examples
+    --------
+    >>> isinstance(InputError("dem: no such file"), ValueError)
+    True
     """
 
 
 class RasterReadError(InputError, OSError):
-    """A raster file could not be read as a single-band map (corrupt, truncated, bands)."""
+    """A raster file could not be read as a single-band map (corrupt, truncated, bands).
+
+    Parameters
+    ----------
+    message : str
+        What went wrong, naming the input.
+
+    Examples
+    --------
+    >>> isinstance(RasterReadError("dem.tif: not a raster"), OSError)
+    True
+    """
 
 
 class RasterValueError(InputError):
-    """A raster holds values that cannot be right (non-finite, outside a plausible range)."""
+    """A raster holds values that cannot be right (non-finite, outside a plausible range).
+
+    Parameters
+    ----------
+    message : str
+        What went wrong, naming the input.
+
+    Examples
+    --------
+    >>> isinstance(RasterValueError("dem.tif: NaN values"), InputError)
+    True
+    """
 
 
 class GeoreferenceError(InputError):
-    """A grid's georeference is unusable: cell size <= 0, rotation, CRS missing or geographic."""
+    """A grid's georeference is unusable: cell size <= 0, rotation, CRS missing or geographic.
+
+    Parameters
+    ----------
+    message : str
+        What went wrong, naming the input.
+
+    Examples
+    --------
+    >>> isinstance(GeoreferenceError("dem.tif: no CRS"), InputError)
+    True
+    """
 
 
 class GridMismatchError(InputError):
-    """Two Fields on different grids were combined."""
+    """Two Fields on different grids were combined.
+
+    Parameters
+    ----------
+    message : str
+        What went wrong, naming the input.
+
+    Examples
+    --------
+    >>> isinstance(GridMismatchError("dem and release: grids differ"), InputError)
+    True
+    """
 
 
 class OutputWriteError(InputError, OSError):
     """An output file could not be written (disk full, permission, a write GDAL failed).
 
     The message names the target file, never the temporary file it was written through.
+
+    Parameters
+    ----------
+    message : str
+        What went wrong, naming the input.
+
+    Examples
+    --------
+    >>> isinstance(OutputWriteError("out/h.tif: disk full"), OSError)
+    True
     """
 
 
 class FrameworkError(InputError):
-    """A model or framework is used wrongly (missing method, report outside a run, ...)."""
+    """A model or framework is used wrongly (missing method, report outside a run, ...).
+
+    Parameters
+    ----------
+    message : str
+        What went wrong, naming the input.
+
+    Examples
+    --------
+    >>> raise FrameworkError("report() outside a run")
+    Traceback (most recent call last):
+    ...
+    maplang.errors.FrameworkError: report() outside a run
+    """
 
 
 class ResumeError(FrameworkError):
-    """The Monte Carlo run state in ``OUT/.maplang`` is corrupt or belongs to another run."""
+    """The Monte Carlo run state in ``OUT/.maplang`` is corrupt or belongs to another run.
+
+    Parameters
+    ----------
+    message : str
+        What went wrong, naming the input.
+
+    Examples
+    --------
+    >>> isinstance(ResumeError("OUT/.maplang: another run"), FrameworkError)
+    True
+    """
 
 
 def gdal_message(exc: BaseException) -> str:
     """The innermost GDAL error (``CPLE_*``) of a rasterio exception chain, which says what
-    failed, instead of rasterio's "Read failed. See previous exception for details."."""
+    failed, instead of rasterio's "Read failed. See previous exception for details.".
+
+    Parameters
+    ----------
+    exc : BaseException
+        The exception caught.
+
+    Returns
+    -------
+    str
+        The message of the innermost ``CPLE_*`` exception in the cause/context chain, else
+        ``str(exc)``.
+
+    Examples
+    --------
+    >>> gdal_message(OSError("Read failed."))
+    'Read failed.'
+    """
     msg, seen = str(exc), set()
     c = exc
     while c is not None and id(c) not in seen:

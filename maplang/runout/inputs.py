@@ -22,7 +22,18 @@ __all__ = ["RunoutInputError", "check_dem", "edge_outlet", "prepare_inputs", "re
 
 
 class RunoutInputError(InputError):
-    """Bad input for a runout simulation (the message names the parameter or file)."""
+    """Bad input for a runout simulation (the message names the parameter or file).
+
+    Parameters
+    ----------
+    message : str
+        What is wrong, naming the parameter or file.
+
+    Examples
+    --------
+    >>> isinstance(RunoutInputError("t_end must be > 0"), InputError)
+    True
+    """
 
 
 def _as_field(x, like: Field, name: str) -> Field:
@@ -44,6 +55,34 @@ def check_dem(dem: Field, name="dem") -> np.ndarray:
 
     Nodata connected to the raster edge is outside the domain (a closed wall); nodata holes
     enclosed by valid cells raise, as do geographic CRSs and non-square cells.
+
+    Parameters
+    ----------
+    dem : Field
+        The DEM.
+    name : str
+        Name used in error messages.
+
+    Returns
+    -------
+    numpy.ndarray
+        uint8 mask on the DEM's shape, 1 = flow cell.
+
+    Raises
+    ------
+    RunoutInputError
+        Geographic CRS, non-square cells, all nodata, or enclosed nodata holes.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang.field import Field
+    >>> from maplang.grid import Grid
+    >>> g = Grid.from_origin(0.0, 20.0, 10.0, (2, 2))
+    >>> dem = Field.from_numpy(np.array([[3.0, 2], [1, 0]]), like=g)
+    >>> check_dem(dem)
+    array([[1, 1],
+           [1, 1]], dtype=uint8)
     """
     g = dem.grid
     if g.is_geographic:
@@ -80,6 +119,43 @@ def prepare_inputs(dem: Field, release, erodible=0.0, outlet=None):
 
     release: thickness Field/array (m, vertical); erodible: depth Field/array/number (m);
     outlet: boolean Field/array (True = open boundary faces) or None (all closed).
+
+    Parameters
+    ----------
+    dem : Field
+        The DEM (m).
+    release : Field or numpy.ndarray
+        Release thickness (m), >= 0 with at least one positive cell on the domain.
+    erodible : Field, numpy.ndarray or float
+        Erodible depth (m), >= 0.
+    outlet : Field, numpy.ndarray or None
+        Open-boundary mask.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(z, h0, e0, domain, outlet)``: bed, release and erodible depth (0 off the domain),
+        the :func:`check_dem` mask and the outlet mask restricted to the domain.
+
+    Raises
+    ------
+    RunoutInputError
+        An input that is negative, empty, on nodata, or not on the DEM's grid.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang.field import Field
+    >>> from maplang.grid import Grid
+    >>> g = Grid.from_origin(0.0, 20.0, 10.0, (2, 2))
+    >>> dem = Field.from_numpy(np.array([[3.0, 2], [1, 0]]), like=g)
+    >>> z, h0, e0, dom, outl = prepare_inputs(dem, np.array([[1.0, 0], [0, 0]]), 0.5)
+    >>> float(h0[0, 0]), float(e0[1, 1]), int(outl.sum())
+    (1.0, 0.5, 0)
+    >>> prepare_inputs(dem, np.zeros((2, 2)))  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    maplang.runout.inputs.RunoutInputError: release: no cell with positive thickness ...
     """
     if not isinstance(dem, Field):
         raise RunoutInputError(f"dem must be a Field (readmap), got {type(dem).__name__}")
@@ -169,7 +245,25 @@ def read_release(release: str, dem: Field, thickness: float, readmap) -> Field:
 
 
 def edge_outlet(shape) -> np.ndarray:
-    """Outlet mask with every raster-edge cell open (``outlet = "edges"``)."""
+    """Outlet mask with every raster-edge cell open (``outlet = "edges"``).
+
+    Parameters
+    ----------
+    shape : tuple of int
+        ``(rows, cols)``.
+
+    Returns
+    -------
+    numpy.ndarray
+        uint8, 1 on the edge cells.
+
+    Examples
+    --------
+    >>> edge_outlet((3, 4))
+    array([[1, 1, 1, 1],
+           [1, 0, 0, 1],
+           [1, 1, 1, 1]], dtype=uint8)
+    """
     a = np.zeros(shape, np.uint8)
     a[0, :] = a[-1, :] = a[:, 0] = a[:, -1] = 1
     return a

@@ -55,6 +55,11 @@ def normal_summary(v: np.ndarray) -> dict:
     ddof 0); ``sd_ddof1`` the sample sd (nan for one value); ``p05``, ``p50``, ``p95`` the
     linearly interpolated percentiles.
 
+    Parameters
+    ----------
+    v : numpy.ndarray
+        The sample, 1-D, at least one finite value.
+
     Returns
     -------
     dict
@@ -106,6 +111,15 @@ def summarise(
         1, min, max) and, with an observed depth, ``p_h_max_D_ge_observed``: the empirical share
         of samples with ``h_max_D >= observed_depth_D`` and ``1 - Phi`` of the fitted normal
         (``mu >= observed`` when the fitted sd is 0).
+
+    Examples
+    --------
+    >>> rows = [{"h_max_D": "1.0", "xi": "200"}, {"h_max_D": "3.0", "xi": "300"}]
+    >>> out = summarise(rows, [("h_max_D", "max depth at D", "m", None)], observed_depth_D=2.0)
+    >>> out["table"][0]["mean"], out["sampled_xi"]["max"]
+    (2.0, 300.0)
+    >>> out["p_h_max_D_ge_observed"]["empirical"]
+    0.5
     """
     from scipy import stats
 
@@ -162,6 +176,19 @@ def flow_path_medians(
     deposition zone). The slope is ``atan(|grad z|)`` with central differences
     (``numpy.gradient``, one-sided at the edges and next to MV) over the cell size; MV cells
     of ``h_max_mean`` count as 0.
+
+    Parameters
+    ----------
+    dem : Field
+        Surface elevation (m).
+    p_reach : Field
+        Probability of reach per cell (0-1).
+    h_max_mean : Field
+        Mean over the samples of the maximum flow height (m).
+    zone : Field or None
+        Boolean deposition zone, left out of the path.
+    level : float
+        Smallest ``p_reach`` on the path.
 
     Returns
     -------
