@@ -96,7 +96,23 @@ def _failed(job, message) -> list[SampleResult]:
 
 
 class SerialExecutor:
-    """Runs the samples one after the other in this process."""
+    """Runs the samples one after the other in this process.
+
+    Parameters
+    ----------
+    workers : int
+        Ignored (always 1); accepted so every executor has the same constructor.
+
+    Returns
+    -------
+    SerialExecutor
+
+    Examples
+    --------
+    >>> ex = SerialExecutor(4)
+    >>> ex.name, ex.workers
+    ('serial', 1)
+    """
 
     name = "serial"
 
@@ -105,6 +121,26 @@ class SerialExecutor:
         self._cancelled = False
 
     def run(self, payload, jobs):
+        """Run the jobs in this process, in order; yield the results.
+
+        Parameters
+        ----------
+        payload : object
+            The model payload every sample needs (pickled once per worker).
+        jobs : iterable of (batch, together)
+            ``batch``: list of ``(sample, params)``; ``together``: run the batch in one call
+            (see :func:`~maplang.framework.montecarlo.run_batch`).
+
+        Returns
+        -------
+        iterator of SampleResult
+            One result per sample, in completion order.
+
+        Examples
+        --------
+        >>> # skipped: a run needs a Monte Carlo model payload, too slow for a doctest
+        >>> results = list(executor.run(payload, jobs))  # doctest: +SKIP
+        """
         import numba
 
         from .montecarlo import run_batch
@@ -119,9 +155,32 @@ class SerialExecutor:
             numba.set_num_threads(threads)
 
     def cancel(self):
+        """Stop before the next batch (the running one finishes).
+
+        Returns
+        -------
+        None
+
+        Examples
+        --------
+        >>> ex = SerialExecutor()
+        >>> ex.cancel()
+        >>> list(ex.run(None, [([(0, {})], False)]))
+        []
+        """
         self._cancelled = True
 
     def close(self):
+        """Release resources (none for this executor).
+
+        Returns
+        -------
+        None
+
+        Examples
+        --------
+        >>> SerialExecutor().close()
+        """
         pass
 
 
@@ -180,7 +239,22 @@ def _watch_parent(pid: int, every: float = 0.5) -> None:
 
 
 def cpu_count() -> int:
-    """CPUs this process may run on."""
+    """CPUs this process may run on.
+
+    Parameters
+    ----------
+    None
+
+    Returns
+    -------
+    int
+        The size of the CPU affinity set (Linux), else ``os.cpu_count()``.
+
+    Examples
+    --------
+    >>> cpu_count() >= 1
+    True
+    """
     try:
         return len(os.sched_getaffinity(0))
     except (AttributeError, OSError):  # pragma: no cover - not Linux
@@ -188,7 +262,25 @@ def cpu_count() -> int:
 
 
 def cap_workers(workers: int, what: str = "workers") -> int:
-    """``workers`` lowered to the CPU count, with a warning when it was above."""
+    """``workers`` lowered to the CPU count, with a warning when it was above.
+
+    Parameters
+    ----------
+    workers : int
+        Workers asked for.
+    what : str
+        Name used in the warning.
+
+    Returns
+    -------
+    int
+        ``min(workers, cpu_count())``.
+
+    Examples
+    --------
+    >>> cap_workers(1)
+    1
+    """
     ncpu = cpu_count()
     if workers > ncpu:
         import warnings
@@ -218,7 +310,28 @@ def _mp_context():
 
 
 class ProcessExecutor:
-    """A pool of ``workers`` local processes with one compute thread each."""
+    """A pool of ``workers`` local processes with one compute thread each.
+
+    Parameters
+    ----------
+    workers : int
+        Number of worker processes, >= 1.
+
+    Returns
+    -------
+    ProcessExecutor
+
+    Raises
+    ------
+    ValueError
+        ``workers < 1``.
+
+    Examples
+    --------
+    >>> ex = ProcessExecutor(2)
+    >>> ex.name, ex.workers
+    ('processes', 2)
+    """
 
     name = "processes"
 
@@ -230,6 +343,26 @@ class ProcessExecutor:
         self._futures = {}
 
     def run(self, payload, jobs):
+        """Start the pool and run the jobs on it; yield results as batches finish.
+
+        Parameters
+        ----------
+        payload : object
+            The model payload every sample needs (pickled once per worker).
+        jobs : iterable of (batch, together)
+            ``batch``: list of ``(sample, params)``; ``together``: run the batch in one call
+            (see :func:`~maplang.framework.montecarlo.run_batch`).
+
+        Returns
+        -------
+        iterator of SampleResult
+            One result per sample, in completion order.
+
+        Examples
+        --------
+        >>> # skipped: a run needs a Monte Carlo model payload, too slow for a doctest
+        >>> results = list(executor.run(payload, jobs))  # doctest: +SKIP
+        """
         with _environ(WORKER_ENV), _no_main_reimport():
             self._pool = ProcessPoolExecutor(
                 max_workers=self.workers,
@@ -254,11 +387,30 @@ class ProcessExecutor:
                 yield from results
 
     def cancel(self):
-        """Drop the samples not yet started; running ones finish and are still yielded."""
+        """Drop the samples not yet started; running ones finish and are still yielded.
+
+        Returns
+        -------
+        None
+
+        Examples
+        --------
+        >>> ProcessExecutor(1).cancel()
+        """
         for fut in list(self._futures):
             fut.cancel()
 
     def close(self):
+        """Shut the pool down, waiting for running batches.
+
+        Returns
+        -------
+        None
+
+        Examples
+        --------
+        >>> ProcessExecutor(1).close()
+        """
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
@@ -272,7 +424,32 @@ def _dask_job(payload, batch, together):
 
 
 class DaskExecutor:
-    """Samples as tasks on a dask.distributed cluster (LocalCluster unless ``scheduler``)."""
+    """Samples as tasks on a dask.distributed cluster (LocalCluster unless ``scheduler``).
+
+    Parameters
+    ----------
+    workers : int
+        Workers of the LocalCluster (ignored with ``scheduler``).
+    scheduler : str or None
+        Address of a running scheduler, e.g. ``"tcp://host:8786"``.
+    processes : bool
+        LocalCluster workers as processes (True) or threads.
+
+    Returns
+    -------
+    DaskExecutor
+
+    Raises
+    ------
+    ImportError
+        dask.distributed is not installed.
+
+    Examples
+    --------
+    >>> # skipped: needs the optional dask.distributed
+    >>> DaskExecutor(2).name  # doctest: +SKIP
+    'dask'
+    """
 
     name = "dask"
 
@@ -311,6 +488,26 @@ class DaskExecutor:
             self._client = d.Client(self._cluster)
 
     def run(self, payload, jobs):
+        """Connect to the cluster and run the jobs as tasks; yield results as they finish.
+
+        Parameters
+        ----------
+        payload : object
+            The model payload every sample needs (pickled once per worker).
+        jobs : iterable of (batch, together)
+            ``batch``: list of ``(sample, params)``; ``together``: run the batch in one call
+            (see :func:`~maplang.framework.montecarlo.run_batch`).
+
+        Returns
+        -------
+        iterator of SampleResult
+            One result per sample, in completion order.
+
+        Examples
+        --------
+        >>> # skipped: a run needs a Monte Carlo model payload, too slow for a doctest
+        >>> results = list(executor.run(payload, jobs))  # doctest: +SKIP
+        """
         import uuid
 
         self._connect()
@@ -335,12 +532,34 @@ class DaskExecutor:
             yield from results
 
     def cancel(self):
+        """Cancel the tasks still pending on the cluster.
+
+        Returns
+        -------
+        None
+
+        Examples
+        --------
+        >>> # skipped: needs the optional dask.distributed
+        >>> DaskExecutor(2).cancel()  # doctest: +SKIP
+        """
         if self._client is not None and self._futures:
             pending = [f for f in self._futures if f.status == "pending"]
             if pending:
                 self._client.cancel(pending)
 
     def close(self):
+        """Close the client and the LocalCluster, if any.
+
+        Returns
+        -------
+        None
+
+        Examples
+        --------
+        >>> # skipped: needs the optional dask.distributed
+        >>> DaskExecutor(2).close()  # doctest: +SKIP
+        """
         if self._client is not None:
             self._client.close()
             self._client = None
@@ -351,7 +570,37 @@ class DaskExecutor:
 
 def make_executor(name: str | None, workers: int = 1, scheduler: str | None = None):
     """``serial`` / ``processes`` / ``dask``; None picks serial for 1 worker, processes for
-    more, dask when a scheduler address is given."""
+    more, dask when a scheduler address is given.
+
+    Parameters
+    ----------
+    name : str or None
+        ``"serial"``, ``"processes"``, ``"dask"`` or None (choose as above).
+    workers : int
+        Workers, >= 1; capped to the CPU count without a scheduler.
+    scheduler : str or None
+        Dask scheduler address (needs the dask executor).
+
+    Returns
+    -------
+    SerialExecutor, ProcessExecutor or DaskExecutor
+
+    Raises
+    ------
+    ValueError
+        An unknown name, a scheduler without dask, or ``workers < 1``.
+
+    Examples
+    --------
+    >>> make_executor(None, 1).name
+    'serial'
+    >>> make_executor("processes", 1).workers
+    1
+    >>> make_executor("threads")
+    Traceback (most recent call last):
+    ...
+    ValueError: unknown executor 'threads'; expected one of serial, processes, dask
+    """
     if name is None:
         name = "dask" if scheduler else ("processes" if workers > 1 else "serial")
     if name not in EXECUTORS:
