@@ -313,7 +313,31 @@ def _failed_result(sample, params, exc, seconds) -> SampleResult:
 
 def run_sample(payload, sample: int, params: dict) -> SampleResult:
     """Run sample ``sample`` of a Monte Carlo (in whatever process); never raises for an
-    exception of the model, which comes back as a failed result."""
+    exception of the model, which comes back as a failed result.
+
+    Parameters
+    ----------
+    payload : object
+        The pickled model and run spec the framework sends to workers.
+    sample : int
+        Sample number (seeds the sample's random generators).
+    params : dict
+        ``{name: value}`` of the sampled parameters, set on the model before the pass.
+
+    Returns
+    -------
+    SampleResult
+        ``status`` ``"ok"`` with the scalars and collected arrays, or ``"failed"`` with the
+        error and traceback.
+
+    Examples
+    --------
+    A payload that cannot be unpacked gives a failed result, not an exception:
+
+    >>> r = run_sample(None, 3, {"xi": 1.0})
+    >>> r.sample, r.status, r.params
+    (3, 'failed', {'xi': 1.0})
+    """
     t0 = time.perf_counter()
     try:
         model, spec = _unpack(payload)
@@ -376,6 +400,25 @@ def run_batch(payload, batch, together: bool = False) -> list[SampleResult]:
     fails, each sample is run again alone (a batch of one) so that only the failing sample is
     reported failed. Otherwise the samples run one after the other. Never raises for an
     exception of the model: it comes back as a failed result.
+
+    Parameters
+    ----------
+    payload : object
+        As for :func:`run_sample`.
+    batch : list of (int, dict)
+        ``(sample, params)`` pairs.
+    together : bool
+        Run the batch in one pass of a batch-capable model.
+
+    Returns
+    -------
+    list of SampleResult
+        One per sample, in the order of ``batch``.
+
+    Examples
+    --------
+    >>> [r.status for r in run_batch(None, [(0, {}), (1, {})], together=True)]
+    ['failed', 'failed']
     """
     if not together:
         return [run_sample(payload, s, p) for s, p in batch]
@@ -415,6 +458,34 @@ def choose_batch(n_todo: int, workers: int, bytes_per_sample, requested=None) ->
     workers' batches within half the available memory. A ``requested`` batch (``--batch``) is
     used as given, unless ``workers x batch x bytes_per_sample`` exceeds 80 % of the available
     memory: then FrameworkError names ``--batch`` and the largest batch that fits.
+
+    Parameters
+    ----------
+    n_todo : int
+        Samples still to run.
+    workers : int
+        Workers running jobs at the same time.
+    bytes_per_sample : int or None
+        Memory one sample of a batch needs (bytes); None: the model is not batch-capable.
+    requested : int or None
+        The ``--batch`` option, if given.
+
+    Returns
+    -------
+    int
+        Samples per job, >= 1.
+
+    Raises
+    ------
+    FrameworkError
+        ``requested`` does not fit in 80 % of the available memory.
+
+    Examples
+    --------
+    >>> choose_batch(100, 2, None), choose_batch(100, 2, 1000), choose_batch(10, 2, 1000)
+    (1, 25, 3)
+    >>> choose_batch(100, 2, None, requested=8)
+    8
     """
     avail = _available_memory()
     workers = max(1, int(workers))
