@@ -44,21 +44,76 @@ __all__ = [
 
 
 class Distribution(abc.ABC):
-    """A univariate distribution: ``ppf(u)`` maps probabilities in (0, 1) to values."""
+    """A univariate distribution: ``ppf(u)`` maps probabilities in (0, 1) to values.
+
+    Abstract: the subclasses (:class:`Normal`, :class:`TruncNormal`, :class:`Uniform`,
+    :class:`LogNormal`, :class:`Triangular`) take the fields named in ``fields``.
+
+    Parameters
+    ----------
+    None
+        The base class has no constructor arguments.
+
+    Returns
+    -------
+    None
+
+    Examples
+    --------
+    >>> isinstance(Uniform(0.0, 1.0), Distribution)
+    True
+    """
 
     kind = ""
     fields: tuple[str, ...] = ()
 
     @abc.abstractmethod
     def frozen(self):
-        """The frozen scipy.stats distribution."""
+        """The frozen scipy.stats distribution.
+
+        Returns
+        -------
+        scipy.stats.rv_continuous_frozen
+
+        Examples
+        --------
+        >>> float(Uniform(1.0, 3.0).frozen().mean())
+        2.0
+        """
 
     def ppf(self, u):
-        """Inverse CDF of ``u`` (array of probabilities in [0, 1])."""
+        """Inverse CDF of ``u`` (array of probabilities in [0, 1]).
+
+        Parameters
+        ----------
+        u : float or numpy.ndarray
+            Probabilities.
+
+        Returns
+        -------
+        float or numpy.ndarray
+            Values with ``P(X <= value) = u``.
+
+        Examples
+        --------
+        >>> Uniform(0.0, 2.0).ppf(np.array([0.25, 0.5]))
+        array([0.5, 1. ])
+        """
         return self.frozen().ppf(u)
 
     def spec(self) -> dict:
-        """The TOML form, e.g. ``{"dist": "normal", "mean": 1.0, "sd": 0.1}``."""
+        """The TOML form, e.g. ``{"dist": "normal", "mean": 1.0, "sd": 0.1}``.
+
+        Returns
+        -------
+        dict
+            ``dist`` and the fields as floats; :func:`distribution_from_spec` inverts it.
+
+        Examples
+        --------
+        >>> Uniform(0.0, 2.0).spec()
+        {'dist': 'uniform', 'min': 0.0, 'max': 2.0}
+        """
         return {"dist": self.kind, **{k: float(getattr(self, k)) for k in self.fields}}
 
     def __repr__(self):
@@ -107,6 +162,17 @@ class Normal(Distribution):
         self.sd = _positive("normal", sd, "sd")
 
     def frozen(self):
+        """The frozen scipy.stats distribution (see :meth:`Distribution.frozen`).
+
+        Returns
+        -------
+        scipy.stats.rv_continuous_frozen
+
+        Examples
+        --------
+        >>> float(Normal(2.0, 0.5).frozen().mean())
+        2.0
+        """
         return stats.norm(loc=self.mean, scale=self.sd)
 
 
@@ -137,6 +203,17 @@ class TruncNormal(Distribution):
             raise ValueError(f"truncnormal: min ({min}) must be below max ({max})")
 
     def frozen(self):
+        """The frozen scipy.stats distribution (see :meth:`Distribution.frozen`).
+
+        Returns
+        -------
+        scipy.stats.rv_continuous_frozen
+
+        Examples
+        --------
+        >>> float(TruncNormal(0.0, 1.0, -1.0, 1.0).frozen().mean())
+        0.0
+        """
         a = (self.min - self.mean) / self.sd
         b = (self.max - self.mean) / self.sd
         return stats.truncnorm(a, b, loc=self.mean, scale=self.sd)
@@ -165,6 +242,17 @@ class Uniform(Distribution):
             raise ValueError(f"uniform: min ({min}) must be below max ({max})")
 
     def frozen(self):
+        """The frozen scipy.stats distribution (see :meth:`Distribution.frozen`).
+
+        Returns
+        -------
+        scipy.stats.rv_continuous_frozen
+
+        Examples
+        --------
+        >>> float(Uniform(1.0, 3.0).frozen().mean())
+        2.0
+        """
         return stats.uniform(loc=self.min, scale=self.max - self.min)
 
 
@@ -197,6 +285,17 @@ class LogNormal(Distribution):
         self.sigma = _positive("lognormal", sigma, "sigma")
 
     def frozen(self):
+        """The frozen scipy.stats distribution (see :meth:`Distribution.frozen`).
+
+        Returns
+        -------
+        scipy.stats.rv_continuous_frozen
+
+        Examples
+        --------
+        >>> float(LogNormal(median=2.0, sigma=0.3).frozen().median())
+        2.0
+        """
         return stats.lognorm(self.sigma, scale=self.median)
 
 
@@ -224,6 +323,17 @@ class Triangular(Distribution):
             raise ValueError(f"triangular: need min <= mode <= max and min < max, got {self!r}")
 
     def frozen(self):
+        """The frozen scipy.stats distribution (see :meth:`Distribution.frozen`).
+
+        Returns
+        -------
+        scipy.stats.rv_continuous_frozen
+
+        Examples
+        --------
+        >>> float(Triangular(0.0, 1.0, 2.0).frozen().mean())
+        1.0
+        """
         width = self.max - self.min
         return stats.triang((self.mode - self.min) / width, loc=self.min, scale=width)
 
@@ -240,7 +350,33 @@ _OPTIONAL = {"lognormal": {"median", "mu"}}
 
 
 def distribution_from_spec(spec, name: str = "parameter") -> Distribution:
-    """A Distribution from its TOML table, e.g. ``{"dist": "uniform", "min": 0, "max": 1}``."""
+    """A Distribution from its TOML table, e.g. ``{"dist": "uniform", "min": 0, "max": 1}``.
+
+    Parameters
+    ----------
+    spec : dict or Distribution
+        The table (``dist`` plus the distribution's fields); a Distribution is returned as is.
+    name : str
+        Parameter name used in error messages.
+
+    Returns
+    -------
+    Distribution
+
+    Raises
+    ------
+    ValueError
+        No ``dist``, an unknown one, missing or unexpected fields, or invalid values.
+
+    Examples
+    --------
+    >>> distribution_from_spec({"dist": "uniform", "min": 0, "max": 1})
+    Uniform(min=0.0, max=1.0)
+    >>> distribution_from_spec({"dist": "normal", "mean": 1.0}, "xi")
+    Traceback (most recent call last):
+    ...
+    ValueError: uncertain parameter 'xi' (normal): missing sd; normal takes mean, sd
+    """
     if isinstance(spec, Distribution):
         return spec
     if not isinstance(spec, dict) or "dist" not in spec:
@@ -276,7 +412,28 @@ def distribution_from_spec(spec, name: str = "parameter") -> Distribution:
 
 def latin_hypercube(n: int, d: int, seed: int) -> np.ndarray:
     """``n x d`` Latin-hypercube design in [0, 1): each column has one point per stratum
-    ``[k/n, (k+1)/n)``, at a uniformly random position inside it (scipy's scrambled LHS)."""
+    ``[k/n, (k+1)/n)``, at a uniformly random position inside it (scipy's scrambled LHS).
+
+    Parameters
+    ----------
+    n : int
+        Number of samples, >= 1.
+    d : int
+        Number of dimensions (uncertain parameters), >= 0.
+    seed : int
+        Seed of the generator.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(n, d)`` float64 in [0, 1).
+
+    Examples
+    --------
+    >>> u = latin_hypercube(4, 2, seed=1)
+    >>> u.shape, sorted(int(k) for k in u[:, 0] * 4)
+    ((4, 2), [0, 1, 2, 3])
+    """
     if n < 1:
         raise ValueError(f"number of samples must be >= 1, got {n}")
     if d == 0:
@@ -291,6 +448,28 @@ def sample_parameters(dists: dict, n: int, seed: int, ranges: dict | None = None
     Returns name -> float64 array of length ``n`` (sample k is row k-1). ``ranges`` (name ->
     Parameter) checks every drawn value against the parameter's allowed range and raises
     ValueError naming the parameter, its distribution and the offending sample.
+
+    Parameters
+    ----------
+    dists : dict
+        ``{name: Distribution}``.
+    n : int
+        Number of samples.
+    seed : int
+        Seed of the Latin hypercube.
+    ranges : dict or None
+        ``{name: Parameter}`` whose ``range`` the values must lie in.
+
+    Returns
+    -------
+    dict
+        ``{name: numpy.ndarray}`` of length ``n``.
+
+    Examples
+    --------
+    >>> s = sample_parameters({"xi": Uniform(100.0, 300.0)}, 5, seed=1)
+    >>> s["xi"].shape, bool(((s["xi"] >= 100) & (s["xi"] < 300)).all())
+    ((5,), True)
     """
     names = list(dists)
     u = latin_hypercube(n, len(names), seed)
