@@ -80,7 +80,18 @@ _BASES = (ModelBase, StaticModel, DynamicModel, MonteCarloModel)
 
 
 class ConfigError(InputError):
-    """A case file or command-line option is invalid (the message names which)."""
+    """A case file or command-line option is invalid (the message names which).
+
+    Parameters
+    ----------
+    message : str
+        What is wrong, naming the file or option.
+
+    Examples
+    --------
+    >>> isinstance(ConfigError("--workers must be >= 1, got 0"), InputError)
+    True
+    """
 
 
 # ---------------------------------------------------------------------------------------------
@@ -97,6 +108,32 @@ def load_model_class(path, name: str | None = None):
 
     The class is ``name`` if given, else the module's ``MODEL`` (a class or its name), else the
     one class defined in the file that derives from StaticModel/DynamicModel/MonteCarloModel.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The model file (``.py``).
+    name : str or None
+        Name of the class to use.
+
+    Returns
+    -------
+    type
+        The model class.
+
+    Raises
+    ------
+    FileNotFoundError
+        ``path`` is not a file.
+    FrameworkError
+        The file cannot be imported or holds no (or more than one) model class.
+
+    Examples
+    --------
+    >>> load_model_class("no_such_model.py")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    FileNotFoundError: model file not found: .../no_such_model.py
     """
     path = Path(path).resolve()
     if not path.is_file():
@@ -181,6 +218,25 @@ _RUN_SETTINGS = ("crs", "elevation_range")
 
 @dataclass
 class Case:
+    """A case file's contents: ``[parameters]`` (and top-level keys), ``[uncertain]``, ``[run]``.
+
+    Parameters
+    ----------
+    path : pathlib.Path or None
+        The case file; None when no ``--config`` was given.
+    parameters : dict
+        ``{name: value}``.
+    uncertain : dict
+        ``{name: distribution table}``.
+    run : dict
+        Run settings (``samples``, ``seed``, ``workers``, ...).
+
+    Examples
+    --------
+    >>> Case()
+    Case(path=None, parameters={}, uncertain={}, run={})
+    """
+
     path: Path | None = None
     parameters: dict = field(default_factory=dict)
     uncertain: dict = field(default_factory=dict)
@@ -188,7 +244,32 @@ class Case:
 
 
 def load_case(path) -> Case:
-    """Read a case TOML (see the module doc); ConfigError names the file and the problem."""
+    """Read a case TOML (see the module doc); ConfigError names the file and the problem.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The case file.
+
+    Returns
+    -------
+    Case
+
+    Raises
+    ------
+    ConfigError
+        A missing file, invalid TOML, an unknown table or ``[run]`` key, a wrong type, or a
+        parameter given both a value and a distribution.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> f = pathlib.Path(tempfile.mkdtemp()) / "case.toml"
+    >>> _ = f.write_text("xi = 200.0\\n[run]\\nseed = 3\\n")
+    >>> case = load_case(f)
+    >>> case.parameters, case.run
+    ({'xi': 200.0}, {'seed': 3})
+    """
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"--config: no such file: {path}")
@@ -244,7 +325,31 @@ def load_case(path) -> Case:
 # ---------------------------------------------------------------------------------------------
 @dataclass
 class RunOptions:
-    """Command-line options; None means 'not given'."""
+    """Command-line options; None means 'not given'.
+
+    Parameters
+    ----------
+    steps, samples, seed, workers, batch : int or None
+        ``--steps``, ``--samples``, ``--seed``, ``--workers``, ``--batch``.
+    executor, scheduler, out, config, on_error : str or None
+        ``--executor``, ``--scheduler``, ``--out``, ``--config``, ``--on-error``.
+    set : list of str
+        ``--set NAME=VALUE`` assignments.
+    resume : bool
+        ``--resume``.
+    quiet : bool or None
+        ``--quiet``.
+    checkpoint_every : float or None
+        ``--checkpoint-every`` (s).
+    sample_reports : list or None
+        Per-sample reports to keep.
+
+    Examples
+    --------
+    >>> opts = RunOptions(samples=10, set=["xi=200"])
+    >>> opts.samples, opts.seed, opts.set
+    (10, None, ['xi=200'])
+    """
 
     steps: int | None = None
     samples: int | None = None
@@ -311,7 +416,30 @@ def _apply_run_settings(model, run: dict) -> None:
 
 def prepare(model_file, opts: RunOptions):
     """Build the model instance and its framework(s) from the options; returns
-    (model, framework, info) where ``info`` is what goes to OUT/run.json."""
+    (model, framework, info) where ``info`` is what goes to OUT/run.json.
+
+    Parameters
+    ----------
+    model_file : str or pathlib.Path
+        The model file.
+    opts : RunOptions
+        The command-line options.
+
+    Returns
+    -------
+    tuple
+        ``(model, framework, info)``.
+
+    Raises
+    ------
+    ConfigError, ParameterError
+        Invalid options, case file or parameter values.
+
+    Examples
+    --------
+    >>> # skipped: needs a model file and its inputs
+    >>> model, framework, info = prepare("models/runout.py", RunOptions())  # doctest: +SKIP
+    """
     model_file = Path(model_file)
     cls = load_model_class(model_file)
     case = load_case(opts.config) if opts.config else Case()
@@ -493,7 +621,35 @@ def remove_outputs(out: Path, before: dict, written: set, started_ns: int, is_mc
     """Delete what a failed run wrote under ``out``: the files the atomic writer installed
     (``written``) and files that did not exist before (``before``, a :func:`_snapshot`) and
     were made after ``started_ns``; never the run state a ``--resume`` needs. Returns the
-    relative paths removed."""
+    relative paths removed.
+
+    Parameters
+    ----------
+    out : pathlib.Path
+        The output folder.
+    before : dict
+        :func:`_snapshot` of ``out`` before the run.
+    written : set of pathlib.Path
+        Resolved paths the atomic writer installed during the run.
+    started_ns : int
+        Start of the run (``time.time_ns()``), minus a margin for coarse time stamps.
+    is_mc : bool
+        The run is a Monte Carlo (its sample folders are run state, kept).
+
+    Returns
+    -------
+    list of pathlib.Path
+        The removed files, relative to ``out``.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> out = pathlib.Path(tempfile.mkdtemp())
+    >>> before = _snapshot(out)
+    >>> _ = (out / "h_max.tif").write_text("x")
+    >>> remove_outputs(out, before, set(), 0, False), list(out.iterdir())
+    ([PosixPath('h_max.tif')], [])
+    """
     removed = []
     for rel, (_size, mtime) in _snapshot(out).items():
         if _keep_after_failure(rel, is_mc):
@@ -520,7 +676,26 @@ def run_model(model_file, opts: RunOptions) -> int:
     ``on_error="continue"``. Errors in the options raise ConfigError/ParameterError.
 
     A failed run removes the outputs it created or changed (see the module doc) and marks
-    ``run.json`` failed; the exception propagates."""
+    ``run.json`` failed; the exception propagates.
+
+    Parameters
+    ----------
+    model_file : str or pathlib.Path
+        The model file.
+    opts : RunOptions
+        The command-line options.
+
+    Returns
+    -------
+    int
+        Exit status: 0, or 3 when samples failed under ``on_error="continue"``.
+
+    Examples
+    --------
+    >>> # skipped: runs a whole model
+    >>> run_model("models/runout.py", RunOptions(out="out"))  # doctest: +SKIP
+    0
+    """
     model, framework, info = prepare(model_file, opts)
     out = model.out_dir
     if out.exists() and not out.is_dir():
