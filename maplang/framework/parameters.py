@@ -40,7 +40,18 @@ __all__ = [
 
 
 class ParameterError(InputError):
-    """A parameter value is unknown, of the wrong type, out of range or not a legal choice."""
+    """A parameter value is unknown, of the wrong type, out of range or not a legal choice.
+
+    Parameters
+    ----------
+    message : str
+        What is wrong, naming the parameter and where its value came from.
+
+    Examples
+    --------
+    >>> isinstance(ParameterError("parameter 'xi': expected a number"), InputError)
+    True
+    """
 
 
 _TRUE = {"true", "yes", "on", "1"}
@@ -143,7 +154,18 @@ the allowed range [0, inf) m/s2
         return what + (f" ({source})" if source else "")
 
     def describe_range(self) -> str:
-        """The allowed values as ``--help`` shows them (e.g. ``[0, inf)``)."""
+        """The allowed values as ``--help`` shows them (e.g. ``[0, inf)``).
+
+        Returns
+        -------
+        str
+            The interval, or ``""`` without a range.
+
+        Examples
+        --------
+        >>> Parameter(1.0, range=(0.0, None)).describe_range()
+        '[0, inf)'
+        """
         if self.range is None:
             return ""
         lo, hi = self.range
@@ -152,7 +174,31 @@ the allowed range [0, inf) m/s2
         return f"{left}, {right}"
 
     def convert(self, value, source: str = ""):
-        """``value`` converted to this parameter's type (strings from ``--set`` are parsed)."""
+        """``value`` converted to this parameter's type (strings from ``--set`` are parsed).
+
+        Parameters
+        ----------
+        value : object
+            The value, or its text.
+        source : str
+            Where the value came from, for error messages.
+
+        Returns
+        -------
+        bool, int, float or str
+
+        Raises
+        ------
+        ParameterError
+            ``value`` is not of (or cannot be parsed as) the parameter's type.
+
+        Examples
+        --------
+        >>> Parameter(1.0).convert("2.5"), Parameter(1).convert("0x10")
+        (2.5, 16)
+        >>> Parameter(True).convert("no")
+        False
+        """
         t = self.type
         where = self._where(source)
         if isinstance(value, str) and t is not str:
@@ -203,7 +249,37 @@ the allowed range [0, inf) m/s2
         )
 
     def validate(self, value, source: str = ""):
-        """Convert and check ``value``; return it or raise ParameterError."""
+        """Convert and check ``value``; return it or raise ParameterError.
+
+        Parameters
+        ----------
+        value : object
+            The value, or its text.
+        source : str
+            Where the value came from, for error messages.
+
+        Returns
+        -------
+        bool, int, float or str
+            The converted value, finite, in range and one of the choices.
+
+        Raises
+        ------
+        ParameterError
+            Wrong type, not finite, out of range or not a legal choice.
+
+        Examples
+        --------
+        >>> class M:
+        ...     xi = Parameter(250.0, range=(0.0, None))
+        ...     scheme = Parameter("fv", choices=("fv", "massmov2d"))
+        >>> M.xi.validate(3)
+        3.0
+        >>> M.xi.validate(-1.0, "--set")  # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ...
+        maplang.framework.parameters.ParameterError: parameter 'xi' (--set): -1.0 is outside ...
+        """
         v = self.convert(value, source)
         where = self._where(source)
         if self.type is float and not math.isfinite(v):
@@ -226,7 +302,24 @@ the allowed range [0, inf) m/s2
             )
 
     def check_run(self, value, source: str = "") -> None:
-        """Checks that need the run's environment (files); nothing for plain parameters."""
+        """Checks that need the run's environment (files); nothing for plain parameters.
+
+        Parameters
+        ----------
+        value : object
+            The parameter's value for the run.
+        source : str
+            Where the value came from, for error messages.
+
+        Returns
+        -------
+        None
+
+        Examples
+        --------
+        >>> Parameter(1.0).check_run(2.0) is None
+        True
+        """
 
 
 def _number(text: str) -> float | None:
@@ -548,14 +641,56 @@ no/such/file.toml
 
 
 def check_run_parameters(model) -> None:
-    """Run-time checks of every declared parameter (e.g. that a :class:`Path` exists)."""
+    """Run-time checks of every declared parameter (e.g. that a :class:`Path` exists).
+
+    Parameters
+    ----------
+    model : object
+        A model instance.
+
+    Returns
+    -------
+    None
+
+    Raises
+    ------
+    ParameterError
+        A parameter's run-time check fails.
+
+    Examples
+    --------
+    >>> class M:
+    ...     xi = Parameter(250.0, range=(0.0, None))
+    ...     scheme = Parameter("fv", choices=("fv", "massmov2d"))
+    >>> check_run_parameters(M()) is None
+    True
+    """
     for name, p in parameters_of(type(model)).items():
         source = "default" if name not in model.__dict__ else ""
         p.check_run(getattr(model, name), source)
 
 
 def parameters_of(cls) -> dict[str, Parameter]:
-    """The Parameters declared on a model class (and its bases), in declaration order."""
+    """The Parameters declared on a model class (and its bases), in declaration order.
+
+    Parameters
+    ----------
+    cls : type
+        A model class.
+
+    Returns
+    -------
+    dict
+        ``{name: Parameter}``; a subclass's declaration replaces its base's.
+
+    Examples
+    --------
+    >>> class M:
+    ...     xi = Parameter(250.0, range=(0.0, None))
+    ...     scheme = Parameter("fv", choices=("fv", "massmov2d"))
+    >>> list(parameters_of(M))
+    ['xi', 'scheme']
+    """
     out: dict[str, Parameter] = {}
     for klass in reversed(cls.__mro__):
         for name, attr in vars(klass).items():
@@ -566,6 +701,27 @@ def parameters_of(cls) -> dict[str, Parameter]:
 
 
 def unknown_parameter(name: str, known, source: str) -> ParameterError:
+    """The error for a parameter name the model does not declare, with a close match if any.
+
+    Parameters
+    ----------
+    name : str
+        The unknown name.
+    known : iterable of str
+        The declared names.
+    source : str
+        Where the name came from (``"--set"``, a case file).
+
+    Returns
+    -------
+    ParameterError
+        Not raised: the caller raises it.
+
+    Examples
+    --------
+    >>> print(unknown_parameter("sceme", ["xi", "scheme"], "--set"))
+    unknown parameter 'sceme' in --set (did you mean 'scheme'?); known: xi, scheme
+    """
     hint = difflib.get_close_matches(name, list(known), n=1)
     did = f" (did you mean '{hint[0]}'?)" if hint else ""
     listing = ", ".join(known) if known else "none (the model declares no Parameter)"
@@ -577,6 +733,34 @@ def apply_parameters(model, values: dict, source: str) -> dict:
 
     ``source`` names where the values came from (e.g. ``"--set"``, ``"case.toml"``) for error
     messages. Returns the converted values.
+
+    Parameters
+    ----------
+    model : object
+        A model instance; the values are set on it.
+    values : dict
+        ``{name: value}``.
+    source : str
+        Where the values came from.
+
+    Returns
+    -------
+    dict
+        ``{name: converted value}``.
+
+    Raises
+    ------
+    ParameterError
+        An unknown name or an invalid value (nothing is set then).
+
+    Examples
+    --------
+    >>> class M:
+    ...     xi = Parameter(250.0, range=(0.0, None))
+    ...     scheme = Parameter("fv", choices=("fv", "massmov2d"))
+    >>> m = M()
+    >>> apply_parameters(m, {"xi": "300"}, "--set"), m.xi
+    ({'xi': 300.0}, 300.0)
     """
     params = parameters_of(type(model))
     converted = {}
@@ -590,12 +774,53 @@ def apply_parameters(model, values: dict, source: str) -> dict:
 
 
 def resolved_values(model) -> dict:
-    """Current value of every declared parameter of ``model`` (name -> value)."""
+    """Current value of every declared parameter of ``model`` (name -> value).
+
+    Parameters
+    ----------
+    model : object
+        A model instance.
+
+    Returns
+    -------
+    dict
+        ``{name: value}`` in declaration order.
+
+    Examples
+    --------
+    >>> class M:
+    ...     xi = Parameter(250.0, range=(0.0, None))
+    ...     scheme = Parameter("fv", choices=("fv", "massmov2d"))
+    >>> resolved_values(M())
+    {'xi': 250.0, 'scheme': 'fv'}
+    """
     return {name: getattr(model, name) for name in parameters_of(type(model))}
 
 
 def parse_assignments(items, source: str = "--set") -> dict:
-    """``["a=1", "b=x"]`` -> ``{"a": "1", "b": "x"}``; ParameterError on a missing ``=``."""
+    """``["a=1", "b=x"]`` -> ``{"a": "1", "b": "x"}``; ParameterError on a missing ``=``.
+
+    Parameters
+    ----------
+    items : list of str or None
+        ``NAME=VALUE`` strings.
+    source : str
+        Option name for error messages.
+
+    Returns
+    -------
+    dict
+        ``{name: value text}``.
+
+    Examples
+    --------
+    >>> parse_assignments(["a=1", "b=x"])
+    {'a': '1', 'b': 'x'}
+    >>> parse_assignments(["a"])
+    Traceback (most recent call last):
+    ...
+    maplang.framework.parameters.ParameterError: --set 'a': expected NAME=VALUE
+    """
     out = {}
     for item in items or ():
         name, sep, value = item.partition("=")
