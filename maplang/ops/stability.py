@@ -1032,6 +1032,18 @@ def shalstab_qcrit(
     -------
     (Field, Field)
         q_crit (m/s) and the unconditional class (nominal).
+
+    Examples
+    --------
+    The kernel is compiled with Numba on first use (seconds), too slow for a doctest:
+
+    >>> import numpy as np
+    >>> from maplang.grid import Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 2))
+    >>> slope = Field.from_numpy(np.array([[20.0, 45.0]]), like=g)
+    >>> area = Field.from_numpy(np.array([[500.0, 500.0]]), like=g)
+    >>> q, uncond = shalstab_qcrit(slope, area, 10.0, 1.0, 2000.0, 35.0, 1800.0, 1e-4)
+    ... # doctest: +SKIP
     """
     grid = _grid_of(slope, area, depth, cohesion, phi, rho_s, transmissivity)
     q = np.empty(grid.shape)
@@ -1071,6 +1083,16 @@ def shalstab_class(qcrit: Field, uncond: Field, bounds_mm_day=(50, 100, 200, 400
     -------
     Field
         Nominal classes.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang.grid import Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 4))
+    >>> q = Field.from_numpy(np.array([[1e-7, 1e-6, 5e-6, 0.0]]), like=g)  # 8.64 ... 432 mm/day
+    >>> u = Field(np.array([[0, 0, -1, 9]], dtype=np.int32), g, ValueScale.NOMINAL)
+    >>> shalstab_class(q, u).values
+    array([[2, 3, 6, 9]], dtype=int32)
     """
     q = qcrit.values * 86400.0 * 1000.0
     u = uncond.values
@@ -1161,6 +1183,17 @@ def sinmap_si(slope, area_per_width, c_range, phi_range, rt_range, r=0.5, nq=24)
     -------
     Field
         Scalar stability index.
+
+    Examples
+    --------
+    The kernel is compiled with Numba on first use (seconds), too slow for a doctest:
+
+    >>> import numpy as np
+    >>> from maplang.grid import Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 2))
+    >>> slope = Field.from_numpy(np.array([[10.0, 40.0]]), like=g)
+    >>> a = Field.from_numpy(np.array([[50.0, 50.0]]), like=g)
+    >>> si = sinmap_si(slope, a, (0.0, 0.25), (30.0, 45.0), (1e-4, 5e-4))  # doctest: +SKIP
     """
     grid = _grid_of(slope, area_per_width)
     out = np.empty(grid.shape)
