@@ -77,7 +77,25 @@ ON_ERROR = ("stop", "continue")
 
 
 class SampleError(RuntimeError):
-    """A Monte Carlo sample raised; the message names the sample and its parameters."""
+    """A Monte Carlo sample raised; the message names the sample and its parameters.
+
+    Parameters
+    ----------
+    message : str
+        What failed, naming the sample.
+    sample : int or None
+        The sample number.
+    params : dict or None
+        The sample's uncertain parameter values.
+    input_error : bool
+        The sample failed on a bad input (an InputError), not a bug: the CLI exits 2.
+
+    Examples
+    --------
+    >>> e = SampleError("sample 3 failed", sample=3, params={"xi": 1.0})
+    >>> e.sample, e.params, e.input_error
+    (3, {'xi': 1.0}, False)
+    """
 
     def __init__(self, message, sample=None, params=None, input_error=False):
         super().__init__(message)
@@ -126,6 +144,20 @@ class MonteCarloModel(ModelBase):
 
         Called after ``premcloop``; the framework sizes the default ``--batch`` from it and
         refuses a batch that would not fit. None: unknown.
+
+        Returns
+        -------
+        int or None
+            Bytes per sample, or None (the default).
+
+        Examples
+        --------
+        >>> from maplang import StaticModel
+        >>> class M(StaticModel, MonteCarloModel):
+        ...     def initial(self):
+        ...         pass
+        >>> M().batch_bytes_per_sample() is None
+        True
         """
         return None
 
@@ -140,7 +172,28 @@ class MonteCarloModel(ModelBase):
         return context(self).nr_samples
 
     def currentSampleNumber(self) -> int:
-        """The running sample's number, 1..nrSamples()."""
+        """The running sample's number, 1..nrSamples().
+
+        Returns
+        -------
+        int
+
+        Raises
+        ------
+        FrameworkError
+            Called outside a sample.
+
+        Examples
+        --------
+        >>> from maplang import StaticModel
+        >>> class M(StaticModel, MonteCarloModel):
+        ...     def initial(self):
+        ...         pass
+        >>> M().currentSampleNumber()
+        Traceback (most recent call last):
+        ...
+        maplang.errors.FrameworkError: currentSampleNumber() called outside a sample
+        """
         ctx = context(self)
         if ctx.sample is None:
             raise FrameworkError("currentSampleNumber() called outside a sample")
@@ -152,7 +205,21 @@ class MonteCarloModel(ModelBase):
 
     def batchSamples(self) -> list[int] | None:
         """Numbers of the samples the running batch advances together (batch-capable models
-        under ``--batch``), else None."""
+        under ``--batch``), else None.
+
+        Returns
+        -------
+        list of int or None
+
+        Examples
+        --------
+        >>> from maplang import StaticModel
+        >>> class M(StaticModel, MonteCarloModel):
+        ...     def initial(self):
+        ...         pass
+        >>> M().batchSamples() is None
+        True
+        """
         return context(self).batch
 
     def batchRngs(self) -> list[np.random.Generator]:
@@ -180,7 +247,22 @@ class MonteCarloModel(ModelBase):
         return ctx.rng
 
     def sampleParameters(self) -> dict:
-        """The uncertain parameters' values in this sample (name -> value)."""
+        """The uncertain parameters' values in this sample (name -> value).
+
+        Returns
+        -------
+        dict
+            A copy; empty outside a sample.
+
+        Examples
+        --------
+        >>> from maplang import StaticModel
+        >>> class M(StaticModel, MonteCarloModel):
+        ...     def initial(self):
+        ...         pass
+        >>> M().sampleParameters()
+        {}
+        """
         return dict(context(self).sample_params)
 
     def collect(
