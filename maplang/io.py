@@ -198,7 +198,7 @@ def readmap(path, scale=None, crs=None) -> Field:
         if crs is None:
             warnings.warn(
                 f"{path} has no CRS; its map units are taken to be metres (state the CRS "
-                f'with --set crs=EPSG:XXXX or crs = "EPSG:XXXX" in [run])',
+                f'with --set crs=EPSG:<code>, e.g. EPSG:32643, or crs = "EPSG:<code>" in [run])',
                 UserWarning,
                 stacklevel=2,
             )

@@ -24,7 +24,7 @@ import numpy as np
 from numba import njit
 
 from ..ops._kernel import is_mv, mv_of
-from ..ops.focal import _horn_filled
+from ..ops.focal import _horn_filled, cell_grad, cell_laplacian  # noqa: F401 - one law
 
 REACH = {"slope": 2, "aspect": 2, "grad": 1, "laplacian": 1, "wsum": 1, "wext": 1}
 
@@ -68,43 +68,6 @@ def cell_aspect(z, r, c, nr, nc):
     if deg >= 360.0:
         deg -= 360.0
     return deg
-
-
-@njit(inline="always")
-def cell_grad(z, r, c, nr, nc, h, pr, pc):
-    v = z[r, c]
-    if v != v:
-        return np.nan
-    rp, cp, rm, cm = r + int(pr), c + int(pc), r - int(pr), c - int(pc)
-    plus = z[rp, cp] if 0 <= rp < nr and 0 <= cp < nc else np.nan
-    minus = z[rm, cm] if 0 <= rm < nr and 0 <= cm < nc else np.nan
-    if plus == plus and minus == minus:
-        return (plus - minus) / (2.0 * h)
-    if plus == plus:
-        return (plus - v) / h
-    if minus == minus:
-        return (v - minus) / h
-    return 0.0
-
-
-@njit(inline="always")
-def cell_laplacian(z, r, c, nr, nc, h2):
-    v = z[r, c]
-    if v != v:
-        return np.nan
-    acc = 0.0
-    for dr in range(-1, 2):
-        rr = r + dr
-        for dc in range(-1, 2):
-            if dr == 0 and dc == 0:
-                continue
-            cc = c + dc
-            w = 2.0 if dr != 0 and dc != 0 else 3.0
-            nb = v
-            if 0 <= rr < nr and 0 <= cc < nc and z[rr, cc] == z[rr, cc]:
-                nb = z[rr, cc]
-            acc += w * (nb - v)
-    return acc / h2
 
 
 @njit(inline="always")

@@ -439,7 +439,7 @@ def generate(plan: Plan, backend: Backend | None = None):
         parts.append("\n\n" + src)
         meta[k] = (args, marg[k], reads)
     source = "".join(parts)
-    if backend.branch_free:  # the hash placeholder is no identifier: swap it for the parser
+    if backend.branch_free:  # ast cannot parse the "@@HASH@@" marker: swap in an identifier
         token = "mlfhashtoken"
         source = branchless(source.replace(HASH, token)).replace(token, HASH)
     return source, meta

@@ -23,7 +23,7 @@ Input checks: a map read for a Parameter named in the class's ``elevation_parame
 (default ``dem``, ``pre``, ``post``) must be a DEM in metres: a projected CRS and every cell
 within the run's ``elevation_range`` (default -500..9000 m; ``[run] elevation_range`` or
 ``--set elevation_range=LO,HI``). A raster without CRS gets the run's ``crs`` (``[run] crs``
-or ``--set crs=EPSG:XXXX``) or is read with a warning. An input error names the Parameter and
+or ``--set crs=EPSG:<code>``) or is read with a warning. An input error names the Parameter and
 the file.
 """
 

@@ -244,28 +244,55 @@ def _k_hillshade(z, d, sin_alt, kx, ky, zf2, out):
 # ---------------------------------------------------------------------------------------------
 # gradx, grady, laplacian (PCRaster's vector-field operators)
 # ---------------------------------------------------------------------------------------------
+@njit(inline="always")
+def cell_grad(z, r, c, nr, nc, h, pr, pc):
+    """Central difference of ``z`` at (r, c) toward the neighbour at offset (pr, pc):
+    (plus - minus) / 2h, one-sided where only one of the two neighbours is defined, 0 where
+    neither is, MV where (r, c) is MV. The one law of gradx/grady (eager and fused)."""
+    v = z[r, c]
+    if v != v:
+        return np.nan
+    rp, cp, rm, cm = r + int(pr), c + int(pc), r - int(pr), c - int(pc)
+    plus = z[rp, cp] if 0 <= rp < nr and 0 <= cp < nc else np.nan
+    minus = z[rm, cm] if 0 <= rm < nr and 0 <= cm < nc else np.nan
+    if plus == plus and minus == minus:
+        return (plus - minus) / (2.0 * h)
+    if plus == plus:
+        return (plus - v) / h
+    if minus == minus:
+        return (v - minus) / h
+    return 0.0
+
+
+@njit(inline="always")
+def cell_laplacian(z, r, c, nr, nc, h2):
+    """PCRaster's weighted second difference at (r, c) (weights 3 direct, 2 diagonal; a MV or
+    off-map neighbour counts as the centre value), divided by ``h2``. The one law of
+    laplacian (eager and fused)."""
+    v = z[r, c]
+    if v != v:
+        return np.nan
+    acc = 0.0
+    for dr in range(-1, 2):
+        rr = r + dr
+        for dc in range(-1, 2):
+            if dr == 0 and dc == 0:
+                continue
+            cc = c + dc
+            w = 2.0 if dr != 0 and dc != 0 else 3.0
+            nb = v
+            if 0 <= rr < nr and 0 <= cc < nc and z[rr, cc] == z[rr, cc]:
+                nb = z[rr, cc]
+            acc += w * (nb - v)
+    return acc / h2
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
 def _k_grad(z, h, pr, pc, out):
-    """Central difference toward the neighbour at offset (pr, pc): (plus - minus) / 2h,
-    one-sided where only one of the two neighbours is defined, 0 where neither is."""
     nr, nc = z.shape
     for r in prange(nr):
         for c in range(nc):
-            v = z[r, c]
-            if v != v:
-                out[r, c] = np.nan
-                continue
-            rp, cp, rm, cm = r + pr, c + pc, r - pr, c - pc
-            plus = z[rp, cp] if 0 <= rp < nr and 0 <= cp < nc else np.nan
-            minus = z[rm, cm] if 0 <= rm < nr and 0 <= cm < nc else np.nan
-            if plus == plus and minus == minus:
-                out[r, c] = (plus - minus) / (2.0 * h)
-            elif plus == plus:
-                out[r, c] = (plus - v) / h
-            elif minus == minus:
-                out[r, c] = (v - minus) / h
-            else:
-                out[r, c] = 0.0
+            out[r, c] = cell_grad(z, r, c, nr, nc, h, pr, pc)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
@@ -273,23 +300,7 @@ def _k_laplacian(z, h2, out):
     nr, nc = z.shape
     for r in prange(nr):
         for c in range(nc):
-            v = z[r, c]
-            if v != v:
-                out[r, c] = np.nan
-                continue
-            acc = 0.0
-            for dr in range(-1, 2):
-                rr = r + dr
-                for dc in range(-1, 2):
-                    if dr == 0 and dc == 0:
-                        continue
-                    cc = c + dc
-                    w = 2.0 if dr != 0 and dc != 0 else 3.0
-                    nb = v
-                    if 0 <= rr < nr and 0 <= cc < nc and z[rr, cc] == z[rr, cc]:
-                        nb = z[rr, cc]
-                    acc += w * (nb - v)
-            out[r, c] = acc / h2
+            out[r, c] = cell_laplacian(z, r, c, nr, nc, h2)
 
 
 # ---------------------------------------------------------------------------------------------
