@@ -21,7 +21,7 @@ from bed grains by type, and writes to DIR:
 The measures and their thresholds are documented in :mod:`maplang.analysis.granular`.
 """
 
-from maplang import InputError, List, Parameter, StaticModel
+from maplang import List, NumberOr, Parameter, StaticModel
 from maplang.analysis import analyse_collapse, read_dumps, write_collapse_outputs
 
 
@@ -41,8 +41,8 @@ class ColumnCollapse(StaticModel):
     column_types = List[int]((1,), min_items=1, help="particle types of the column grains")
     bed_types = List[int]((2,), min_items=1, help="particle types of the erodible-bed grains")
     dt = Parameter(1e-5, unit="s", range=(1e-12, None), help="DEM time step (dump timestep -> t)")
-    z_floor = Parameter(
-        "auto", unit="m", help="bed level under the column; 'auto' = estimate from the first dump"
+    z_floor = NumberOr(
+        "auto", unit="m", help="bed level under the column; auto = estimate from the first dump"
     )
     x_wall = Parameter(0.0, unit="m", help="x of the back wall (runout origin)")
     density = Parameter(
@@ -69,15 +69,8 @@ class ColumnCollapse(StaticModel):
     contact_column = Parameter("c_cn", help="dump column with the contact count per grain")
 
     def initial(self):
-        if self.z_floor.strip().lower() == "auto":
-            z_floor = float("nan")
-        else:
-            try:
-                z_floor = float(self.z_floor)
-            except ValueError:
-                raise InputError(
-                    f"parameter 'z_floor': expected 'auto' or a number (m), got {self.z_floor!r}"
-                ) from None
+        # analyse_collapse estimates the floor where z_floor is NaN
+        z_floor = float("nan") if self.z_floor == "auto" else self.z_floor
         snaps = read_dumps(self.dumps)
         result = analyse_collapse(
             snaps,

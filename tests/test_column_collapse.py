@@ -191,6 +191,35 @@ def test_model_cli(tmp_path):
     assert bad.returncode != 0 and "no file matches" in bad.stderr
 
 
+def _cli(*sets, out):
+    cmd = [sys.executable, "-m", "maplang", str(ROOT / "models" / "column_collapse.py")]
+    for item in (f"dumps={DATA / 'a0.88_rigid' / 'dump_*.txt'}", "L_i=0.03", *sets):
+        cmd += ["--set", item]
+    return subprocess.run(cmd + ["--out", str(out), "--quiet"], capture_output=True, text=True)
+
+
+def test_z_floor_number_or_auto_through_the_cli(tmp_path):
+    """z_floor is a NumberOr: 'auto' (any case) estimates the floor, a number is used as given,
+    anything else stops the run with exit 2 and one line naming the parameter."""
+    given = _cli("z_floor=0.003", out=tmp_path / "given")
+    assert given.returncode == 0, given.stderr
+    auto = _cli("z_floor= Auto", out=tmp_path / "auto")
+    assert auto.returncode == 0, auto.stderr
+    z_given = json.loads((tmp_path / "given" / "summary.json").read_text())["z_floor"]
+    z_auto = json.loads((tmp_path / "auto" / "summary.json").read_text())["z_floor"]
+    assert z_given == 0.003
+    snaps = read_dumps(str(DATA / "a0.88_rigid" / "dump_*.txt"))
+    assert z_auto == pytest.approx(analyse_collapse(snaps, L_i=0.03).summary["z_floor"])
+    assert z_auto != pytest.approx(0.003, abs=1e-5)
+    for bad, why in (("floor", "expected a number (m) or 'auto'"), ("inf", "not a finite number")):
+        proc = _cli(f"z_floor={bad}", out=tmp_path / bad)
+        assert proc.returncode == 2, proc.stderr
+        assert "Traceback" not in proc.stderr
+        assert "parameter 'z_floor'" in proc.stderr and why in proc.stderr
+        assert len(proc.stderr.strip().splitlines()) <= 2
+        assert not (tmp_path / bad / "summary.json").exists()
+
+
 def test_deck_generator():
     cases = all_cases()
     assert sorted({c.aspect_ratio for c in cases}) == [0.88, 2.64, 5.2, 8.86]

@@ -5,7 +5,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from maplang import Field, List, MapOrNumber, Parameter, ParameterError, Points, StaticModel
+from maplang import (
+    Field,
+    List,
+    MapOrNumber,
+    NumberOr,
+    Parameter,
+    ParameterError,
+    Points,
+    StaticModel,
+)
 from maplang.__main__ import main, parameter_help
 from maplang.errors import InputError
 from maplang.framework import Path
@@ -24,6 +33,7 @@ class Kinds(StaticModel):
     bounds = List[float]((50.0, 100.0), unit="mm/day", range=(0.0, None), help="class bounds")
     names = List[str](("a",), min_items=1, help="labels")
     table = Path("", help="a table")
+    z0 = NumberOr("auto", unit="m", range=(0.0, None), keywords=("none",), help="floor")
 
     def initial(self):
         pass
@@ -117,6 +127,35 @@ def test_lists():
         List[dict]
 
 
+def test_number_or_keyword():
+    m = Kinds()
+    assert m.z0 == "auto"
+    m.z0 = "0.25"
+    assert m.z0 == 0.25
+    m.z0 = 3
+    assert m.z0 == 3.0 and isinstance(m.z0, float)
+    m.z0 = " NONE "
+    assert m.z0 == "none"
+    m.z0 = "Auto"
+    assert m.z0 == "auto"
+    for bad, match in (
+        ("floor", r"expected a number \(m\) or 'auto' or 'none', got 'floor'"),
+        ("", "expected a number"),
+        ("-1", r"-1.0 is outside the allowed range \[0, inf\) m"),
+        ("nan", "nan is not a finite number"),
+        (True, "expected a number"),
+        ([1.0], "expected a number"),
+    ):
+        with pytest.raises(ParameterError, match=f"parameter 'z0' \\(assignment\\): {match}"):
+            m.z0 = bad
+    assert m.z0 == "auto"  # a failed assignment keeps the value
+    with pytest.raises(TypeError, match="keyword"):
+        NumberOr(1.0)  # a number default needs keywords=
+    with pytest.raises(TypeError):
+        NumberOr("auto", choices=("auto",))
+    assert NumberOr(1.0, keywords=("auto",)).default == 1.0
+
+
 def test_path_exists_checks(tmp_path):
     m = Kinds()
     (tmp_path / "t.toml").write_text("")
@@ -143,6 +182,7 @@ def test_help_shows_kinds_and_units():
     assert "name:x:y;..." in line["gauges"]
     assert "list of number in [0, inf)" in line["bounds"] and "mm/day" in line["bounds"]
     assert "existing file" in line["table"]
+    assert "number|auto|none in [0, inf)" in line["z0"] and " m " in line["z0"]
 
 
 MODEL_FILE = """

@@ -21,7 +21,7 @@ from .aggregation import FieldStats
 from .base import FrameworkError, generateNameS, generateNameST, generateNameT
 from .dynamic import DynamicFramework, DynamicModel
 from .montecarlo import MonteCarloFramework, MonteCarloModel, SampleError
-from .parameters import List, MapOrNumber, Parameter, ParameterError, Points
+from .parameters import List, MapOrNumber, NumberOr, Parameter, ParameterError, Points
 from .parameters import Path as Path  # not in __all__: would shadow pathlib.Path in star imports
 from .pcraster_compat import mcaveragevariance, mcpercentiles
 from .sampling import LogNormal, Normal, Triangular, TruncNormal, Uniform
@@ -39,6 +39,7 @@ __all__ = [
     "MonteCarloFramework",
     "MonteCarloModel",
     "Normal",
+    "NumberOr",
     "Parameter",
     "ParameterError",
     "Points",

@@ -12,6 +12,7 @@ Parameter kinds beyond the scalars, each shown in ``--help`` with its form:
 
 * :class:`MapOrNumber` -- a raster path or a number; ``self.readparameter(name, like)`` gives a
   Field either way (a number fills ``like``'s grid), checked against ``range``.
+* :class:`NumberOr` -- a number or a keyword such as ``"auto"``, checked against ``range``.
 * :class:`Points` -- named map coordinates, ``"D:x:y;R:x:y"`` on ``--set`` or a TOML table
   ``{ D = [x, y] }``; ``self.readparameter(name, like)`` checks them against the grid.
 * ``List[float]``, ``List[str]`` -- a TOML array in ``--config``, a comma list on ``--set``.
@@ -31,6 +32,7 @@ __all__ = [
     "Parameter",
     "ParameterError",
     "MapOrNumber",
+    "NumberOr",
     "Points",
     "List",
     "Path",
@@ -327,6 +329,154 @@ def _number(text: str) -> float | None:
         return float(text)
     except ValueError:
         return None
+
+
+@dataclass(eq=False)
+class NumberOr(Parameter):
+    """A number or one of a few keywords, e.g. ``NumberOr("auto", unit="m")``.
+
+    The value is a float (checked against ``range``) or a keyword (matched case-insensitively,
+    kept in its declared spelling). A string default is itself a keyword; ``keywords`` adds
+    more. ``--help`` shows the form as ``number|auto in [lo, hi]``.
+
+    Parameters
+    ----------
+    default : float or str
+        A number, or the keyword used when nothing sets the parameter.
+    unit, range, help
+        As for :class:`Parameter`; ``range`` bounds the number.
+    keywords : tuple of str
+        Words accepted besides numbers; the model interprets them.
+
+    Examples
+    --------
+    >>> from maplang import NumberOr, StaticModel
+    >>> class M(StaticModel):
+    ...     z_floor = NumberOr("auto", unit="m", help="bed level; auto = estimate it")
+    >>> m = M()
+    >>> m.z_floor
+    'auto'
+    >>> m.z_floor = "0.003"
+    >>> m.z_floor
+    0.003
+    >>> m.z_floor = " AUTO "
+    >>> m.z_floor
+    'auto'
+    >>> m.z_floor = "floor"
+    Traceback (most recent call last):
+    ...
+    maplang.framework.parameters.ParameterError: parameter 'z_floor' (assignment): expected a \
+number (m) or 'auto', got 'floor'
+    """
+
+    keywords: tuple = ()
+
+    def _init_type(self):
+        if isinstance(self.default, bool) or not isinstance(self.default, int | float | str):
+            raise TypeError(f"NumberOr default must be a number or a keyword, got {self.default!r}")
+        self.type = object
+        words = tuple(self.keywords)
+        if isinstance(self.default, str) and self.default not in words:
+            words = (self.default, *words)
+        if not words or not all(isinstance(w, str) and w.strip() for w in words):
+            raise TypeError("NumberOr needs at least one keyword (a string default or keywords=)")
+        self.keywords = words
+        if self.range is not None:
+            self.range = tuple(self.range)
+        if self.choices is not None or self.dist is not None:
+            raise TypeError("NumberOr takes no choices= (use keywords=) or dist=")
+
+    def describe_range(self) -> str:
+        """The form as ``--help`` shows it, e.g. ``number|auto in [0, inf)``.
+
+        Returns
+        -------
+        str
+
+        Examples
+        --------
+        >>> NumberOr("auto", range=(0.0, None)).describe_range()
+        'number|auto in [0, inf)'
+        """
+        rng = Parameter.describe_range(self)
+        return "number" + "".join(f"|{k}" for k in self.keywords) + (f" in {rng}" if rng else "")
+
+    def convert(self, value, source: str = ""):
+        """``value`` as a float, or as the keyword it names.
+
+        Parameters
+        ----------
+        value : float, int or str
+            A number, a number's text or a keyword (any case, surrounding blanks ignored).
+        source : str
+            Where the value came from, for error messages.
+
+        Returns
+        -------
+        float or str
+            The number, or the keyword as declared.
+
+        Raises
+        ------
+        ParameterError
+            Neither a number nor a keyword.
+
+        Examples
+        --------
+        >>> p = NumberOr("auto", keywords=("none",))
+        >>> p.convert("2"), p.convert(" None"), p.convert(1)
+        (2.0, 'none', 1.0)
+        """
+        where = self._where(source)
+        if isinstance(value, str):
+            text = value.strip()
+            for k in self.keywords:
+                if text.lower() == k.lower():
+                    return k
+            num = _number(text)
+            if num is not None:
+                return num
+        elif isinstance(value, int | float) and not isinstance(value, bool):
+            return float(value)
+        unit = f" ({self.unit})" if self.unit else ""
+        words = " or ".join(repr(k) for k in self.keywords)
+        raise ParameterError(f"{where}: expected a number{unit} or {words}, got {value!r}")
+
+    def validate(self, value, source: str = ""):
+        """Convert ``value`` and check a number is finite and in range.
+
+        Parameters
+        ----------
+        value : float, int or str
+            A number, a number's text or a keyword.
+        source : str
+            Where the value came from, for error messages.
+
+        Returns
+        -------
+        float or str
+
+        Raises
+        ------
+        ParameterError
+            Not a number or keyword, not finite, or out of range.
+
+        Examples
+        --------
+        >>> NumberOr("auto", range=(0.0, 1.0)).validate("0.5")
+        0.5
+        >>> NumberOr("auto", range=(0.0, 1.0)).validate("nan")
+        Traceback (most recent call last):
+        ...
+        maplang.framework.parameters.ParameterError: Parameter: nan is not a finite number
+        """
+        v = self.convert(value, source)
+        if isinstance(v, float):
+            where = self._where(source)
+            if not math.isfinite(v):
+                raise ParameterError(f"{where}: {v!r} is not a finite number")
+            self._check_range(v, where)
+        return v
 
 
 @dataclass(eq=False)
