@@ -131,15 +131,18 @@ class SerialExecutor:
             ``batch``: list of ``(sample, params)``; ``together``: run the batch in one call
             (see :func:`~maplang.framework.montecarlo.run_batch`).
 
-        Returns
-        -------
-        iterator of SampleResult
+        Yields
+        ------
+        SampleResult
             One result per sample, in completion order.
 
         Examples
         --------
-        >>> # skipped: a run needs a Monte Carlo model payload, too slow for a doctest
-        >>> results = list(executor.run(payload, jobs))  # doctest: +SKIP
+        A payload that cannot be unpacked gives one failed result per sample:
+
+        >>> jobs = [([(1, {"xi": 1.0}), (2, {"xi": 2.0})], False)]
+        >>> [(r.sample, r.status) for r in SerialExecutor().run(None, jobs)]
+        [(1, 'failed'), (2, 'failed')]
         """
         import numba
 
@@ -198,8 +201,30 @@ def _init_worker(payload, parent_pid=None):
 
 
 def die_with_parent(sig: int = 9) -> bool:
-    """Ask Linux to send ``sig`` (default SIGKILL) to this process when its parent dies
-    (``prctl(PR_SET_PDEATHSIG)``); returns False where that is not available."""
+    """Ask Linux to send ``sig`` to this process when its parent dies (``prctl(PR_SET_PDEATHSIG)``).
+
+    Called in every worker process, so that a killed run leaves no orphan workers behind.
+
+    Parameters
+    ----------
+    sig : int
+        Signal number (default 9, SIGKILL).
+
+    Returns
+    -------
+    bool
+        True when the kernel accepted the request; False off Linux or without libc's ``prctl``.
+
+    Examples
+    --------
+    In a child process (the setting lasts for the life of the process that calls it):
+
+    >>> import subprocess, sys
+    >>> code = "from maplang.framework.executors import die_with_parent; print(die_with_parent())"
+    >>> out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True).stdout
+    >>> out.strip() == str(sys.platform.startswith("linux"))
+    True
+    """
     if not sys.platform.startswith("linux"):
         return False
     try:
@@ -353,14 +378,14 @@ class ProcessExecutor:
             ``batch``: list of ``(sample, params)``; ``together``: run the batch in one call
             (see :func:`~maplang.framework.montecarlo.run_batch`).
 
-        Returns
-        -------
-        iterator of SampleResult
+        Yields
+        ------
+        SampleResult
             One result per sample, in completion order.
 
         Examples
         --------
-        >>> # skipped: a run needs a Monte Carlo model payload, too slow for a doctest
+        >>> # not run: starting a worker pool takes seconds
         >>> results = list(executor.run(payload, jobs))  # doctest: +SKIP
         """
         with _environ(WORKER_ENV), _no_main_reimport():
@@ -498,14 +523,14 @@ class DaskExecutor:
             ``batch``: list of ``(sample, params)``; ``together``: run the batch in one call
             (see :func:`~maplang.framework.montecarlo.run_batch`).
 
-        Returns
-        -------
-        iterator of SampleResult
+        Yields
+        ------
+        SampleResult
             One result per sample, in completion order.
 
         Examples
         --------
-        >>> # skipped: a run needs a Monte Carlo model payload, too slow for a doctest
+        >>> # not run: starting a worker pool takes seconds
         >>> results = list(executor.run(payload, jobs))  # doctest: +SKIP
         """
         import uuid

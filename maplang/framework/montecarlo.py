@@ -123,8 +123,8 @@ class MonteCarloModel(ModelBase):
     >>> class Depth(StaticModel, MonteCarloModel):
     ...     d = Parameter(2.0, dist=Normal(2.0, 0.5))
     ...     def initial(self):
-    ...         self.collect(Field.full(self.d, Grid.from_origin(0, 10, 10, (1, 1))), "d",
-    ...                      thresholds=[2.5])
+    ...         grid = Grid.from_origin(0, 10, 10, (1, 1), crs="EPSG:32643")
+    ...         self.collect(Field.full(self.d, grid), "d", thresholds=[2.5])
     >>> out = pathlib.Path(tempfile.mkdtemp())
     >>> fw = MonteCarloFramework(StaticFramework(Depth(), out=out), 200, quiet=True)
     >>> fw.run()
@@ -162,13 +162,47 @@ class MonteCarloModel(ModelBase):
         return None
 
     def premcloop(self):
-        """Before the samples (override)."""
+        """Before the samples, once (override): read deterministic inputs here.
+
+        Returns
+        -------
+        None
+
+        Examples
+        --------
+        See :meth:`stats`.
+        """
 
     def postmcloop(self):
-        """After the samples; ``self.stats(name)`` holds the aggregates (override)."""
+        """After the samples, once (override); ``self.stats(name)`` holds the aggregates.
+
+        Returns
+        -------
+        None
+
+        Examples
+        --------
+        See :meth:`stats`.
+        """
 
     # -- PCRaster's queries --------------------------------------------------------------------
     def nrSamples(self) -> int:
+        """The number of samples of the run (PCRaster's ``nrSamples()``).
+
+        Returns
+        -------
+        int
+            0 outside a Monte Carlo run.
+
+        Examples
+        --------
+        >>> from maplang import StaticModel
+        >>> class M(StaticModel, MonteCarloModel):
+        ...     def initial(self):
+        ...         pass
+        >>> M().nrSamples()
+        0
+        """
         return context(self).nr_samples
 
     def currentSampleNumber(self) -> int:
@@ -200,6 +234,21 @@ class MonteCarloModel(ModelBase):
         return ctx.sample
 
     def sampleNumbers(self) -> range:
+        """The numbers of the run's samples, ``1 .. nrSamples()`` (PCRaster's ``sampleNumbers()``).
+
+        Returns
+        -------
+        range
+
+        Examples
+        --------
+        >>> from maplang import StaticModel
+        >>> class M(StaticModel, MonteCarloModel):
+        ...     def initial(self):
+        ...         pass
+        >>> list(M().sampleNumbers())  # outside a run
+        []
+        """
         ctx = context(self)
         return range(ctx.first_sample, ctx.first_sample + ctx.nr_samples)
 
@@ -223,20 +272,86 @@ class MonteCarloModel(ModelBase):
         return context(self).batch
 
     def batchRngs(self) -> list[np.random.Generator]:
-        """One generator per sample of the running batch, ``default_rng([seed, sample])``."""
+        """One generator per sample of the running batch, ``default_rng([seed, sample])``.
+
+        Returns
+        -------
+        list of numpy.random.Generator
+            In sample order; outside a batch ``[self.rng]``.
+
+        Examples
+        --------
+        >>> from maplang import StaticModel
+        >>> class M(StaticModel, MonteCarloModel):
+        ...     def initial(self):
+        ...         pass
+        >>> len(M().batchRngs())
+        1
+        """
         ctx = context(self)
         if ctx.batch is None:
             return [self.rng]
         return [np.random.default_rng([ctx.seed, s]) for s in ctx.batch]
 
     def readDeterministic(self, name) -> Field:
-        """Read a map from the current directory (never the sample folder); see readmap."""
+        """Read a map from the current directory, never the sample folder (PCRaster's name).
+
+        Parameters
+        ----------
+        name : str or Path
+            Raster file name (relative to the current directory, or absolute).
+
+        Returns
+        -------
+        Field
+
+        Raises
+        ------
+        FileNotFoundError
+            No such file.
+        InputError
+            The file is not a readable raster (see :meth:`readmap`).
+
+        Examples
+        --------
+        >>> import pathlib, tempfile
+        >>> from maplang import Field, Grid, StaticModel, report
+        >>> class M(StaticModel, MonteCarloModel):
+        ...     def initial(self):
+        ...         pass
+        >>> z = pathlib.Path(tempfile.mkdtemp()) / "z.tif"
+        >>> _ = report(Field.full(3.0, Grid.from_origin(0, 10, 10, (1, 1), crs="EPSG:32643")), z)
+        >>> float(M().readDeterministic(z).values[0, 0])
+        3.0
+        """
         return self._read(name, deterministic=True, what="readDeterministic")
 
     # -- maplang's sample API ------------------------------------------------------------------
     @property
     def rng(self) -> np.random.Generator:
-        """This sample's random generator, ``default_rng([seed, sample])``."""
+        """This sample's random generator, ``default_rng([seed, sample])``.
+
+        The same sample gets the same stream whatever executor runs it.
+
+        Returns
+        -------
+        numpy.random.Generator
+
+        Raises
+        ------
+        FrameworkError
+            In a batch (use :meth:`batchRngs`).
+
+        Examples
+        --------
+        >>> from maplang import StaticModel
+        >>> class M(StaticModel, MonteCarloModel):
+        ...     def initial(self):
+        ...         pass
+        >>> m = M()
+        >>> m.rng is m.rng  # one generator for the sample
+        True
+        """
         ctx = context(self)
         if ctx.batch is not None:
             raise FrameworkError(
@@ -270,12 +385,42 @@ class MonteCarloModel(ModelBase):
     ) -> None:
         """Keep ``field`` as this sample's value of variable ``name`` for the aggregates.
 
-        thresholds: t values for exceedance maps P(X > t); bins: class edges for class
-        probabilities; percentiles (0..100) with range=(lo, hi) and nbins for the histogram.
         Call it any time in the sample; the last Field given for ``name`` counts. Every
         sample must give the same keywords. Outside a Monte Carlo sample it does nothing.
-        In a batch (:meth:`batchSamples`) give a sequence of Fields, one per sample of the
-        batch, or one Field that holds for all of them.
+        After the samples, ``stats(name)`` holds the per-cell aggregates (see
+        :class:`~maplang.framework.aggregation.FieldStats`) and, unless ``report_aggregates``
+        is False, they are written as ``OUT/<name>_mean.tif``, ``<name>_p_gt_<t>.tif``, ...
+
+        Parameters
+        ----------
+        field : Field or sequence of Field
+            This sample's value. In a batch (:meth:`batchSamples`) a sequence with one Field
+            per sample of the batch, or one Field that holds for all of them.
+        name : str
+            Variable name (used in output file names).
+        thresholds : sequence of float
+            Values t for exceedance maps P(X > t).
+        bins : sequence of float, optional
+            Class edges for class probabilities P(e_j <= X < e_j+1).
+        percentiles : sequence of float
+            Percentiles (0..100) to map, from a per-cell histogram.
+        range : tuple of float, optional
+            ``(lo, hi)`` of the percentile histogram (needed with ``percentiles``).
+        nbins : int
+            Number of histogram bins in ``range``.
+
+        Returns
+        -------
+        None
+
+        Raises
+        ------
+        TypeError
+            ``field`` is not a Field (or a batch's sequence of the wrong length).
+
+        Examples
+        --------
+        See :meth:`stats`.
         """
         ctx = context(self)
         fields = list(field) if isinstance(field, list | tuple) else [field]
@@ -293,9 +438,28 @@ class MonteCarloModel(ModelBase):
             ctx.collected[str(name)] = (field if ctx.batch is None else fields, cfg)
 
     def record(self, **scalars) -> None:
-        """Record numbers of this sample (``self.record(volume=v)``) in OUT/samples.csv.
+        """Record numbers of this sample (``self.record(volume=v)``) in ``OUT/samples.csv``.
 
-        In a batch each value is a number for all samples or a sequence with one per sample.
+        One row per sample, one column per keyword, beside the sample's parameter values.
+
+        Parameters
+        ----------
+        **scalars : float
+            ``name=value``. In a batch each value is a number for all samples or a sequence
+            with one per sample.
+
+        Returns
+        -------
+        None
+
+        Raises
+        ------
+        TypeError
+            A value is not a number (or a batch's sequence of the wrong length).
+
+        Examples
+        --------
+        See :meth:`stats`.
         """
         ctx = context(self)
         for k, v in scalars.items():
@@ -312,7 +476,46 @@ class MonteCarloModel(ModelBase):
                 raise TypeError(f"record({k}=...): expected a number, got {v!r}") from None
 
     def stats(self, name) -> FieldStats:
-        """Aggregates of collected variable ``name`` (in postmcloop)."""
+        """Aggregates of collected variable ``name``, in ``postmcloop()``.
+
+        Parameters
+        ----------
+        name : str
+            A variable given to :meth:`collect`.
+
+        Returns
+        -------
+        FieldStats
+            Per-cell count, mean, variance, exceedance, ... over the samples.
+
+        Raises
+        ------
+        KeyError
+            ``name`` was not collected (the message lists what was).
+
+        Examples
+        --------
+        >>> import csv, tempfile, pathlib
+        >>> from maplang import Field, Grid, MonteCarloFramework, Normal, Parameter, StaticModel
+        >>> class Depth(StaticModel, MonteCarloModel):
+        ...     d = Parameter(2.0, dist=Normal(2.0, 0.5))
+        ...     def premcloop(self):
+        ...         self.grid = Grid.from_origin(0, 10, 10, (1, 2), crs="EPSG:32643")
+        ...     def initial(self):
+        ...         self.collect(Field.full(self.d, self.grid), "d", thresholds=[2.5])
+        ...         self.record(twice=2 * self.d)
+        ...     def postmcloop(self):
+        ...         self.mean = float(self.stats("d").mean().values[0, 0])
+        >>> out = pathlib.Path(tempfile.mkdtemp())
+        >>> model = Depth()
+        >>> MonteCarloFramework(model, 100, out=out, quiet=True).run()
+        0
+        >>> abs(model.mean - 2.0) < 0.01  # a Latin hypercube matches the mean closely
+        True
+        >>> rows = list(csv.DictReader(open(out / "samples.csv")))
+        >>> len(rows), float(rows[0]["twice"]) == 2 * float(rows[0]["d"])
+        (100, True)
+        """
         ctx = context(self)
         if name not in ctx.stats:
             known = ", ".join(ctx.stats) or "none"
@@ -820,11 +1023,52 @@ class MonteCarloFramework:
 
     # -- PCRaster's switches --------------------------------------------------------------------
     def setQuiet(self, quiet=True):
+        """Switch the progress bars off (PCRaster's ``setQuiet``).
+
+        Parameters
+        ----------
+        quiet : bool
+            True: no progress output.
+
+        Returns
+        -------
+        None
+
+        Examples
+        --------
+        >>> from maplang import StaticModel
+        >>> class M(StaticModel, MonteCarloModel):
+        ...     def initial(self):
+        ...         pass
+        >>> MonteCarloFramework(M(), 2).setQuiet(True)
+        """
         context(self._model).quiet = quiet
 
     def setForkSamples(self, fork, nrCPUs=1):
-        """Run samples in ``nrCPUs`` worker processes (PCRaster forks; maplang uses a
-        process pool). ``nrCPUs=1`` means all cores, as in PCRaster."""
+        """Run samples in worker processes (PCRaster forks; maplang uses a process pool).
+
+        Parameters
+        ----------
+        fork : bool
+            True: a process pool; False: serially in this process.
+        nrCPUs : int
+            Number of workers; 1 means all cores, as in PCRaster.
+
+        Returns
+        -------
+        None
+
+        Examples
+        --------
+        >>> from maplang import StaticModel
+        >>> class M(StaticModel, MonteCarloModel):
+        ...     def initial(self):
+        ...         pass
+        >>> fw = MonteCarloFramework(M(), 4)
+        >>> fw.setForkSamples(True, 2)
+        >>> fw._executor_name, fw._workers
+        ('processes', 2)
+        """
         if fork:
             import os
 
@@ -879,9 +1123,26 @@ class MonteCarloFramework:
 
     # -- the run --------------------------------------------------------------------------------
     def run(self):
-        """Run premcloop, the samples, the aggregate reports and postmcloop; returns 0.
+        """Run premcloop, the samples, the aggregate reports and postmcloop.
 
-        Raises SampleError when a sample failed and on_error is "stop".
+        Samples are recorded as they finish (``OUT/.maplang/``), so an interrupted run can be
+        resumed; the aggregates are folded in sample order, whatever the executor.
+
+        Returns
+        -------
+        int
+            0 (every sample ran, or failed samples were skipped with ``on_error="continue"``).
+
+        Raises
+        ------
+        SampleError
+            A sample failed and ``on_error`` is ``"stop"``.
+        FrameworkError
+            The design cannot be drawn, or ``resume`` meets a run with other settings.
+
+        Examples
+        --------
+        See :class:`MonteCarloModel` and :meth:`MonteCarloModel.stats`.
         """
         model, ctx = self._model, context(self._model)
         out = ctx.out_dir
