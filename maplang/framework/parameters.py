@@ -524,11 +524,47 @@ class MapOrNumber(Parameter):
             self.range = tuple(self.range)
 
     def describe_range(self) -> str:
+        """The form as ``--help`` shows it, e.g. ``raster|number|catani in [0, inf)``.
+
+        Returns
+        -------
+        str
+
+        Examples
+        --------
+        >>> MapOrNumber(1.0, range=(0.0, None), keywords=("catani",)).describe_range()
+        'raster|number|catani in [0, inf)'
+        """
         kw = "".join(f"|{k}" for k in self.keywords)
         rng = Parameter.describe_range(self)
         return self.form + kw + (f" in {rng}" if rng else "")
 
     def convert(self, value, source: str = ""):
+        """``value`` as a float (a number or a number's text) or as a path string.
+
+        Parameters
+        ----------
+        value : float, int, str or os.PathLike
+            A number, a raster path or a keyword.
+        source : str
+            Where the value came from, for error messages.
+
+        Returns
+        -------
+        float or str
+            The number, or the stripped text (a path or keyword).
+
+        Raises
+        ------
+        ParameterError
+            Neither a number nor a string/path.
+
+        Examples
+        --------
+        >>> p = MapOrNumber(1.0)
+        >>> p.convert(" 2.5 "), p.convert("soil.tif"), p.convert(3)
+        (2.5, 'soil.tif', 3.0)
+        """
         where = self._where(source)
         if isinstance(value, os.PathLike):
             value = os.fspath(value)
@@ -543,6 +579,34 @@ class MapOrNumber(Parameter):
         return float(value)
 
     def validate(self, value, source: str = ""):
+        """Convert ``value``; a number must be finite and in range, ``""`` needs a ``""`` default.
+
+        A raster's values are checked when it is read (:meth:`field`).
+
+        Parameters
+        ----------
+        value : float, int, str or os.PathLike
+            A number, a raster path or a keyword.
+        source : str
+            Where the value came from, for error messages.
+
+        Returns
+        -------
+        float or str
+
+        Raises
+        ------
+        ParameterError
+            Wrong type, a number not finite or out of range, or ``""`` for a required value.
+
+        Examples
+        --------
+        >>> MapOrNumber(1.0, range=(0.0, None)).validate("-2")
+        Traceback (most recent call last):
+        ...
+        maplang.framework.parameters.ParameterError: Parameter: -2.0 is outside the allowed \
+range [0, inf)
+        """
         v = self.convert(value, source)
         where = self._where(source)
         if isinstance(v, float):
@@ -554,7 +618,38 @@ class MapOrNumber(Parameter):
         return v
 
     def field(self, model, value, like):
-        """``value`` as a Field on ``like``'s grid (None for ``""``); range-checked."""
+        """``value`` as a Field on ``like``'s grid; called by ``model.readparameter(name, like)``.
+
+        Parameters
+        ----------
+        model : ModelBase
+            The model; a path is read with ``model.readmap`` (its input folders, its CRS).
+        value : float or str
+            The parameter's value.
+        like : Field
+            Gives the grid a number fills and a raster must match.
+
+        Returns
+        -------
+        Field or None
+            The raster, or the number filling ``like``'s grid; None for ``""`` or a keyword.
+
+        Raises
+        ------
+        ParameterError
+            No such raster file, or a raster value outside ``range``.
+        GridMismatchError
+            The raster's grid differs from ``like``'s.
+
+        Examples
+        --------
+        >>> from maplang import Field, Grid, StaticModel
+        >>> class M(StaticModel):
+        ...     depth = MapOrNumber(2.0, unit="m", range=(0.0, None))
+        >>> like = Field.full(0.0, Grid.from_origin(0, 20, 10, (2, 2), crs="EPSG:32643"))
+        >>> M().readparameter("depth", like).values.tolist()
+        [[2.0, 2.0], [2.0, 2.0]]
+        """
         import numpy as np
 
         from ..field import Field
@@ -609,9 +704,50 @@ class Points(Parameter):
             raise TypeError("Points takes no range=, choices= or dist=")
 
     def describe_range(self) -> str:
+        """The form as ``--help`` shows it.
+
+        Returns
+        -------
+        str
+            ``"name:x:y;..."``.
+
+        Examples
+        --------
+        >>> Points("").describe_range()
+        'name:x:y;...'
+        """
         return self.form
 
     def convert(self, value, source: str = ""):
+        """``value`` as a tuple of ``(name, x, y)``.
+
+        Parameters
+        ----------
+        value : str, dict, list or tuple
+            ``"D:x:y;R:x:y"`` (a bare ``x:y`` is named by its position), ``{name: [x, y]}``
+            or ``[[x, y], [name, x, y], ...]``.
+        source : str
+            Where the value came from, for error messages.
+
+        Returns
+        -------
+        tuple of (str, float, float)
+
+        Raises
+        ------
+        ParameterError
+            A malformed item, a coordinate that is not a finite number, or a repeated name.
+
+        Examples
+        --------
+        >>> Points("").convert("1:2; top:3:4")
+        (('1', 1.0, 2.0), ('top', 3.0, 4.0))
+        >>> Points("").convert("A:1:2;A:3:4")
+        Traceback (most recent call last):
+        ...
+        maplang.framework.parameters.ParameterError: Parameter: point names must be unique, \
+repeated: ['A']
+        """
         where = self._where(source)
         items = []
         if isinstance(value, str):
@@ -651,10 +787,65 @@ class Points(Parameter):
         return tuple(out)
 
     def validate(self, value, source: str = ""):
+        """The points of ``value`` (see :meth:`convert`); the grid is checked by :meth:`field`.
+
+        Parameters
+        ----------
+        value : str, dict, list or tuple
+            The points.
+        source : str
+            Where the value came from, for error messages.
+
+        Returns
+        -------
+        tuple of (str, float, float)
+
+        Raises
+        ------
+        ParameterError
+            As :meth:`convert`.
+
+        Examples
+        --------
+        >>> Points("").validate({"D": [105.0, 95.0]})
+        (('D', 105.0, 95.0),)
+        """
         return self.convert(value, source)
 
     def field(self, model, value, like):
-        """``value`` checked against ``like``'s grid; returns it (a tuple of (name, x, y))."""
+        """``value`` checked to lie on ``like``'s grid; called by ``model.readparameter``.
+
+        Parameters
+        ----------
+        model : ModelBase
+            The model (unused; the signature is :meth:`MapOrNumber.field`'s).
+        value : tuple of (str, float, float)
+            The points.
+        like : Field or Grid
+            The grid the points must lie on (west <= x < east, south < y <= north).
+
+        Returns
+        -------
+        tuple of (str, float, float)
+            ``value`` unchanged.
+
+        Raises
+        ------
+        ParameterError
+            A point lies outside the grid (the message names it and gives the bounds).
+
+        Examples
+        --------
+        >>> from maplang import Grid
+        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 4))  # x 0..40, y 0..30
+        >>> Points("").field(None, (("D", 15.0, 25.0),), g)
+        (('D', 15.0, 25.0),)
+        >>> Points("").field(None, (("R", 45.0, 5.0),), g)
+        Traceback (most recent call last):
+        ...
+        maplang.framework.parameters.ParameterError: Parameter: point 'R' (45, 5) lies outside \
+the grid (x 0..40, y 0..30)
+        """
         grid = like.grid if hasattr(like, "grid") else like
         where = self._where("")
         w, s, e, n = grid.bounds
@@ -708,10 +899,46 @@ class List(Parameter):
             raise TypeError("List takes no dist=")
 
     def describe_range(self) -> str:
+        """The form as ``--help`` shows it, e.g. ``list of number in [0, inf)``.
+
+        Returns
+        -------
+        str
+
+        Examples
+        --------
+        >>> List[int]((1,)).describe_range()
+        'list of integer'
+        """
         rng = Parameter.describe_range(self)
         return f"list of {_TYPES[self.item]}" + (f" in {rng}" if rng else "")
 
     def convert(self, value, source: str = ""):
+        """``value`` as a tuple of the element type, each element range-checked.
+
+        Parameters
+        ----------
+        value : str, list or tuple
+            A comma-separated list (``""`` is empty) or a sequence.
+        source : str
+            Where the value came from, for error messages.
+
+        Returns
+        -------
+        tuple
+
+        Raises
+        ------
+        ParameterError
+            Not a list, or an element of the wrong type or out of range (named ``name[]``).
+
+        Examples
+        --------
+        >>> List[float](()).convert("1, 2.5")
+        (1.0, 2.5)
+        >>> List[str](()).convert(["a", "b"])
+        ('a', 'b')
+        """
         where = self._where(source)
         if isinstance(value, str):
             value = [t.strip() for t in value.split(",")] if value.strip() else []
@@ -721,6 +948,31 @@ class List(Parameter):
         return tuple(self._elem.validate(v, source) for v in value)
 
     def validate(self, value, source: str = ""):
+        """Convert ``value`` and check its length (``min_items``) and ``choices``.
+
+        Parameters
+        ----------
+        value : str, list or tuple
+            The list.
+        source : str
+            Where the value came from, for error messages.
+
+        Returns
+        -------
+        tuple
+
+        Raises
+        ------
+        ParameterError
+            As :meth:`convert`, too few elements, or an element not among ``choices``.
+
+        Examples
+        --------
+        >>> List[int]((1,), min_items=1).validate("")
+        Traceback (most recent call last):
+        ...
+        maplang.framework.parameters.ParameterError: Parameter: needs at least 1 values, got 0
+        """
         v = self.convert(value, source)
         if len(v) < self.min_items:
             raise ParameterError(
@@ -767,18 +1019,78 @@ no/such/file.toml
         self.type = str
 
     def describe_range(self) -> str:
+        """The form as ``--help`` shows it, e.g. ``existing file or ''``.
+
+        Returns
+        -------
+        str
+
+        Examples
+        --------
+        >>> Path("", kind="dir").describe_range()
+        "existing folder or ''"
+        """
         what = {"file": "file", "dir": "folder", "any": "path"}[self.kind]
         text = f"existing {what}" if self.must_exist else what
         return text + (" or ''" if self.default == "" else "")
 
     def validate(self, value, source: str = ""):
+        """Convert ``value`` to a string and check it exists (the default only at run start).
+
+        Parameters
+        ----------
+        value : str or os.PathLike
+            The path.
+        source : str
+            Where the value came from; ``"default"`` defers the check to :meth:`check_run`.
+
+        Returns
+        -------
+        str
+
+        Raises
+        ------
+        ParameterError
+            Not a string, or (``must_exist``) no such file or folder.
+
+        Examples
+        --------
+        >>> import tempfile
+        >>> folder = tempfile.mkdtemp()
+        >>> Path("", kind="dir").validate(folder) == folder
+        True
+        """
         v = self.convert(value, source)
         if source != "default":  # the default is checked when the run starts
             self.check_run(v, source)
         return v
 
     def check_run(self, value, source: str = "") -> None:
-        """Raise ParameterError when the path must exist and does not."""
+        """Raise ParameterError when the path must exist and does not.
+
+        Parameters
+        ----------
+        value : str
+            The path (``""``: not given, legal when the default is ``""``).
+        source : str
+            Where the value came from, for error messages.
+
+        Returns
+        -------
+        None
+
+        Raises
+        ------
+        ParameterError
+            ``must_exist`` and no such file/folder, or ``""`` for a required path.
+
+        Examples
+        --------
+        >>> Path("zones.toml").check_run("zones.toml", "default")
+        Traceback (most recent call last):
+        ...
+        maplang.framework.parameters.ParameterError: Parameter (default): no such file: zones.toml
+        """
         if not self.must_exist or value == "" and self.default == "":
             return
         where = self._where(source)
