@@ -165,7 +165,39 @@ def _floats(values, what, name):
 
 
 class StatsConfig:
-    """What to aggregate for one collected variable (see :meth:`MonteCarloModel.collect`)."""
+    """What to aggregate for one collected variable (see :meth:`MonteCarloModel.collect`).
+
+    Parameters
+    ----------
+    name : str
+        The variable's name.
+    thresholds : float or sequence of float
+        Values t for exceedance probabilities P(X > t).
+    bins : sequence of float, optional
+        At least two increasing class edges.
+    percentiles : float or sequence of float
+        Percentiles in [0, 100].
+    range : tuple of float, optional
+        ``(lo, hi)`` of the percentile histogram; required with ``percentiles``.
+    nbins : int
+        Histogram bins in ``range``.
+
+    Raises
+    ------
+    ValueError
+        A non-finite value, decreasing bins, a percentile outside [0, 100], or percentiles
+        without a valid ``range``; the message names the variable.
+
+    Examples
+    --------
+    >>> StatsConfig("h", thresholds=0.1).as_dict()["thresholds"]
+    [0.1]
+    >>> StatsConfig("h", percentiles=[50])
+    Traceback (most recent call last):
+    ...
+    ValueError: collect('h'): percentiles need range=(lo, hi) for the histogram (values outside \
+it fall in under/overflow bins)
+    """
 
     def __init__(self, name, thresholds=(), bins=None, percentiles=(), range=None, nbins=100):
         self.name = name
@@ -203,6 +235,18 @@ class StatsConfig:
             self.range = (float(lo), float(hi))
 
     def as_dict(self) -> dict:
+        """The configuration as JSON-ready values (without the name).
+
+        Returns
+        -------
+        dict
+            ``thresholds``, ``bins``, ``percentiles``, ``range``, ``nbins``.
+
+        Examples
+        --------
+        >>> StatsConfig("h", bins=[0, 1, 2]).as_dict()["bins"]
+        [0.0, 1.0, 2.0]
+        """
         return {
             "thresholds": list(self.thresholds),
             "bins": None if self.bins is None else list(self.bins),
@@ -213,6 +257,25 @@ class StatsConfig:
 
     @classmethod
     def from_dict(cls, name, d) -> StatsConfig:
+        """The configuration :meth:`as_dict` gave.
+
+        Parameters
+        ----------
+        name : str
+            The variable's name.
+        d : dict
+            As returned by :meth:`as_dict`.
+
+        Returns
+        -------
+        StatsConfig
+
+        Examples
+        --------
+        >>> c = StatsConfig("h", thresholds=[1.0], percentiles=[50], range=(0, 5))
+        >>> StatsConfig.from_dict("h", c.as_dict()) == c
+        True
+        """
         return cls(name, d["thresholds"], d["bins"], d["percentiles"], d["range"], d["nbins"])
 
     def __eq__(self, other):
@@ -226,7 +289,26 @@ def _fmt(x: float) -> str:
 
 
 def as_float_array(field: Field) -> np.ndarray:
-    """Flat float64 copy/view of a Field's values with MV as NaN."""
+    """Flat float64 copy/view of a Field's values with MV as NaN.
+
+    Parameters
+    ----------
+    field : Field
+        Any value scale.
+
+    Returns
+    -------
+    numpy.ndarray
+        1-D float64, row-major.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Grid, nominal
+    >>> g = Grid.from_origin(0, 10, 10, (1, 2))
+    >>> as_float_array(nominal(Field.from_numpy(np.array([[3.0, np.nan]]), like=g)))
+    array([ 3., nan])
+    """
     data = field.values
     if field.scale.is_float:
         return np.ascontiguousarray(data, dtype=np.float64).reshape(-1)
@@ -257,13 +339,28 @@ class FieldStats:
     >>> import numpy as np
     >>> from maplang import Field, Grid
     >>> g = Grid.from_origin(0, 10, 10, (1, 2))
-    >>> fs = FieldStats(StatsConfig("h", thresholds=[1.0]), g)
+    >>> cfg = StatsConfig("h", thresholds=[1.0], bins=[0, 2, 8], percentiles=[50], range=(0, 8))
+    >>> fs = FieldStats(cfg, g)
     >>> for v in ([0.5, 2.0], [1.5, 4.0], [2.5, 6.0]):
     ...     fs.add(Field.from_numpy(np.array([v]), like=g))
-    >>> fs.mean().values, fs.std().values
-    (array([[1.5, 4. ]]), array([[1., 2.]]))
+    >>> fs.add(np.array([[np.nan, 8.0]]))  # a float array with NaN as MV also folds
+    >>> fs.count().values
+    array([[3, 4]], dtype=int32)
+    >>> fs.mean().values, fs.std().values, fs.variance().values
+    (array([[1.5, 5. ]]), array([[1.       , 2.5819889]]), array([[1.        , 6.66666667]]))
+    >>> fs.minimum().values, fs.maximum().values
+    (array([[0.5, 2. ]]), array([[2.5, 8. ]]))
     >>> fs.exceedance(1.0).values  # P(h > 1)
     array([[0.66666667, 1.        ]])
+    >>> [c.values.tolist() for c in fs.class_probabilities()]  # [0, 2) and [2, 8]
+    [[[0.6666666666666666, 0.0]], [[0.3333333333333333, 1.0]]]
+    >>> fs.percentile(0).values, fs.percentile(100).values  # exact: the min and max
+    (array([[0.5, 2. ]]), array([[2.5, 8. ]]))
+    >>> sorted(fs.results())[:4]
+    ['h_max', 'h_mean', 'h_min', 'h_p_0_2']
+    >>> back = FieldStats.restore("h", fs.meta(), fs.state())
+    >>> np.array_equal(back.mean().values, fs.mean().values), back.samples
+    (True, 4)
     """
 
     def __init__(self, config: StatsConfig, grid: Grid, scale=ValueScale.SCALAR, max_count=None):
@@ -287,7 +384,27 @@ class FieldStats:
 
     # -- folding -----------------------------------------------------------------------------
     def add(self, value) -> None:
-        """Fold one sample: a Field on this grid, or a float array of the grid's shape."""
+        """Fold one sample: a Field on this grid, or a float array of the grid's shape.
+
+        Parameters
+        ----------
+        value : Field or array_like
+            The sample's values; NaN (or the Field's MV) is skipped cell by cell.
+
+        Returns
+        -------
+        None
+
+        Raises
+        ------
+        GridMismatchError
+            A Field on another grid.
+        ValueError
+            An array of another shape.
+        Examples
+        --------
+        See :class:`FieldStats`.
+        """
         if isinstance(value, Field):
             self.grid.check_same(value.grid, f"collected '{self.name}' and earlier samples")
             x = as_float_array(value)
@@ -314,33 +431,121 @@ class FieldStats:
         return Field(np.ascontiguousarray(out, dtype=np.float64), self.grid, ValueScale.SCALAR)
 
     def count(self) -> Field:
-        """Number of samples with a value, per cell (nominal Field)."""
+        """Number of samples with a value, per cell.
+
+        Returns
+        -------
+        Field
+            Nominal.
+        Examples
+        --------
+        See :class:`FieldStats`.
+        """
         return Field(self.n.reshape(self.grid.shape).copy(), self.grid, ValueScale.NOMINAL)
 
     def mean(self) -> Field:
-        """Per-cell mean over samples (for a boolean variable: probability of true)."""
+        """Per-cell mean over samples (for a boolean variable: the probability of true).
+
+        Returns
+        -------
+        Field
+            Scalar; MV where no sample had a value.
+        Examples
+        --------
+        See :class:`FieldStats`.
+        """
         return self._field(self._mean, self.n > 0)
 
     def variance(self, ddof: int = 1) -> Field:
-        """Per-cell variance ``m2 / (n - ddof)``; MV where ``n <= ddof``."""
+        """Per-cell variance ``m2 / (n - ddof)``.
+
+        Parameters
+        ----------
+        ddof : int
+            Delta degrees of freedom (1: the sample variance, as PCRaster's).
+
+        Returns
+        -------
+        Field
+            Scalar; MV where ``n <= ddof``.
+        Examples
+        --------
+        See :class:`FieldStats`.
+        """
         with np.errstate(divide="ignore", invalid="ignore"):
             v = self._m2 / (self.n - ddof)
         return self._field(v, self.n > ddof)
 
     def std(self, ddof: int = 1) -> Field:
-        """Per-cell standard deviation, ``sqrt(variance(ddof))``."""
+        """Per-cell standard deviation, ``sqrt(variance(ddof))``.
+
+        Parameters
+        ----------
+        ddof : int
+            Delta degrees of freedom.
+
+        Returns
+        -------
+        Field
+            Scalar; MV where ``n <= ddof``.
+        Examples
+        --------
+        See :class:`FieldStats`.
+        """
         with np.errstate(divide="ignore", invalid="ignore"):
             v = np.sqrt(self._m2 / (self.n - ddof))
         return self._field(v, self.n > ddof)
 
     def minimum(self) -> Field:
+        """Per-cell minimum over samples (exact).
+
+        Returns
+        -------
+        Field
+            Scalar; MV where no sample had a value.
+        Examples
+        --------
+        See :class:`FieldStats`.
+        """
         return self._field(self._min, self.n > 0)
 
     def maximum(self) -> Field:
+        """Per-cell maximum over samples (exact).
+
+        Returns
+        -------
+        Field
+            Scalar; MV where no sample had a value.
+        Examples
+        --------
+        See :class:`FieldStats`.
+        """
         return self._field(self._max, self.n > 0)
 
     def probability(self) -> Field:
-        """P(cell is true) for a boolean variable (the mean of 0/1)."""
+        """P(cell is true) for a boolean variable (the mean of 0/1).
+
+        Returns
+        -------
+        Field
+            Scalar in [0, 1].
+
+        Raises
+        ------
+        TypeError
+            The variable is not boolean.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid, ValueScale
+        >>> g = Grid.from_origin(0, 10, 10, (1, 1))
+        >>> fs = FieldStats(StatsConfig("wet"), g, ValueScale.BOOLEAN)
+        >>> for v in (1, 0, 1, 1):
+        ...     fs.add(np.array([[v]], dtype=float))
+        >>> fs.probability().values
+        array([[0.75]])
+        """
         if self.scale is not ValueScale.BOOLEAN:
             raise TypeError(
                 f"stats('{self.name}').probability(): the variable is {self.scale}, not "
@@ -349,7 +554,26 @@ class FieldStats:
         return self.mean()
 
     def exceedance(self, threshold: float) -> Field:
-        """P(X > threshold) per cell; ``threshold`` must be one given to ``collect``."""
+        """P(X > threshold) per cell.
+
+        Parameters
+        ----------
+        threshold : float
+            One of the thresholds given to ``collect``.
+
+        Returns
+        -------
+        Field
+            Scalar in [0, 1]; MV where no sample had a value.
+
+        Raises
+        ------
+        KeyError
+            ``threshold`` was not given to ``collect``.
+        Examples
+        --------
+        See :class:`FieldStats`.
+        """
         try:
             j = self.config.thresholds.index(float(threshold))
         except ValueError:
@@ -362,14 +586,51 @@ class FieldStats:
         return self._field(p, self.n > 0)
 
     def class_probabilities(self) -> list[Field]:
-        """P(e_j <= X < e_{j+1}) per cell for each class of the ``bins`` given to collect."""
+        """P(e_j <= X < e_j+1) per cell for each class of the ``bins`` given to collect.
+
+        The last class includes its upper edge.
+
+        Returns
+        -------
+        list of Field
+            One scalar Field per class.
+
+        Raises
+        ------
+        KeyError
+            ``collect`` was given no bins.
+        Examples
+        --------
+        See :class:`FieldStats`.
+        """
         if self.config.bins is None:
             raise KeyError(f"stats('{self.name}'): collect() was given no bins (class edges)")
         with np.errstate(divide="ignore", invalid="ignore"):
             return [self._field(c / self.n, self.n > 0) for c in self._classes]
 
     def percentile(self, p: float) -> Field:
-        """Histogram estimate of the ``p``-th percentile (0..100) per cell (see module doc)."""
+        """Histogram estimate of the ``p``-th percentile per cell (see the module doc).
+
+        Parameters
+        ----------
+        p : float
+            Percentile in [0, 100]; 0 and 100 are the exact minimum and maximum.
+
+        Returns
+        -------
+        Field
+            Scalar; MV where no sample had a value.
+
+        Raises
+        ------
+        KeyError
+            ``collect`` was given no percentiles.
+        ValueError
+            ``p`` outside [0, 100].
+        Examples
+        --------
+        See :class:`FieldStats`.
+        """
         cfg = self.config
         if not cfg.percentiles:
             raise KeyError(
@@ -385,7 +646,17 @@ class FieldStats:
         return self._field(out, self.n > 0)
 
     def results(self) -> dict[str, Field]:
-        """Every map this variable's configuration defines, keyed by output file name."""
+        """Every map this variable's configuration defines, keyed by output file name.
+
+        Returns
+        -------
+        dict of str to Field
+            ``<name>_mean``, ``_std``, ``_var``, ``_min``, ``_max``, ``_p_gt_<t>``,
+            ``_p_<lo>_<hi>``, ``_pct_<p>``; only ``<name>_prob`` for a boolean variable.
+        Examples
+        --------
+        See :class:`FieldStats`.
+        """
         nm = self.name
         if self.scale is ValueScale.BOOLEAN:
             return {f"{nm}_prob": self.mean()}
@@ -408,6 +679,15 @@ class FieldStats:
 
     # -- persistence (checkpoints) -------------------------------------------------------------
     def state(self) -> dict[str, np.ndarray]:
+        """The running counters, for a checkpoint (not copies).
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+        Examples
+        --------
+        See :class:`FieldStats`.
+        """
         return {
             "n": self.n,
             "mean": self._mean,
@@ -420,6 +700,15 @@ class FieldStats:
         }
 
     def meta(self) -> dict:
+        """Configuration, scale, grid and sample count, JSON-ready, for a checkpoint.
+
+        Returns
+        -------
+        dict
+        Examples
+        --------
+        See :class:`FieldStats`.
+        """
         g = self.grid
         return {
             "config": self.config.as_dict(),
@@ -432,6 +721,24 @@ class FieldStats:
 
     @classmethod
     def restore(cls, name: str, meta: dict, arrays: dict) -> FieldStats:
+        """The FieldStats a checkpoint's :meth:`meta` and :meth:`state` describe.
+
+        Parameters
+        ----------
+        name : str
+            The variable's name.
+        meta : dict
+            As :meth:`meta` gave it.
+        arrays : dict
+            As :meth:`state` gave it (copied).
+
+        Returns
+        -------
+        FieldStats
+        Examples
+        --------
+        See :class:`FieldStats`.
+        """
         grid = Grid(tuple(meta["shape"]), meta["transform"], meta["crs"])
         obj = cls(StatsConfig.from_dict(name, meta["config"]), grid, meta["scale"])
         obj.n = arrays["n"].copy()

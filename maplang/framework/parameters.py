@@ -80,6 +80,8 @@ class Parameter:
     dist : distribution, optional
         A :class:`~maplang.framework.sampling.Normal` (...) making the parameter uncertain in
         a Monte Carlo run; an explicit ``--set`` fixes it again.
+    name : str
+        Set from the class attribute's name; leave it out.
 
     Examples
     --------
@@ -347,6 +349,8 @@ class NumberOr(Parameter):
         As for :class:`Parameter`; ``range`` bounds the number.
     keywords : tuple of str
         Words accepted besides numbers; the model interprets them.
+    choices, dist, name
+        As for :class:`Parameter` (``choices`` and ``dist`` are refused: use ``keywords``).
 
     Examples
     --------
@@ -495,6 +499,8 @@ class MapOrNumber(Parameter):
         As for :class:`Parameter`.
     keywords : tuple of str
         Words accepted besides numbers and paths; the model interprets them.
+    choices, dist, name
+        As for :class:`Parameter` (``choices`` and ``dist`` are not used).
 
     Examples
     --------
@@ -682,6 +688,15 @@ class Points(Parameter):
     value is a tuple of ``(name, x, y)``; ``self.readparameter(name, like)`` checks that every
     point lies on ``like``'s grid.
 
+    Parameters
+    ----------
+    default : str, dict or list
+        The points (any of the forms above); ``""`` for none.
+    unit, help, name
+        As for :class:`Parameter`.
+    range, choices, dist
+        Refused (TypeError).
+
     Examples
     --------
     >>> from maplang import Points, StaticModel
@@ -865,6 +880,19 @@ class List(Parameter):
     A TOML array in a case file, a comma-separated list on ``--set``. ``range`` bounds every
     element; ``min_items`` the length. The value is a tuple.
 
+    Parameters
+    ----------
+    default : tuple or list
+        The elements.
+    item : {float, int, str}
+        The element type, given by subscripting (``List[float]``).
+    min_items : int
+        Fewest elements allowed.
+    unit, range, choices, help, name
+        As for :class:`Parameter`, applied to every element.
+    dist
+        Refused (TypeError).
+
     Examples
     --------
     >>> from maplang import List, StaticModel
@@ -994,6 +1022,17 @@ class Path(Parameter):
     folder: give per-sample inputs as a plain ``Parameter``). (Import it as
     ``maplang.framework.Path``; it is left out of ``from maplang import *`` so as not to shadow
     :class:`pathlib.Path`.)
+
+    Parameters
+    ----------
+    default : str
+        The path, or ``""`` for "not given".
+    must_exist : bool
+        Check that the path exists (at assignment, and for the default when the run starts).
+    kind : {"file", "dir", "any"}
+        What must exist.
+    unit, range, choices, help, dist, name
+        As for :class:`Parameter` (only ``help`` is of use).
 
     Examples
     --------
