@@ -46,7 +46,32 @@ __all__ = ["FrameworkError", "ModelBase", "generateNameT", "generateNameS", "gen
 
 
 def generateNameT(name: str, time: int) -> str:
-    """PCRaster's 8.3 stack name: ``generateNameT("h", 12) == "h0000000.012"``."""
+    """PCRaster's 8.3 stack name of map ``name`` at time step ``time``.
+
+    Parameters
+    ----------
+    name : str
+        Base name without extension, at most 8 characters (a folder part is kept).
+    time : int
+        Time step, >= 0.
+
+    Returns
+    -------
+    str
+        The name padded with zeros to 8 + 3 characters.
+
+    Raises
+    ------
+    FrameworkError
+        An extension, an empty or too long name, a negative step, or a step that does not fit.
+
+    Examples
+    --------
+    >>> generateNameT("h", 12)
+    'h0000000.012'
+    >>> generateNameT("out/flow", 1234)
+    'out/flow0001.234'
+    """
     head, tail = os.path.split(name)
     if "." in tail:
         raise FrameworkError(f"generateNameT: file extension given in {name!r} not allowed")
@@ -64,17 +89,74 @@ def generateNameT(name: str, time: int) -> str:
 
 
 def generateNameS(name: str, sample: int) -> str:
-    """PCRaster's sample name: ``generateNameS("h.map", 3) == "3/h.map"``."""
+    """PCRaster's name of file ``name`` in the folder of Monte Carlo sample ``sample``.
+
+    Parameters
+    ----------
+    name : str
+        File name.
+    sample : int
+        Sample number.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> generateNameS("h.map", 3)
+    '3/h.map'
+    """
     return os.path.join(f"{sample:d}", name)
 
 
 def generateNameST(name: str, sample: int, time: int) -> str:
-    """``generateNameS(generateNameT(name, time), sample)``."""
+    """PCRaster's name of stack ``name`` at step ``time`` in sample ``sample``'s folder.
+
+    ``generateNameS(generateNameT(name, time), sample)``.
+
+    Parameters
+    ----------
+    name : str
+        Base name without extension, at most 8 characters.
+    sample : int
+        Sample number.
+    time : int
+        Time step.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> generateNameST("h", 2, 5)
+    '2/h0000000.005'
+    """
     return generateNameS(generateNameT(name, time), sample)
 
 
 def step_name(name: str, step: int, last_step: int) -> str:
-    """maplang's stack name: ``h_0001`` (at least 4 digits, enough for ``last_step``)."""
+    """maplang's stack name of ``name`` at ``step``: at least 4 digits, enough for ``last_step``.
+
+    Parameters
+    ----------
+    name : str
+        Base name.
+    step : int
+        Time step.
+    last_step : int
+        Last step of the run (fixes the width).
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> step_name("h", 7, 100), step_name("h", 7, 12000)
+    ('h_0007', 'h_00007')
+    """
     width = max(4, len(str(int(last_step))))
     return f"{name}_{step:0{width}d}"
 
@@ -130,6 +212,10 @@ class ModelBase:
     """Base of StaticModel, DynamicModel and MonteCarloModel (framework plumbing only).
 
     ``pcraster_names``: write stacks with PCRaster 8.3 names (see module doc).
+
+    Examples
+    --------
+    See :class:`~maplang.framework.static.StaticModel`.
     """
 
     pcraster_names = False
@@ -142,7 +228,25 @@ class ModelBase:
     # -- where we are --------------------------------------------------------------------------
     @property
     def out_dir(self) -> Path:
-        """The output folder of this run (``--out``); sample folders sit below it."""
+        """The output folder of this run (``--out``); sample folders sit below it.
+
+        Returns
+        -------
+        pathlib.Path
+            The current directory until a framework sets it.
+
+        Examples
+        --------
+        >>> import pathlib
+        >>> from maplang import StaticFramework, StaticModel
+        >>> class M(StaticModel):
+        ...     def initial(self):
+        ...         pass
+        >>> m = M()
+        >>> _ = StaticFramework(m, out="some/where")
+        >>> m.out_dir == pathlib.Path("some/where")
+        True
+        """
         return context(self).out_dir
 
     def _sample_dir(self) -> Path | None:
@@ -176,7 +280,37 @@ class ModelBase:
         return [d / n for d in dirs for n in names]
 
     def readmap(self, name) -> Field:
-        """Read a map (see the module doc for how ``name`` is looked up)."""
+        """Read a map (see the module doc for how ``name`` is looked up).
+
+        Parameters
+        ----------
+        name : str or Path
+            A path with a suffix, or a bare PCRaster-style name (``"dem"``).
+
+        Returns
+        -------
+        Field
+
+        Raises
+        ------
+        FileNotFoundError
+            No candidate file exists (the message lists those tried).
+        InputError
+            The file is not a readable raster, or an elevation input fails its checks; the
+            message names the Parameter and the file.
+
+        Examples
+        --------
+        >>> import pathlib, tempfile
+        >>> from maplang import Field, Grid, StaticModel, report
+        >>> class M(StaticModel):
+        ...     def initial(self):
+        ...         pass
+        >>> dem = pathlib.Path(tempfile.mkdtemp()) / "dem.tif"
+        >>> _ = report(Field.full(5.0, Grid.from_origin(0, 10, 10, (1, 1), crs="EPSG:32643")), dem)
+        >>> float(M().readmap(dem).values[0, 0])
+        5.0
+        """
         return self._read(name, deterministic=False, what="readmap")
 
     def readparameter(self, name: str, like):
@@ -197,6 +331,22 @@ class ModelBase:
         Returns
         -------
         Field, tuple or None
+
+        Raises
+        ------
+        FrameworkError
+            ``name`` is not a MapOrNumber or Points parameter.
+        ParameterError
+            The value fails its check (see the parameter kind's ``field``).
+
+        Examples
+        --------
+        >>> from maplang import Field, Grid, MapOrNumber, StaticModel
+        >>> class M(StaticModel):
+        ...     depth = MapOrNumber(2.0, unit="m")
+        >>> like = Field.full(0.0, Grid.from_origin(0, 10, 10, (1, 2)))
+        >>> M().readparameter("depth", like).values
+        array([[2., 2.]])
         """
         params = parameters_of(type(self))
         if name not in params or not hasattr(params[name], "field"):
@@ -256,10 +406,39 @@ class ModelBase:
         return (sdir if sdir is not None else ctx.out_dir) / fname
 
     def report(self, variable, name) -> Path | None:
-        """Write ``variable`` (a Field) under the output folder (layout in the module doc).
+        """Write ``variable`` under the output folder (layout in the module doc).
 
-        Returns the path written, or None when a Monte Carlo run was told not to keep this
-        per-sample output (``sample_reports``).
+        Parameters
+        ----------
+        variable : Field
+            The map.
+        name : str
+            Output name without suffix (``"h"`` -> ``OUT/h.tif``, ``OUT/h_0001.tif``, ...).
+
+        Returns
+        -------
+        pathlib.Path or None
+            The path written, or None when a Monte Carlo run was told not to keep this
+            per-sample output (``sample_reports``).
+
+        Raises
+        ------
+        FrameworkError
+            Called outside a run, or inside a batch of samples.
+
+        Examples
+        --------
+        >>> import tempfile
+        >>> from maplang import Field, Grid, StaticFramework, StaticModel
+        >>> class M(StaticModel):
+        ...     def initial(self):
+        ...         g = Grid.from_origin(0, 10, 10, (1, 1), crs="EPSG:32643")
+        ...         self.path = self.report(Field.full(1.0, g), "h")
+        >>> m = M()
+        >>> StaticFramework(m, out=tempfile.mkdtemp(), quiet=True).run()
+        0
+        >>> m.path.name
+        'h.tif'
         """
         ctx = context(self)
         if ctx.phase is None:
@@ -296,7 +475,28 @@ class ModelBase:
 
     # -- time (meaningful for dynamic models; a static pass is step 0) -------------------------
     def stop(self) -> None:
-        """End the time loop after the current time step (a stopping rule)."""
+        """End the time loop after the current time step (a stopping rule).
+
+        Returns
+        -------
+        None
+
+        Examples
+        --------
+        >>> from maplang import DynamicFramework, DynamicModel
+        >>> class M(DynamicModel):
+        ...     def initial(self):
+        ...         self.steps = 0
+        ...     def dynamic(self):
+        ...         self.steps += 1
+        ...         if self.currentTimeStep() == 3:
+        ...             self.stop()
+        >>> m = M()
+        >>> DynamicFramework(m, 10, quiet=True).run()
+        0
+        >>> m.steps
+        3
+        """
         context(self).stopped = True
 
     def _message(self, text: str) -> None:

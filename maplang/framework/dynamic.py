@@ -37,25 +37,118 @@ class DynamicModel(ModelBase):
     default_steps: int | None = None
 
     def initial(self):
-        """Set up the state (override)."""
+        """Set up the state, before the first time step (override).
+
+        Returns
+        -------
+        None
+        Examples
+        --------
+        See :class:`DynamicModel`.
+        """
 
     def dynamic(self):
-        """Advance one time step (override)."""
+        """Advance one time step (override); called for every step of the run.
+
+        Returns
+        -------
+        None
+        Examples
+        --------
+        See :class:`DynamicModel`.
+        """
 
     def currentTimeStep(self) -> int:
-        """The current time step, firstTimeStep() .. nrTimeSteps() (0 in initial())."""
+        """The current time step, ``firstTimeStep() .. nrTimeSteps()``.
+
+        Returns
+        -------
+        int
+            0 in ``initial()``.
+        Examples
+        --------
+        >>> from maplang import DynamicFramework, DynamicModel
+        >>> class M(DynamicModel):
+        ...     def initial(self):
+        ...         self.seen = []
+        ...     def dynamic(self):
+        ...         self.seen.append((self.currentTimeStep(), self.firstTimeStep(),
+        ...                           self.nrTimeSteps(), list(self.timeSteps())))
+        >>> m = M()
+        >>> DynamicFramework(m, lastTimeStep=3, firstTimestep=2, quiet=True).run()
+        0
+        >>> m.seen
+        [(2, 2, 3, [2, 3]), (3, 2, 3, [2, 3])]
+        """
         return context(self).step
 
     def nrTimeSteps(self) -> int:
-        """The last time step of the run (PCRaster's name; it is not a count when
-        firstTimeStep() > 1)."""
+        """The last time step of the run (PCRaster's name: not a count when firstTimeStep() > 1).
+
+        Returns
+        -------
+        int
+        Examples
+        --------
+        >>> from maplang import DynamicFramework, DynamicModel
+        >>> class M(DynamicModel):
+        ...     def initial(self):
+        ...         self.seen = []
+        ...     def dynamic(self):
+        ...         self.seen.append((self.currentTimeStep(), self.firstTimeStep(),
+        ...                           self.nrTimeSteps(), list(self.timeSteps())))
+        >>> m = M()
+        >>> DynamicFramework(m, lastTimeStep=3, firstTimestep=2, quiet=True).run()
+        0
+        >>> m.seen
+        [(2, 2, 3, [2, 3]), (3, 2, 3, [2, 3])]
+        """
         return context(self).last_step
 
     def firstTimeStep(self) -> int:
+        """The first time step of the run (1 unless the framework was given another).
+
+        Returns
+        -------
+        int
+        Examples
+        --------
+        >>> from maplang import DynamicFramework, DynamicModel
+        >>> class M(DynamicModel):
+        ...     def initial(self):
+        ...         self.seen = []
+        ...     def dynamic(self):
+        ...         self.seen.append((self.currentTimeStep(), self.firstTimeStep(),
+        ...                           self.nrTimeSteps(), list(self.timeSteps())))
+        >>> m = M()
+        >>> DynamicFramework(m, lastTimeStep=3, firstTimestep=2, quiet=True).run()
+        0
+        >>> m.seen
+        [(2, 2, 3, [2, 3]), (3, 2, 3, [2, 3])]
+        """
         return context(self).first_step
 
     def timeSteps(self) -> range:
-        """``range(firstTimeStep(), nrTimeSteps() + 1)``."""
+        """The run's time steps, ``range(firstTimeStep(), nrTimeSteps() + 1)``.
+
+        Returns
+        -------
+        range
+        Examples
+        --------
+        >>> from maplang import DynamicFramework, DynamicModel
+        >>> class M(DynamicModel):
+        ...     def initial(self):
+        ...         self.seen = []
+        ...     def dynamic(self):
+        ...         self.seen.append((self.currentTimeStep(), self.firstTimeStep(),
+        ...                           self.nrTimeSteps(), list(self.timeSteps())))
+        >>> m = M()
+        >>> DynamicFramework(m, lastTimeStep=3, firstTimestep=2, quiet=True).run()
+        0
+        >>> m.seen
+        [(2, 2, 3, [2, 3]), (3, 2, 3, [2, 3])]
+        """
         ctx = context(self)
         return range(ctx.first_step, ctx.last_step + 1)
 
@@ -74,6 +167,16 @@ class DynamicFramework:
         Output folder (default: the current directory, as PCRaster writes there).
     quiet : bool
         No progress bar (tqdm on stderr otherwise).
+
+    Raises
+    ------
+    FrameworkError
+        Not a DynamicModel, no ``dynamic()``, or steps that are not ints with
+        ``1 <= firstTimestep <= lastTimeStep``.
+
+    Examples
+    --------
+    See :class:`DynamicModel`.
     """
 
     kind = "dynamic"
@@ -112,14 +215,56 @@ class DynamicFramework:
         return self._model
 
     def spec(self) -> dict:
+        """What a run pass needs to know about this framework (sent to Monte Carlo workers).
+
+        Returns
+        -------
+        dict
+            ``{"kind": "dynamic", "first": f, "last": l}``.
+
+        Examples
+        --------
+        >>> class M(DynamicModel):
+        ...     def dynamic(self):
+        ...         pass
+        >>> DynamicFramework(M(), 5).spec()
+        {'kind': 'dynamic', 'first': 1, 'last': 5}
+        """
         return {"kind": "dynamic", "first": self._first, "last": self._last}
 
     def setQuiet(self, quiet=True):
-        """No progress bar."""
+        """Switch the progress bar off (PCRaster's ``setQuiet``).
+
+        Parameters
+        ----------
+        quiet : bool
+            True: no progress bar.
+
+        Returns
+        -------
+        None
+        Examples
+        --------
+        See :class:`DynamicModel`.
+        """
         context(self._model).quiet = quiet
 
     def run(self):
-        """Run ``initial()`` and the time loop; returns 0 like PCRaster."""
+        """Run ``initial()`` and the time loop (until the last step or ``stop()``).
+
+        Returns
+        -------
+        int
+            0, like PCRaster.
+
+        Raises
+        ------
+        InputError
+            Bad input met by the model (a parameter, a file).
+        Examples
+        --------
+        See :class:`DynamicModel`.
+        """
         ctx = context(self._model)
         ctx.out_dir.mkdir(parents=True, exist_ok=True)
         run_pass(self._model, self.spec(), progress=True)

@@ -27,7 +27,15 @@ class StaticModel(ModelBase):
     """
 
     def initial(self):
-        """The model (override)."""
+        """The model (override); run once.
+
+        Returns
+        -------
+        None
+        Examples
+        --------
+        See :class:`StaticModel`.
+        """
 
 
 class StaticFramework:
@@ -40,6 +48,15 @@ class StaticFramework:
         Output folder (default: the current directory, as PCRaster writes there).
     quiet : bool
         No progress output.
+
+    Raises
+    ------
+    FrameworkError
+        Not a model, or no ``initial()``.
+
+    Examples
+    --------
+    See :class:`StaticModel`.
     """
 
     kind = "static"
@@ -64,13 +81,56 @@ class StaticFramework:
         return self._model
 
     def spec(self) -> dict:
+        """What a run pass needs to know about this framework (sent to Monte Carlo workers).
+
+        Returns
+        -------
+        dict
+            ``{"kind": "static"}``.
+
+        Examples
+        --------
+        >>> class M(StaticModel):
+        ...     def initial(self):
+        ...         pass
+        >>> StaticFramework(M()).spec()
+        {'kind': 'static'}
+        """
         return {"kind": "static"}
 
     def setQuiet(self, quiet=True):
+        """Switch the progress output off (PCRaster's ``setQuiet``).
+
+        Parameters
+        ----------
+        quiet : bool
+            True: no progress output.
+
+        Returns
+        -------
+        None
+        Examples
+        --------
+        See :class:`StaticModel`.
+        """
         context(self._model).quiet = quiet
 
     def run(self):
-        """Run ``initial()`` once; returns 0 like PCRaster."""
+        """Run ``initial()`` once.
+
+        Returns
+        -------
+        int
+            0, like PCRaster.
+
+        Raises
+        ------
+        InputError
+            Bad input met by the model (a parameter, a file).
+        Examples
+        --------
+        See :class:`StaticModel`.
+        """
         ctx = context(self._model)
         ctx.out_dir.mkdir(parents=True, exist_ok=True)
         run_pass(self._model, self.spec())
