@@ -60,6 +60,25 @@ def evaluate(model, output: str, values: dict | None = None) -> Field:
     -------
     Field
         The last Field collected under ``output``.
+
+    Raises
+    ------
+    FrameworkError
+        A name in ``values`` is not a declared parameter, or the run collected no ``output``.
+    ParameterError
+        A value fails its parameter's declaration.
+
+    Examples
+    --------
+    >>> from maplang import Field, Grid, MonteCarloModel, Parameter, StaticModel
+    >>> class Y(StaticModel, MonteCarloModel):  # Y = a b^2 on one cell
+    ...     a = Parameter(2.0)
+    ...     b = Parameter(3.0)
+    ...     def initial(self):
+    ...         g = Grid.from_origin(0, 10, 10, (1, 1), crs="EPSG:32643")
+    ...         self.collect(Field.full(self.a * self.b**2, g), "y")
+    >>> evaluate(Y(), "y", {"a": 1.0}).values
+    array([[9.]])
     """
     params = parameters_of(type(model))
     ctx0 = context(model)
@@ -86,6 +105,39 @@ def design_moments(model) -> dict[str, tuple[float, float]]:
 
     Read from ``OUT/samples.csv`` (written before ``postmcloop()``); a parameter column is one
     named like a declared parameter.
+
+    Parameters
+    ----------
+    model : MonteCarloModel
+        The model of a Monte Carlo run (its ``out_dir`` holds ``samples.csv``).
+
+    Returns
+    -------
+    dict of str to (float, float)
+        Parameter -> (mean, sd); sd is 0 for a single sample.
+
+    Raises
+    ------
+    FrameworkError
+        No ``samples.csv`` (not called in ``postmcloop()`` of a Monte Carlo run).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from maplang import Field, Grid, MonteCarloFramework, MonteCarloModel, Normal, Parameter
+    >>> from maplang import StaticModel
+    >>> class A(StaticModel, MonteCarloModel):
+    ...     a = Parameter(2.0, dist=Normal(2.0, 0.2))
+    ...     def initial(self):
+    ...         self.collect(Field.full(self.a, Grid.from_origin(0, 10, 10, (1, 1))), "a")
+    ...     def postmcloop(self):
+    ...         self.moments = design_moments(self)
+    >>> m = A()
+    >>> MonteCarloFramework(m, 50, out=tempfile.mkdtemp(), quiet=True).run()
+    0
+    >>> mean, sd = m.moments["a"]
+    >>> abs(mean - 2.0) < 0.01, abs(sd - 0.2) < 0.02
+    (True, True)
     """
     path = model.out_dir / "samples.csv"
     if not path.is_file():
@@ -126,6 +178,23 @@ def derivative(
     -------
     Field
         dY/dp, in the output's unit per the parameter's unit.
+
+    Raises
+    ------
+    FrameworkError
+        ``h`` is not positive (or as :func:`evaluate`).
+
+    Examples
+    --------
+    >>> from maplang import Field, Grid, MonteCarloModel, Parameter, StaticModel
+    >>> class Y(StaticModel, MonteCarloModel):  # Y = a b^2 on one cell
+    ...     a = Parameter(2.0)
+    ...     b = Parameter(3.0)
+    ...     def initial(self):
+    ...         g = Grid.from_origin(0, 10, 10, (1, 1), crs="EPSG:32643")
+    ...         self.collect(Field.full(self.a * self.b**2, g), "y")
+    >>> derivative(Y(), "y", "b", h=0.5).values  # dY/db = 2 a b, exact for a quadratic
+    array([[12.]])
     """
     base = dict(at or {})
     p = float(base.get(parameter, getattr(model, parameter)))
@@ -143,16 +212,50 @@ def derivative(
 
 @dataclass
 class FOSM:
-    """FOSM result: ``mean`` = Y(mu), ``sd`` = sqrt(sum (dY/dp_i sigma_i)^2), both Fields,
-    and ``terms``: parameter -> dY/dp_i sigma_i (a Field)."""
+    """FOSM result of :func:`fosm`.
+
+    Parameters
+    ----------
+    mean : Field
+        Y(mu).
+    sd : Field
+        sqrt(sum_i (dY/dp_i sigma_i)^2).
+    terms : dict of str to Field
+        Parameter -> dY/dp_i sigma_i.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Grid
+    >>> g = Grid.from_origin(0, 10, 10, (1, 2))
+    >>> r = FOSM(Field.from_numpy(np.array([[1.2, 0.8]]), like=g),
+    ...          Field.from_numpy(np.array([[0.2, 0.0]]), like=g), {})
+    >>> r.probability_below(1.0).values  # Phi(-1), and 1 where sd = 0 and mean < 1
+    array([[0.15865525, 1.        ]])
+    """
 
     mean: Field
     sd: Field
     terms: dict
 
     def probability_below(self, threshold: float = 1.0) -> Field:
-        """P(Y < threshold) = Phi((threshold - mean) / sd); where sd = 0, 1 if mean < threshold
-        else 0; MV where the mean is MV."""
+        """P(Y < threshold) = Phi((threshold - mean) / sd), Y taken as normal.
+
+        Parameters
+        ----------
+        threshold : float
+            In the output's unit (1.0: a factor of safety below 1).
+
+        Returns
+        -------
+        Field
+            Scalar in [0, 1]; where sd = 0, 1 if mean < threshold else 0; MV where the mean
+            is MV.
+
+        Examples
+        --------
+        See :class:`FOSM`.
+        """
         mu = self.mean.values
         sig = self.sd.values
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -178,6 +281,11 @@ def fosm(model, output: str, moments: dict | None = None) -> FOSM:
     FOSM
         ``.mean``, ``.sd``, ``.terms`` and ``.probability_below(t)``.
 
+    Raises
+    ------
+    FrameworkError
+        No uncertain parameters (or as :func:`evaluate`).
+
     Examples
     --------
     In ``postmcloop()`` of a model that collects ``fs``::
@@ -185,6 +293,19 @@ def fosm(model, output: str, moments: dict | None = None) -> FOSM:
         res = fosm(self, "fs")
         self.report(res.probability_below(1.0), "pof_fosm")
         self.report(res.sd, "fs_fosm_sd")
+
+    With the moments given (Y = a b^2: the terms are b^2 sigma_a and 2 a b sigma_b):
+
+    >>> from maplang import Field, Grid, MonteCarloModel, Parameter, StaticModel
+    >>> class Y(StaticModel, MonteCarloModel):  # Y = a b^2 on one cell
+    ...     a = Parameter(2.0)
+    ...     b = Parameter(3.0)
+    ...     def initial(self):
+    ...         g = Grid.from_origin(0, 10, 10, (1, 1), crs="EPSG:32643")
+    ...         self.collect(Field.full(self.a * self.b**2, g), "y")
+    >>> r = fosm(Y(), "y", {"a": (2.0, 0.2), "b": (3.0, 0.3)})
+    >>> r.mean.values, r.terms["a"].values, r.terms["b"].values, r.sd.values
+    (array([[18.]]), array([[1.8]]), array([[3.6]]), array([[4.02492236]]))
     """
     moments = design_moments(model) if moments is None else dict(moments)
     if not moments:
