@@ -45,7 +45,35 @@ STATE_DIR = ".maplang"
 class SampleResult:
     """What one sample sends back to the parent.
 
-    fields: name -> (float64 array with NaN as MV, value scale, grid meta, stats config dict).
+    Parameters
+    ----------
+    sample : int
+        Sample number.
+    params : dict
+        The sample's parameter values.
+    status : {"ok", "failed"}
+        Whether the sample ran.
+    scalars : dict
+        Numbers given to ``record``.
+    fields : dict
+        Name -> (float64 array with NaN as MV, value scale, grid meta, stats config dict).
+    error, traceback : str
+        The exception of a failed sample.
+    seconds : float
+        Run time of the sample.
+    input_error : bool
+        The sample raised an InputError (bad input, not a bug).
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> r = SampleResult(3, {"xi": 250.0}, "ok", scalars={"volume": 12.5})
+    >>> r.ok
+    True
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "3.npz"
+    >>> _ = path.write_bytes(r.to_npz_bytes())
+    >>> SampleResult.from_npz(path) == r
+    True
     """
 
     sample: int
@@ -60,10 +88,30 @@ class SampleResult:
 
     @property
     def ok(self) -> bool:
+        """Whether the sample ran (``status == "ok"``).
+
+        Returns
+        -------
+        bool
+
+        Examples
+        --------
+        See :class:`SampleResult`.
+        """
         return self.status == "ok"
 
     # -- (de)serialisation ----------------------------------------------------------------------
     def to_npz_bytes(self) -> bytes:
+        """The result as the bytes of an ``.npz`` file (arrays plus a JSON header; no pickles).
+
+        Returns
+        -------
+        bytes
+
+        Examples
+        --------
+        See :class:`SampleResult`.
+        """
         meta = {
             "sample": self.sample,
             "params": self.params,
@@ -88,6 +136,27 @@ class SampleResult:
 
     @classmethod
     def from_npz(cls, path) -> SampleResult:
+        """The result stored by :meth:`to_npz_bytes` in file ``path``.
+
+        Parameters
+        ----------
+        path : str or Path
+            An ``.npz`` record.
+
+        Returns
+        -------
+        SampleResult
+
+        Raises
+        ------
+        Exception
+            BadZipFile, EOFError, JSONDecodeError, KeyError or OSError for a damaged file
+            (:meth:`RunState.read_record` turns them into a ResumeError).
+
+        Examples
+        --------
+        See :class:`SampleResult`.
+        """
         with np.load(path, allow_pickle=False) as z:
             meta = json.loads(str(z["__meta__"]))
             fields = {}
@@ -108,7 +177,40 @@ class SampleResult:
 
 
 class RunState:
-    """The ``OUT/.maplang`` folder of one Monte Carlo run (see the module doc)."""
+    """The ``OUT/.maplang`` folder of one Monte Carlo run (see the module doc).
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        The run's output folder.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> import numpy as np
+    >>> st = RunState(tempfile.mkdtemp())
+    >>> st.exists()
+    False
+    >>> st.prepare()
+    >>> _ = st.write_record(SampleResult(2, {"xi": 1.0}, "ok"))
+    >>> st.exists(), st.recorded_samples(), st.read_record(2).params
+    (True, {2}, {'xi': 1.0})
+    >>> st.delete_records([2]); st.recorded_samples()
+    set()
+    >>> header = {"fingerprint": {}, "next_sample": 3, "complete": False, "stats": {},
+    ...           "table": {}}
+    >>> st.save_checkpoint(header, {"n": np.arange(3)})
+    >>> h, arrays = st.load_checkpoint()
+    >>> h["next_sample"], arrays["n"].tolist()
+    (3, [0, 1, 2])
+    >>> _ = (st.samples_dir / "5.npz").write_bytes(b"not a record")
+    >>> [(p.name, "damaged" if reason else "") for p, reason in st.drop_damaged_records()]
+    [('5.npz', 'damaged')]
+    >>> st.read_fingerprint() is None
+    True
+    >>> st.reset(); st.exists()
+    False
+    """
 
     def __init__(self, out_dir):
         self.dir = Path(out_dir) / STATE_DIR
@@ -117,17 +219,43 @@ class RunState:
         self.previous_path = self.dir / "checkpoint.prev.npz"
 
     def exists(self) -> bool:
+        """Whether a checkpoint or a sample record is there (a run to resume).
+
+        Returns
+        -------
+        bool
+        Examples
+        --------
+        See :class:`RunState`.
+        """
         return self.checkpoint_path.exists() or (
             self.samples_dir.is_dir() and any(self.samples_dir.glob("*.npz"))
         )
 
     def reset(self) -> None:
-        """Forget any earlier run's state (only this folder is touched)."""
+        """Forget any earlier run's state (only this folder is touched).
+
+        Returns
+        -------
+        None
+        Examples
+        --------
+        See :class:`RunState`.
+        """
         if self.dir.exists():
             shutil.rmtree(self.dir)
         self.samples_dir.mkdir(parents=True, exist_ok=True)
 
     def prepare(self) -> None:
+        """Create the folders and delete temporary files a killed write left.
+
+        Returns
+        -------
+        None
+        Examples
+        --------
+        See :class:`RunState`.
+        """
         self.samples_dir.mkdir(parents=True, exist_ok=True)
         for tmp in list(self.dir.glob(".*.tmp")) + list(self.samples_dir.glob(".*.tmp")):
             tmp.unlink(missing_ok=True)  # left by a killed write
@@ -137,10 +265,43 @@ class RunState:
         return self.samples_dir / f"{sample}.npz"
 
     def write_record(self, result: SampleResult) -> Path:
+        """Write ``result`` atomically as ``samples/<sample>.npz``.
+
+        Parameters
+        ----------
+        result : SampleResult
+            A finished sample.
+
+        Returns
+        -------
+        pathlib.Path
+            The record written.
+        Examples
+        --------
+        See :class:`RunState`.
+        """
         return atomic_write_bytes(self._record_path(result.sample), result.to_npz_bytes())
 
     def read_record(self, sample: int) -> SampleResult:
-        """The record of ``sample``; ResumeError naming the file when it cannot be read."""
+        """The record of ``sample``.
+
+        Parameters
+        ----------
+        sample : int
+            Sample number.
+
+        Returns
+        -------
+        SampleResult
+
+        Raises
+        ------
+        ResumeError
+            The record cannot be read or holds another sample (the message names the file).
+        Examples
+        --------
+        See :class:`RunState`.
+        """
         path = self._record_path(sample)
         try:
             result = SampleResult.from_npz(path)
@@ -154,8 +315,16 @@ class RunState:
         return result
 
     def drop_damaged_records(self) -> list[tuple[Path, str]]:
-        """Delete the records that cannot be read (their samples run again); returns
-        (path, reason) of each."""
+        """Delete the records that cannot be read (their samples run again).
+
+        Returns
+        -------
+        list of (pathlib.Path, str)
+            Path and reason of each deleted record.
+        Examples
+        --------
+        See :class:`RunState`.
+        """
         dropped = []
         for s in sorted(self.recorded_samples()):
             try:
@@ -167,6 +336,15 @@ class RunState:
         return dropped
 
     def recorded_samples(self) -> set[int]:
+        """The numbers of the samples that have a record.
+
+        Returns
+        -------
+        set of int
+        Examples
+        --------
+        See :class:`RunState`.
+        """
         out = set()
         for p in self.samples_dir.glob("*.npz"):
             if p.stem.isdigit():
@@ -174,11 +352,42 @@ class RunState:
         return out
 
     def delete_records(self, samples) -> None:
+        """Delete the records of ``samples`` (those a checkpoint now covers).
+
+        Parameters
+        ----------
+        samples : iterable of int
+            Sample numbers; missing records are ignored.
+
+        Returns
+        -------
+        None
+        Examples
+        --------
+        See :class:`RunState`.
+        """
         for s in samples:
             self._record_path(s).unlink(missing_ok=True)
 
     # -- checkpoints ---------------------------------------------------------------------------
     def save_checkpoint(self, header: dict, arrays: dict[str, np.ndarray]) -> None:
+        """Write a checkpoint atomically; the one before becomes ``checkpoint.prev.npz``.
+
+        Parameters
+        ----------
+        header : dict
+            JSON-ready; must hold ``fingerprint``, ``next_sample``, ``complete``, ``stats``
+            and ``table`` to be read back.
+        arrays : dict of str to numpy.ndarray
+            The aggregates' state.
+
+        Returns
+        -------
+        None
+        Examples
+        --------
+        See :class:`RunState`.
+        """
         import io
 
         buf = io.BytesIO()
@@ -202,11 +411,30 @@ class RunState:
         return header, arrays
 
     def load_checkpoint(self, on_damage=None) -> tuple[dict, dict[str, np.ndarray]] | None:
-        """The newest readable checkpoint (header, arrays), or None when there is none.
+        """The newest readable checkpoint, or None when there is none.
 
-        A damaged checkpoint is passed to ``on_damage(message)`` (default: raise the
-        ResumeError) and the previous one is tried; with no readable checkpoint left, the run
-        continues from the sample records alone (None)."""
+        A damaged checkpoint is passed to ``on_damage(message)`` and the previous one is
+        tried; with no readable checkpoint left, the run continues from the sample records
+        alone (None).
+
+        Parameters
+        ----------
+        on_damage : callable, optional
+            Called with the message of a damaged checkpoint; None: raise its ResumeError.
+
+        Returns
+        -------
+        tuple of (dict, dict) or None
+            (header, arrays).
+
+        Raises
+        ------
+        ResumeError
+            A damaged checkpoint and no ``on_damage``.
+        Examples
+        --------
+        See :class:`RunState`.
+        """
         for path in (self.checkpoint_path, self.previous_path):
             if not path.exists():
                 continue
@@ -219,7 +447,21 @@ class RunState:
         return None
 
     def read_fingerprint(self) -> dict | None:
-        """The fingerprint stored with the records (None when there is none)."""
+        """The fingerprint stored with the records.
+
+        Returns
+        -------
+        dict or None
+            None when there is none.
+
+        Raises
+        ------
+        ResumeError
+            ``fingerprint.json`` cannot be read.
+        Examples
+        --------
+        See :class:`RunState`.
+        """
         path = self.dir / "fingerprint.json"
         if not path.exists():
             return None
