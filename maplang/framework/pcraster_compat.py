@@ -84,7 +84,30 @@ def mcaveragevariance(names, sampleNumbers, timeSteps, out=None) -> None:
     Returns
     -------
     None
-        Writes ``<name>-ave``, ``<name>-var`` and ``<name>-err`` maps (PCRaster's names).
+        Writes ``<name>-ave``, ``<name>-var`` and ``<name>-err`` maps (PCRaster's names),
+        and for static maps ``-min`` and ``-max``.
+
+    Raises
+    ------
+    ValueError
+        No sample numbers.
+    FileNotFoundError
+        A sample's map is missing.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> from maplang import Field, Grid, readmap, report
+    >>> out = pathlib.Path(tempfile.mkdtemp())
+    >>> g = Grid.from_origin(0, 10, 10, (1, 1), crs="EPSG:32643")
+    >>> for s, v in ((1, 1.0), (2, 2.0), (3, 6.0)):  # samples' maps OUT/<s>/h.tif
+    ...     (out / str(s)).mkdir()
+    ...     _ = report(Field.full(v, g), out / str(s) / "h.tif")
+    >>> mcaveragevariance(["h"], [1, 2, 3], [0], out=out)
+    >>> sorted(p.name for p in out.glob("h-*"))
+    ['h-ave.tif', 'h-err.tif', 'h-max.tif', 'h-min.tif', 'h-var.tif']
+    >>> [float(readmap(out / f"h-{k}.tif").values[0, 0]) for k in ("ave", "var")]
+    [3.0, 7.0]
     """
     out = Path.cwd() if out is None else Path(out)
     samples = list(sampleNumbers)
@@ -135,6 +158,26 @@ def mcpercentiles(names, percentiles, sampleNumbers, timeSteps, out=None) -> Non
     -------
     None
         Writes one map per level (PCRaster's names, see the module doc).
+
+    Raises
+    ------
+    ValueError
+        A level outside [0, 1].
+    FileNotFoundError
+        A sample's map is missing.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> from maplang import Field, Grid, readmap, report
+    >>> out = pathlib.Path(tempfile.mkdtemp())
+    >>> g = Grid.from_origin(0, 10, 10, (1, 1), crs="EPSG:32643")
+    >>> for s, v in ((1, 1.0), (2, 2.0), (3, 6.0)):  # samples' maps OUT/<s>/h.tif
+    ...     (out / str(s)).mkdir()
+    ...     _ = report(Field.full(v, g), out / str(s) / "h.tif")
+    >>> mcpercentiles(["h"], [0.5], [1, 2, 3], [0], out=out)
+    >>> float(readmap(out / "h_0.5.tif").values[0, 0])  # the median of 1, 2, 6
+    2.0
     """
     out = Path.cwd() if out is None else Path(out)
     samples = list(sampleNumbers)

@@ -178,7 +178,28 @@ class TimeoutputTimeseries:
         self._grid = field.grid
 
     def sample(self, expression: Field) -> None:
-        """Store the value(s) of ``expression`` at the locations for the current time step."""
+        """Store the value(s) of ``expression`` at the locations for the current time step.
+
+        Parameters
+        ----------
+        expression : Field
+            The variable; every call must give a Field on the same grid.
+
+        Returns
+        -------
+        None
+
+        Raises
+        ------
+        TypeError
+            Not a Field.
+        GridMismatchError
+            A Field on another grid than the first call's.
+
+        Examples
+        --------
+        See :class:`TimeoutputTimeseries`.
+        """
         if not isinstance(expression, Field):
             raise TypeError(
                 f"TimeoutputTimeseries.sample: expected a Field, got {type(expression).__name__}"
@@ -191,7 +212,20 @@ class TimeoutputTimeseries:
         self._rows[step] = _location_values(expression, self._ids, self._nloc)
 
     def write(self) -> Path | None:
-        """Write the CSV (atomically); called by the framework when the time loop ends."""
+        """Write the CSV (atomically); called by the framework when the time loop ends.
+
+        One row per time step of the run; a step without a sample gets NaN (rows after a
+        ``stop()`` are left out).
+
+        Returns
+        -------
+        pathlib.Path or None
+            The file written; None when already written or in a dry (FOSM) pass.
+
+        Examples
+        --------
+        See :class:`TimeoutputTimeseries`.
+        """
         ctx = context(self._model)
         if self._written or ctx.dry:
             return None
