@@ -401,6 +401,7 @@ class FieldStats:
             A Field on another grid.
         ValueError
             An array of another shape.
+
         Examples
         --------
         See :class:`FieldStats`.
@@ -437,6 +438,7 @@ class FieldStats:
         -------
         Field
             Nominal.
+
         Examples
         --------
         See :class:`FieldStats`.
@@ -450,6 +452,7 @@ class FieldStats:
         -------
         Field
             Scalar; MV where no sample had a value.
+
         Examples
         --------
         See :class:`FieldStats`.
@@ -468,6 +471,7 @@ class FieldStats:
         -------
         Field
             Scalar; MV where ``n <= ddof``.
+
         Examples
         --------
         See :class:`FieldStats`.
@@ -488,6 +492,7 @@ class FieldStats:
         -------
         Field
             Scalar; MV where ``n <= ddof``.
+
         Examples
         --------
         See :class:`FieldStats`.
@@ -503,6 +508,7 @@ class FieldStats:
         -------
         Field
             Scalar; MV where no sample had a value.
+
         Examples
         --------
         See :class:`FieldStats`.
@@ -516,6 +522,7 @@ class FieldStats:
         -------
         Field
             Scalar; MV where no sample had a value.
+
         Examples
         --------
         See :class:`FieldStats`.
@@ -570,6 +577,7 @@ class FieldStats:
         ------
         KeyError
             ``threshold`` was not given to ``collect``.
+
         Examples
         --------
         See :class:`FieldStats`.
@@ -599,6 +607,7 @@ class FieldStats:
         ------
         KeyError
             ``collect`` was given no bins.
+
         Examples
         --------
         See :class:`FieldStats`.
@@ -627,6 +636,7 @@ class FieldStats:
             ``collect`` was given no percentiles.
         ValueError
             ``p`` outside [0, 100].
+
         Examples
         --------
         See :class:`FieldStats`.
@@ -653,6 +663,7 @@ class FieldStats:
         dict of str to Field
             ``<name>_mean``, ``_std``, ``_var``, ``_min``, ``_max``, ``_p_gt_<t>``,
             ``_p_<lo>_<hi>``, ``_pct_<p>``; only ``<name>_prob`` for a boolean variable.
+
         Examples
         --------
         See :class:`FieldStats`.
@@ -684,6 +695,7 @@ class FieldStats:
         Returns
         -------
         dict of str to numpy.ndarray
+
         Examples
         --------
         See :class:`FieldStats`.
@@ -705,6 +717,7 @@ class FieldStats:
         Returns
         -------
         dict
+
         Examples
         --------
         See :class:`FieldStats`.
@@ -735,6 +748,7 @@ class FieldStats:
         Returns
         -------
         FieldStats
+
         Examples
         --------
         See :class:`FieldStats`.

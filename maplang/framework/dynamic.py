@@ -42,6 +42,7 @@ class DynamicModel(ModelBase):
         Returns
         -------
         None
+
         Examples
         --------
         See :class:`DynamicModel`.
@@ -53,6 +54,7 @@ class DynamicModel(ModelBase):
         Returns
         -------
         None
+
         Examples
         --------
         See :class:`DynamicModel`.
@@ -65,6 +67,7 @@ class DynamicModel(ModelBase):
         -------
         int
             0 in ``initial()``.
+
         Examples
         --------
         >>> from maplang import DynamicFramework, DynamicModel
@@ -88,6 +91,7 @@ class DynamicModel(ModelBase):
         Returns
         -------
         int
+
         Examples
         --------
         >>> from maplang import DynamicFramework, DynamicModel
@@ -111,6 +115,7 @@ class DynamicModel(ModelBase):
         Returns
         -------
         int
+
         Examples
         --------
         >>> from maplang import DynamicFramework, DynamicModel
@@ -134,6 +139,7 @@ class DynamicModel(ModelBase):
         Returns
         -------
         range
+
         Examples
         --------
         >>> from maplang import DynamicFramework, DynamicModel
@@ -243,6 +249,7 @@ class DynamicFramework:
         Returns
         -------
         None
+
         Examples
         --------
         See :class:`DynamicModel`.
@@ -261,6 +268,7 @@ class DynamicFramework:
         ------
         InputError
             Bad input met by the model (a parameter, a file).
+
         Examples
         --------
         See :class:`DynamicModel`.

@@ -224,6 +224,7 @@ class RunState:
         Returns
         -------
         bool
+
         Examples
         --------
         See :class:`RunState`.
@@ -238,6 +239,7 @@ class RunState:
         Returns
         -------
         None
+
         Examples
         --------
         See :class:`RunState`.
@@ -252,6 +254,7 @@ class RunState:
         Returns
         -------
         None
+
         Examples
         --------
         See :class:`RunState`.
@@ -276,6 +279,7 @@ class RunState:
         -------
         pathlib.Path
             The record written.
+
         Examples
         --------
         See :class:`RunState`.
@@ -298,6 +302,7 @@ class RunState:
         ------
         ResumeError
             The record cannot be read or holds another sample (the message names the file).
+
         Examples
         --------
         See :class:`RunState`.
@@ -321,6 +326,7 @@ class RunState:
         -------
         list of (pathlib.Path, str)
             Path and reason of each deleted record.
+
         Examples
         --------
         See :class:`RunState`.
@@ -341,6 +347,7 @@ class RunState:
         Returns
         -------
         set of int
+
         Examples
         --------
         See :class:`RunState`.
@@ -362,6 +369,7 @@ class RunState:
         Returns
         -------
         None
+
         Examples
         --------
         See :class:`RunState`.
@@ -384,6 +392,7 @@ class RunState:
         Returns
         -------
         None
+
         Examples
         --------
         See :class:`RunState`.
@@ -431,6 +440,7 @@ class RunState:
         ------
         ResumeError
             A damaged checkpoint and no ``on_damage``.
+
         Examples
         --------
         See :class:`RunState`.
@@ -458,6 +468,7 @@ class RunState:
         ------
         ResumeError
             ``fingerprint.json`` cannot be read.
+
         Examples
         --------
         See :class:`RunState`.

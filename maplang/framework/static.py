@@ -32,6 +32,7 @@ class StaticModel(ModelBase):
         Returns
         -------
         None
+
         Examples
         --------
         See :class:`StaticModel`.
@@ -109,6 +110,7 @@ class StaticFramework:
         Returns
         -------
         None
+
         Examples
         --------
         See :class:`StaticModel`.
@@ -127,6 +129,7 @@ class StaticFramework:
         ------
         InputError
             Bad input met by the model (a parameter, a file).
+
         Examples
         --------
         See :class:`StaticModel`.

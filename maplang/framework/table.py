@@ -77,6 +77,7 @@ class SampleTable:
         Returns
         -------
         None
+
         Examples
         --------
         See :class:`SampleTable`.
@@ -101,6 +102,7 @@ class SampleTable:
         Returns
         -------
         list of str
+
         Examples
         --------
         See :class:`SampleTable`.
@@ -113,6 +115,7 @@ class SampleTable:
         Returns
         -------
         str
+
         Examples
         --------
         See :class:`SampleTable`.
@@ -140,6 +143,7 @@ class SampleTable:
         Returns
         -------
         None
+
         Examples
         --------
         See :class:`SampleTable`.
@@ -153,6 +157,7 @@ class SampleTable:
         -------
         dict
             ``params``, ``scalars``, ``rows``.
+
         Examples
         --------
         See :class:`SampleTable`.
@@ -171,6 +176,7 @@ class SampleTable:
         Returns
         -------
         SampleTable
+
         Examples
         --------
         See :class:`SampleTable`.
