@@ -43,10 +43,6 @@ def recording_writes():
     The model framework uses it to remove the outputs of a failed run. Blocks may nest; each
     records every file installed while it is open.
 
-    Parameters
-    ----------
-    None
-
     Returns
     -------
     contextlib.AbstractContextManager of set of pathlib.Path

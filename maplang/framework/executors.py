@@ -266,10 +266,6 @@ def _watch_parent(pid: int, every: float = 0.5) -> None:
 def cpu_count() -> int:
     """CPUs this process may run on.
 
-    Parameters
-    ----------
-    None
-
     Returns
     -------
     int

@@ -49,15 +49,6 @@ class Distribution(abc.ABC):
     Abstract: the subclasses (:class:`Normal`, :class:`TruncNormal`, :class:`Uniform`,
     :class:`LogNormal`, :class:`Triangular`) take the fields named in ``fields``.
 
-    Parameters
-    ----------
-    None
-        The base class has no constructor arguments.
-
-    Returns
-    -------
-    None
-
     Examples
     --------
     >>> isinstance(Uniform(0.0, 1.0), Distribution)
