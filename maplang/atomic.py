@@ -43,10 +43,10 @@ def recording_writes():
     The model framework uses it to remove the outputs of a failed run. Blocks may nest; each
     records every file installed while it is open.
 
-    Returns
-    -------
-    contextlib.AbstractContextManager of set of pathlib.Path
-        Yields a set that fills with the resolved path of each file installed in the block.
+    Yields
+    ------
+    set of pathlib.Path
+        A set that fills with the resolved path of each file installed in the block.
 
     Examples
     --------
@@ -123,10 +123,10 @@ def atomic_path(path, check=None):
         ``check(tmp)`` is called on the written temporary file before the rename and raises
         when the file is bad (the target is then left as it was).
 
-    Returns
-    -------
-    contextlib.AbstractContextManager of pathlib.Path
-        Yields the temporary path (in ``path``'s folder) to write.
+    Yields
+    ------
+    pathlib.Path
+        The temporary path (in ``path``'s folder) to write.
 
     Raises
     ------

@@ -137,8 +137,30 @@ _DEFAULT_CRS: contextvars.ContextVar = contextvars.ContextVar("maplang_default_c
 
 @contextlib.contextmanager
 def default_crs(crs):
-    """Within the block, :func:`readmap` gives rasters without CRS this ``crs`` (None: none)
-    instead of warning; the model framework sets it from ``[run] crs`` / ``--set crs=``."""
+    """Within the block, :func:`readmap` gives rasters without CRS this ``crs`` instead of warning.
+
+    The model framework sets it from ``[run] crs`` / ``--set crs=``.
+
+    Parameters
+    ----------
+    crs : str or None
+        A CRS rasterio understands (``"EPSG:32643"``); None: none (warn as outside a block).
+
+    Yields
+    ------
+    None
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> from maplang import Field, Grid
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "nocrs.tif"
+    >>> _ = report(Field.full(1.0, Grid.from_origin(0, 10, 10, (1, 1))), path)  # no CRS
+    >>> with default_crs("EPSG:32643"):
+    ...     f = readmap(path)
+    >>> f.grid.crs.to_epsg()
+    32643
+    """
     token = _DEFAULT_CRS.set(crs)
     try:
         yield
@@ -167,6 +189,24 @@ def readmap(path, scale=None, crs=None) -> Field:
     Returns
     -------
     Field
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(500000.0, 1100020.0, 10.0, (2, 2), crs="EPSG:32643")
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "dem.tif"
+    >>> _ = report(Field.from_numpy(np.array([[1.0, 2.0], [3.0, np.nan]]), like=g), path)
+    >>> f = readmap(path)
+    >>> f.values, f.mask
+    (array([[ 1.,  2.],
+           [ 3., nan]]), array([[False, False],
+           [False,  True]]))
+    >>> readmap(path.with_name("none.tif"))
+    Traceback (most recent call last):
+    ...
+    FileNotFoundError: readmap: no such file: ...none.tif
     """
     path = Path(path)
     if not path.exists():
@@ -218,10 +258,41 @@ def readmap(path, scale=None, crs=None) -> Field:
 def check_elevation(field: Field, name: str, path=None, range=ELEVATION_RANGE) -> None:
     """Check that ``field`` can be a DEM in metres; raise an InputError naming ``name``/``path``.
 
-    range: (lowest, highest) plausible elevation (m); a valid cell outside it raises
-    :class:`RasterValueError` with its row, column and map coordinates. A geographic CRS
-    (degrees) or a rotated grid raises :class:`GeoreferenceError`: slopes and cell areas need
-    metres on a north-up grid.
+    Slopes and cell areas need metres on a north-up grid, and elevations in a plausible range.
+
+    Parameters
+    ----------
+    field : Field
+        The elevation map.
+    name : str
+        The parameter (or input) name, for the message.
+    path : str or Path, optional
+        The file, for the message.
+    range : tuple of float
+        (lowest, highest) plausible elevation, m.
+
+    Returns
+    -------
+    None
+
+    Raises
+    ------
+    GeoreferenceError
+        A geographic CRS (degrees) or a rotated grid.
+    RasterValueError
+        A valid cell outside ``range`` (the message gives its row, column and map
+        coordinates).
+
+    Examples
+    --------
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(500000.0, 1100010.0, 10.0, (1, 1), crs="EPSG:32643")
+    >>> check_elevation(Field.full(120.0, g), "dem") is None
+    True
+    >>> check_elevation(Field.full(12000.0, g), "dem", "dem.tif")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    maplang.errors.RasterValueError: dem (dem.tif): 1 cell(s) outside the plausible elevation ...
     """
     where = f"{name} ({path})" if path is not None else name
     g = field.grid
@@ -243,7 +314,7 @@ def check_elevation(field: Field, name: str, path=None, range=ELEVATION_RANGE) -
     bad = valid & ((v < lo) | (v > hi))
     if bad.any():
         r, c = (int(x) for x in np.argwhere(bad)[0])
-        x, y = g.transform * (c + 0.5, r + 0.5)
+        x, y = g.transform @ (c + 0.5, r + 0.5)
         raise RasterValueError(
             f"{where}: {int(bad.sum())} cell(s) outside the plausible elevation range "
             f"{lo:g}..{hi:g} m, first {v[r, c]:g} at row {r}, col {c} (x={x:.2f}, y={y:.2f}); "
