@@ -50,6 +50,17 @@ class Grid:
     ((0.0, 0.0, 30.0, 10.0), 10.0, 100.0)
     >>> g.index(15.0, 5.0)  # (row, col) of a map point
     (0, 1)
+    >>> g.nrows, g.ncols, g.cellsize_x, g.cellsize_y, g.is_square, g.is_rotated
+    (1, 3, 10.0, 10.0, True, False)
+    >>> g.xcoords(), g.ycoords()  # cell centres
+    (array([ 5., 15., 25.]), array([5.]))
+    >>> utm = Grid.from_origin(0.0, 10.0, 10.0, (1, 3), crs="EPSG:32643")
+    >>> utm.is_geographic, g.same_as(utm), g.same_as(Grid.from_origin(0.0, 10.0, 10.0, (1, 3)))
+    (False, False, True)
+    >>> g.check_same(utm, "dem and release")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    maplang.errors.GridMismatchError: dem and release are on different grids: ...
     """
 
     shape: tuple[int, int]
@@ -74,7 +85,31 @@ class Grid:
 
     @classmethod
     def from_origin(cls, west: float, north: float, cellsize: float, shape, crs=None) -> Grid:
-        """North-up grid with square cells of ``cellsize`` map units, top-left at (west, north)."""
+        """North-up grid with square cells of ``cellsize`` map units, top-left at (west, north).
+
+        Parameters
+        ----------
+        west, north : float
+            Map coordinates of the grid's top-left corner.
+        cellsize : float
+            Cell side, map units (> 0).
+        shape : (int, int)
+            (nrows, ncols).
+        crs : pyproj.CRS, str or None
+            Coordinate reference system.
+
+        Returns
+        -------
+        Grid
+
+        Raises
+        ------
+        GeoreferenceError
+            ``cellsize`` not a finite positive number, or a bad shape or CRS.
+        Examples
+        --------
+        See :class:`Grid`.
+        """
         if not (cellsize > 0 and np.isfinite(cellsize)):
             raise GeoreferenceError(f"cellsize must be a finite number > 0, got {cellsize}")
         return cls(tuple(shape), Affine(cellsize, 0.0, west, 0.0, -cellsize, north), crs)
@@ -82,22 +117,72 @@ class Grid:
     # -- geometry ---------------------------------------------------------------------------
     @property
     def nrows(self) -> int:
+        """Number of rows.
+
+        Returns
+        -------
+        int
+
+        Examples
+        --------
+        See :class:`Grid`.
+        """
         return self.shape[0]
 
     @property
     def ncols(self) -> int:
+        """Number of columns.
+
+        Returns
+        -------
+        int
+
+        Examples
+        --------
+        See :class:`Grid`.
+        """
         return self.shape[1]
 
     @property
     def cellsize_x(self) -> float:
+        """Cell width along a row, map units.
+
+        Returns
+        -------
+        float
+
+        Examples
+        --------
+        See :class:`Grid`.
+        """
         return abs(self.transform.a)
 
     @property
     def cellsize_y(self) -> float:
+        """Cell height along a column, map units.
+
+        Returns
+        -------
+        float
+
+        Examples
+        --------
+        See :class:`Grid`.
+        """
         return abs(self.transform.e)
 
     @property
     def is_square(self) -> bool:
+        """True for north-up square cells (sides equal to 1e-9).
+
+        Returns
+        -------
+        bool
+
+        Examples
+        --------
+        See :class:`Grid`.
+        """
         return (
             self.transform.b == 0
             and self.transform.d == 0
@@ -106,13 +191,33 @@ class Grid:
 
     @property
     def is_rotated(self) -> bool:
-        """True when the transform has rotation or shear terms (not north-up)."""
+        """True when the transform has rotation or shear terms (not north-up).
+
+        Returns
+        -------
+        bool
+        Examples
+        --------
+        See :class:`Grid`.
+        """
         return self.transform.b != 0 or self.transform.d != 0
 
     @property
     def cellsize(self) -> float:
-        """Cell side length in map units; GeoreferenceError (a ValueError) on rotated or
-        non-square cells, saying which."""
+        """Cell side length in map units.
+
+        Returns
+        -------
+        float
+
+        Raises
+        ------
+        GeoreferenceError
+            A rotated grid or non-square cells (the message says which).
+        Examples
+        --------
+        See :class:`Grid`.
+        """
         if self.is_rotated:
             t = self.transform
             angle = float(np.degrees(np.arctan2(-t.b, t.a)))
@@ -130,26 +235,82 @@ class Grid:
 
     @property
     def cellarea(self) -> float:
+        """Cell area, map units squared.
+
+        Returns
+        -------
+        float
+
+        Examples
+        --------
+        See :class:`Grid`.
+        """
         return self.cellsize_x * self.cellsize_y
 
     @property
     def bounds(self) -> tuple[float, float, float, float]:
-        """(west, south, east, north) in map units."""
+        """The grid's extent in map units.
+
+        Returns
+        -------
+        tuple of float
+            (west, south, east, north).
+        Examples
+        --------
+        See :class:`Grid`.
+        """
         t = self.transform
         xs = [t.c, t.c + t.a * self.ncols]
         ys = [t.f, t.f + t.e * self.nrows]
         return min(xs), min(ys), max(xs), max(ys)
 
     def xcoords(self) -> np.ndarray:
-        """x of cell centres, one per column."""
+        """x of the cell centres, one per column.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (ncols,), map units.
+        Examples
+        --------
+        See :class:`Grid`.
+        """
         return self.transform.c + self.transform.a * (np.arange(self.ncols) + 0.5)
 
     def ycoords(self) -> np.ndarray:
-        """y of cell centres, one per row."""
+        """y of the cell centres, one per row.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (nrows,), map units (north to south for a north-up grid).
+        Examples
+        --------
+        See :class:`Grid`.
+        """
         return self.transform.f + self.transform.e * (np.arange(self.nrows) + 0.5)
 
     def index(self, x: float, y: float) -> tuple[int, int]:
-        """(row, col) of the cell holding map point (x, y); ValueError when off the grid."""
+        """(row, col) of the cell holding map point (x, y).
+
+        Parameters
+        ----------
+        x, y : float
+            Map coordinates.
+
+        Returns
+        -------
+        tuple of int
+            (row, col).
+
+        Raises
+        ------
+        InputError
+            The point lies outside the grid.
+        Examples
+        --------
+        See :class:`Grid`.
+        """
         col, row = ~self.transform @ (x, y)
         r, c = int(np.floor(row)), int(np.floor(col))
         if not (0 <= r < self.nrows and 0 <= c < self.ncols):
@@ -158,10 +319,34 @@ class Grid:
 
     @property
     def is_geographic(self) -> bool:
+        """True when the CRS is geographic (degrees).
+
+        Returns
+        -------
+        bool
+
+        Examples
+        --------
+        See :class:`Grid`.
+        """
         return self.crs is not None and self.crs.is_geographic
 
     # -- comparison -------------------------------------------------------------------------
     def same_as(self, other: Grid) -> bool:
+        """Whether ``other`` has the same shape, transform (to 1e-9 of a cell) and CRS.
+
+        Parameters
+        ----------
+        other : Grid
+            The grid to compare.
+
+        Returns
+        -------
+        bool
+        Examples
+        --------
+        See :class:`Grid`.
+        """
         if self is other:
             return True
         if self.shape != other.shape:
@@ -181,7 +366,27 @@ class Grid:
         return hash(self.shape)
 
     def check_same(self, other: Grid, what: str = "operands") -> None:
-        """Raise GridMismatchError naming both grids unless ``other`` equals this grid."""
+        """Raise GridMismatchError naming both grids unless ``other`` equals this grid.
+
+        Parameters
+        ----------
+        other : Grid
+            The grid to compare.
+        what : str
+            What is compared, for the message (``"dem and release"``).
+
+        Returns
+        -------
+        None
+
+        Raises
+        ------
+        GridMismatchError
+            The grids differ.
+        Examples
+        --------
+        See :class:`Grid`.
+        """
         if not self.same_as(other):
             raise GridMismatchError(f"{what} are on different grids: {self} vs {other}")
 
