@@ -36,7 +36,15 @@ MV_UINT8 = np.uint8(255)
 
 
 class ValueScale(enum.Enum):
-    """PCRaster's value scales."""
+    """PCRaster's value scales (storage dtype and MV sentinel in the module doc).
+
+    Examples
+    --------
+    >>> ValueScale.NOMINAL.dtype, ValueScale.NOMINAL.mv, ValueScale.NOMINAL.is_float
+    (dtype('int32'), np.int32(-2147483648), False)
+    >>> ValueScale.SCALAR.dtype, ValueScale.SCALAR.is_float, str(ValueScale.LDD)
+    (dtype('float64'), True, 'ldd')
+    """
 
     BOOLEAN = "boolean"
     NOMINAL = "nominal"
@@ -47,15 +55,42 @@ class ValueScale(enum.Enum):
 
     @property
     def dtype(self) -> np.dtype:
+        """The storage dtype of this scale.
+
+        Returns
+        -------
+        numpy.dtype
+        Examples
+        --------
+        See :class:`ValueScale`.
+        """
         return _DTYPES[self]
 
     @property
     def mv(self):
-        """In-band missing-value sentinel for this scale."""
+        """In-band missing-value sentinel for this scale.
+
+        Returns
+        -------
+        numpy scalar
+            255 (boolean, ldd), -2**31 (nominal, ordinal) or NaN (scalar, directional).
+        Examples
+        --------
+        See :class:`ValueScale`.
+        """
         return _MVS[self]
 
     @property
     def is_float(self) -> bool:
+        """True for the float scales (scalar, directional), whose MV is NaN.
+
+        Returns
+        -------
+        bool
+        Examples
+        --------
+        See :class:`ValueScale`.
+        """
         return self in (ValueScale.SCALAR, ValueScale.DIRECTIONAL)
 
     def __str__(self) -> str:
@@ -88,10 +123,43 @@ ldd_scale = ValueScale.LDD
 
 
 class ValueScaleError(TypeError):
-    """An operator was given a value scale it does not accept (PCRaster's type rules)."""
+    """An operator was given a value scale it does not accept (PCRaster's type rules).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Grid, sqrt
+    >>> nom = Field.from_numpy(np.array([[1, 2]]), like=Grid.from_origin(0, 10, 10, (1, 2)))
+    >>> try:
+    ...     sqrt(nom)
+    ... except ValueScaleError:
+    ...     print("refused")
+    refused
+    """
 
 
 def as_scale(scale) -> ValueScale:
+    """``scale`` as a ValueScale: a ValueScale, its name, or PCRaster's ``VS_`` name.
+
+    Parameters
+    ----------
+    scale : ValueScale or str
+        E.g. ``ValueScale.LDD``, ``"scalar"``, ``"VS_BOOLEAN"``.
+
+    Returns
+    -------
+    ValueScale
+
+    Raises
+    ------
+    ValueError
+        An unknown name (the message lists the legal ones).
+
+    Examples
+    --------
+    >>> as_scale("VS_BOOLEAN"), as_scale("scalar")
+    (<ValueScale.BOOLEAN: 'boolean'>, <ValueScale.SCALAR: 'scalar'>)
+    """
     if isinstance(scale, ValueScale):
         return scale
     try:
@@ -114,9 +182,40 @@ def _default_scale(arr: np.ndarray) -> ValueScale:
 def encode(array, scale: ValueScale, mask=None, nodata=None, name: str = "array") -> np.ndarray:
     """Convert user data to the storage dtype of ``scale`` with MV as the sentinel.
 
-    NaN (float input), ``nodata`` and ``mask`` (True = missing) all become MV. Values that do
-    not fit the scale (booleans other than 0/1, ldd codes outside 1..9, ±inf) raise ValueError
-    naming ``name``.
+    NaN (float input), ``nodata`` and ``mask`` (True = missing) all become MV.
+
+    Parameters
+    ----------
+    array : array_like
+        The data.
+    scale : ValueScale
+        Target scale.
+    mask : array_like of bool, optional
+        True where missing.
+    nodata : number, optional
+        Value meaning missing.
+    name : str
+        What the data are, for error messages.
+
+    Returns
+    -------
+    numpy.ndarray
+        A new array in ``scale.dtype``.
+
+    Raises
+    ------
+    ValueError
+        Values that do not fit the scale (booleans other than 0/1, ldd codes outside 1..9,
+        non-whole classes, ±inf), naming ``name``.
+
+    Examples
+    --------
+    >>> encode([[1.0, -9999.0]], ValueScale.NOMINAL, nodata=-9999.0)
+    array([[          1, -2147483648]], dtype=int32)
+    >>> encode([[2, 1]], ValueScale.BOOLEAN, name="wet.tif")
+    Traceback (most recent call last):
+    ...
+    ValueError: wet.tif: boolean values must be 0 or 1 (or missing)
     """
     arr = np.asarray(array)
     missing = np.zeros(arr.shape, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
@@ -160,7 +259,9 @@ class Field:
     data : numpy.ndarray
         Stored array in the scale's dtype, MV as the scale's sentinel.
     grid : Grid
+        The georeference.
     scale : ValueScale
+        The value scale.
 
     Examples
     --------
@@ -176,6 +277,14 @@ class Field:
     >>> h.mask
     array([[False,  True],
            [False, False]])
+    >>> h.to_numpy(mv=-1.0)  # a writable copy with MV replaced
+    array([[ 1., -1.],
+           [ 3.,  4.]])
+    >>> h.masked().sum(), h.shape, h.dtype, h.copy().values[1, 1]
+    (np.float64(8.0), (2, 2), dtype('float64'), np.float64(4.0))
+    >>> Field.full(2, g, "nominal").values
+    array([[2, 2],
+           [2, 2]], dtype=int32)
     """
 
     __slots__ = ("_data", "grid", "scale")
@@ -193,11 +302,34 @@ class Field:
     # -- construction -----------------------------------------------------------------------
     @classmethod
     def from_numpy(cls, array, like, scale=None, mask=None, nodata=None) -> Field:
-        """Field from a 2-D array on the grid of ``like`` (a Field or a Grid).
+        """Field from a 2-D array on the grid of ``like`` (the data are copied).
 
-        scale: value scale (default from dtype: bool->boolean, float->scalar, int->nominal).
-        mask: True where missing; nodata: value meaning missing; NaN is always missing.
-        The data are copied.
+        Parameters
+        ----------
+        array : array_like
+            Shape of the grid.
+        like : Field or Grid
+            Gives the grid.
+        scale : ValueScale or str, optional
+            Default from the dtype: bool -> boolean, float -> scalar, int -> nominal.
+        mask : array_like of bool, optional
+            True where missing.
+        nodata : number, optional
+            Value meaning missing; NaN is always missing.
+
+        Returns
+        -------
+        Field
+
+        Raises
+        ------
+        TypeError
+            ``like`` is not a Field or Grid.
+        ValueError
+            The shape differs from the grid's, or values do not fit the scale.
+        Examples
+        --------
+        See :class:`Field`.
         """
         grid = like.grid if isinstance(like, Field) else like
         if not isinstance(grid, Grid):
@@ -210,7 +342,24 @@ class Field:
 
     @classmethod
     def full(cls, value, like, scale=ValueScale.SCALAR) -> Field:
-        """Field of one value everywhere (PCRaster's ``spatial``)."""
+        """Field of one value everywhere (PCRaster's ``spatial``).
+
+        Parameters
+        ----------
+        value : number
+            The value.
+        like : Field or Grid
+            Gives the grid.
+        scale : ValueScale or str
+            Value scale (default scalar).
+
+        Returns
+        -------
+        Field
+        Examples
+        --------
+        See :class:`Field`.
+        """
         grid = like.grid if isinstance(like, Field) else like
         vs = as_scale(scale)
         if tracing_graph() is not None:  # inside a @fused function: a constant-map node
@@ -220,20 +369,50 @@ class Field:
     # -- data access ------------------------------------------------------------------------
     @property
     def values(self) -> np.ndarray:
-        """Read-only view of the stored array (MV as the scale's sentinel)."""
+        """Read-only view of the stored array (MV as the scale's sentinel).
+
+        Returns
+        -------
+        numpy.ndarray
+        Examples
+        --------
+        See :class:`Field`.
+        """
         view = self._data.view()
         view.flags.writeable = False
         return view
 
     @property
     def mask(self) -> np.ndarray:
-        """Boolean array, True where the value is missing."""
+        """Boolean array, True where the value is missing.
+
+        Returns
+        -------
+        numpy.ndarray of bool
+        Examples
+        --------
+        See :class:`Field`.
+        """
         if self.scale.is_float:
             return np.isnan(self._data)
         return self._data == self.scale.mv
 
     def to_numpy(self, mv=None) -> np.ndarray:
-        """Writable copy; missing cells hold ``mv`` (default: the sentinel, NaN for floats)."""
+        """Writable copy of the values with missing cells set to ``mv``.
+
+        Parameters
+        ----------
+        mv : number, optional
+            Value for missing cells (default: the sentinel, NaN for floats); an integer Field
+            becomes float when ``mv`` does not fit its dtype.
+
+        Returns
+        -------
+        numpy.ndarray
+        Examples
+        --------
+        See :class:`Field`.
+        """
         out = self._data.copy()
         if mv is not None:
             mask = self.mask
@@ -243,17 +422,53 @@ class Field:
         return out
 
     def masked(self) -> np.ma.MaskedArray:
+        """A copy as a NumPy masked array (MV masked).
+
+        Returns
+        -------
+        numpy.ma.MaskedArray
+        Examples
+        --------
+        See :class:`Field`.
+        """
         return np.ma.masked_array(self._data.copy(), mask=self.mask)
 
     def copy(self) -> Field:
+        """A Field with a copy of the data, on the same grid and scale.
+
+        Returns
+        -------
+        Field
+        Examples
+        --------
+        See :class:`Field`.
+        """
         return Field(self._data.copy(), self.grid, self.scale)
 
     @property
     def shape(self) -> tuple[int, int]:
+        """(nrows, ncols) of the grid.
+
+        Returns
+        -------
+        tuple of int
+        Examples
+        --------
+        See :class:`Field`.
+        """
         return self.grid.shape
 
     @property
     def dtype(self) -> np.dtype:
+        """The storage dtype (the scale's).
+
+        Returns
+        -------
+        numpy.dtype
+        Examples
+        --------
+        See :class:`Field`.
+        """
         return self._data.dtype
 
     def __repr__(self) -> str:
