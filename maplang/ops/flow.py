@@ -63,7 +63,19 @@ _INF_THRESHOLD = 1e31
 
 
 class UnsoundLddError(InputError):
-    """An ldd Field does not drain every cell to a pit (cycle, or flow off the map / into MV)."""
+    """An ldd Field does not drain every cell to a pit (cycle, or flow off the map / into MV).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid, accuflux, ldd
+    >>> cycle = ldd(Field.from_numpy(np.array([[6, 4]]), like=Grid.from_origin(0, 10, 10, (1, 2))))
+    >>> accuflux(cycle, 1.0)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    maplang.ops.flow.UnsoundLddError: accuflux: unsound ldd: cell (row 0, col 0) with code 6 (E) \
+lies on a drainage cycle of 2 cells; ...
+    """
 
 
 # ---------------------------------------------------------------------------------------------

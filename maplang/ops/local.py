@@ -1007,6 +1007,8 @@ def max(*args, **kwargs):  # noqa: A001 - PCRaster's name
     *args : Field or number
         Ordinal or scalar Fields (numbers adopt the Fields' scale); with no Field among them
         the builtin ``max``.
+    **kwargs
+        ``key=``, ``default=``: passed to the builtin ``max`` (not for Fields).
 
     Returns
     -------
@@ -1038,6 +1040,8 @@ def min(*args, **kwargs):  # noqa: A001 - PCRaster's name
     *args : Field or number
         Ordinal or scalar Fields (numbers adopt the Fields' scale); with no Field among them
         the builtin ``min``.
+    **kwargs
+        ``key=``, ``default=``: passed to the builtin ``min`` (not for Fields).
 
     Returns
     -------

@@ -34,7 +34,15 @@ _ID_SCALES = (ValueScale.BOOLEAN, ValueScale.NOMINAL, ValueScale.ORDINAL)
 
 
 class LookupError_(InputError):  # noqa: N801 - the builtin LookupError is a different thing
-    """A lookup table is unreadable, or lacks an id or a key the map needs."""
+    """A lookup table is unreadable, or lacks an id or a key the map needs.
+
+    Examples
+    --------
+    >>> read_table("no/such/soils.toml")
+    Traceback (most recent call last):
+    ...
+    maplang.ops.lookup.LookupError_: lookup table: no such file: no/such/soils.toml
+    """
 
 
 def read_table(path, section: str | None = None) -> dict[int, dict]:
