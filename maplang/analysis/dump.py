@@ -49,7 +49,22 @@ _INT_COLUMNS = {"id", "type", "mol", "proc", "procp1"}
 
 
 class DumpFormatError(InputError):
-    """A dump file is malformed; the message names the file and line."""
+    """A dump file is malformed; the message names the file and line.
+
+    Parameters
+    ----------
+    path : str or Path
+        The dump file.
+    line : int or None
+        1-based line number, None for the whole file.
+    message : str
+        What is wrong.
+
+    Examples
+    --------
+    >>> print(DumpFormatError("dump_0.txt", 4, "number of atoms must be an integer"))
+    dump_0.txt, line 4: number of atoms must be an integer
+    """
 
     def __init__(self, path, line: int | None, message: str):
         self.path = Path(path)
@@ -59,7 +74,13 @@ class DumpFormatError(InputError):
 
 
 class MissingColumnError(InputError, KeyError):
-    """A required per-atom column is absent from a dump."""
+    """A required per-atom column is absent from a dump.
+
+    Examples
+    --------
+    >>> print(MissingColumnError("dump_0.txt: no per-atom column 'vx'"))  # not quoted
+    dump_0.txt: no per-atom column 'vx'
+    """
 
     def __str__(self) -> str:  # KeyError would quote the message
         return str(self.args[0])
@@ -74,6 +95,48 @@ class Snapshot:
     a dimension is periodic when its flag is ``pp``. ``tilt`` is ``(xy, xz, yz)`` for a
     triclinic box, else ``None``; for triclinic boxes ``box_lo``/``box_hi`` are the bounding
     box as LAMMPS writes it. ``line`` is the line of the ``ITEM: TIMESTEP`` header.
+
+    Parameters
+    ----------
+    path : Path
+        The dump file.
+    line : int
+        Line of the snapshot's ``ITEM: TIMESTEP`` header.
+    timestep : int
+        The DEM step number.
+    box_lo, box_hi : numpy.ndarray
+        (3,) box bounds, box units.
+    boundary : tuple of str
+        The three LAMMPS boundary flag pairs.
+    columns : dict of str to numpy.ndarray
+        Per-atom columns, rows sorted by ``id``.
+    tilt : tuple of float, optional
+        (xy, xz, yz) of a triclinic box.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> dump = pathlib.Path(tempfile.mkdtemp()) / "dump_0.txt"
+    >>> _ = dump.write_text("\\n".join([
+    ...     "ITEM: TIMESTEP", "0", "ITEM: NUMBER OF ATOMS", "2",
+    ...     "ITEM: BOX BOUNDS ff pp ff", "0 1", "0 0.1", "0 1",
+    ...     "ITEM: ATOMS id type x y z vx vy vz radius",
+    ...     "2 2 0.3 0.05 0.2 0 0 0 0.01", "1 1 0.1 0.05 0.2 1.5 0 0 0.01"]) + "\\n")
+    >>> snap = read_dump(dump)[0]
+    >>> snap.natoms, snap.names[:3], snap.periodic, snap.box_length.tolist()
+    (2, ['id', 'type', 'x'], (False, True, False), [1.0, 0.1, 1.0])
+    >>> snap["id"].tolist(), snap.has("vx", "vy"), snap.radius().tolist()
+    ([1, 2], True, [0.01, 0.01])
+    >>> snap.positions()[:, 0].tolist(), snap.velocities()[:, 0].tolist()
+    ([0.1, 0.3], [1.5, 0.0])
+    >>> snap.angular_velocities()  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    maplang.analysis.dump.MissingColumnError: ...: no angular velocity columns (omegax/omegay/...
+    >>> snap.require("c_cn")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    maplang.analysis.dump.MissingColumnError: ...: missing column(s) c_cn; the dump has id, ...
     """
 
     path: Path
@@ -87,21 +150,77 @@ class Snapshot:
 
     @property
     def natoms(self) -> int:
+        """Number of atoms in the snapshot.
+
+        Returns
+        -------
+        int
+
+        Examples
+        --------
+        See :class:`Snapshot`.
+        """
         return len(next(iter(self.columns.values()))) if self.columns else 0
 
     @property
     def names(self) -> list[str]:
+        """The per-atom column names, in the header's order.
+
+        Returns
+        -------
+        list of str
+
+        Examples
+        --------
+        See :class:`Snapshot`.
+        """
         return list(self.columns)
 
     @property
     def periodic(self) -> tuple[bool, bool, bool]:
+        """Whether x, y, z are periodic (flag ``pp``).
+
+        Returns
+        -------
+        tuple of bool
+
+        Examples
+        --------
+        See :class:`Snapshot`.
+        """
         return tuple(b == "pp" for b in self.boundary)
 
     @property
     def box_length(self) -> np.ndarray:
+        """Box edge lengths ``box_hi - box_lo``, box units.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (3,).
+
+        Examples
+        --------
+        See :class:`Snapshot`.
+        """
         return self.box_hi - self.box_lo
 
     def has(self, *names: str) -> bool:
+        """Whether every column in ``names`` is present.
+
+        Parameters
+        ----------
+        *names : str
+            Column names.
+
+        Returns
+        -------
+        bool
+
+        Examples
+        --------
+        See :class:`Snapshot`.
+        """
         return all(n in self.columns for n in names)
 
     def _where(self) -> str:
@@ -117,7 +236,25 @@ class Snapshot:
             ) from None
 
     def require(self, *names: str) -> None:
-        """Raise :class:`MissingColumnError` unless every column in ``names`` is present."""
+        """Raise :class:`MissingColumnError` unless every column in ``names`` is present.
+
+        Parameters
+        ----------
+        *names : str
+            Column names.
+
+        Returns
+        -------
+        None
+
+        Raises
+        ------
+        MissingColumnError
+            Naming the missing columns and those the dump has.
+        Examples
+        --------
+        See :class:`Snapshot`.
+        """
         missing = [n for n in names if n not in self.columns]
         if missing:
             raise MissingColumnError(
@@ -136,7 +273,23 @@ class Snapshot:
         )
 
     def positions(self) -> np.ndarray:
-        """(N, 3) positions in box units: from x y z, xu yu zu, or scaled xs ys zs / xsu ysu zsu."""
+        """Positions in box units: from x y z, xu yu zu, or scaled xs ys zs / xsu ysu zsu.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (N, 3).
+
+        Raises
+        ------
+        MissingColumnError
+            No position columns.
+        DumpFormatError
+            Scaled coordinates in a triclinic box.
+        Examples
+        --------
+        See :class:`Snapshot`.
+        """
         pos, first = self._vector(
             (("x", "y", "z"), ("xu", "yu", "zu"), ("xs", "ys", "zs"), ("xsu", "ysu", "zsu")),
             "position",
@@ -150,16 +303,58 @@ class Snapshot:
         return pos
 
     def velocities(self) -> np.ndarray:
-        """(N, 3) translational velocities from vx vy vz."""
+        """Translational velocities from vx vy vz (box units per time unit).
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (N, 3).
+
+        Raises
+        ------
+        MissingColumnError
+            No velocity columns.
+        Examples
+        --------
+        See :class:`Snapshot`.
+        """
         return self._vector((("vx", "vy", "vz"),), "velocity")[0]
 
     def angular_velocities(self) -> np.ndarray:
-        """(N, 3) angular velocities (rad/s) from omegax omegay omegaz (or wx wy wz)."""
+        """Angular velocities (rad per time unit) from omegax omegay omegaz (or wx wy wz).
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (N, 3).
+
+        Raises
+        ------
+        MissingColumnError
+            No angular velocity columns.
+        Examples
+        --------
+        See :class:`Snapshot`.
+        """
         opts = (("omegax", "omegay", "omegaz"), ("wx", "wy", "wz"))
         return self._vector(opts, "angular velocity")[0]
 
     def radius(self) -> np.ndarray:
-        """Grain radii from ``radius`` (or ``diameter`` / 2)."""
+        """Grain radii from ``radius`` (or ``diameter`` / 2), box units.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (N,).
+
+        Raises
+        ------
+        MissingColumnError
+            Neither column.
+        Examples
+        --------
+        See :class:`Snapshot`.
+        """
         if "radius" in self.columns:
             return self.columns["radius"]
         if "diameter" in self.columns:
@@ -232,6 +427,23 @@ def read_dump(path, allow_empty: bool = False) -> list[Snapshot]:
     Returns
     -------
     list of Snapshot
+
+    Raises
+    ------
+    DumpFormatError
+        An unreadable or malformed file (naming the file and line).
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> dump = pathlib.Path(tempfile.mkdtemp()) / "dump_0.txt"
+    >>> _ = dump.write_text("\\n".join([
+    ...     "ITEM: TIMESTEP", "0", "ITEM: NUMBER OF ATOMS", "2",
+    ...     "ITEM: BOX BOUNDS ff pp ff", "0 1", "0 0.1", "0 1",
+    ...     "ITEM: ATOMS id type x y z vx vy vz radius",
+    ...     "2 2 0.3 0.05 0.2 0 0 0 0.01", "1 1 0.1 0.05 0.2 1.5 0 0 0.01"]) + "\\n")
+    >>> [(s.timestep, s.natoms) for s in read_dump(dump)]
+    [(0, 2)]
     """
     path = Path(path)
     try:
@@ -338,6 +550,19 @@ def expand_dump_paths(spec) -> list[Path]:
     Returns
     -------
     list of Path
+        Each pattern's matches sorted by name, in the order given.
+
+    Raises
+    ------
+    FileNotFoundError
+        A pattern matches nothing or a path does not exist.
+
+    Examples
+    --------
+    >>> expand_dump_paths("no/such/dump_*.txt")
+    Traceback (most recent call last):
+    ...
+    FileNotFoundError: dumps: no file matches the pattern 'no/such/dump_*.txt'
     """
     items: Iterable = [spec] if isinstance(spec, (str, Path)) else spec
     out: list[Path] = []
@@ -374,6 +599,27 @@ def read_dumps(spec, allow_empty: bool = False) -> list[Snapshot]:
     -------
     list of Snapshot
         Sorted by timestep.
+
+    Raises
+    ------
+    DumpFormatError
+        A malformed file or a repeated timestep.
+    FileNotFoundError
+        As :func:`expand_dump_paths`.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> dump = pathlib.Path(tempfile.mkdtemp()) / "dump_0.txt"
+    >>> _ = dump.write_text("\\n".join([
+    ...     "ITEM: TIMESTEP", "0", "ITEM: NUMBER OF ATOMS", "2",
+    ...     "ITEM: BOX BOUNDS ff pp ff", "0 1", "0 0.1", "0 1",
+    ...     "ITEM: ATOMS id type x y z vx vy vz radius",
+    ...     "2 2 0.3 0.05 0.2 0 0 0 0.01", "1 1 0.1 0.05 0.2 1.5 0 0 0.01"]) + "\\n")
+    >>> later = dump.read_text().replace("\\n0\\n", "\\n5\\n", 1)  # the same atoms at step 5
+    >>> _ = dump.with_name("dump_5.txt").write_text(later)
+    >>> [s.timestep for s in read_dumps(str(dump.parent / "dump_*.txt"))]
+    [0, 5]
     """
     snaps = [s for p in expand_dump_paths(spec) for s in read_dump(p, allow_empty=allow_empty)]
     snaps.sort(key=lambda s: s.timestep)
