@@ -240,6 +240,13 @@ def contact_counts(
     -------
     numpy.ndarray
         (N,) int64.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> pos = np.array([[0.0, 0, 0], [0.02, 0, 0], [0.1, 0, 0]])  # two touching, one apart
+    >>> contact_counts(pos, np.full(3, 0.01), [0, 0, 0], [1, 1, 1])
+    array([1, 1, 0])
     """
     pos = np.asarray(positions, dtype=np.float64)
     rad = np.asarray(radius, dtype=np.float64)
@@ -276,7 +283,31 @@ def contact_counts(
 
 
 def min_image_displacement(p0, p1, box_length, periodic) -> np.ndarray:
-    """p1 - p0 with the minimum-image convention in the periodic directions."""
+    """p1 - p0 with the minimum-image convention in the periodic directions.
+
+    Parameters
+    ----------
+    p0, p1 : array_like
+        (N, 3) positions of the same grains at two times.
+    box_length : array_like
+        (3,) box edge lengths.
+    periodic : (bool, bool, bool)
+        Periodic directions.
+
+    Returns
+    -------
+    numpy.ndarray
+        (N, 3) displacements; each periodic component in [-L/2, L/2].
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> p0 = np.array([[0.0, 0.0, 0.0], [0.5, 0.95, 0.0]])
+    >>> p1 = np.array([[0.0, 0.0, 0.3], [0.5, 0.05, 0.0]])  # grain 2 crossed the y boundary
+    >>> min_image_displacement(p0, p1, [1, 1, 1], (False, True, False)).round(12)
+    array([[0. , 0. , 0.3],
+           [0. , 0.1, 0. ]])
+    """
     d = np.asarray(p1, float) - np.asarray(p0, float)
     per = np.asarray(periodic, dtype=bool)
     length = np.asarray(box_length, float)
@@ -286,7 +317,32 @@ def min_image_displacement(p0, p1, box_length, periodic) -> np.ndarray:
 
 
 def entrained_mask(p0, p1, diameter: float, box_length, periodic) -> np.ndarray:
-    """True for grains that moved more than ``diameter`` between positions p0 and p1."""
+    """True for grains that moved more than ``diameter`` between positions p0 and p1.
+
+    Parameters
+    ----------
+    p0, p1 : array_like
+        (N, 3) positions at two times.
+    diameter : float
+        Displacement threshold (a mean grain diameter), box units.
+    box_length : array_like
+        (3,) box edge lengths.
+    periodic : (bool, bool, bool)
+        Periodic directions (minimum image).
+
+    Returns
+    -------
+    numpy.ndarray of bool
+        (N,).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> p0 = np.array([[0.0, 0.0, 0.0], [0.5, 0.95, 0.0]])
+    >>> p1 = np.array([[0.0, 0.0, 0.3], [0.5, 0.05, 0.0]])
+    >>> entrained_mask(p0, p1, 0.2, [1, 1, 1], (False, True, False))
+    array([ True, False])
+    """
     d = min_image_displacement(p0, p1, box_length, periodic)
     return np.sqrt(np.einsum("ij,ij->i", d, d)) > diameter
 
@@ -310,6 +366,16 @@ def deposit_grid(x0: float, x1: float, y0: float, y1: float, cell: float, crs=LO
     Returns
     -------
     Grid
+
+    Raises
+    ------
+    InputError
+        ``cell`` not positive, or an empty extent.
+
+    Examples
+    --------
+    >>> deposit_grid(0.0, 0.05, 0.0, 0.02, 0.01).shape
+    (2, 5)
     """
     if not cell > 0:
         raise InputError(f"cell size must be > 0 m, got {cell}")
@@ -321,7 +387,33 @@ def deposit_grid(x0: float, x1: float, y0: float, y1: float, cell: float, crs=LO
 
 
 def profile_grid(x0: float, x1: float, y0: float, y1: float, cell: float, crs=LOCAL_FRAME) -> Grid:
-    """Along-flow profile grid: one row spanning the whole width y0..y1, columns of ``cell``."""
+    """Along-flow profile grid: one row spanning the whole width y0..y1, columns of ``cell``.
+
+    Parameters
+    ----------
+    x0, x1, y0, y1 : float
+        Extent, m.
+    cell : float
+        Column width along the flow, m.
+    crs : optional
+        CRS of the local frame.
+
+    Returns
+    -------
+    Grid
+        Shape (1, ceil((x1 - x0)/cell)); cells ``cell`` x (y1 - y0).
+
+    Raises
+    ------
+    InputError
+        ``cell`` not positive, or an empty extent.
+
+    Examples
+    --------
+    >>> g = profile_grid(0.0, 0.05, 0.0, 0.02, 0.01)
+    >>> g.shape, g.cellsize_x, g.cellsize_y
+    ((1, 5), 0.01, 0.02)
+    """
     if not cell > 0:
         raise InputError(f"cell size must be > 0 m, got {cell}")
     if not (x1 > x0 and y1 > y0):
@@ -378,6 +470,19 @@ def rasterize_grains(
     -------
     (Field, Field, Field)
         thickness, surface, count.
+
+    Examples
+    --------
+    Two grains (R = 1 cm) stacked in the first 1 cm x 2 cm cell, one in the third:
+
+    >>> import numpy as np
+    >>> pos = np.array([[0.005, 0.01, 0.011], [0.005, 0.01, 0.031], [0.025, 0.01, 0.011]])
+    >>> g = profile_grid(0.0, 0.05, 0.0, 0.02, 0.01)
+    >>> th, surf, n = rasterize_grains(pos, np.full(3, 0.01), g, z_floor=0.001,
+    ...                                solid_fraction=0.5)
+    >>> th.values.round(4), surf.values, n.values  # th = 2 (4/3 pi R^3) / (2e-4 m2 * 0.5)
+    (array([[0.0838, 0.    , 0.0419, 0.    , 0.    ]]), array([[0.04, 0.  , 0.02, 0.  , 0.  ]]), \
+array([[2, 0, 1, 0, 0]], dtype=int32))
     """
     if not 0 < solid_fraction <= 1:
         raise InputError(f"solid_fraction must be in (0, 1], got {solid_fraction}")
@@ -432,6 +537,18 @@ def runout_front(
     -------
     float
         m from ``x_wall``, or NaN.
+
+    Examples
+    --------
+    The grains of :func:`rasterize_grains`' example: the empty second cell ends the
+    continuous deposit, so the front is the first cell's largest x + R:
+
+    >>> import numpy as np
+    >>> pos = np.array([[0.005, 0.01, 0.011], [0.005, 0.01, 0.031], [0.025, 0.01, 0.011]])
+    >>> g = profile_grid(0.0, 0.05, 0.0, 0.02, 0.01)
+    >>> th = rasterize_grains(pos, np.full(3, 0.01), g)[0]
+    >>> runout_front(pos[:, 0], np.full(3, 0.01), th, g, threshold=0.001)
+    0.015
     """
     h = np.asarray(
         thickness_profile.values if isinstance(thickness_profile, Field) else thickness_profile,
@@ -453,7 +570,26 @@ def runout_front(
 
 def estimate_floor(z, radius, diameter: float) -> float:
     """Bed level under a column: median of (z - R) over the grains within one diameter of the
-    lowest grain bottom."""
+    lowest grain bottom.
+
+    Parameters
+    ----------
+    z, radius : array_like
+        (N,) heights of the grain centres and radii, m.
+    diameter : float
+        Mean grain diameter, m.
+
+    Returns
+    -------
+    float
+        m.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> round(estimate_floor(np.array([0.013, 0.0131, 0.05]), np.full(3, 0.01), 0.02), 6)
+    0.00305
+    """
     bottom = np.asarray(z) - np.asarray(radius)
     low = bottom[bottom <= bottom.min() + diameter]
     return float(np.median(low))
@@ -512,14 +648,41 @@ def lube2005_height(a) -> dict:
 def balmforth_kerswell_exponents() -> dict:
     """Balmforth & Kerswell (2005, J. Fluid Mech. 538, 399) scalings (material-dependent
     prefactors): (L_f - L_i)/L_i ~ a^0.9 (wide channels) or a^0.65 (narrow slots);
-    H_i/H_f ~ a^0.6 (wide) or a^0.5 (narrow)."""
+    H_i/H_f ~ a^0.6 (wide) or a^0.5 (narrow).
+
+    Returns
+    -------
+    dict
+        ``runout_wide``, ``runout_narrow``, ``height_wide``, ``height_narrow`` exponents.
+
+    Examples
+    --------
+    >>> balmforth_kerswell_exponents()["runout_wide"]
+    0.9
+    """
     return {"runout_wide": 0.9, "runout_narrow": 0.65, "height_wide": 0.6, "height_narrow": 0.5}
 
 
 # -- the whole analysis ------------------------------------------------------------------------
 @dataclass
 class CollapseResult:
-    """What :func:`analyse_collapse` measured: summary scalars, time series, final fields."""
+    """What :func:`analyse_collapse` measured: summary scalars, time series, final fields.
+
+    Parameters
+    ----------
+    summary : dict
+        Scalars (the module doc's measures; ``runout_norm``, ``H_f``, ``cn_final``, ...).
+    series : dict of str to numpy.ndarray
+        One value per snapshot (``t``, ``T``, ``ke_trans``, ...).
+    plan : dict of str to Field
+        Plan-view maps of the final deposit.
+    profile : dict of str to Field
+        Along-flow profiles of the final deposit.
+
+    Examples
+    --------
+    See :func:`analyse_collapse`.
+    """
 
     summary: dict
     series: dict[str, np.ndarray]
@@ -577,10 +740,36 @@ def analyse_collapse(
         See above.
     contact_column : str
         Dump column with the contacts per grain.
+    g : float
+        Gravity, m/s2.
+    crs : pyproj.CRS
+        CRS of the output rasters (a local metric frame, x along flow).
 
     Returns
     -------
     CollapseResult
+
+    Raises
+    ------
+    InputError
+        Fewer than two snapshots, ``dt`` not positive, no grains of ``column_types``, or a
+        column without width or height (naming the file).
+
+    Examples
+    --------
+    The project's rigid-bed run (aspect ratio ~0.9), then its outputs:
+
+    >>> import pathlib, tempfile
+    >>> import maplang
+    >>> from maplang.analysis import read_dumps
+    >>> run = pathlib.Path(maplang.__file__).parents[1] / "data/column_collapse/a0.88_rigid"
+    >>> res = analyse_collapse(read_dumps(str(run / "dump_*.txt")), L_i=0.03, z_floor=0.003)
+    >>> s = res.summary
+    >>> 0.5 < s["aspect_ratio"] < 1.5, s["L_f"] > s["L_i"], s["runout_norm"] > 0
+    (True, True, True)
+    >>> out = pathlib.Path(tempfile.mkdtemp())
+    >>> sorted(p.name for p in write_collapse_outputs(res, out))[:3]
+    ['deposit_surface.tif', 'deposit_thickness.tif', 'deposit_thickness_column.tif']
     """
     if len(snaps) < 2:
         where = ", ".join(sorted({str(s.path) for s in snaps})) or "no file"
@@ -829,7 +1018,9 @@ def write_collapse_outputs(result: CollapseResult, out_dir, report=None) -> list
     Parameters
     ----------
     result : CollapseResult
+        From :func:`analyse_collapse`.
     out_dir : str or Path
+        Output folder.
     report : callable, optional
         ``report(field, name)``.
 
@@ -837,6 +1028,10 @@ def write_collapse_outputs(result: CollapseResult, out_dir, report=None) -> list
     -------
     list of Path
         The files written.
+
+    Examples
+    --------
+    See :func:`analyse_collapse`.
     """
     from ..io import report as io_report
 
