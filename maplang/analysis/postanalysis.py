@@ -80,6 +80,16 @@ def parse_vertices(text: str) -> np.ndarray:
 def json_safe(obj):
     """JSON-safe copy of ``obj``: NaN/inf -> None, numpy scalars/arrays -> Python.
 
+    Parameters
+    ----------
+    obj : object
+        Nested dicts, lists and tuples of numbers, strings, numpy scalars and arrays.
+
+    Returns
+    -------
+    object
+        The same structure with plain Python values (tuples become lists).
+
     Examples
     --------
     >>> json_safe({"a": np.float64("nan"), "b": np.arange(2)})
@@ -99,7 +109,30 @@ def json_safe(obj):
 
 
 def inside(f: Field, domain: Field) -> Field:
-    """``f`` where the boolean ``domain`` is true, MV elsewhere (PCRaster's ``ifthen``)."""
+    """``f`` where the boolean ``domain`` is true, MV elsewhere (PCRaster's ``ifthen``).
+
+    Parameters
+    ----------
+    f : Field
+        Any map.
+    domain : Field
+        Boolean study domain.
+
+    Returns
+    -------
+    Field
+        Of ``f``'s scale.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 4), crs="EPSG:32643")
+    >>> d = Field.from_numpy(np.array([[0.5, -2.0, np.nan, 0.05]]), like=g)  # a DoD, m
+    >>> dom = Field.from_numpy(np.array([[True, True, True, False]]), like=g)
+    >>> inside(d, dom).values
+    array([[ 0.5, -2. ,  nan,  nan]])
+    """
     return ifthen(domain, f)
 
 
@@ -121,6 +154,21 @@ def affected(f: Field, threshold: float, domain: Field, name: str = "map") -> Fi
     -------
     Field
         Boolean; MV outside the domain.
+
+    Raises
+    ------
+    InputError
+        ``f`` is neither scalar nor boolean.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 4), crs="EPSG:32643")
+    >>> d = Field.from_numpy(np.array([[0.5, -2.0, np.nan, 0.05]]), like=g)  # a DoD, m
+    >>> dom = Field.from_numpy(np.array([[True, True, True, False]]), like=g)
+    >>> affected(d, 0.1, dom).values  # 255: MV (outside the domain)
+    array([[  1,   1,   0, 255]], dtype=uint8)
     """
     if f.scale is ValueScale.BOOLEAN:
         fp = f
@@ -134,7 +182,30 @@ def affected(f: Field, threshold: float, domain: Field, name: str = "map") -> Fi
 
 
 def change(f: Field, domain: Field) -> Field:
-    """``|f|`` with MV inside the domain read as 0 (no change), MV outside it."""
+    """``|f|`` with MV inside the domain read as 0 (no change), MV outside it.
+
+    Parameters
+    ----------
+    f : Field
+        Scalar DoD or thickness, m.
+    domain : Field
+        Boolean study domain.
+
+    Returns
+    -------
+    Field
+        Scalar, m.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 4), crs="EPSG:32643")
+    >>> d = Field.from_numpy(np.array([[0.5, -2.0, np.nan, 0.05]]), like=g)  # a DoD, m
+    >>> dom = Field.from_numpy(np.array([[True, True, True, False]]), like=g)
+    >>> change(d, dom).values
+    array([[0.5, 2. , 0. , nan]])
+    """
     return inside(cover(_abs(f), 0.0), domain)
 
 
@@ -153,6 +224,17 @@ def dod_scores(d: Field, zones: Field | None) -> dict:
     dict
         ``volumes``, ``zones``, ``deposit_thickness``, ``erosion_depth`` (see
         :func:`maplang.analysis.terrain.volumes` and ``thickness_stats``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 4), crs="EPSG:32643")
+    >>> d = Field.from_numpy(np.array([[0.5, -2.0, np.nan, 0.05]]), like=g)  # a DoD, m
+    >>> dom = Field.from_numpy(np.array([[True, True, True, False]]), like=g)
+    >>> v = dod_scores(d, None)["volumes"]  # 100 m2 cells
+    >>> v["eroded_volume"], round(v["deposited_volume"], 6), v["max_erosion_depth"]
+    (200.0, 55.0, 2.0)
     """
     vol = T.volumes(d, zones)
     return {
@@ -206,6 +288,19 @@ def path_vertices(
     -------
     (numpy.ndarray, str)
         (n, 2) vertices and their source.
+
+    Raises
+    ------
+    InputError
+        A malformed vertex list, an unreadable vector file, or no way to start a thalweg.
+
+    Examples
+    --------
+    >>> from maplang import Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 4), crs="EPSG:32643")
+    >>> xy, source = path_vertices("5 5, 35 5", g)
+    >>> xy.tolist(), source
+    ([[5.0, 5.0], [35.0, 5.0]], 'vertices')
     """
     if path == "thalweg":
         if ldd is None:
@@ -228,10 +323,25 @@ def path_vertices(
 def profile_rows(prof: T.Profile) -> tuple[list[str], list[list[float]]]:
     """Header and rows of a profile table: ``s, x, y``, the sampled values, their cross maxima.
 
+    Parameters
+    ----------
+    prof : Profile
+        From :func:`maplang.analysis.terrain.profile`.
+
     Returns
     -------
     (list of str, list of list of float)
-        For :func:`maplang.atomic.atomic_write_csv`.
+        For :func:`maplang.atomic.atomic_write_csv`; values rounded to 6 decimals.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 4), crs="EPSG:32643")
+    >>> h = Field.from_numpy(np.array([[0.0, 1.0, 2.0, 0.0]]), like=g)
+    >>> header, rows = profile_rows(T.profile({"h": h}, [(5, 5), (35, 5)]))
+    >>> header, rows[1]
+    (['s', 'x', 'y', 'h', 'h_crossmax'], [10.0, 15.0, 5.0, 1.0, 1.0])
     """
     names = list(prof.values)
     header = ["s", "x", "y"] + names + [f"{n}_crossmax" for n in names]
@@ -247,7 +357,44 @@ def profile_rows(prof: T.Profile) -> tuple[list[str], list[list[float]]]:
 def figures(out, pre, dod_map, sim, fp_obs, fp_sim, prob, prof, scores, title="") -> dict:
     """PNG figures of a case in ``out``: observed DoD (map, histogram), simulated map,
     confusion map, ROC curve and probability map, profile along the path (those whose inputs
-    are given). Returns name -> path.
+    are given).
+
+    Parameters
+    ----------
+    out : Path
+        Output folder.
+    pre : Field or None
+        Pre-event DEM (hillshade under the maps).
+    dod_map : Field or None
+        Observed DoD, m.
+    sim : Field or None
+        Simulated DoD or thickness, m.
+    fp_obs, fp_sim : Field or None
+        Observed and simulated boolean footprints.
+    prob : Field or None
+        Probability of being affected (for the ROC curve).
+    prof : Profile or None
+        Profile along the path.
+    scores : dict
+        The case's scores (``scores["footprint"]`` for the confusion map's title).
+    title : str
+        Prefix of every figure title.
+
+    Returns
+    -------
+    dict of str to Path
+        Figure name -> PNG written.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 4), crs="EPSG:32643")
+    >>> d = Field.from_numpy(np.array([[0.5, -2.0, np.nan, 0.05]]), like=g)  # a DoD, m
+    >>> out = pathlib.Path(tempfile.mkdtemp())
+    >>> sorted(figures(out, None, d, None, None, None, None, None, {}, title="case"))
+    ['dod', 'dod_hist']
     """
     from .. import plot
 
