@@ -634,6 +634,15 @@ def thalweg(ldd_map: Field, start) -> np.ndarray:
     -------
     numpy.ndarray
         (n, 2) cell centres.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid, ldd
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 4), crs="EPSG:32643")
+    >>> east = ldd(Field.from_numpy(np.array([[6, 6, 6, 5]]), like=g))  # east to a pit
+    >>> thalweg(east, (15.0, 5.0)).tolist()
+    [[15.0, 5.0], [25.0, 5.0], [35.0, 5.0]]
     """
     _need(ldd_map, "ldd", (L,), "thalweg")
     g = ldd_map.grid
@@ -723,12 +732,25 @@ def _bilinear(values: np.ndarray, grid: Grid, x: np.ndarray, y: np.ndarray) -> n
 
 @dataclass
 class Profile:
-    """Fields sampled along a path.
+    """Fields sampled along a path (made by :func:`profile`).
 
-    s: distance along the path from its first vertex (map units); x, y: sample points;
-    values: name -> samples on the path's centre line; cross_max: name -> maximum over the
-    cross-section of ``width`` centred on the path (AIMEC's "max across the path"; equal to
-    ``values`` when width is 0); width: cross-section width used.
+    Parameters
+    ----------
+    s : numpy.ndarray
+        Distance along the path from its first vertex, map units.
+    x, y : numpy.ndarray
+        The sample points.
+    values : dict of str to numpy.ndarray
+        Name -> samples on the path's centre line.
+    cross_max : dict of str to numpy.ndarray
+        Name -> maximum over the cross-section of ``width`` centred on the path (AIMEC's
+        "max across the path"; equal to ``values`` when width is 0).
+    width : float
+        Cross-section width used, map units.
+
+    Examples
+    --------
+    See :func:`profile`.
     """
 
     s: np.ndarray
@@ -765,6 +787,16 @@ def profile(fields: dict, path_xy, spacing: float | None = None, width: float = 
     Returns
     -------
     Profile
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 20.0, 10.0, (2, 4), crs="EPSG:32643")
+    >>> h = Field.from_numpy(np.array([[0.0, 1.0, 2.0, 0.0], [0.0, 3.0, 0.0, 0.0]]), like=g)
+    >>> p = profile({"h": h}, [(5, 15), (35, 15)], width=20.0)  # along row 0, 20 m wide
+    >>> p.s.tolist(), p.values["h"].tolist(), p.cross_max["h"].tolist()
+    ([0.0, 10.0, 20.0, 30.0], [0.0, 1.0, 2.0, 0.0], [0.0, 3.0, 2.0, 0.0])
     """
     if not fields:
         raise InputError("profile: give at least one Field to sample")
@@ -836,6 +868,21 @@ def runout(
     -------
     dict
         ``runout_length``, ``reached``, ``max_thickness``, ... (see above).
+
+    Raises
+    ------
+    KeyError
+        A named Field was not sampled on the profile.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 4), crs="EPSG:32643")
+    >>> h = Field.from_numpy(np.array([[0.0, 1.0, 2.0, 0.0]]), like=g)
+    >>> r = runout(profile({"h": h}, [(5, 5), (35, 5)]), "h", threshold=0.5)
+    >>> r["reached"], r["runout_length"], r["max_thickness"], r["s_max_thickness"]
+    (True, 20.0, 2.0, 20.0)
     """
     src = prof.cross_max if cross else prof.values
     for nm in (thickness, velocity, elevation):
