@@ -60,6 +60,7 @@ class ValueScale(enum.Enum):
         Returns
         -------
         numpy.dtype
+
         Examples
         --------
         See :class:`ValueScale`.
@@ -74,6 +75,7 @@ class ValueScale(enum.Enum):
         -------
         numpy scalar
             255 (boolean, ldd), -2**31 (nominal, ordinal) or NaN (scalar, directional).
+
         Examples
         --------
         See :class:`ValueScale`.
@@ -87,6 +89,7 @@ class ValueScale(enum.Enum):
         Returns
         -------
         bool
+
         Examples
         --------
         See :class:`ValueScale`.
@@ -327,6 +330,7 @@ class Field:
             ``like`` is not a Field or Grid.
         ValueError
             The shape differs from the grid's, or values do not fit the scale.
+
         Examples
         --------
         See :class:`Field`.
@@ -356,6 +360,7 @@ class Field:
         Returns
         -------
         Field
+
         Examples
         --------
         See :class:`Field`.
@@ -374,6 +379,7 @@ class Field:
         Returns
         -------
         numpy.ndarray
+
         Examples
         --------
         See :class:`Field`.
@@ -389,6 +395,7 @@ class Field:
         Returns
         -------
         numpy.ndarray of bool
+
         Examples
         --------
         See :class:`Field`.
@@ -409,6 +416,7 @@ class Field:
         Returns
         -------
         numpy.ndarray
+
         Examples
         --------
         See :class:`Field`.
@@ -427,6 +435,7 @@ class Field:
         Returns
         -------
         numpy.ma.MaskedArray
+
         Examples
         --------
         See :class:`Field`.
@@ -439,6 +448,7 @@ class Field:
         Returns
         -------
         Field
+
         Examples
         --------
         See :class:`Field`.
@@ -452,6 +462,7 @@ class Field:
         Returns
         -------
         tuple of int
+
         Examples
         --------
         See :class:`Field`.
@@ -465,6 +476,7 @@ class Field:
         Returns
         -------
         numpy.dtype
+
         Examples
         --------
         See :class:`Field`.

@@ -106,6 +106,7 @@ class Grid:
         ------
         GeoreferenceError
             ``cellsize`` not a finite positive number, or a bad shape or CRS.
+
         Examples
         --------
         See :class:`Grid`.
@@ -196,6 +197,7 @@ class Grid:
         Returns
         -------
         bool
+
         Examples
         --------
         See :class:`Grid`.
@@ -214,6 +216,7 @@ class Grid:
         ------
         GeoreferenceError
             A rotated grid or non-square cells (the message says which).
+
         Examples
         --------
         See :class:`Grid`.
@@ -255,6 +258,7 @@ class Grid:
         -------
         tuple of float
             (west, south, east, north).
+
         Examples
         --------
         See :class:`Grid`.
@@ -271,6 +275,7 @@ class Grid:
         -------
         numpy.ndarray
             Shape (ncols,), map units.
+
         Examples
         --------
         See :class:`Grid`.
@@ -284,6 +289,7 @@ class Grid:
         -------
         numpy.ndarray
             Shape (nrows,), map units (north to south for a north-up grid).
+
         Examples
         --------
         See :class:`Grid`.
@@ -307,6 +313,7 @@ class Grid:
         ------
         InputError
             The point lies outside the grid.
+
         Examples
         --------
         See :class:`Grid`.
@@ -343,6 +350,7 @@ class Grid:
         Returns
         -------
         bool
+
         Examples
         --------
         See :class:`Grid`.
@@ -383,6 +391,7 @@ class Grid:
         ------
         GridMismatchError
             The grids differ.
+
         Examples
         --------
         See :class:`Grid`.

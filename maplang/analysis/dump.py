@@ -251,6 +251,7 @@ class Snapshot:
         ------
         MissingColumnError
             Naming the missing columns and those the dump has.
+
         Examples
         --------
         See :class:`Snapshot`.
@@ -286,6 +287,7 @@ class Snapshot:
             No position columns.
         DumpFormatError
             Scaled coordinates in a triclinic box.
+
         Examples
         --------
         See :class:`Snapshot`.
@@ -314,6 +316,7 @@ class Snapshot:
         ------
         MissingColumnError
             No velocity columns.
+
         Examples
         --------
         See :class:`Snapshot`.
@@ -332,6 +335,7 @@ class Snapshot:
         ------
         MissingColumnError
             No angular velocity columns.
+
         Examples
         --------
         See :class:`Snapshot`.
@@ -351,6 +355,7 @@ class Snapshot:
         ------
         MissingColumnError
             Neither column.
+
         Examples
         --------
         See :class:`Snapshot`.
