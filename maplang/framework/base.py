@@ -162,7 +162,12 @@ def step_name(name: str, step: int, last_step: int) -> str:
 
 
 class RunContext:
-    """Where a model is in its run; held by the model as ``_ml_ctx`` (framework internal)."""
+    """Where a model is in its run; held by the model as ``_ml_ctx`` (framework internal).
+
+    Examples
+    --------
+    See :func:`context`.
+    """
 
     def __init__(self):
         self.out_dir = Path.cwd()
@@ -198,6 +203,27 @@ class RunContext:
 
 
 def context(model) -> RunContext:
+    """The run context of ``model`` (framework internal), created on first use.
+
+    Parameters
+    ----------
+    model : ModelBase
+        Any model instance.
+
+    Returns
+    -------
+    RunContext
+
+    Examples
+    --------
+    >>> from maplang import StaticModel
+    >>> class M(StaticModel):
+    ...     def initial(self):
+    ...         pass
+    >>> m = M()
+    >>> context(m) is context(m), context(m).phase is None
+    (True, True)
+    """
     ctx = model.__dict__.get("_ml_ctx")
     if ctx is None:
         ctx = RunContext()
@@ -510,7 +536,38 @@ class ModelBase:
 def run_pass(model, spec: dict, progress: bool = False) -> None:
     """Run ``initial`` (and for a dynamic spec the time loop of ``dynamic``) once.
 
-    spec: ``{"kind": "static"}`` or ``{"kind": "dynamic", "first": f, "last": l}``.
+    Every framework (and each Monte Carlo sample, and each FOSM re-run) goes through it.
+
+    Parameters
+    ----------
+    model : ModelBase
+        The model.
+    spec : dict
+        ``{"kind": "static"}`` or ``{"kind": "dynamic", "first": f, "last": l}``.
+    progress : bool
+        Show a progress bar over the time steps (unless the run is quiet).
+
+    Returns
+    -------
+    None
+
+    Raises
+    ------
+    ParameterError
+        A parameter's run-time check fails (e.g. a missing :class:`Path`).
+
+    Examples
+    --------
+    >>> from maplang import DynamicModel
+    >>> class Count(DynamicModel):
+    ...     def initial(self):
+    ...         self.n = 0
+    ...     def dynamic(self):
+    ...         self.n += 1
+    >>> m = Count()
+    >>> run_pass(m, {"kind": "dynamic", "first": 1, "last": 4})
+    >>> m.n
+    4
     """
     ctx = context(model)
     check_run_parameters(model)

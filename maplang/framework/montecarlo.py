@@ -874,8 +874,27 @@ def _short(value, limit: int = 60) -> str:
 
 
 def fingerprint_differences(old: dict, new: dict) -> list[str]:
-    """``key: was X, now Y`` for each differing key; nested dicts (parameters, input hashes)
-    are compared key by key, so only what differs is listed."""
+    """What differs between two run fingerprints, for the ``--resume`` refusal message.
+
+    Nested dicts (parameters, input hashes) are compared key by key, so only what differs is
+    listed.
+
+    Parameters
+    ----------
+    old, new : dict
+        The stored fingerprint and this run's.
+
+    Returns
+    -------
+    list of str
+        ``"key: was X, now Y"`` lines (at least one).
+
+    Examples
+    --------
+    >>> fingerprint_differences({"samples": 100, "parameters": {"xi": 250.0, "delta": 20.0}},
+    ...                         {"samples": 200, "parameters": {"xi": 300.0, "delta": 20.0}})
+    ['samples: was 100, now 200', 'parameters.xi: was 250.0, now 300.0']
+    """
     diffs = []
     for key in dict.fromkeys([*new, *old]):
         a, b = old.get(key), new.get(key)
