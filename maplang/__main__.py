@@ -36,6 +36,18 @@ USAGE = (
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The command line's argument parser (options in ``python -m maplang --help``).
+
+    Returns
+    -------
+    argparse.ArgumentParser
+
+    Examples
+    --------
+    >>> args = build_parser().parse_args(["model.py", "--set", "xi=300", "--samples", "10"])
+    >>> args.set, args.samples
+    (['xi=300'], 10)
+    """
     p = argparse.ArgumentParser(
         prog="python -m maplang",
         usage=USAGE,
@@ -134,7 +146,35 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def parameter_help(cls) -> str:
-    """The ``--help`` table of a model class's Parameters."""
+    """The ``--help`` table of a model class's Parameters.
+
+    Parameters
+    ----------
+    cls : type
+        A model class.
+
+    Returns
+    -------
+    str
+        The model's first docstring line, its framework classes, and one row per Parameter:
+        name, default, unit, range/choices (or the kind's form), help.
+
+    Examples
+    --------
+    >>> from maplang import Parameter, StaticModel
+    >>> class M(StaticModel):
+    ...     '''Demo model.'''
+    ...     xi = Parameter(250.0, unit="m/s2", range=(0.0, None), help="turbulence")
+    ...     def initial(self):
+    ...         pass
+    >>> print(parameter_help(M))
+    model M: Demo model.
+      (StaticModel)
+    <BLANKLINE>
+    model parameters (--set NAME=VALUE, or [parameters] in --config):
+      name  default  unit  range/choices  help
+      xi    250.0    m/s2  [0, inf)       turbulence
+    """
     from maplang.framework.parameters import parameters_of
 
     params = parameters_of(cls)
@@ -180,7 +220,24 @@ def _show_warning(message, category, filename, lineno, file=None, line=None):
 
 
 def describe(exc: BaseException) -> str:
-    """The one/two-line message of an input or environment error."""
+    """The one/two-line message of an input or environment error.
+
+    Parameters
+    ----------
+    exc : BaseException
+        The error.
+
+    Returns
+    -------
+    str
+        For a bare OSError the file, then what the system said (with a hint for common
+        errors); otherwise the error's text.
+
+    Examples
+    --------
+    >>> describe(FileNotFoundError(2, "No such file or directory", "dem.tif"))
+    'dem.tif: No such file or directory'
+    """
     if isinstance(exc, OSError) and not _is_maplang_error(exc) and exc.strerror:
         # a bare OSError: name the file, then what the system said
         where = exc.filename if exc.filename is not None else ""
@@ -217,6 +274,23 @@ def _where(exc: BaseException) -> str:
 
 
 def main(argv=None) -> int:
+    """Run ``python -m maplang`` with ``argv`` (see the module doc for the exit status).
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The exit status: 0 done, 1 a bug, 2 a bad input, 3 failed samples, 130 interrupted.
+
+    Examples
+    --------
+    >>> main(["no_such_model.py"])  # the message goes to stderr
+    2
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
     rio_log = logging.getLogger("rasterio")

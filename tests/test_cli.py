@@ -233,3 +233,13 @@ def test_python_dash_m_entry_point(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr
     assert "friction angle" in proc.stdout and "TruncNormal(mean=32.0" in proc.stdout
+
+
+def test_main_module_doctests():
+    """pytest's --doctest-modules skips __main__.py; run its examples here."""
+    import doctest
+
+    import maplang.__main__ as cli
+
+    result = doctest.testmod(cli, optionflags=doctest.ELLIPSIS)
+    assert result.attempted >= 5 and result.failed == 0
