@@ -69,6 +69,11 @@ class ColumnCollapse(StaticModel):
     contact_column = Parameter("c_cn", help="dump column with the contact count per grain")
 
     def initial(self):
+        """Read the dumps, measure the collapse, write the outputs and print the key numbers.
+
+        Raises InputError (exit 2) for a pattern that matches no file, a malformed dump or a
+        dump without column grains.
+        """
         # analyse_collapse estimates the floor where z_floor is NaN
         z_floor = float("nan") if self.z_floor == "auto" else self.z_floor
         snaps = read_dumps(self.dumps)
