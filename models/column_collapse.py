@@ -71,8 +71,8 @@ class ColumnCollapse(StaticModel):
     def initial(self):
         """Read the dumps, measure the collapse, write the outputs and print the key numbers.
 
-        Raises InputError (exit 2) for a pattern that matches no file, a malformed dump or a
-        dump without column grains.
+        A pattern that matches no file, a malformed dump or a dump without column grains
+        stops the run with exit status 2 and a message naming the file.
         """
         # analyse_collapse estimates the floor where z_floor is NaN
         z_floor = float("nan") if self.z_floor == "auto" else self.z_floor
