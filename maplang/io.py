@@ -351,7 +351,8 @@ def report(field: Field, path, tags: dict | None = None, overwrite: bool = True)
     >>> import tempfile, pathlib
     >>> import numpy as np
     >>> from maplang import Field, Grid, readmap
-    >>> f = Field.from_numpy(np.array([[1.0, np.nan]]), like=Grid.from_origin(0, 10, 10, (1, 2)))
+    >>> g = Grid.from_origin(0, 10, 10, (1, 2), crs="EPSG:32643")
+    >>> f = Field.from_numpy(np.array([[1.0, np.nan]]), like=g)
     >>> p = report(f, pathlib.Path(tempfile.mkdtemp()) / "h")
     >>> p.name, readmap(p).values
     ('h.tif', array([[ 1., nan]]))
