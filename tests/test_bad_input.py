@@ -1,4 +1,4 @@
-"""Bad input never gives a traceback or a silent wrong result (issue 14).
+"""Bad input never gives a traceback or a silent wrong result.
 
 A table of bad inputs run through the real command line, ``python -m maplang MODEL.py ...``,
 for every model (runout, runout_mc, initiation, postanalysis, column_collapse): each must end
