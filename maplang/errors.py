@@ -6,7 +6,7 @@ two-line message naming the input and exit status 2, without a traceback (``--de
 shows it). Errors that are also ``OSError`` (a raster GDAL cannot read, an output that
 cannot be written) derive from both, so ``except OSError`` keeps working.
 
-Hierarchy (the classes are importable from here and where they were defined before)::
+Hierarchy (each class is importable from here and from the module named beside it)::
 
     InputError (ValueError)
     +-- RasterReadError (+ OSError)     maplang.io: a raster cannot be read as a map
