@@ -6,7 +6,8 @@ two-line message naming the input and exit status 2, without a traceback (``--de
 shows it). Errors that are also ``OSError`` (a raster GDAL cannot read, an output that
 cannot be written) derive from both, so ``except OSError`` keeps working.
 
-Hierarchy (each class is importable from here and from the module named beside it)::
+Hierarchy (ParameterError, ConfigError and DumpFormatError live in the modules named beside
+them; the others are defined here and re-exported where noted)::
 
     InputError (ValueError)
     +-- RasterReadError (+ OSError)     maplang.io: a raster cannot be read as a map
