@@ -825,23 +825,7 @@ def test_rankine_k_active_where_diverging_passive_where_converging(scheme):
     assert k_con == pytest.approx(1.0 + p.k_relax * (kp - 1.0), rel=1e-12)
 
 
-@pytest.mark.parametrize(
-    "scheme",
-    [
-        "massmov2d",
-        pytest.param(
-            "fv",
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason=(
-                    "known bug: fv's cell-centred k switching is unstable in a dam break (k "
-                    "flips between k_a and k_p from cell to cell, the velocity oscillates); "
-                    "see docs/runout.md"
-                ),
-            ),
-        ),
-    ],
-)
+@pytest.mark.parametrize("scheme", SCHEMES)
 def test_dam_break_spreads_with_the_active_earth_pressure(scheme):
     """A dam break diverges everywhere, so k -> k_a: the wave runs as Ritter's with g k_a, the
     front at 2 sqrt(k_a g h0) t (0.58 of the hydrostatic front; k_p would make it 1.7 times
@@ -871,6 +855,33 @@ def test_dam_break_spreads_with_the_active_earth_pressure(scheme):
     ka = s.p.k_active
     assert fronts[30.0][1] / fronts[0.0][1] == pytest.approx(math.sqrt(ka), rel=0.1)
     assert fronts[30.0][0] < 0.9 * fronts[0.0][0]  # the tip converges (k_p): not a clean c
+
+
+@pytest.mark.parametrize("scheme", SCHEMES)
+def test_a_jump_in_k_exerts_no_force_on_a_uniform_layer(scheme):
+    """The pressure term is k g h dh/dx: a uniform layer moving uniformly over a flat bed has no
+    pressure gradient, whatever k is cell to cell. (fv's face fluxes carry each cell's own
+    k g h^2 / 2; without cancelling the k gradient a jump in k pushed the flow from high to
+    low k, the instability that made k flip between k_a and k_p in a dam break.)"""
+    ny, nx = 5, 30
+    s = _solver(
+        np.zeros((ny, nx)),
+        np.ones((ny, nx)),
+        1.0,
+        scheme=scheme,
+        rheology="coulomb",
+        delta=0.0,
+        phi_int=30.0,
+        stop_speed=0.0,
+        smoothing=0.0,
+    )
+    s.mx._data[:] = 0.5
+    s.k._data[:, nx // 2 :] = s.p.k_passive  # k_p east of the middle, 1 west of it
+    s.k._data[:, : nx // 2] = s.p.k_active
+    s.substep(0.05)
+    inner = slice(5, nx - 5)  # away from the walls' reflections
+    assert np.abs(s.mx.values[:, inner] - 0.5).max() < 1e-12
+    assert np.abs(s.h.values[:, inner] - 1.0).max() < 1e-12
 
 
 def test_forced_negatives_enter_the_correction_and_the_balance_stays_exact(monkeypatch):

@@ -27,7 +27,7 @@ HMIN = 1e-3
 @njit(cache=True, error_model="numpy")
 def _hll_fused(hl, ul, vl, al, hr, ur, vr, ar):
     """The library's HLL face flux (one formula for both), dry threshold 1e-12 m."""
-    return _face(hl, ul, vl, al, hr, ur, vr, ar, 1e-12)
+    return _face(hl, ul, vl, al, hr, ur, vr, ar, 1e-12)[:3]
 
 
 @njit(cache=True, error_model="numpy")

@@ -58,7 +58,13 @@ unchanged, so the velocity drops by ``u E / h`` exactly as the thesis's extra te
 Earth pressure ``k`` (Rankine, as MassMov2D): ``k_a = (1 - sin phi)/(1 + sin phi)`` where the
 flow diverges (``div u > 0``), ``k_p = 1/k_a`` where it converges, 1 where the velocity field is
 still; each sub-step ``k`` moves a fraction ``k_relax`` of the way to that target. ``phi_int = 0``
-gives ``k = 1`` (hydrostatic, as in the analytic tests).
+gives ``k = 1`` (hydrostatic, as in the analytic tests). The pressure force is
+``k g c2^2 h dh/dx`` (``k`` a coefficient of the cell, as in MassMov2D), not
+``d(k g c2^2 h^2 / 2)/dx``: the HLL face flux carries each cell's own ``k g c2^2 h^2 / 2``, so
+each cell takes off its faces' momentum fluxes the part that differs from its own ``k`` times
+the pressures of ``k = 1`` (:func:`_k_parts`). Without that, a jump of ``k`` between cells
+pushed the flow from high to low ``k``, the cell's divergence then flipped its ``k``, and
+``k`` alternated between ``k_a`` and ``k_p`` from cell to cell (an unstable feedback).
 
 Rest and thin cells: cells thinner than ``h_min`` carry no momentum (no driving force, as in
 MassMov2D); mass is never removed. A face between two cells *at rest* whose free-surface step
@@ -443,6 +449,8 @@ def _row_faces(
     u,
     v,
     a,
+    k,
+    kvar,
     mx,
     my,
     z,
@@ -472,7 +480,7 @@ def _row_faces(
         for j in range(lo[i], hi[i] + 2):
             lin = j > 0 and dom[i, j - 1] != 0
             rin = j < nx and dom[i, j] != 0
-            f0 = f1 = f2 = 0.0
+            f0 = f1 = f2 = d3 = d4 = 0.0
             lx[i, j] = 1
             if lin and rin:
                 hl, hr = h[i, j - 1], h[i, j]
@@ -500,30 +508,40 @@ def _row_faces(
                     fx[i, j, 0] = 0.0
                     fx[i, j, 1] = 0.25 * (al * al * hl + ar * ar * hr)
                     fx[i, j, 2] = 0.0
+                    if kvar:
+                        fx[i, j, 3], fx[i, j, 4] = _k_parts(
+                            0.5, 0.5, hl, al, k[i, j - 1], hr, ar, k[i, j]
+                        )
                     continue
                 lx[i, j] = 0
-                f0, f1, f2 = _face(
-                    hl, u[i, j - 1], v[i, j - 1], a[i, j - 1], hr, u[i, j], v[i, j], a[i, j], heps
+                al, ar = a[i, j - 1], a[i, j]
+                f0, f1, f2, wl, wr = _face(
+                    hl, u[i, j - 1], v[i, j - 1], al, hr, u[i, j], v[i, j], ar, heps
                 )
+                if kvar:
+                    d3, d4 = _k_parts(wl, wr, hl, al, k[i, j - 1], hr, ar, k[i, j])
             elif lin:  # east edge of the domain
                 hl, ul, vl, al = h[i, j - 1], u[i, j - 1], v[i, j - 1], a[i, j - 1]
                 if outl[i, j - 1] != 0 and ul > 0.0:
                     lx[i, j] = 0
-                    f0, f1, f2 = _face(hl, ul, vl, al, hl, ul, vl, al, heps)
+                    f0, f1, f2 = _face(hl, ul, vl, al, hl, ul, vl, al, heps)[:3]
                 else:
-                    f0, f1, f2 = _face(hl, ul, vl, al, hl, -ul, vl, al, heps)
+                    f0, f1, f2 = _face(hl, ul, vl, al, hl, -ul, vl, al, heps)[:3]
                     f0 = 0.0
             elif rin:  # west edge
                 hr, ur, vr, ar = h[i, j], u[i, j], v[i, j], a[i, j]
                 if outl[i, j] != 0 and ur < 0.0:
                     lx[i, j] = 0
-                    f0, f1, f2 = _face(hr, ur, vr, ar, hr, ur, vr, ar, heps)
+                    f0, f1, f2 = _face(hr, ur, vr, ar, hr, ur, vr, ar, heps)[:3]
                 else:
-                    f0, f1, f2 = _face(hr, -ur, vr, ar, hr, ur, vr, ar, heps)
+                    f0, f1, f2 = _face(hr, -ur, vr, ar, hr, ur, vr, ar, heps)[:3]
                     f0 = 0.0
             fx[i, j, 0] = f0
             fx[i, j, 1] = f1
             fx[i, j, 2] = f2
+            if kvar:
+                fx[i, j, 3] = d3
+                fx[i, j, 4] = d4
     ja, jb = nx, -1
     if i < ny:
         ja, jb = lo[i], hi[i]
@@ -533,7 +551,7 @@ def _row_faces(
     for j in range(ja, jb + 1):
         lin = i > 0 and dom[i - 1, j] != 0
         rin = i < ny and dom[i, j] != 0
-        f0 = f1 = f2 = 0.0
+        f0 = f1 = f2 = d3 = d4 = 0.0
         ly[i, j] = 1
         if lin and rin:
             hl, hr = h[i - 1, j], h[i, j]
@@ -561,40 +579,53 @@ def _row_faces(
                 fy[i, j, 0] = 0.0
                 fy[i, j, 1] = 0.25 * (al * al * hl + ar * ar * hr)
                 fy[i, j, 2] = 0.0
+                if kvar:
+                    fy[i, j, 3], fy[i, j, 4] = _k_parts(
+                        0.5, 0.5, hl, al, k[i - 1, j], hr, ar, k[i, j]
+                    )
                 continue
             ly[i, j] = 0
-            f0, f1, f2 = _face(
-                hl, v[i - 1, j], u[i - 1, j], a[i - 1, j], hr, v[i, j], u[i, j], a[i, j], heps
+            al, ar = a[i - 1, j], a[i, j]
+            f0, f1, f2, wl, wr = _face(
+                hl, v[i - 1, j], u[i - 1, j], al, hr, v[i, j], u[i, j], ar, heps
             )
+            if kvar:
+                d3, d4 = _k_parts(wl, wr, hl, al, k[i - 1, j], hr, ar, k[i, j])
         elif lin:  # south edge
             hl, ul, vl, al = h[i - 1, j], v[i - 1, j], u[i - 1, j], a[i - 1, j]
             if outl[i - 1, j] != 0 and ul > 0.0:
                 ly[i, j] = 0
-                f0, f1, f2 = _face(hl, ul, vl, al, hl, ul, vl, al, heps)
+                f0, f1, f2 = _face(hl, ul, vl, al, hl, ul, vl, al, heps)[:3]
             else:
-                f0, f1, f2 = _face(hl, ul, vl, al, hl, -ul, vl, al, heps)
+                f0, f1, f2 = _face(hl, ul, vl, al, hl, -ul, vl, al, heps)[:3]
                 f0 = 0.0
         elif rin:  # north edge
             hr, ur, vr, ar = h[i, j], v[i, j], u[i, j], a[i, j]
             if outl[i, j] != 0 and ur < 0.0:
                 ly[i, j] = 0
-                f0, f1, f2 = _face(hr, ur, vr, ar, hr, ur, vr, ar, heps)
+                f0, f1, f2 = _face(hr, ur, vr, ar, hr, ur, vr, ar, heps)[:3]
             else:
-                f0, f1, f2 = _face(hr, -ur, vr, ar, hr, ur, vr, ar, heps)
+                f0, f1, f2 = _face(hr, -ur, vr, ar, hr, ur, vr, ar, heps)[:3]
                 f0 = 0.0
         fy[i, j, 0] = f0
         fy[i, j, 1] = f1
         fy[i, j, 2] = f2
+        if kvar:
+            fy[i, j, 3] = d3
+            fy[i, j, 4] = d4
     return 0
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
-def _k_fv_faces(h, u, v, a, mx, my, z, c2a, dom, outl, p, dx, fx, fy, lx, ly, rows, lo, hi):
+def _k_fv_faces(h, u, v, a, k, mx, my, z, c2a, dom, outl, p, dx, fx, fy, lx, ly, rows, lo, hi):
     """HLL fluxes on the faces of the active region: fx[i, j] is the face west of cell
-    (i, j) (ny x nx+1 x 3: mass, x momentum, y momentum), fy[i, j] the face north of it
-    (ny+1 x nx x 3: mass, y momentum, x momentum). Walls reflect; outlets are transmissive
-    for outflow; locked faces (module doc) carry pressure only."""
+    (i, j) (ny x nx+1 x 5: mass, x momentum, y momentum, then the k-gradient parts of the x
+    momentum flux of the west and the east cell, :func:`_k_parts`), fy[i, j] the face north
+    of it (ny+1 x nx x 5: mass, y momentum, x momentum, the parts of the north and south
+    cell). Walls reflect; outlets are transmissive for outflow; locked faces (module doc)
+    carry pressure only."""
     g, hmin = p[_P_G], p[_P_HMIN]
+    kvar = p[_P_KA] != 1.0
     code, mu, ru, tauy, rho = int(p[_P_RHEO]), p[_P_MU], p[_P_RU], p[_P_TAUY], p[_P_RHO]
     for i in prange(rows[0], rows[1] + 2):
         _row_faces(
@@ -603,6 +634,8 @@ def _k_fv_faces(h, u, v, a, mx, my, z, c2a, dom, outl, p, dx, fx, fy, lx, ly, ro
             u,
             v,
             a,
+            k,
+            kvar,
             mx,
             my,
             z,
@@ -761,13 +794,10 @@ def _row_update(
             gc = dt * g * c2a[i, j] * hh
             ax -= gc * zxa[i, j]
             ay -= gc * zya[i, j]
-        if hn < 0.0:
-            corr -= hn
-            hn = 0.0
-        h[i, j] = hn
-        mx[i, j] = ax
-        my[i, j] = ay
         if ka != 1.0:
+            # the fluxes carry the pressure that cancels the k gradient (module doc): add it
+            ax += r * (fx[i, j + 1, 3] - fx[i, j, 4])
+            ay += r * (fy[i + 1, j, 3] - fy[i, j, 4])
             # sign of div(u) from the neighbours' velocities (walls mirror the cell)
             uc, vc = u[i, j], v[i, j]
             ue = u[i, j + 1] if (j + 1 < nx and dom[i, j + 1] != 0) else uc
@@ -775,6 +805,12 @@ def _row_update(
             vs_ = v[i + 1, j] if (i + 1 < ny and dom[i + 1, j] != 0) else vc
             vn = v[i - 1, j] if (i > 0 and dom[i - 1, j] != 0) else vc
             k[i, j] = _k_relax(ue, uw, vs_, vn, k[i, j], ka, kp, krelax)
+        if hn < 0.0:
+            corr -= hn
+            hn = 0.0
+        h[i, j] = hn
+        mx[i, j] = ax
+        my[i, j] = ay
     return corr
 
 
@@ -823,9 +859,10 @@ def _k_fv_update(
 
 @njit(cache=True, error_model="numpy")
 def _face(hl, ul, vl, al, hr, ur, vr, ar, heps):
-    """HLL flux normal to a face from precomputed wave speeds a (pressure = a^2 h / 2)."""
+    """HLL flux normal to a face from precomputed wave speeds a (pressure = a^2 h / 2), and the
+    weights ``(wl, wr)`` of the two cells' pressures in its normal momentum flux."""
     if hl <= heps and hr <= heps:
-        return 0.0, 0.0, 0.0
+        return 0.0, 0.0, 0.0, 0.0, 0.0
     if hl <= heps:
         sl = ur - 2.0 * ar
         sr = ur + ar
@@ -839,14 +876,25 @@ def _face(hl, ul, vl, al, hr, ur, vr, ar, heps):
     fl1 = ml * ul + 0.5 * al * al * hl
     fr1 = mr * ur + 0.5 * ar * ar * hr
     if sl >= 0.0:
-        return ml, fl1, ml * vl
+        return ml, fl1, ml * vl, 1.0, 0.0
     if sr <= 0.0:
-        return mr, fr1, mr * vr
+        return mr, fr1, mr * vr, 0.0, 1.0
     inv = 1.0 / (sr - sl)
     f0 = (sr * ml - sl * mr + sl * sr * (hr - hl)) * inv
     f1 = (sr * fl1 - sl * fr1 + sl * sr * (mr - ml)) * inv
     f2 = (sr * ml * vl - sl * mr * vr + sl * sr * (hr * vr - hl * vl)) * inv
-    return f0, f1, f2
+    return f0, f1, f2, sr * inv, -sl * inv
+
+
+@njit(cache=True, error_model="numpy")
+def _k_parts(wl, wr, hl, al, kl, hr, ar, kr):
+    """What each side of a face takes off its normal momentum flux ``wl P_l + wr P_r``
+    (``P = a^2 h / 2`` with each cell's own k) so that it sees its own k times the pressures
+    of k = 1: ``(wr (P_r - k_l P_r / k_r), wl (P_l - k_r P_l / k_l))`` (module doc)."""
+    pl, pr = 0.5 * al * al * hl, 0.5 * ar * ar * hr
+    dl = wr * (pr - kl * (pr / kr)) if pr > 0.0 else 0.0
+    dr = wl * (pl - kr * (pl / kl)) if pl > 0.0 else 0.0
+    return dl, dr
 
 
 @njit(cache=True, error_model="numpy")
@@ -1086,16 +1134,14 @@ class FlowWork:
     def __init__(self, shape):
         ny, nx = shape
         self.shape = (ny, nx)
-        self.fx = np.zeros((ny, nx + 1, 3))
-        self.fy = np.zeros((ny + 1, nx, 3))
+        self.fx = np.zeros((ny, nx + 1, 5))
+        self.fy = np.zeros((ny + 1, nx, 5))
         self.lx = np.ones((ny, nx + 1), np.uint8)  # 1 = face locked / wall (no transport)
         self.ly = np.ones((ny + 1, nx), np.uint8)
         self.zx, self.zy, self.c2 = np.zeros(shape), np.zeros(shape), np.ones(shape)
         self.cs = np.ones(shape)
         self.u, self.v, self.wave = np.zeros(shape), np.zeros(shape), np.zeros(shape)
         self.lam = np.ones(shape)
-        self.a = [np.zeros(shape) for _ in range(7)]
-        self.full = np.array([0, ny - 1, 0, nx - 1], dtype=np.int64)
         # active region (rows[0]..rows[1]; row i: columns lo[i]..hi[i]); starts as everything
         self.rows = np.array([0, ny - 1], dtype=np.int64)
         self.lo = np.zeros(ny, dtype=np.int64)
@@ -1194,6 +1240,7 @@ def step_arrays(h, mx, my, z, k, dom, outl, p, dx, dt_limit, cfl, work):
         work.u,
         work.v,
         work.wave,
+        k,
         mx,
         my,
         z,
