@@ -929,3 +929,16 @@ def test_forced_negatives_enter_the_correction_and_the_balance_stays_exact(monke
     assert rec["volume_current"] == pytest.approx(
         rec["volume_initial"] - rec["outflow"] + rec["correction"], rel=1e-14
     )
+
+
+def test_release_normal_turns_slope_normal_thickness_into_vertical():
+    """AvaFrame's release thickness is slope-normal: on a 30 deg plane 1 m normal is
+    1 / cos(30 deg) m vertical, and the volume is that of a 1 m layer over the inclined area."""
+    n, dx, th = 12, 5.0, math.radians(30.0)
+    z = np.tile(-np.arange(n) * dx * math.tan(th), (n, 1))
+    rel = np.zeros((n, n))
+    rel[4:8, 4:8] = 1.0
+    s = _solver(z, rel, dx, scheme="fv", release_normal=True)
+    assert s.h.values[4:8, 4:8] == pytest.approx(1.0 / math.cos(th), rel=1e-12)
+    assert s.v_initial == pytest.approx(16 * dx * dx / math.cos(th), rel=1e-12)
+    assert _solver(z, rel, dx, scheme="fv").v_initial == pytest.approx(16 * dx * dx)

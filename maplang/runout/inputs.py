@@ -16,6 +16,7 @@ from scipy import ndimage
 
 from ..errors import InputError
 from ..field import Field, ValueScale
+from ..ops.shallow_flow import _slope_arrays
 from ..vector import POLYGON_SUFFIXES, rasterize_polygons
 
 __all__ = ["RunoutInputError", "check_dem", "edge_outlet", "prepare_inputs", "read_release"]
@@ -114,11 +115,16 @@ def check_dem(dem: Field, name="dem") -> np.ndarray:
     return (~missing).astype(np.uint8)
 
 
-def prepare_inputs(dem: Field, release, erodible=0.0, outlet=None):
+def prepare_inputs(dem: Field, release, erodible=0.0, outlet=None, release_normal=False):
     """Check and align the inputs; returns ``(z, h0, e0, domain, outlet)`` as arrays.
 
-    release: thickness Field/array (m, vertical); erodible: depth Field/array/number (m);
-    outlet: boolean Field/array (True = open boundary faces) or None (all closed).
+    release: thickness Field/array (m, vertical, or slope-normal with ``release_normal``);
+    erodible: depth Field/array/number (m); outlet: boolean Field/array (True = open boundary
+    faces) or None (all closed). ``release_normal``: the release thickness ``h_n`` is measured
+    normal to the slope (AvaFrame's convention); the model's vertical thickness is
+    ``h_n / cos(theta)`` with ``theta`` the DEM's slope (the solver's central differences), so
+    the released volume is ``sum(h_n dx^2 / cos(theta))``, a layer ``h_n`` thick over the
+    inclined area.
 
     Parameters
     ----------
@@ -130,11 +136,14 @@ def prepare_inputs(dem: Field, release, erodible=0.0, outlet=None):
         Erodible depth (m), >= 0.
     outlet : Field, numpy.ndarray or None
         Open-boundary mask.
+    release_normal : bool, optional
+        ``release`` is the slope-normal thickness (default False: vertical).
 
     Returns
     -------
     tuple of numpy.ndarray
-        ``(z, h0, e0, domain, outlet)``: bed, release and erodible depth (0 off the domain),
+        ``(z, h0, e0, domain, outlet)``: bed, vertical release thickness and erodible depth
+        (0 off the domain),
         the :func:`check_dem` mask and the outlet mask restricted to the domain.
 
     Raises
@@ -152,6 +161,9 @@ def prepare_inputs(dem: Field, release, erodible=0.0, outlet=None):
     >>> z, h0, e0, dom, outl = prepare_inputs(dem, np.array([[1.0, 0], [0, 0]]), 0.5)
     >>> float(h0[0, 0]), float(e0[1, 1]), int(outl.sum())
     (1.0, 0.5, 0)
+    >>> h0 = prepare_inputs(dem, np.array([[1.0, 0], [0, 0]]), release_normal=True)[1]
+    >>> round(float(h0[0, 0]), 6)  # slopes 0.1 and 0.2: 1 m normal is sqrt(1.05) m vertical
+    1.024695
     >>> prepare_inputs(dem, np.zeros((2, 2)))  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
@@ -191,6 +203,8 @@ def prepare_inputs(dem: Field, release, erodible=0.0, outlet=None):
         if outl.shape != dem.shape:
             raise RunoutInputError(f"outlet: shape {outl.shape} differs from the DEM {dem.shape}")
     z = dem.to_numpy(mv=0.0)
+    if release_normal:
+        r = r / _slope_arrays(z, dom, dem.grid.cellsize)[3]
     r = np.where(dom != 0, r, 0.0)
     ero = np.where(dom != 0, ero, 0.0)
     return z, r, ero, dom, outl & dom

@@ -47,6 +47,11 @@ class RunoutParameters:
     release_thickness = Parameter(
         0.0, unit="m", range=(0.0, None), help="thickness inside release polygons"
     )
+    release_normal = Parameter(
+        False,
+        help="release thickness is measured normal to the slope (AvaFrame's convention): "
+        "the vertical thickness is release / cos(slope)",
+    )
     erodible = MapOrNumber(
         0.0, unit="m", range=(0.0, None), help="erodible-layer depth: a raster or one number"
     )
@@ -135,6 +140,7 @@ SOLVER_KEYS = (
     "cfl",
     "smoothing",
     "release_in_dem",
+    "release_normal",
 )
 
 

@@ -162,6 +162,9 @@ class RunoutSolver:
         Upper bound on a sub-step (s); ``None`` = no bound.
     release_in_dem : bool
         The DEM surface holds the release mass.
+    release_normal : bool
+        ``release`` is the slope-normal thickness (AvaFrame's convention), converted to the
+        vertical ``release / cos(slope)`` (:func:`~maplang.runout.inputs.prepare_inputs`).
     stop_energy : float
         Energy stopping fraction in [0, 1) (0 disables).
     schemes : dict or None
@@ -204,6 +207,7 @@ class RunoutSolver:
         release_in_dem=False,
         stop_energy=0.01,
         schemes=None,
+        release_normal=False,
         **params,
     ):
         available = {"fv": fv_substep, **(schemes or {})}
@@ -223,7 +227,7 @@ class RunoutSolver:
             self.p = FlowParams(**params)
         except ValueError as exc:
             raise RunoutInputError(str(exc)) from exc
-        z, h0, e0, dom, outl = prepare_inputs(dem, release, erodible, outlet)
+        z, h0, e0, dom, outl = prepare_inputs(dem, release, erodible, outlet, release_normal)
         self.grid = dem.grid
         self.dx = self.grid.cellsize
         self.scheme, self.t_end, self.stop_speed = scheme, float(t_end), float(stop_speed)
