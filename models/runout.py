@@ -112,6 +112,7 @@ from maplang import (
 )
 from maplang import report as write_map
 from maplang.atomic import atomic_write_csv
+from maplang.ops import shallow_flow as laws
 from maplang.runout import (
     RunoutParameters,
     RunoutSolver,
@@ -157,11 +158,8 @@ def bed_slope(z, c):
 
     def grad(d_plus, d_minus):
         zp, zm = nb(z, d_plus), nb(z, d_minus)
-        both = c.inside[d_plus] & c.inside[d_minus]
-        one = ifthenelse(
-            c.inside[d_plus], (zp - z) / c.dx, ifthenelse(c.inside[d_minus], (z - zm) / c.dx, 0.0)
-        )
-        return ifthenelse(c.dom, ifthenelse(both, (zp - zm) * 0.5 / c.dx, one), 0.0)
+        g = laws.bed_gradient(z, zp, zm, c.inside[d_plus], c.inside[d_minus], c.dx)
+        return ifthenelse(c.dom, g, 0.0)
 
     zx, zy = grad(EAST, WEST), grad(SOUTH, NORTH)
     return zx, zy, 1.0 / (1.0 + zx * zx + zy * zy)
@@ -268,14 +266,11 @@ def resistance_factor(h, u, v, slope, dt, P):
     proj = zx * u + zy * v
     vs2 = sp * sp + proj * proj  # along-slope speed squared
     if P.rheology == "voellmy":  # beta = g V^2 / (xi h s_new): a quadratic in s_new
-        rem = max(sp - dt * P.mu * G * c2, 0.0)
-        cq = dt * G * vs2 / (sp * sp * P.xi * h)
-        snew = 2.0 * rem / (1.0 + sqrt(1.0 + 4.0 * cq * rem))
+        snew = laws.voellmy_speed(sp, vs2, c2, h, dt, P.mu, P.xi, G)
     elif P.rheology == "coulomb":
-        snew = max(sp - dt * (1.0 - P.r_u) * P.mu * G * c2, 0.0)
-    else:  # bingham
-        beta = 3.0 * P.eta * sqrt(vs2) / (P.rho * h * h * sqrt(c2) * sp)
-        snew = max(sp - dt * 1.5 * P.tau_y / (P.rho * h), 0.0) / (1.0 + dt * beta)
+        snew = laws.coulomb_speed(sp, c2, dt, P.mu, P.r_u, G)
+    else:
+        snew = laws.bingham_speed(sp, vs2, c2, h, dt, P.tau_y, P.eta, P.rho)
     return ifthenelse(sp > 0.0, snew / sp, 0.0)
 
 
@@ -318,12 +313,10 @@ def rankine_k(h, u, v, k, c):
     P = c.P
     ue, uw = side(u, EAST, c.inside), side(u, WEST, c.inside)
     vs, vn = side(v, SOUTH, c.inside), side(v, NORTH, c.inside)
-    div = ue - uw + vs - vn
-    band = 1e-9 * (abs(ue) + abs(uw) + abs(vs) + abs(vn)) + 1e-12
-    to_target = ifthenelse(div > band, P.k_a - k, ifthenelse(div < -band, P.k_p - k, 1.0 - k))
+    relaxed = laws.rankine_relax(ue, uw, vs, vn, k, P.k_a, P.k_p, P.k_relax)
     wet = h > 0.0
     near = c.dom & (wet | nb(wet, EAST) | nb(wet, WEST) | nb(wet, SOUTH) | nb(wet, NORTH))
-    return ifthenelse(near, k + P.k_relax * to_target, 1.0)
+    return ifthenelse(near, relaxed, 1.0)
 
 
 def entrain(h, mx, my, z, e, slope, dt, c):
@@ -337,12 +330,12 @@ def entrain(h, mx, my, z, e, slope, dt, c):
     vs = sqrt(u * u + v * v + proj * proj)
     cs = sqrt(c2)
     if P.rheology == "voellmy":
-        tau_b = P.rho * (P.mu * G * c2 * h + G / P.xi * vs * vs)
+        tau_b = laws.voellmy_shear(h, vs, c2, P.mu, P.xi, P.rho, G)
     elif P.rheology == "coulomb":
-        tau_b = P.rho * (1.0 - P.r_u) * P.mu * G * c2 * h
+        tau_b = laws.coulomb_shear(h, c2, P.mu, P.r_u, P.rho, G)
     else:  # (MV where h = 0: only moving cells are used)
-        tau_b = ifthenelse(moving, 1.5 * P.tau_y + 3.0 * P.eta * vs / (h * cs), 0.0)
-    tau_res = P.c_bed + P.rho * G * c2 * h * P.mu_bed
+        tau_b = ifthenelse(moving, laws.bingham_shear(h, vs, cs, P.tau_y, P.eta), 0.0)
+    tau_res = laws.bed_strength(h, c2, P.c_bed, P.mu_bed, P.rho, G)
     yields = moving & (e > 0.0) & (vs > P.v_min) & (tau_b > tau_res)  # V -> 0 guard
     rate = ifthenelse(yields, (tau_b - tau_res) / (vs * cs), 0.0)  # kg/(m2 s) horizontal (4.2)
     dz = ifthenelse(yields, min(dt * rate / P.rho_bed, e), 0.0)

@@ -113,9 +113,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit, prange, types
+from numba.extending import overload
 
 from ..field import Field, ValueScale
+from . import local as ml
 
 __all__ = [
     "RHEOLOGIES",
@@ -313,6 +315,118 @@ class FlowParams:
     _P_SMOOTH,
     _P_ALPHA,
 ) = range(18)
+
+
+# ---------------------------------------------------------------------------------------------
+# the cell laws of both schemes, written once in map algebra
+#
+# Each law below uses only arithmetic and maplang's ``sqrt``, ``max``, ``abs`` and
+# ``ifthenelse`` (:mod:`maplang.ops.local`, here ``ml``): ``models/runout.py`` (massmov2d)
+# applies it to Fields inside ``@fused``, and the fv kernels call its ``njit`` twin (``_nb``)
+# on numbers, for which the overloads below give those operators their scalar meaning. One
+# law, so both schemes resist, entrain and switch k alike.
+# ---------------------------------------------------------------------------------------------
+@overload(ml.sqrt)
+def _ov_sqrt(a):
+    if isinstance(a, types.Number):
+        return lambda a: math.sqrt(a)
+
+
+@overload(ml.abs)
+def _ov_abs(a):
+    if isinstance(a, types.Number):
+        return lambda a: a if a >= 0 else -a
+
+
+@overload(ml.max)
+def _ov_max(a, b):
+    if isinstance(a, types.Number) and isinstance(b, types.Number):
+        return lambda a, b: a if a > b else b
+
+
+@overload(ml.ifthenelse)
+def _ov_ifthenelse(c, a, b):
+    if isinstance(c, types.Boolean):
+        return lambda c, a, b: a if c else b
+
+
+def bed_gradient(z, z_plus, z_minus, in_plus, in_minus, dx):
+    """Bed gradient along one axis (m/m): ``(z_plus - z_minus) / 2 dx`` by central differences,
+    one-sided where one neighbour is off the flow domain (``in_plus``/``in_minus`` False), 0
+    where both are (walls mirror the cell)."""
+    both = in_plus & in_minus
+    one = ml.ifthenelse(
+        in_plus, (z_plus - z) / dx, ml.ifthenelse(in_minus, (z - z_minus) / dx, 0.0)
+    )
+    return ml.ifthenelse(both, (z_plus - z_minus) * 0.5 / dx, one)
+
+
+def voellmy_speed(sp, vs2, c2, h, dt, mu, xi, g):
+    """Horizontal speed after the Voellmy resistance over ``dt`` (Table 2.1): the friction
+    ``mu g c2`` stops at most the speed ``sp`` it can, the drag ``g V^2 / (xi h)`` is implicit,
+    ``s (1 + dt c s) = max(sp - dt mu g c2, 0)`` with ``c = g vs2 / (sp^2 xi h)``, solved
+    exactly so the discrete steady speed is the analytic one. ``sp`` horizontal speed (m/s,
+    > 0), ``vs2`` along-slope speed squared, ``c2 = cos^2``, ``h`` vertical thickness (m)."""
+    rem = ml.max(sp - dt * mu * g * c2, 0.0)
+    cq = dt * g * vs2 / (sp * sp * xi * h)
+    return 2.0 * rem / (1.0 + ml.sqrt(1.0 + 4.0 * cq * rem))
+
+
+def coulomb_speed(sp, c2, dt, mu, r_u, g):
+    """Horizontal speed after the Coulomb friction ``(1 - r_u) mu g c2`` over ``dt`` (never
+    reversed)."""
+    return ml.max(sp - dt * (1.0 - r_u) * mu * g * c2, 0.0)
+
+
+def bingham_speed(sp, vs2, c2, h, dt, tau_y, eta, rho):
+    """Horizontal speed after the Bingham resistance over ``dt``: the yield stress
+    ``1.5 tau_y / (rho h)`` stops, the viscous part ``3 eta V / (rho h^2 cos)`` is implicit."""
+    beta = 3.0 * eta * ml.sqrt(vs2) / (rho * h * h * ml.sqrt(c2) * sp)
+    return ml.max(sp - dt * 1.5 * tau_y / (rho * h), 0.0) / (1.0 + dt * beta)
+
+
+def voellmy_shear(h, vs, c2, mu, xi, rho, g):
+    """Bed shear stress of a Voellmy flow (Pa): ``rho (mu g c2 h + g V^2 / xi)``."""
+    return rho * (mu * g * c2 * h + g / xi * vs * vs)
+
+
+def coulomb_shear(h, c2, mu, r_u, rho, g):
+    """Bed shear stress of a Coulomb flow (Pa): ``rho (1 - r_u) mu g c2 h``."""
+    return rho * (1.0 - r_u) * mu * g * c2 * h
+
+
+def bingham_shear(h, vs, cs, tau_y, eta):
+    """Bed shear stress of a Bingham flow (Pa): ``1.5 tau_y + 3 eta V / (h cos)``."""
+    return 1.5 * tau_y + 3.0 * eta * vs / (h * cs)
+
+
+def bed_strength(h, c2, c_bed, mu_bed, rho, g):
+    """Shear strength of the erodible bed under the flow (Pa, eq 4.2):
+    ``c_bed + rho g c2 h tan(phi_bed)``."""
+    return c_bed + rho * g * c2 * h * mu_bed
+
+
+def rankine_relax(ue, uw, vs, vn, k, k_a, k_p, relax):
+    """Earth-pressure coefficient after one sub-step: ``k`` moves ``relax`` of the way to
+    ``k_a`` where the flow diverges (``ue - uw + vs - vn > 0``, the neighbours' velocities),
+    ``k_p`` where it converges, 1 where the differences are within 1e-9 of the speeds
+    (round-off must not pick a branch)."""
+    div = ue - uw + vs - vn
+    band = 1e-9 * (ml.abs(ue) + ml.abs(uw) + ml.abs(vs) + ml.abs(vn)) + 1e-12
+    step = ml.ifthenelse(div > band, k_a - k, ml.ifthenelse(div < -band, k_p - k, 1.0 - k))
+    return k + relax * step
+
+
+def _nb(law):
+    return njit(cache=True, error_model="numpy")(law)
+
+
+_bed_gradient, _voellmy_speed, _coulomb_speed, _bingham_speed = map(
+    _nb, (bed_gradient, voellmy_speed, coulomb_speed, bingham_speed)
+)
+_voellmy_shear, _coulomb_shear, _bingham_shear, _bed_strength, _rankine_relax = map(
+    _nb, (voellmy_shear, coulomb_shear, bingham_shear, bed_strength, rankine_relax)
+)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -804,7 +918,7 @@ def _row_update(
             uw = u[i, j - 1] if (j > 0 and dom[i, j - 1] != 0) else uc
             vs_ = v[i + 1, j] if (i + 1 < ny and dom[i + 1, j] != 0) else vc
             vn = v[i - 1, j] if (i > 0 and dom[i - 1, j] != 0) else vc
-            k[i, j] = _k_relax(ue, uw, vs_, vn, k[i, j], ka, kp, krelax)
+            k[i, j] = _rankine_relax(ue, uw, vs_, vn, k[i, j], ka, kp, krelax)
         if hn < 0.0:
             corr -= hn
             hn = 0.0
@@ -897,48 +1011,22 @@ def _k_parts(wl, wr, hl, al, kl, hr, ar, kr):
     return dl, dr
 
 
-@njit(cache=True, error_model="numpy")
-def _k_relax(ue, uw, vs, vn, kold, ka, kp, w):
-    """Rankine k: active where the flow diverges, passive where it converges, 1 where the
-    velocity differences are below 1e-9 of the speeds (round-off must not pick a branch)."""
-    if ka == 1.0:
-        return 1.0
-    div = ue - uw + vs - vn
-    band = 1e-9 * (abs(ue) + abs(uw) + abs(vs) + abs(vn)) + 1e-12
-    if div > band:
-        target = ka
-    elif div < -band:
-        target = kp
-    else:
-        target = 1.0
-    return kold + w * (target - kold)
-
-
 # ---------------------------------------------------------------------------------------------
 # resistance + entrainment (cellwise), maxima
 # ---------------------------------------------------------------------------------------------
 @njit(cache=True, error_model="numpy")
-def _resist_fac_sp(code, g, mu, xi, ru, tauy, eta, rho, h, sp, sp2, vs2, c2, cs, dt):
-    """Factor in [0, 1] scaling the velocity for the semi-implicit basal resistance, from the
-    speed ``sp = |u|``, ``sp2 = sp^2`` and the along-slope speed squared ``vs2``: Voellmy
-    ``s_new + dt c s_new^2 = max(0, s - dt t0)`` with ``c = g (V/s)^2 / (xi h)`` (implicit in
-    the turbulent term, so the discrete steady state is the analytic one); Coulomb and Bingham
-    ``s_new = max(0, s - dt t0) / (1 + dt beta)``."""
+def _resist_fac_sp(code, g, mu, xi, ru, tauy, eta, rho, h, sp, vs2, c2, dt):
+    """Factor in [0, 1] scaling the velocity for the semi-implicit basal resistance (the
+    laws :func:`voellmy_speed`, :func:`coulomb_speed`, :func:`bingham_speed`) from the
+    horizontal speed ``sp`` and the along-slope speed squared ``vs2``."""
     if sp <= 0.0:
         return 0.0
     if code == 0:
-        t0 = mu * g * c2
-        rem = max(0.0, sp - dt * t0)
-        cq = dt * g * vs2 / (sp2 * xi * h)
-        snew = 2.0 * rem / (1.0 + math.sqrt(1.0 + 4.0 * cq * rem))
-        return snew / sp
-    if code == 1:
-        t0 = (1.0 - ru) * mu * g * c2
-        beta = 0.0
+        snew = _voellmy_speed(sp, vs2, c2, h, dt, mu, xi, g)
+    elif code == 1:
+        snew = _coulomb_speed(sp, c2, dt, mu, ru, g)
     else:
-        t0 = 1.5 * tauy / (rho * h)
-        beta = 3.0 * eta * math.sqrt(vs2) / (rho * h * h * cs * sp)
-    snew = max(0.0, sp - dt * t0) / (1.0 + dt * beta)
+        snew = _bingham_speed(sp, vs2, c2, h, dt, tauy, eta, rho)
     return snew / sp
 
 
@@ -948,7 +1036,7 @@ def _row_resist(i, h, mx, my, z, zxa, zya, c2a, csa, e, dom, p, dt, fric, hmax, 
     rho, rhob = p[_P_RHO], p[_P_RHOB]
     code, mu, xi, ru = int(p[_P_RHEO]), p[_P_MU], p[_P_XI], p[_P_RU]
     tauy, eta, cbed, mubed = p[_P_TAUY], p[_P_ETA], p[_P_CBED], p[_P_MUBED]
-    inv_rhob, rbr, gxi = 1.0 / rhob, rhob / rho, g / xi
+    inv_rhob, rbr = 1.0 / rhob, rhob / rho
     ent = 0.0
     for j in range(lo[i], hi[i] + 1):
         if dom[i, j] == 0:
@@ -970,12 +1058,12 @@ def _row_resist(i, h, mx, my, z, zxa, zya, c2a, csa, e, dom, p, dt, fric, hmax, 
         # entrainment from the stresses of the state entering the step (explicit)
         if e[i, j] > 0.0 and vs > vmin:
             if code == 0:
-                taub = rho * (mu * g * c2 * hh + gxi * vs2)
+                taub = _voellmy_shear(hh, vs, c2, mu, xi, rho, g)
             elif code == 1:
-                taub = rho * (1.0 - ru) * mu * g * c2 * hh
+                taub = _coulomb_shear(hh, c2, mu, ru, rho, g)
             else:
-                taub = 1.5 * tauy + 3.0 * eta * vs / (hh * cs)
-            taures = cbed + rho * g * c2 * hh * mubed
+                taub = _bingham_shear(hh, vs, cs, tauy, eta)
+            taures = _bed_strength(hh, c2, cbed, mubed, rho, g)
             if taub > taures:
                 rate = (taub - taures) / (vs * cs)  # kg m^-2 s^-1 per horizontal area
                 dz = dt * rate * inv_rhob
@@ -997,7 +1085,7 @@ def _row_resist(i, h, mx, my, z, zxa, zya, c2a, csa, e, dom, p, dt, fric, hmax, 
         fac = 1.0
         if fric:
             sp = math.sqrt(sp2)
-            fac = _resist_fac_sp(code, g, mu, xi, ru, tauy, eta, rho, hh, sp, sp2, vs2, c2, cs, dt)
+            fac = _resist_fac_sp(code, g, mu, xi, ru, tauy, eta, rho, hh, sp, vs2, c2, dt)
             mx[i, j] = uu * fac * hh
             my[i, j] = vv * fac * hh
         if hh > hmax[i, j]:
@@ -1036,22 +1124,14 @@ def _row_slope(i, z, dom, dx, zx, zy, c2, cs, j0, j1):
             c2[i, j] = 1.0
             cs[i, j] = 1.0
             continue
-        jp = j + 1 if j + 1 < nx else j
-        jm = j - 1 if j > 0 else j
-        ip = i + 1 if i + 1 < ny else i
-        im = i - 1 if i > 0 else i
-        if dom[i, jp] == 0:
-            jp = j
-        if dom[i, jm] == 0:
-            jm = j
-        if dom[ip, j] == 0:
-            ip = i
-        if dom[im, j] == 0:
-            im = i
-        dj = jp - jm
-        di = ip - im
-        a = 0.0 if dj == 0 else (z[i, jp] - z[i, jm]) * (0.5 if dj == 2 else 1.0) / dx
-        b = 0.0 if di == 0 else (z[ip, j] - z[im, j]) * (0.5 if di == 2 else 1.0) / dx
+        jp, jm, ip, im = min(j + 1, nx - 1), max(j - 1, 0), min(i + 1, ny - 1), max(i - 1, 0)
+        e_in = j + 1 < nx and dom[i, jp] != 0
+        w_in = j > 0 and dom[i, jm] != 0
+        s_in = i + 1 < ny and dom[ip, j] != 0
+        n_in = i > 0 and dom[im, j] != 0
+        zc = z[i, j]
+        a = _bed_gradient(zc, z[i, jp], z[i, jm], e_in, w_in, dx)
+        b = _bed_gradient(zc, z[ip, j], z[im, j], s_in, n_in, dx)
         zx[i, j] = a
         zy[i, j] = b
         q = 1.0 / (1.0 + a * a + b * b)
