@@ -9,9 +9,12 @@ All figures come from one run, on the machine it runs on:
   command, start-up included), against the hand-fused ``@njit(parallel)`` MassMov2D-like
   kernel of ``../shared/perf/massmov_reference.py`` (imported from there at run time) on the
   same grid size;
-* **avaKot** (``../shared/data/avaframe/avaKot``, release ``REL/relKot.shp`` 1 m, mu = 0.4,
-  xi = 9810 m/s^2, k = 1, h_min = 0.01 m, at most 200 s) with the default scheme, against
-  AvaFrame's ``com9MoTVoellmy`` (null simulation, its own virtualenv ``.venv-avaframe``);
+* **avaKot** (``../shared/data/avaframe/avaKot``, release ``REL/relKot.shp`` 1 m measured
+  normal to the slope as AvaFrame does (``release_normal``), mu = 0.4, xi = 9810 m/s^2, k = 1,
+  h_min = 0.01 m, at most 200 s) with both schemes, against AvaFrame's ``com9MoTVoellmy``
+  (null simulation, its own virtualenv ``.venv-avaframe``) in the same run: wall time, and the
+  peak flow depth footprint (F1 at 0.1 m and the peak) of ``h_max`` against com9's slope-normal
+  ``pfd``, with ``h_max`` both vertical and slope-normal (``h_max cos(theta)``);
 * **start-up**: ``import`` of the model plus its first sub-step in a fresh process with warm
   caches.
 
@@ -38,6 +41,7 @@ import numpy as np
 
 from maplang import Field, Grid, readmap, report
 from maplang.framework.runner import load_model_class
+from maplang.ops.shallow_flow import bed_slope
 from maplang.runout import RunoutSolver
 from maplang.vector import rasterize_polygons
 
@@ -151,6 +155,7 @@ def avakot(scheme, schemes, t_end=200.0):
     s = RunoutSolver(
         dem,
         rel,
+        release_normal=True,
         scheme=scheme,
         rheology="voellmy",
         delta=math.degrees(math.atan(0.4)),
@@ -195,10 +200,33 @@ def time_avaframe():
         cwd=work,
     )
     sec = time.perf_counter() - t0
+    pfd = None
+    if proc.returncode == 0:
+        found = sorted((work / "avaKot" / "Outputs").rglob("*_pfd.asc"))
+        if found:
+            pfd = np.nan_to_num(readmap(found[0]).to_numpy(mv=np.nan))
     shutil.rmtree(work, ignore_errors=True)
     if proc.returncode != 0:
-        return None, proc.stderr[-2000:]
-    return sec, ""
+        return None, proc.stderr[-2000:], None
+    return sec, "", pfd
+
+
+def f1(a, b, level=0.1) -> float:
+    """F1 score of the footprints ``a > level`` and ``b > level``."""
+    a, b = a > level, b > level
+    return 2.0 * (a & b).sum() / max(a.sum() + b.sum(), 1)
+
+
+def footprint(s, pfd) -> str:
+    """Peak and F1 at 0.1 m of the solver's h_max, vertical and slope-normal, against pfd."""
+    h = np.nan_to_num(s.hmax.values)
+    zx, zy = bed_slope(Field.from_numpy(s.z0, like=s.grid), domain=s.dom)
+    hn = h / np.sqrt(1.0 + zx.values**2 + zy.values**2)  # h cos(theta)
+    return (
+        f"h_max vertical: peak {h.max():.2f} m, F1 {f1(h, pfd):.3f}; slope-normal: peak "
+        f"{hn.max():.2f} m, F1 {f1(hn, pfd):.3f} (com9 pfd peak {pfd.max():.2f} m, "
+        f"{int((pfd > 0.1).sum())} cells > 0.1 m)"
+    )
 
 
 STARTUP = """
@@ -208,6 +236,7 @@ from maplang import Field, Grid
 from maplang.framework.runner import load_model_class
 import inspect
 m = inspect.getmodule(load_model_class({model!r}))
+from maplang.ops.shallow_flow import bed_slope
 from maplang.runout import RunoutSolver
 z = np.zeros((8, 8)); h = np.zeros((8, 8)); h[3:5, 3:5] = 1.0
 dem = Field.from_numpy(z, like=Grid.from_origin(0, 0, 1.0, (8, 8), crs="EPSG:32633"))
@@ -260,7 +289,7 @@ def main(argv=None):
     if args.no_avaframe or not AVAKOT.exists():
         return 0
     numba.set_num_threads(1)
-    asec, err = time_avaframe()
+    asec, err, pfd = time_avaframe()
     for scheme in ("massmov2d", "fv"):
         avakot(scheme, schemes, t_end=2.0)  # compile / load outside the timing
         sec, s = avakot(scheme, schemes)
@@ -272,6 +301,8 @@ def main(argv=None):
         if asec is not None:
             line += f"; {asec / sec:.1f}x AvaFrame com9MoTVoellmy ({asec:.1f} s)"
         print(line, flush=True)
+        if pfd is not None and pfd.shape == s.hmax.shape:
+            print(f"  {footprint(s, pfd)}", flush=True)
     if asec is None:
         print(f"AvaFrame com9MoTVoellmy: not run ({err})")
     return 0

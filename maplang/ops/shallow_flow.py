@@ -9,7 +9,9 @@ is north, so ``y`` points south); cells are square, side ``dx``.
 
 State (all per unit *horizontal* area, float64):
 
-* ``h``  flow thickness measured vertically (m) -- what a DEM of difference measures;
+* ``h``  flow thickness measured vertically (m) -- what a DEM of difference measures (a
+  release given slope-normal, AvaFrame's convention, is ``h_n / cos(theta)``: the runout
+  parameter ``release_normal``);
 * ``mx, my`` horizontal momentum per unit density and area, ``h*u``, ``h*v`` (m^2/s);
 * ``z``  bed elevation (m), lowered by erosion; ``e`` erodible depth left (m).
 
@@ -78,8 +80,8 @@ long after the flow had stopped. ``mu_static`` is ``(1-r_u) tan(delta)`` for Voe
 
 Draining tails (fv and massmov2d): a film on a slope steeper than ``delta`` has no static
 equilibrium, and under Voellmy its speed tends to the terminal speed of its thickness, so a
-draining tail keeps moving however thin it gets (this was earlier taken for a numerical
-trickle). The solver therefore also stops on kinetic energy relative to its peak
+draining tail keeps moving however thin it gets (a physical tail, not a numerical trickle).
+The solver therefore also stops on kinetic energy relative to its peak
 (:mod:`maplang.runout.stopping`).
 
 Boundaries: cells with ``dom == 0`` (off-DEM / nodata outside the flow domain) and the raster
@@ -89,9 +91,14 @@ outflow only (transmissive), and the volume leaving is returned so the mass bala
 The scheme: conservative finite volumes, HLL fluxes (Einfeldt/Davis wave speeds, dry-bed
 speeds ``u +- 2a``), bed-slope gravity as a cell-centred source with ``z_x`` by central
 differences (the thesis's ``s_x``). Hydrostatic reconstruction is *not* used: a lake at rest is
-not a state of a frictional flow and the rest state is handled by the face lock above. The
-resistance (Table 2.1) and entrainment (eqs 4.2-4.3) are those of the ``massmov2d`` script
-(``models/runout.py`` documents them; :func:`basal_resistance` here implements the same rules).
+not a state of a frictional flow and the rest state is handled by the face lock above.
+
+Cell laws shared with ``massmov2d``: the bed gradient (:func:`bed_gradient`), the resistance
+(:func:`voellmy_speed`, :func:`coulomb_speed`, :func:`bingham_speed`), the bed shear and
+strength of the entrainment law (:func:`voellmy_shear`, :func:`coulomb_shear`,
+:func:`bingham_shear`, :func:`bed_strength`) and the Rankine relaxation
+(:func:`rankine_relax`) are written once, in map algebra; ``models/runout.py`` applies them to
+Fields and the kernels here call their compiled twins on numbers.
 
 Cost (fv): each sub-step touches only the *active region* -- per row, the columns of the wet
 cells (h > 0) of the 3 nearest rows grown by 1 cell -- so the cost scales with the flow, not
