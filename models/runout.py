@@ -23,7 +23,9 @@ slope-aligned equations projected onto the horizontal grid (exact for a planar b
     du/dt + u du/dx + v du/dy = -g c2 z_x - k g c2^2 dh/dx - (tau/rho h) u/|u|  (4.5)
     dv/dt + u dv/dx + v dv/dy = -g c2 z_y - k g c2^2 dh/dy - (tau/rho h) v/|u|  (4.6)
 
-Modelling choices (the thesis leaves them open; they are the same for both schemes):
+Modelling choices (the thesis leaves them open; they are the same for both schemes, and the
+cell laws, resistance, bed shear and strength, bed gradient and Rankine relaxation, are the
+ones of :mod:`maplang.ops.shallow_flow`, written once in map algebra and applied here to Fields):
 
 * frame: horizontal projection as above; the pressure is isotropic with the steepest-descent
   metric, curvature terms are neglected (at a slope break the slope-normal velocity is lost).

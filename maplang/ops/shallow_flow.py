@@ -1249,18 +1249,6 @@ class FlowWork:
         self.lo[:] = 0
         self.hi[:] = nx - 1
 
-    @property
-    def box(self):
-        """Bounding box of the active region: rows i0..i1, cols j0..j1 (empty: i1 < i0)."""
-        i0, i1 = int(self.rows[0]), int(self.rows[1])
-        if i1 < i0:
-            return np.array([0, -1, 0, -1], dtype=np.int64)
-        lo, hi = self.lo[i0 : i1 + 1], self.hi[i0 : i1 + 1]
-        ok = lo <= hi
-        if not ok.any():
-            return np.array([0, -1, 0, -1], dtype=np.int64)
-        return np.array([i0, i1, lo[ok].min(), hi[ok].max()], dtype=np.int64)
-
     def active_cells(self) -> int:
         """Number of cells in the active region (what one sub-step updates)."""
         i0, i1 = int(self.rows[0]), int(self.rows[1])
