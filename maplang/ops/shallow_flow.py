@@ -9,7 +9,9 @@ is north, so ``y`` points south); cells are square, side ``dx``.
 
 State (all per unit *horizontal* area, float64):
 
-* ``h``  flow thickness measured vertically (m) -- what a DEM of difference measures;
+* ``h``  flow thickness measured vertically (m) -- what a DEM of difference measures (a
+  release given slope-normal, AvaFrame's convention, is ``h_n / cos(theta)``: the runout
+  parameter ``release_normal``);
 * ``mx, my`` horizontal momentum per unit density and area, ``h*u``, ``h*v`` (m^2/s);
 * ``z``  bed elevation (m), lowered by erosion; ``e`` erodible depth left (m).
 
@@ -58,7 +60,13 @@ unchanged, so the velocity drops by ``u E / h`` exactly as the thesis's extra te
 Earth pressure ``k`` (Rankine, as MassMov2D): ``k_a = (1 - sin phi)/(1 + sin phi)`` where the
 flow diverges (``div u > 0``), ``k_p = 1/k_a`` where it converges, 1 where the velocity field is
 still; each sub-step ``k`` moves a fraction ``k_relax`` of the way to that target. ``phi_int = 0``
-gives ``k = 1`` (hydrostatic, as in the analytic tests).
+gives ``k = 1`` (hydrostatic, as in the analytic tests). The pressure force is
+``k g c2^2 h dh/dx`` (``k`` a coefficient of the cell, as in MassMov2D), not
+``d(k g c2^2 h^2 / 2)/dx``: the HLL face flux carries each cell's own ``k g c2^2 h^2 / 2``, so
+each cell takes off its faces' momentum fluxes the part that differs from its own ``k`` times
+the pressures of ``k = 1`` (:func:`_k_parts`). Without that, a jump of ``k`` between cells
+pushed the flow from high to low ``k``, the cell's divergence then flipped its ``k``, and
+``k`` alternated between ``k_a`` and ``k_p`` from cell to cell (an unstable feedback).
 
 Rest and thin cells: cells thinner than ``h_min`` carry no momentum (no driving force, as in
 MassMov2D); mass is never removed. A face between two cells *at rest* whose free-surface step
@@ -72,8 +80,8 @@ long after the flow had stopped. ``mu_static`` is ``(1-r_u) tan(delta)`` for Voe
 
 Draining tails (fv and massmov2d): a film on a slope steeper than ``delta`` has no static
 equilibrium, and under Voellmy its speed tends to the terminal speed of its thickness, so a
-draining tail keeps moving however thin it gets (this was earlier taken for a numerical
-trickle). The solver therefore also stops on kinetic energy relative to its peak
+draining tail keeps moving however thin it gets (a physical tail, not a numerical trickle).
+The solver therefore also stops on kinetic energy relative to its peak
 (:mod:`maplang.runout.stopping`).
 
 Boundaries: cells with ``dom == 0`` (off-DEM / nodata outside the flow domain) and the raster
@@ -83,9 +91,14 @@ outflow only (transmissive), and the volume leaving is returned so the mass bala
 The scheme: conservative finite volumes, HLL fluxes (Einfeldt/Davis wave speeds, dry-bed
 speeds ``u +- 2a``), bed-slope gravity as a cell-centred source with ``z_x`` by central
 differences (the thesis's ``s_x``). Hydrostatic reconstruction is *not* used: a lake at rest is
-not a state of a frictional flow and the rest state is handled by the face lock above. The
-resistance (Table 2.1) and entrainment (eqs 4.2-4.3) are those of the ``massmov2d`` script
-(``models/runout.py`` documents them; :func:`basal_resistance` here implements the same rules).
+not a state of a frictional flow and the rest state is handled by the face lock above.
+
+Cell laws shared with ``massmov2d``: the bed gradient (:func:`bed_gradient`), the resistance
+(:func:`voellmy_speed`, :func:`coulomb_speed`, :func:`bingham_speed`), the bed shear and
+strength of the entrainment law (:func:`voellmy_shear`, :func:`coulomb_shear`,
+:func:`bingham_shear`, :func:`bed_strength`) and the Rankine relaxation
+(:func:`rankine_relax`) are written once, in map algebra; ``models/runout.py`` applies them to
+Fields and the kernels here call their compiled twins on numbers.
 
 Cost (fv): each sub-step touches only the *active region* -- per row, the columns of the wet
 cells (h > 0) of the 3 nearest rows grown by 1 cell -- so the cost scales with the flow, not
@@ -107,9 +120,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit, prange, types
+from numba.extending import overload
 
 from ..field import Field, ValueScale
+from . import local as ml
 
 __all__ = [
     "RHEOLOGIES",
@@ -310,6 +325,118 @@ class FlowParams:
 
 
 # ---------------------------------------------------------------------------------------------
+# the cell laws of both schemes, written once in map algebra
+#
+# Each law below uses only arithmetic and maplang's ``sqrt``, ``max``, ``abs`` and
+# ``ifthenelse`` (:mod:`maplang.ops.local`, here ``ml``): ``models/runout.py`` (massmov2d)
+# applies it to Fields inside ``@fused``, and the fv kernels call its ``njit`` twin (``_nb``)
+# on numbers, for which the overloads below give those operators their scalar meaning. One
+# law, so both schemes resist, entrain and switch k alike.
+# ---------------------------------------------------------------------------------------------
+@overload(ml.sqrt)
+def _ov_sqrt(a):
+    if isinstance(a, types.Number):
+        return lambda a: math.sqrt(a)
+
+
+@overload(ml.abs)
+def _ov_abs(a):
+    if isinstance(a, types.Number):
+        return lambda a: a if a >= 0 else -a
+
+
+@overload(ml.max)
+def _ov_max(a, b):
+    if isinstance(a, types.Number) and isinstance(b, types.Number):
+        return lambda a, b: a if a > b else b
+
+
+@overload(ml.ifthenelse)
+def _ov_ifthenelse(c, a, b):
+    if isinstance(c, types.Boolean):
+        return lambda c, a, b: a if c else b
+
+
+def bed_gradient(z, z_plus, z_minus, in_plus, in_minus, dx):
+    """Bed gradient along one axis (m/m): ``(z_plus - z_minus) / 2 dx`` by central differences,
+    one-sided where one neighbour is off the flow domain (``in_plus``/``in_minus`` False), 0
+    where both are (walls mirror the cell)."""
+    both = in_plus & in_minus
+    one = ml.ifthenelse(
+        in_plus, (z_plus - z) / dx, ml.ifthenelse(in_minus, (z - z_minus) / dx, 0.0)
+    )
+    return ml.ifthenelse(both, (z_plus - z_minus) * 0.5 / dx, one)
+
+
+def voellmy_speed(sp, vs2, c2, h, dt, mu, xi, g):
+    """Horizontal speed after the Voellmy resistance over ``dt`` (Table 2.1): the friction
+    ``mu g c2`` stops at most the speed ``sp`` it can, the drag ``g V^2 / (xi h)`` is implicit,
+    ``s (1 + dt c s) = max(sp - dt mu g c2, 0)`` with ``c = g vs2 / (sp^2 xi h)``, solved
+    exactly so the discrete steady speed is the analytic one. ``sp`` horizontal speed (m/s,
+    > 0), ``vs2`` along-slope speed squared, ``c2 = cos^2``, ``h`` vertical thickness (m)."""
+    rem = ml.max(sp - dt * mu * g * c2, 0.0)
+    cq = dt * g * vs2 / (sp * sp * xi * h)
+    return 2.0 * rem / (1.0 + ml.sqrt(1.0 + 4.0 * cq * rem))
+
+
+def coulomb_speed(sp, c2, dt, mu, r_u, g):
+    """Horizontal speed after the Coulomb friction ``(1 - r_u) mu g c2`` over ``dt`` (never
+    reversed)."""
+    return ml.max(sp - dt * (1.0 - r_u) * mu * g * c2, 0.0)
+
+
+def bingham_speed(sp, vs2, c2, h, dt, tau_y, eta, rho):
+    """Horizontal speed after the Bingham resistance over ``dt``: the yield stress
+    ``1.5 tau_y / (rho h)`` stops, the viscous part ``3 eta V / (rho h^2 cos)`` is implicit."""
+    beta = 3.0 * eta * ml.sqrt(vs2) / (rho * h * h * ml.sqrt(c2) * sp)
+    return ml.max(sp - dt * 1.5 * tau_y / (rho * h), 0.0) / (1.0 + dt * beta)
+
+
+def voellmy_shear(h, vs, c2, mu, xi, rho, g):
+    """Bed shear stress of a Voellmy flow (Pa): ``rho (mu g c2 h + g V^2 / xi)``."""
+    return rho * (mu * g * c2 * h + g / xi * vs * vs)
+
+
+def coulomb_shear(h, c2, mu, r_u, rho, g):
+    """Bed shear stress of a Coulomb flow (Pa): ``rho (1 - r_u) mu g c2 h``."""
+    return rho * (1.0 - r_u) * mu * g * c2 * h
+
+
+def bingham_shear(h, vs, cs, tau_y, eta):
+    """Bed shear stress of a Bingham flow (Pa): ``1.5 tau_y + 3 eta V / (h cos)``."""
+    return 1.5 * tau_y + 3.0 * eta * vs / (h * cs)
+
+
+def bed_strength(h, c2, c_bed, mu_bed, rho, g):
+    """Shear strength of the erodible bed under the flow (Pa, eq 4.2):
+    ``c_bed + rho g c2 h tan(phi_bed)``."""
+    return c_bed + rho * g * c2 * h * mu_bed
+
+
+def rankine_relax(ue, uw, vs, vn, k, k_a, k_p, relax):
+    """Earth-pressure coefficient after one sub-step: ``k`` moves ``relax`` of the way to
+    ``k_a`` where the flow diverges (``ue - uw + vs - vn > 0``, the neighbours' velocities),
+    ``k_p`` where it converges, 1 where the differences are within 1e-9 of the speeds
+    (round-off must not pick a branch)."""
+    div = ue - uw + vs - vn
+    band = 1e-9 * (ml.abs(ue) + ml.abs(uw) + ml.abs(vs) + ml.abs(vn)) + 1e-12
+    step = ml.ifthenelse(div > band, k_a - k, ml.ifthenelse(div < -band, k_p - k, 1.0 - k))
+    return k + relax * step
+
+
+def _nb(law):
+    return njit(cache=True, error_model="numpy")(law)
+
+
+_bed_gradient, _voellmy_speed, _coulomb_speed, _bingham_speed = map(
+    _nb, (bed_gradient, voellmy_speed, coulomb_speed, bingham_speed)
+)
+_voellmy_shear, _coulomb_shear, _bingham_shear, _bed_strength, _rankine_relax = map(
+    _nb, (voellmy_shear, coulomb_shear, bingham_shear, bed_strength, rankine_relax)
+)
+
+
+# ---------------------------------------------------------------------------------------------
 # small inlined helpers
 # ---------------------------------------------------------------------------------------------
 @njit(cache=True, error_model="numpy")
@@ -443,6 +570,8 @@ def _row_faces(
     u,
     v,
     a,
+    k,
+    kvar,
     mx,
     my,
     z,
@@ -472,7 +601,7 @@ def _row_faces(
         for j in range(lo[i], hi[i] + 2):
             lin = j > 0 and dom[i, j - 1] != 0
             rin = j < nx and dom[i, j] != 0
-            f0 = f1 = f2 = 0.0
+            f0 = f1 = f2 = d3 = d4 = 0.0
             lx[i, j] = 1
             if lin and rin:
                 hl, hr = h[i, j - 1], h[i, j]
@@ -500,30 +629,40 @@ def _row_faces(
                     fx[i, j, 0] = 0.0
                     fx[i, j, 1] = 0.25 * (al * al * hl + ar * ar * hr)
                     fx[i, j, 2] = 0.0
+                    if kvar:
+                        fx[i, j, 3], fx[i, j, 4] = _k_parts(
+                            0.5, 0.5, hl, al, k[i, j - 1], hr, ar, k[i, j]
+                        )
                     continue
                 lx[i, j] = 0
-                f0, f1, f2 = _face(
-                    hl, u[i, j - 1], v[i, j - 1], a[i, j - 1], hr, u[i, j], v[i, j], a[i, j], heps
+                al, ar = a[i, j - 1], a[i, j]
+                f0, f1, f2, wl, wr = _face(
+                    hl, u[i, j - 1], v[i, j - 1], al, hr, u[i, j], v[i, j], ar, heps
                 )
+                if kvar:
+                    d3, d4 = _k_parts(wl, wr, hl, al, k[i, j - 1], hr, ar, k[i, j])
             elif lin:  # east edge of the domain
                 hl, ul, vl, al = h[i, j - 1], u[i, j - 1], v[i, j - 1], a[i, j - 1]
                 if outl[i, j - 1] != 0 and ul > 0.0:
                     lx[i, j] = 0
-                    f0, f1, f2 = _face(hl, ul, vl, al, hl, ul, vl, al, heps)
+                    f0, f1, f2 = _face(hl, ul, vl, al, hl, ul, vl, al, heps)[:3]
                 else:
-                    f0, f1, f2 = _face(hl, ul, vl, al, hl, -ul, vl, al, heps)
+                    f0, f1, f2 = _face(hl, ul, vl, al, hl, -ul, vl, al, heps)[:3]
                     f0 = 0.0
             elif rin:  # west edge
                 hr, ur, vr, ar = h[i, j], u[i, j], v[i, j], a[i, j]
                 if outl[i, j] != 0 and ur < 0.0:
                     lx[i, j] = 0
-                    f0, f1, f2 = _face(hr, ur, vr, ar, hr, ur, vr, ar, heps)
+                    f0, f1, f2 = _face(hr, ur, vr, ar, hr, ur, vr, ar, heps)[:3]
                 else:
-                    f0, f1, f2 = _face(hr, -ur, vr, ar, hr, ur, vr, ar, heps)
+                    f0, f1, f2 = _face(hr, -ur, vr, ar, hr, ur, vr, ar, heps)[:3]
                     f0 = 0.0
             fx[i, j, 0] = f0
             fx[i, j, 1] = f1
             fx[i, j, 2] = f2
+            if kvar:
+                fx[i, j, 3] = d3
+                fx[i, j, 4] = d4
     ja, jb = nx, -1
     if i < ny:
         ja, jb = lo[i], hi[i]
@@ -533,7 +672,7 @@ def _row_faces(
     for j in range(ja, jb + 1):
         lin = i > 0 and dom[i - 1, j] != 0
         rin = i < ny and dom[i, j] != 0
-        f0 = f1 = f2 = 0.0
+        f0 = f1 = f2 = d3 = d4 = 0.0
         ly[i, j] = 1
         if lin and rin:
             hl, hr = h[i - 1, j], h[i, j]
@@ -561,40 +700,53 @@ def _row_faces(
                 fy[i, j, 0] = 0.0
                 fy[i, j, 1] = 0.25 * (al * al * hl + ar * ar * hr)
                 fy[i, j, 2] = 0.0
+                if kvar:
+                    fy[i, j, 3], fy[i, j, 4] = _k_parts(
+                        0.5, 0.5, hl, al, k[i - 1, j], hr, ar, k[i, j]
+                    )
                 continue
             ly[i, j] = 0
-            f0, f1, f2 = _face(
-                hl, v[i - 1, j], u[i - 1, j], a[i - 1, j], hr, v[i, j], u[i, j], a[i, j], heps
+            al, ar = a[i - 1, j], a[i, j]
+            f0, f1, f2, wl, wr = _face(
+                hl, v[i - 1, j], u[i - 1, j], al, hr, v[i, j], u[i, j], ar, heps
             )
+            if kvar:
+                d3, d4 = _k_parts(wl, wr, hl, al, k[i - 1, j], hr, ar, k[i, j])
         elif lin:  # south edge
             hl, ul, vl, al = h[i - 1, j], v[i - 1, j], u[i - 1, j], a[i - 1, j]
             if outl[i - 1, j] != 0 and ul > 0.0:
                 ly[i, j] = 0
-                f0, f1, f2 = _face(hl, ul, vl, al, hl, ul, vl, al, heps)
+                f0, f1, f2 = _face(hl, ul, vl, al, hl, ul, vl, al, heps)[:3]
             else:
-                f0, f1, f2 = _face(hl, ul, vl, al, hl, -ul, vl, al, heps)
+                f0, f1, f2 = _face(hl, ul, vl, al, hl, -ul, vl, al, heps)[:3]
                 f0 = 0.0
         elif rin:  # north edge
             hr, ur, vr, ar = h[i, j], v[i, j], u[i, j], a[i, j]
             if outl[i, j] != 0 and ur < 0.0:
                 ly[i, j] = 0
-                f0, f1, f2 = _face(hr, ur, vr, ar, hr, ur, vr, ar, heps)
+                f0, f1, f2 = _face(hr, ur, vr, ar, hr, ur, vr, ar, heps)[:3]
             else:
-                f0, f1, f2 = _face(hr, -ur, vr, ar, hr, ur, vr, ar, heps)
+                f0, f1, f2 = _face(hr, -ur, vr, ar, hr, ur, vr, ar, heps)[:3]
                 f0 = 0.0
         fy[i, j, 0] = f0
         fy[i, j, 1] = f1
         fy[i, j, 2] = f2
+        if kvar:
+            fy[i, j, 3] = d3
+            fy[i, j, 4] = d4
     return 0
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
-def _k_fv_faces(h, u, v, a, mx, my, z, c2a, dom, outl, p, dx, fx, fy, lx, ly, rows, lo, hi):
+def _k_fv_faces(h, u, v, a, k, mx, my, z, c2a, dom, outl, p, dx, fx, fy, lx, ly, rows, lo, hi):
     """HLL fluxes on the faces of the active region: fx[i, j] is the face west of cell
-    (i, j) (ny x nx+1 x 3: mass, x momentum, y momentum), fy[i, j] the face north of it
-    (ny+1 x nx x 3: mass, y momentum, x momentum). Walls reflect; outlets are transmissive
-    for outflow; locked faces (module doc) carry pressure only."""
+    (i, j) (ny x nx+1 x 5: mass, x momentum, y momentum, then the k-gradient parts of the x
+    momentum flux of the west and the east cell, :func:`_k_parts`), fy[i, j] the face north
+    of it (ny+1 x nx x 5: mass, y momentum, x momentum, the parts of the north and south
+    cell). Walls reflect; outlets are transmissive for outflow; locked faces (module doc)
+    carry pressure only."""
     g, hmin = p[_P_G], p[_P_HMIN]
+    kvar = p[_P_KA] != 1.0
     code, mu, ru, tauy, rho = int(p[_P_RHEO]), p[_P_MU], p[_P_RU], p[_P_TAUY], p[_P_RHO]
     for i in prange(rows[0], rows[1] + 2):
         _row_faces(
@@ -603,6 +755,8 @@ def _k_fv_faces(h, u, v, a, mx, my, z, c2a, dom, outl, p, dx, fx, fy, lx, ly, ro
             u,
             v,
             a,
+            k,
+            kvar,
             mx,
             my,
             z,
@@ -761,20 +915,23 @@ def _row_update(
             gc = dt * g * c2a[i, j] * hh
             ax -= gc * zxa[i, j]
             ay -= gc * zya[i, j]
-        if hn < 0.0:
-            corr -= hn
-            hn = 0.0
-        h[i, j] = hn
-        mx[i, j] = ax
-        my[i, j] = ay
         if ka != 1.0:
+            # the fluxes carry the pressure that cancels the k gradient (module doc): add it
+            ax += r * (fx[i, j + 1, 3] - fx[i, j, 4])
+            ay += r * (fy[i + 1, j, 3] - fy[i, j, 4])
             # sign of div(u) from the neighbours' velocities (walls mirror the cell)
             uc, vc = u[i, j], v[i, j]
             ue = u[i, j + 1] if (j + 1 < nx and dom[i, j + 1] != 0) else uc
             uw = u[i, j - 1] if (j > 0 and dom[i, j - 1] != 0) else uc
             vs_ = v[i + 1, j] if (i + 1 < ny and dom[i + 1, j] != 0) else vc
             vn = v[i - 1, j] if (i > 0 and dom[i - 1, j] != 0) else vc
-            k[i, j] = _k_relax(ue, uw, vs_, vn, k[i, j], ka, kp, krelax)
+            k[i, j] = _rankine_relax(ue, uw, vs_, vn, k[i, j], ka, kp, krelax)
+        if hn < 0.0:
+            corr -= hn
+            hn = 0.0
+        h[i, j] = hn
+        mx[i, j] = ax
+        my[i, j] = ay
     return corr
 
 
@@ -823,9 +980,10 @@ def _k_fv_update(
 
 @njit(cache=True, error_model="numpy")
 def _face(hl, ul, vl, al, hr, ur, vr, ar, heps):
-    """HLL flux normal to a face from precomputed wave speeds a (pressure = a^2 h / 2)."""
+    """HLL flux normal to a face from precomputed wave speeds a (pressure = a^2 h / 2), and the
+    weights ``(wl, wr)`` of the two cells' pressures in its normal momentum flux."""
     if hl <= heps and hr <= heps:
-        return 0.0, 0.0, 0.0
+        return 0.0, 0.0, 0.0, 0.0, 0.0
     if hl <= heps:
         sl = ur - 2.0 * ar
         sr = ur + ar
@@ -839,58 +997,43 @@ def _face(hl, ul, vl, al, hr, ur, vr, ar, heps):
     fl1 = ml * ul + 0.5 * al * al * hl
     fr1 = mr * ur + 0.5 * ar * ar * hr
     if sl >= 0.0:
-        return ml, fl1, ml * vl
+        return ml, fl1, ml * vl, 1.0, 0.0
     if sr <= 0.0:
-        return mr, fr1, mr * vr
+        return mr, fr1, mr * vr, 0.0, 1.0
     inv = 1.0 / (sr - sl)
     f0 = (sr * ml - sl * mr + sl * sr * (hr - hl)) * inv
     f1 = (sr * fl1 - sl * fr1 + sl * sr * (mr - ml)) * inv
     f2 = (sr * ml * vl - sl * mr * vr + sl * sr * (hr * vr - hl * vl)) * inv
-    return f0, f1, f2
+    return f0, f1, f2, sr * inv, -sl * inv
 
 
 @njit(cache=True, error_model="numpy")
-def _k_relax(ue, uw, vs, vn, kold, ka, kp, w):
-    """Rankine k: active where the flow diverges, passive where it converges, 1 where the
-    velocity differences are below 1e-9 of the speeds (round-off must not pick a branch)."""
-    if ka == 1.0:
-        return 1.0
-    div = ue - uw + vs - vn
-    band = 1e-9 * (abs(ue) + abs(uw) + abs(vs) + abs(vn)) + 1e-12
-    if div > band:
-        target = ka
-    elif div < -band:
-        target = kp
-    else:
-        target = 1.0
-    return kold + w * (target - kold)
+def _k_parts(wl, wr, hl, al, kl, hr, ar, kr):
+    """What each side of a face takes off its normal momentum flux ``wl P_l + wr P_r``
+    (``P = a^2 h / 2`` with each cell's own k) so that it sees its own k times the pressures
+    of k = 1: ``(wr (P_r - k_l P_r / k_r), wl (P_l - k_r P_l / k_l))`` (module doc)."""
+    pl, pr = 0.5 * al * al * hl, 0.5 * ar * ar * hr
+    dl = wr * (pr - kl * (pr / kr)) if pr > 0.0 else 0.0
+    dr = wl * (pl - kr * (pl / kl)) if pl > 0.0 else 0.0
+    return dl, dr
 
 
 # ---------------------------------------------------------------------------------------------
 # resistance + entrainment (cellwise), maxima
 # ---------------------------------------------------------------------------------------------
 @njit(cache=True, error_model="numpy")
-def _resist_fac_sp(code, g, mu, xi, ru, tauy, eta, rho, h, sp, sp2, vs2, c2, cs, dt):
-    """Factor in [0, 1] scaling the velocity for the semi-implicit basal resistance, from the
-    speed ``sp = |u|``, ``sp2 = sp^2`` and the along-slope speed squared ``vs2``: Voellmy
-    ``s_new + dt c s_new^2 = max(0, s - dt t0)`` with ``c = g (V/s)^2 / (xi h)`` (implicit in
-    the turbulent term, so the discrete steady state is the analytic one); Coulomb and Bingham
-    ``s_new = max(0, s - dt t0) / (1 + dt beta)``."""
+def _resist_fac_sp(code, g, mu, xi, ru, tauy, eta, rho, h, sp, vs2, c2, dt):
+    """Factor in [0, 1] scaling the velocity for the semi-implicit basal resistance (the
+    laws :func:`voellmy_speed`, :func:`coulomb_speed`, :func:`bingham_speed`) from the
+    horizontal speed ``sp`` and the along-slope speed squared ``vs2``."""
     if sp <= 0.0:
         return 0.0
     if code == 0:
-        t0 = mu * g * c2
-        rem = max(0.0, sp - dt * t0)
-        cq = dt * g * vs2 / (sp2 * xi * h)
-        snew = 2.0 * rem / (1.0 + math.sqrt(1.0 + 4.0 * cq * rem))
-        return snew / sp
-    if code == 1:
-        t0 = (1.0 - ru) * mu * g * c2
-        beta = 0.0
+        snew = _voellmy_speed(sp, vs2, c2, h, dt, mu, xi, g)
+    elif code == 1:
+        snew = _coulomb_speed(sp, c2, dt, mu, ru, g)
     else:
-        t0 = 1.5 * tauy / (rho * h)
-        beta = 3.0 * eta * math.sqrt(vs2) / (rho * h * h * cs * sp)
-    snew = max(0.0, sp - dt * t0) / (1.0 + dt * beta)
+        snew = _bingham_speed(sp, vs2, c2, h, dt, tauy, eta, rho)
     return snew / sp
 
 
@@ -900,7 +1043,7 @@ def _row_resist(i, h, mx, my, z, zxa, zya, c2a, csa, e, dom, p, dt, fric, hmax, 
     rho, rhob = p[_P_RHO], p[_P_RHOB]
     code, mu, xi, ru = int(p[_P_RHEO]), p[_P_MU], p[_P_XI], p[_P_RU]
     tauy, eta, cbed, mubed = p[_P_TAUY], p[_P_ETA], p[_P_CBED], p[_P_MUBED]
-    inv_rhob, rbr, gxi = 1.0 / rhob, rhob / rho, g / xi
+    inv_rhob, rbr = 1.0 / rhob, rhob / rho
     ent = 0.0
     for j in range(lo[i], hi[i] + 1):
         if dom[i, j] == 0:
@@ -922,12 +1065,12 @@ def _row_resist(i, h, mx, my, z, zxa, zya, c2a, csa, e, dom, p, dt, fric, hmax, 
         # entrainment from the stresses of the state entering the step (explicit)
         if e[i, j] > 0.0 and vs > vmin:
             if code == 0:
-                taub = rho * (mu * g * c2 * hh + gxi * vs2)
+                taub = _voellmy_shear(hh, vs, c2, mu, xi, rho, g)
             elif code == 1:
-                taub = rho * (1.0 - ru) * mu * g * c2 * hh
+                taub = _coulomb_shear(hh, c2, mu, ru, rho, g)
             else:
-                taub = 1.5 * tauy + 3.0 * eta * vs / (hh * cs)
-            taures = cbed + rho * g * c2 * hh * mubed
+                taub = _bingham_shear(hh, vs, cs, tauy, eta)
+            taures = _bed_strength(hh, c2, cbed, mubed, rho, g)
             if taub > taures:
                 rate = (taub - taures) / (vs * cs)  # kg m^-2 s^-1 per horizontal area
                 dz = dt * rate * inv_rhob
@@ -949,7 +1092,7 @@ def _row_resist(i, h, mx, my, z, zxa, zya, c2a, csa, e, dom, p, dt, fric, hmax, 
         fac = 1.0
         if fric:
             sp = math.sqrt(sp2)
-            fac = _resist_fac_sp(code, g, mu, xi, ru, tauy, eta, rho, hh, sp, sp2, vs2, c2, cs, dt)
+            fac = _resist_fac_sp(code, g, mu, xi, ru, tauy, eta, rho, hh, sp, vs2, c2, dt)
             mx[i, j] = uu * fac * hh
             my[i, j] = vv * fac * hh
         if hh > hmax[i, j]:
@@ -988,22 +1131,14 @@ def _row_slope(i, z, dom, dx, zx, zy, c2, cs, j0, j1):
             c2[i, j] = 1.0
             cs[i, j] = 1.0
             continue
-        jp = j + 1 if j + 1 < nx else j
-        jm = j - 1 if j > 0 else j
-        ip = i + 1 if i + 1 < ny else i
-        im = i - 1 if i > 0 else i
-        if dom[i, jp] == 0:
-            jp = j
-        if dom[i, jm] == 0:
-            jm = j
-        if dom[ip, j] == 0:
-            ip = i
-        if dom[im, j] == 0:
-            im = i
-        dj = jp - jm
-        di = ip - im
-        a = 0.0 if dj == 0 else (z[i, jp] - z[i, jm]) * (0.5 if dj == 2 else 1.0) / dx
-        b = 0.0 if di == 0 else (z[ip, j] - z[im, j]) * (0.5 if di == 2 else 1.0) / dx
+        jp, jm, ip, im = min(j + 1, nx - 1), max(j - 1, 0), min(i + 1, ny - 1), max(i - 1, 0)
+        e_in = j + 1 < nx and dom[i, jp] != 0
+        w_in = j > 0 and dom[i, jm] != 0
+        s_in = i + 1 < ny and dom[ip, j] != 0
+        n_in = i > 0 and dom[im, j] != 0
+        zc = z[i, j]
+        a = _bed_gradient(zc, z[i, jp], z[i, jm], e_in, w_in, dx)
+        b = _bed_gradient(zc, z[ip, j], z[im, j], s_in, n_in, dx)
         zx[i, j] = a
         zy[i, j] = b
         q = 1.0 / (1.0 + a * a + b * b)
@@ -1086,16 +1221,14 @@ class FlowWork:
     def __init__(self, shape):
         ny, nx = shape
         self.shape = (ny, nx)
-        self.fx = np.zeros((ny, nx + 1, 3))
-        self.fy = np.zeros((ny + 1, nx, 3))
+        self.fx = np.zeros((ny, nx + 1, 5))
+        self.fy = np.zeros((ny + 1, nx, 5))
         self.lx = np.ones((ny, nx + 1), np.uint8)  # 1 = face locked / wall (no transport)
         self.ly = np.ones((ny + 1, nx), np.uint8)
         self.zx, self.zy, self.c2 = np.zeros(shape), np.zeros(shape), np.ones(shape)
         self.cs = np.ones(shape)
         self.u, self.v, self.wave = np.zeros(shape), np.zeros(shape), np.zeros(shape)
         self.lam = np.ones(shape)
-        self.a = [np.zeros(shape) for _ in range(7)]
-        self.full = np.array([0, ny - 1, 0, nx - 1], dtype=np.int64)
         # active region (rows[0]..rows[1]; row i: columns lo[i]..hi[i]); starts as everything
         self.rows = np.array([0, ny - 1], dtype=np.int64)
         self.lo = np.zeros(ny, dtype=np.int64)
@@ -1115,18 +1248,6 @@ class FlowWork:
         self.rows[:] = (0, ny - 1)
         self.lo[:] = 0
         self.hi[:] = nx - 1
-
-    @property
-    def box(self):
-        """Bounding box of the active region: rows i0..i1, cols j0..j1 (empty: i1 < i0)."""
-        i0, i1 = int(self.rows[0]), int(self.rows[1])
-        if i1 < i0:
-            return np.array([0, -1, 0, -1], dtype=np.int64)
-        lo, hi = self.lo[i0 : i1 + 1], self.hi[i0 : i1 + 1]
-        ok = lo <= hi
-        if not ok.any():
-            return np.array([0, -1, 0, -1], dtype=np.int64)
-        return np.array([i0, i1, lo[ok].min(), hi[ok].max()], dtype=np.int64)
 
     def active_cells(self) -> int:
         """Number of cells in the active region (what one sub-step updates)."""
@@ -1194,6 +1315,7 @@ def step_arrays(h, mx, my, z, k, dom, outl, p, dx, dt_limit, cfl, work):
         work.u,
         work.v,
         work.wave,
+        k,
         mx,
         my,
         z,
