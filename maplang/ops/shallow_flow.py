@@ -64,9 +64,9 @@ gives ``k = 1`` (hydrostatic, as in the analytic tests). The pressure force is
 ``k g c2^2 h dh/dx`` (``k`` a coefficient of the cell, as in MassMov2D), not
 ``d(k g c2^2 h^2 / 2)/dx``: the HLL face flux carries each cell's own ``k g c2^2 h^2 / 2``, so
 each cell takes off its faces' momentum fluxes the part that differs from its own ``k`` times
-the pressures of ``k = 1`` (:func:`_k_parts`). Without that, a jump of ``k`` between cells
-pushed the flow from high to low ``k``, the cell's divergence then flipped its ``k``, and
-``k`` alternated between ``k_a`` and ``k_p`` from cell to cell (an unstable feedback).
+the pressures of ``k = 1`` (:func:`_k_parts`); otherwise a jump of ``k`` between cells
+drives flow from high to low ``k``, which flips the cells' divergence and so their ``k``
+(``k_a`` and ``k_p`` alternating from cell to cell, an unstable feedback).
 
 Rest and thin cells: cells thinner than ``h_min`` carry no momentum (no driving force, as in
 MassMov2D); mass is never removed. A face between two cells *at rest* whose free-surface step
@@ -74,8 +74,8 @@ the static friction can hold (``|c2 dh + dz| / dx <= mu_static``) is locked (no 
 below its friction angle stays exactly at rest (HLL's numerical diffusion would otherwise make
 it creep). In ``fv`` a face between two cells both thinner than ``h_min`` is locked too: such a
 film has no momentum and would otherwise still spread by HLL's diffusion at the wave speed
-``sqrt(g h)``, a purely numerical creep that wetted ever more cells (and grew the active region)
-long after the flow had stopped. ``mu_static`` is ``(1-r_u) tan(delta)`` for Voellmy/Coulomb and
+``sqrt(g h)``, a numerical creep that wets ever more cells (and grows the active region)
+after the flow has stopped. ``mu_static`` is ``(1-r_u) tan(delta)`` for Voellmy/Coulomb and
 ``1.5 tau_y/(rho g c2 h)`` for Bingham.
 
 Draining tails (fv and massmov2d): a film on a slope steeper than ``delta`` has no static
@@ -264,15 +264,57 @@ class FlowParams:
 
     @property
     def k_active(self) -> float:
+        """Rankine active earth-pressure coefficient ``(1 - sin phi_int) / (1 + sin phi_int)``.
+
+        Returns
+        -------
+        float
+            The coefficient where the flow diverges (1 for ``phi_int = 0``).
+
+        Examples
+        --------
+        >>> round(FlowParams(phi_int=30.0).k_active, 6)
+        0.333333
+        """
         s = math.sin(math.radians(self.phi_int))
         return (1.0 - s) / (1.0 + s)
 
     @property
     def k_passive(self) -> float:
+        """Rankine passive earth-pressure coefficient, ``1 / k_active``.
+
+        Returns
+        -------
+        float
+            The coefficient where the flow converges.
+
+        Examples
+        --------
+        >>> round(FlowParams(phi_int=30.0).k_passive, 6)
+        3.0
+        """
         return 1.0 / self.k_active
 
     def rheo_array(self) -> np.ndarray:
-        """Packed constants for the kernels (order fixed by ``_P_*`` indices), built once."""
+        """The constants packed into one float64 array for the kernels, built once.
+
+        The order is fixed by the module's ``_P_*`` indices: the rheology code (0 Voellmy,
+        1 Coulomb, 2 Bingham), ``g``, ``tan(delta)``, ``xi``, ``rho``, ``rho_bed``, ``tau_y``,
+        ``eta``, ``r_u``, ``tan(phi_bed)``, ``c_bed``, ``v_min``, ``h_min``, ``k_active``,
+        ``k_passive``, ``k_relax``, ``smoothing``, ``alpha``.
+
+        Returns
+        -------
+        numpy.ndarray
+            18 float64 values; the same array on every call.
+
+        Examples
+        --------
+        >>> p = FlowParams(rheology="coulomb", delta=45.0)
+        >>> a = p.rheo_array()
+        >>> a.round(9).tolist()[:3], len(a), p.rheo_array() is a
+        ([1.0, 9.81, 1.0], 18, True)
+        """
         cached = self.__dict__.get("_packed")
         if cached is not None:
             return cached
@@ -358,9 +400,39 @@ def _ov_ifthenelse(c, a, b):
 
 
 def bed_gradient(z, z_plus, z_minus, in_plus, in_minus, dx):
-    """Bed gradient along one axis (m/m): ``(z_plus - z_minus) / 2 dx`` by central differences,
-    one-sided where one neighbour is off the flow domain (``in_plus``/``in_minus`` False), 0
-    where both are (walls mirror the cell)."""
+    """Bed gradient along one axis (m/m) by central differences, one-sided at walls.
+
+    ``(z_plus - z_minus) / (2 dx)`` where both neighbours are in the flow domain,
+    ``(z_plus - z) / dx`` or ``(z - z_minus) / dx`` where only one is, 0 where neither is
+    (walls mirror the cell).
+
+    Parameters
+    ----------
+    z : Field
+        Bed elevation of the cell (m).
+    z_plus, z_minus : Field
+        Bed elevation of the neighbour in the + and - direction of the axis (m).
+    in_plus, in_minus : Field
+        Whether that neighbour is in the flow domain (boolean).
+    dx : float
+        Cell size (m).
+
+    Returns
+    -------
+    Field
+        ``dz/dx`` along the axis (m/m).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+    >>> f = lambda *v: Field.from_numpy(np.array([v]), like=g)  # one row of 3 cells
+    >>> z, zp, zm = f(1.0, 2.0, 4.0), f(2.0, 4.0, 4.0), f(0.0, 1.0, 2.0)
+    >>> inp, inm = f(True, True, False), f(True, False, False)
+    >>> bed_gradient(z, zp, zm, inp, inm, 10.0).values.tolist()  # central, one-sided, wall
+    [[0.1, 0.2, 0.0]]
+    """
     both = in_plus & in_minus
     one = ml.ifthenelse(
         in_plus, (z_plus - z) / dx, ml.ifthenelse(in_minus, (z - z_minus) / dx, 0.0)
@@ -369,55 +441,320 @@ def bed_gradient(z, z_plus, z_minus, in_plus, in_minus, dx):
 
 
 def voellmy_speed(sp, vs2, c2, h, dt, mu, xi, g):
-    """Horizontal speed after the Voellmy resistance over ``dt`` (Table 2.1): the friction
-    ``mu g c2`` stops at most the speed ``sp`` it can, the drag ``g V^2 / (xi h)`` is implicit,
-    ``s (1 + dt c s) = max(sp - dt mu g c2, 0)`` with ``c = g vs2 / (sp^2 xi h)``, solved
-    exactly so the discrete steady speed is the analytic one. ``sp`` horizontal speed (m/s,
-    > 0), ``vs2`` along-slope speed squared, ``c2 = cos^2``, ``h`` vertical thickness (m)."""
+    """Horizontal speed after the Voellmy resistance over ``dt`` (Table 2.1), semi-implicit.
+
+    The friction ``mu g c2`` takes off at most the speed there is; the turbulent drag
+    ``g V^2 / (xi h)`` is implicit:
+    ``s (1 + dt c s) = max(sp - dt mu g c2, 0)`` with ``c = g vs2 / (sp^2 xi h)``, a quadratic
+    solved exactly so the discrete steady speed is the analytic one.
+
+    Parameters
+    ----------
+    sp : Field
+        Horizontal speed before the step (m/s, > 0).
+    vs2 : Field
+        Along-slope speed squared ``V^2`` (m^2/s^2).
+    c2 : Field
+        ``cos^2`` of the bed slope.
+    h : Field
+        Flow thickness, vertical (m, > 0).
+    dt : float
+        Time step (s).
+    mu : float
+        Friction coefficient ``tan(delta)``.
+    xi : float
+        Turbulence coefficient (m/s^2).
+    g : float
+        Gravitational acceleration (m/s^2).
+
+    Returns
+    -------
+    Field
+        Horizontal speed after the step (m/s, >= 0).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+    >>> f = lambda *v: Field.from_numpy(np.array([v]), like=g)  # one row of 3 cells
+    >>> sp = f(2.0, 1.0, 0.1)
+    >>> s = voellmy_speed(sp, sp * sp, 1.0, 1.0, 1.0, 0.05, 500.0, 9.81)  # flat bed, h = 1 m
+    >>> s.values.round(6).tolist()
+    [[1.467261, 0.504506, 0.0]]
+    >>> # s (1 + dt g s / (xi h)) equals the speed the friction leaves
+    >>> (s * (1.0 + 9.81 * s / 500.0)).values.round(6).tolist()
+    [[1.5095, 0.5095, 0.0]]
+    """
     rem = ml.max(sp - dt * mu * g * c2, 0.0)
     cq = dt * g * vs2 / (sp * sp * xi * h)
     return 2.0 * rem / (1.0 + ml.sqrt(1.0 + 4.0 * cq * rem))
 
 
 def coulomb_speed(sp, c2, dt, mu, r_u, g):
-    """Horizontal speed after the Coulomb friction ``(1 - r_u) mu g c2`` over ``dt`` (never
-    reversed)."""
+    """Horizontal speed after the Coulomb friction ``(1 - r_u) mu g c2`` over ``dt``.
+
+    ``max(sp - dt (1 - r_u) mu g c2, 0)``: the friction can stop the cell but never reverse it.
+
+    Parameters
+    ----------
+    sp : Field
+        Horizontal speed before the step (m/s).
+    c2 : Field
+        ``cos^2`` of the bed slope.
+    dt : float
+        Time step (s).
+    mu : float
+        Friction coefficient ``tan(delta)``.
+    r_u : float
+        Pore-pressure ratio, [0, 1).
+    g : float
+        Gravitational acceleration (m/s^2).
+
+    Returns
+    -------
+    Field
+        Horizontal speed after the step (m/s, >= 0).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+    >>> f = lambda *v: Field.from_numpy(np.array([v]), like=g)  # one row of 3 cells
+    >>> coulomb_speed(f(2.0, 1.0, 0.2), 1.0, 0.1, 0.5, 0.0, 9.81).values.round(4).tolist()
+    [[1.5095, 0.5095, 0.0]]
+    """
     return ml.max(sp - dt * (1.0 - r_u) * mu * g * c2, 0.0)
 
 
 def bingham_speed(sp, vs2, c2, h, dt, tau_y, eta, rho):
-    """Horizontal speed after the Bingham resistance over ``dt``: the yield stress
-    ``1.5 tau_y / (rho h)`` stops, the viscous part ``3 eta V / (rho h^2 cos)`` is implicit."""
+    """Horizontal speed after the Bingham resistance over ``dt``, semi-implicit.
+
+    The yield stress takes off ``dt 1.5 tau_y / (rho h)`` (never reversing the cell), the
+    viscous part ``3 eta V / (rho h^2 cos)`` is implicit:
+    ``s = max(sp - dt 1.5 tau_y / (rho h), 0) / (1 + dt beta)``,
+    ``beta = 3 eta V / (rho h^2 cos(theta) sp)``.
+
+    Parameters
+    ----------
+    sp : Field
+        Horizontal speed before the step (m/s, > 0).
+    vs2 : Field
+        Along-slope speed squared ``V^2`` (m^2/s^2).
+    c2 : Field
+        ``cos^2`` of the bed slope.
+    h : Field
+        Flow thickness, vertical (m, > 0).
+    dt : float
+        Time step (s).
+    tau_y : float
+        Yield stress (Pa).
+    eta : float
+        Viscosity (Pa s).
+    rho : float
+        Flow density (kg/m^3).
+
+    Returns
+    -------
+    Field
+        Horizontal speed after the step (m/s, >= 0).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+    >>> f = lambda *v: Field.from_numpy(np.array([v]), like=g)  # one row of 3 cells
+    >>> sp = f(2.0, 1.0, 0.01)
+    >>> s = bingham_speed(sp, sp * sp, f(1.0, 1.0, 1.0), 1.0, 0.1, 1000.0, 100.0, 2000.0)
+    >>> s.values.round(6).tolist()  # (sp - 0.075) / 1.015 m/s, or 0 once the yield stops it
+    [[1.896552, 0.91133, 0.0]]
+    """
     beta = 3.0 * eta * ml.sqrt(vs2) / (rho * h * h * ml.sqrt(c2) * sp)
     return ml.max(sp - dt * 1.5 * tau_y / (rho * h), 0.0) / (1.0 + dt * beta)
 
 
 def voellmy_shear(h, vs, c2, mu, xi, rho, g):
-    """Bed shear stress of a Voellmy flow (Pa): ``rho (mu g c2 h + g V^2 / xi)``."""
+    """Bed shear stress of a Voellmy flow (Pa): ``rho (mu g c2 h + g V^2 / xi)``.
+
+    Parameters
+    ----------
+    h : Field
+        Flow thickness, vertical (m).
+    vs : Field
+        Along-slope speed ``V`` (m/s).
+    c2 : Field
+        ``cos^2`` of the bed slope.
+    mu : float
+        Friction coefficient ``tan(delta)``.
+    xi : float
+        Turbulence coefficient (m/s^2).
+    rho : float
+        Flow density (kg/m^3).
+    g : float
+        Gravitational acceleration (m/s^2).
+
+    Returns
+    -------
+    Field
+        Shear stress on the bed (Pa).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+    >>> f = lambda *v: Field.from_numpy(np.array([v]), like=g)  # one row of 3 cells
+    >>> voellmy_shear(f(1.0, 1.0, 2.0), f(0.0, 10.0, 0.0), 1.0, 0.5, 500.0, 2000.0, 9.81
+    ...               ).values.round(1).tolist()
+    [[9810.0, 13734.0, 19620.0]]
+    """
     return rho * (mu * g * c2 * h + g / xi * vs * vs)
 
 
 def coulomb_shear(h, c2, mu, r_u, rho, g):
-    """Bed shear stress of a Coulomb flow (Pa): ``rho (1 - r_u) mu g c2 h``."""
+    """Bed shear stress of a Coulomb flow (Pa): ``rho (1 - r_u) mu g c2 h``.
+
+    Parameters
+    ----------
+    h : Field
+        Flow thickness, vertical (m).
+    c2 : Field
+        ``cos^2`` of the bed slope.
+    mu : float
+        Friction coefficient ``tan(delta)``.
+    r_u : float
+        Pore-pressure ratio, [0, 1).
+    rho : float
+        Flow density (kg/m^3).
+    g : float
+        Gravitational acceleration (m/s^2).
+
+    Returns
+    -------
+    Field
+        Shear stress on the bed (Pa).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+    >>> f = lambda *v: Field.from_numpy(np.array([v]), like=g)  # one row of 3 cells
+    >>> coulomb_shear(f(1.0, 2.0, 0.0), 1.0, 0.5, 0.5, 2000.0, 9.81).values.round(1).tolist()
+    [[4905.0, 9810.0, 0.0]]
+    """
     return rho * (1.0 - r_u) * mu * g * c2 * h
 
 
 def bingham_shear(h, vs, cs, tau_y, eta):
-    """Bed shear stress of a Bingham flow (Pa): ``1.5 tau_y + 3 eta V / (h cos)``."""
+    """Bed shear stress of a Bingham flow (Pa): ``1.5 tau_y + 3 eta V / (h cos)``.
+
+    Parameters
+    ----------
+    h : Field
+        Flow thickness, vertical (m, > 0).
+    vs : Field
+        Along-slope speed ``V`` (m/s).
+    cs : Field
+        ``cos`` of the bed slope.
+    tau_y : float
+        Yield stress (Pa).
+    eta : float
+        Viscosity (Pa s).
+
+    Returns
+    -------
+    Field
+        Shear stress on the bed (Pa).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+    >>> f = lambda *v: Field.from_numpy(np.array([v]), like=g)  # one row of 3 cells
+    >>> bingham_shear(f(1.0, 1.0, 2.0), f(0.0, 1.0, 1.0), 1.0, 1000.0, 100.0).values.tolist()
+    [[1500.0, 1800.0, 1650.0]]
+    """
     return 1.5 * tau_y + 3.0 * eta * vs / (h * cs)
 
 
 def bed_strength(h, c2, c_bed, mu_bed, rho, g):
-    """Shear strength of the erodible bed under the flow (Pa, eq 4.2):
-    ``c_bed + rho g c2 h tan(phi_bed)``."""
+    """Shear strength of the erodible bed under the flow (Pa, eq 4.2).
+
+    ``tau_res = c_bed + rho g c2 h tan(phi_bed)``: cohesion plus the friction of the flow's
+    slope-normal weight (``c2 h = cos(theta) h_n``).
+
+    Parameters
+    ----------
+    h : Field
+        Flow thickness, vertical (m).
+    c2 : Field
+        ``cos^2`` of the bed slope.
+    c_bed : float
+        Cohesion of the bed (Pa).
+    mu_bed : float
+        ``tan(phi_bed)``, the bed's friction coefficient.
+    rho : float
+        Flow density (kg/m^3).
+    g : float
+        Gravitational acceleration (m/s^2).
+
+    Returns
+    -------
+    Field
+        Shear strength of the bed (Pa).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+    >>> f = lambda *v: Field.from_numpy(np.array([v]), like=g)  # one row of 3 cells
+    >>> bed_strength(f(0.0, 1.0, 2.0), 1.0, 500.0, 0.5, 2000.0, 9.81).values.round(1).tolist()
+    [[500.0, 10310.0, 20120.0]]
+    """
     return c_bed + rho * g * c2 * h * mu_bed
 
 
 def rankine_relax(ue, uw, vs, vn, k, k_a, k_p, relax):
-    """Earth-pressure coefficient after one sub-step: ``k`` moves ``relax`` of the way to
-    ``k_a`` where the flow diverges (``ue - uw + vs - vn > 0``, the neighbours' velocities),
-    ``k_p`` where it converges, 1 where the differences are within 1e-9 of the speeds
-    (round-off must not pick a branch)."""
+    """Earth-pressure coefficient after one sub-step, relaxed towards Rankine's value.
+
+    ``k`` moves ``relax`` of the way to ``k_a`` where the flow diverges
+    (``ue - uw + vs - vn > 0``), to ``k_p`` where it converges, and to 1 where the difference
+    is within 1e-9 of the speeds (round-off must not pick a branch).
+
+    Parameters
+    ----------
+    ue, uw : Field
+        x velocity of the east and west neighbours (m/s).
+    vs, vn : Field
+        y velocity of the south and north neighbours (m/s).
+    k : Field
+        Earth-pressure coefficient before the sub-step.
+    k_a, k_p : float
+        Active and passive coefficients, ``(1 - sin phi) / (1 + sin phi)`` and its inverse.
+    relax : float
+        Fraction of the way to the target per sub-step, (0, 1].
+
+    Returns
+    -------
+    Field
+        The relaxed coefficient.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 3))
+    >>> f = lambda *v: Field.from_numpy(np.array([v]), like=g)  # one row of 3 cells
+    >>> ue = f(1.0, 0.0, 0.0)  # diverging, converging, still
+    >>> vn = f(0.0, 1.0, 0.0)
+    >>> rankine_relax(ue, 0.0, 0.0, vn, f(1.0, 1.0, 1.0), 0.5, 2.0, 0.5).values.tolist()
+    [[0.75, 1.5, 1.0]]
+    """
     div = ue - uw + vs - vn
     band = 1e-9 * (ml.abs(ue) + ml.abs(uw) + ml.abs(vs) + ml.abs(vn)) + 1e-12
     step = ml.ifthenelse(div > band, k_a - k, ml.ifthenelse(div < -band, k_p - k, 1.0 - k))
@@ -1216,6 +1553,22 @@ class FlowWork:
     whole grid at the first sub-step and recomputed over the active region after a sub-step
     whose :func:`basal_resistance` (given this ``work``) lowered the bed. A caller that changes
     ``z`` in any other way must call :meth:`invalidate_slope` (or use a new ``FlowWork``).
+
+    The active region is kept per row: rows ``rows[0]..rows[1]``, and in row ``i`` the
+    columns ``lo[i]..hi[i]``; it starts as the whole grid and each :func:`step_arrays` sets
+    it to the wet cells grown by one cell. ``track = False`` makes every sub-step sweep the
+    whole grid (for checks).
+
+    Parameters
+    ----------
+    shape : tuple of int
+        ``(rows, columns)`` of the grid.
+
+    Examples
+    --------
+    >>> w = FlowWork((4, 5))
+    >>> w.active_cells(), w.fx.shape, w.slope_ok
+    (20, (4, 6, 5), False)
     """
 
     def __init__(self, shape):
@@ -1239,18 +1592,53 @@ class FlowWork:
         self.track = True  # False: every fv sub-step sweeps the whole grid (for checks)
 
     def invalidate_slope(self):
-        """Mark the cached bed slope stale (recomputed over the whole grid next sub-step)."""
+        """Mark the cached bed slope stale (recomputed over the whole grid next sub-step).
+
+        Examples
+        --------
+        >>> w = FlowWork((2, 2))
+        >>> w.slope_ok = True
+        >>> w.invalidate_slope()
+        >>> w.slope_ok
+        False
+        """
         self.slope_ok = False
 
     def set_full(self):
-        """Make the active region the whole grid."""
+        """Make the active region the whole grid.
+
+        Examples
+        --------
+        >>> w = FlowWork((3, 4))
+        >>> w.lo[:] = 2
+        >>> w.active_cells()
+        6
+        >>> w.set_full()
+        >>> w.active_cells()
+        12
+        """
         ny, nx = self.shape
         self.rows[:] = (0, ny - 1)
         self.lo[:] = 0
         self.hi[:] = nx - 1
 
     def active_cells(self) -> int:
-        """Number of cells in the active region (what one sub-step updates)."""
+        """Number of cells in the active region (what one sub-step updates).
+
+        Returns
+        -------
+        int
+            Cells in rows ``rows[0]..rows[1]``, columns ``lo[i]..hi[i]``; 0 when empty.
+
+        Examples
+        --------
+        >>> w = FlowWork((3, 4))
+        >>> w.active_cells()
+        12
+        >>> w.rows[:] = (1, 0)  # no rows
+        >>> w.active_cells()
+        0
+        """
         i0, i1 = int(self.rows[0]), int(self.rows[1])
         if i1 < i0:
             return 0
@@ -1279,9 +1667,60 @@ def _slope(z, dom, dx, work):
 def step_arrays(h, mx, my, z, k, dom, outl, p, dx, dt_limit, cfl, work):
     """Advance fv transport by one CFL sub-step of at most ``dt_limit``, IN PLACE (arrays).
 
-    Returns ``(dt, outflow_m3, correction_m3, n_limited)``; ``dt = 0`` when nothing can flow.
-    Uses the cached bed slope of ``z`` in ``work`` (see :class:`FlowWork`); the resistance step
-    of the same sub-step (:func:`basal_resistance`) reuses it on the active region.
+    The array-level core of :func:`flow_step` (eqs 4.4-4.6: HLL fluxes, slope gravity, earth
+    pressure), with ``dt = min(cfl dx / max(|u| + |v| + 2 sqrt(k g h cos)), dt_limit)``. Uses
+    the cached bed slope of ``z`` in ``work`` (see :class:`FlowWork`); the resistance step of
+    the same sub-step (:func:`basal_resistance`) reuses it on the active region.
+
+    Parameters
+    ----------
+    h, mx, my : numpy.ndarray
+        Flow thickness (m) and momenta ``h u``, ``h v`` (m^2/s), float64, updated in place.
+    z : numpy.ndarray
+        Bed elevation (m), float64.
+    k : numpy.ndarray
+        Earth-pressure coefficient per cell, float64, relaxed in place.
+    dom, outl : numpy.ndarray
+        Flow domain and outlet cells (uint8, 1 inside / open), the grid's shape.
+    p : numpy.ndarray
+        The packed constants, :meth:`FlowParams.rheo_array`.
+    dx : float
+        Cell size (m).
+    dt_limit : float
+        Longest admissible step (s).
+    cfl : float
+        Courant number, (0, 0.5].
+    work : FlowWork
+        Buffers for this grid shape, kept between calls.
+
+    Returns
+    -------
+    dt : float
+        The step taken (s); 0 when nothing can flow.
+    outflow_m3 : float
+        Volume that left through the outlet cells' open faces (m^3).
+    correction_m3 : float
+        Volume of the round-off negatives set to zero (m^3).
+    n_limited : int
+        Number of cells whose outgoing fluxes were scaled down to keep ``h >= 0``.
+
+    Examples
+    --------
+    A 20 m column on a flat bed spreads to its four neighbours, conserving mass:
+
+    >>> import math
+    >>> import numpy as np
+    >>> h = np.zeros((5, 5))
+    >>> h[2, 2] = 20.0
+    >>> mx, my, z, k = np.zeros_like(h), np.zeros_like(h), np.zeros_like(h), np.ones_like(h)
+    >>> dom, outl = np.ones(h.shape, np.uint8), np.zeros(h.shape, np.uint8)
+    >>> p = FlowParams()
+    >>> dt, out, corr, nlim = step_arrays(h, mx, my, z, k, dom, outl, p.rheo_array(), 10.0,
+    ...                                   1.0, p.cfl, FlowWork(h.shape))
+    >>> round(dt, 9) == round(0.45 * 10.0 / (2 * math.sqrt(9.81 * 20.0)), 9)
+    True
+    >>> float(h.sum()), int((h > 0).sum()), out, corr
+    (20.0, 5, 0.0, 0.0)
     """
     fx, fy = work.fx, work.fy
     zx, zy, c2 = work.zx, work.zy, work.c2
