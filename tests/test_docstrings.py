@@ -1,7 +1,11 @@
 """Every public function, class and method of maplang has a numpydoc docstring with the
 sections it needs (Parameters, Returns or Yields, Examples), checked by numpydoc's validator.
 
-Modules listed in ``NOT_YET`` are not held to this yet (their public helpers lack sections).
+Modules under ``INTERNAL`` (the compiler's internals; its public API is what
+``maplang.compile.__all__`` exports) must define ``__all__``: the names other modules import
+from them. Those names, and the public methods of classes among them, need the full sections;
+every other public name there needs a docstring (GL08). Everywhere else every public name
+needs the full sections. Modules listed in ``NOT_YET`` are not held to this yet.
 """
 
 from __future__ import annotations
@@ -19,7 +23,8 @@ validate = pytest.importorskip("numpydoc.validate").validate
 # GL08 no docstring, PR01 a parameter not documented, RT01 no Returns, YD01 no Yields,
 # EX01 no Examples (PR02 is left out: exception classes take *args)
 CHECKS = {"GL08", "PR01", "RT01", "YD01", "EX01"}
-NOT_YET = ("maplang.compile", "maplang.runout", "maplang.ops.shallow_flow", "maplang.ops.focal")
+NOT_YET = ("maplang.compile", "maplang.runout", "maplang.ops.focal")
+INTERNAL = ("maplang.compile.",)
 # an Enum's signature is the Enum machinery's, not the class's
 SIGNATURE_NOT_OURS = {"maplang.field.ValueScale": {"PR01"}}
 
@@ -34,12 +39,13 @@ def _modules():
 
 
 def _public(modname):
+    """Yield ``(qualified name, top-level name)`` of the public objects defined in a module."""
     mod = importlib.import_module(modname)
     for name, obj in vars(mod).items():
         if name.startswith("_") or getattr(obj, "__module__", None) != modname:
             continue
         if inspect.isclass(obj):
-            yield f"{modname}.{name}"
+            yield f"{modname}.{name}", name
             for attr, member in vars(obj).items():
                 if attr.startswith("_"):
                     continue
@@ -48,20 +54,33 @@ def _public(modname):
                 if isinstance(member, property):
                     member = member.fget
                 if inspect.isfunction(member):
-                    yield f"{modname}.{name}.{attr}"
+                    yield f"{modname}.{name}.{attr}", name
         elif inspect.isfunction(obj) or hasattr(obj, "py_func"):  # plain or Numba-compiled
-            yield f"{modname}.{name}"
+            yield f"{modname}.{name}", name
 
 
-def test_public_api_has_numpydoc_sections():
+def _missing(modname, internal=False):
+    """``"name: CODES"`` for each public name of ``modname`` lacking what it needs."""
+    exported = None
+    if internal:
+        exported = getattr(importlib.import_module(modname), "__all__", None)
+        if exported is None:
+            return [f"{modname}: no __all__ (an internal module lists what it exports)"]
     missing = []
-    names = [q for m in _modules() for q in _public(m)]
-    assert len(names) > 300  # the walk found the API, not an empty list
-    for qual in names:
-        codes = {code for code, _ in validate(qual)["errors"]} & CHECKS
+    for qual, top in _public(modname):
+        codes = {code for code, _ in validate(qual)["errors"]}
+        codes &= CHECKS if exported is None or top in exported else {"GL08"}
         codes -= SIGNATURE_NOT_OURS.get(qual, set())
         if codes:
             missing.append(f"{qual}: {' '.join(sorted(codes))}")
+    return missing
+
+
+def test_public_api_has_numpydoc_sections():
+    modules = _modules()
+    n_names = sum(1 for m in modules for _ in _public(m))
+    assert n_names > 300  # the walk found the API, not an empty list
+    missing = [q for m in modules for q in _missing(m, m.startswith(INTERNAL))]
     assert not missing, "docstrings lacking numpydoc sections:\n" + "\n".join(missing)
 
 
@@ -74,5 +93,25 @@ def test_the_check_sees_a_missing_section():
     """The validator flags what the test above relies on it to flag."""
     codes = {code for code, _ in validate("tests.test_docstrings._summary_only")["errors"]}
     assert {"PR01", "RT01", "EX01"} <= codes
-    codes = {code for code, _ in validate("tests.test_docstrings._modules")["errors"]}
+    codes = {code for code, _ in validate("tests.test_docstrings._undocumented")["errors"]}
     assert "GL08" in codes
+
+
+def _undocumented():
+    return None
+
+
+def test_internal_rule_checks_what_all_exports():
+    """In an internal module a name in ``__all__`` needs the full sections, any other public
+    name a docstring; a module without ``__all__`` fails."""
+    probe = "tests.docstring_probe"
+    assert sorted(_missing(probe, internal=True)) == [
+        f"{probe}.Exported.method: EX01 PR01 RT01",
+        f"{probe}.exported_summary_only: EX01 PR01 RT01",
+        f"{probe}.helper_bare: GL08",
+    ]
+    # the same names held to the full rule: the documented helper now lacks its sections too
+    assert f"{probe}.helper_with_summary: EX01 PR01 RT01" in _missing(probe)
+    assert _missing("tests.test_docstrings", internal=True) == [
+        "tests.test_docstrings: no __all__ (an internal module lists what it exports)"
+    ]
