@@ -136,6 +136,17 @@ __all__ = [
     "flow_volume",
     "kinetic_energy",
     "speed_and_energy",
+    "FlowWork",
+    "step_arrays",
+    "bed_gradient",
+    "voellmy_speed",
+    "coulomb_speed",
+    "bingham_speed",
+    "voellmy_shear",
+    "coulomb_shear",
+    "bingham_shear",
+    "bed_strength",
+    "rankine_relax",
 ]
 
 G = 9.81
