@@ -25,11 +25,31 @@ import numba
 from .codegen import HASH
 from .inline import SOURCE_HASH
 
+__all__ = ["load"]
+
 _MODULES: dict[str, object] = {}
 
 
 def cache_dir() -> Path:
-    """The directory for generated modules (created if needed)."""
+    """The directory for generated modules (created if needed).
+
+    Returns
+    -------
+    pathlib.Path
+        ``$MAPLANG_CACHE_DIR/fused`` if that variable is set, else
+        ``~/.cache/maplang/fused``, else ``<temp dir>/maplang-fused-<uid>``: the first that
+        can be created and written.
+
+    Raises
+    ------
+    OSError
+        None of them is writable.
+
+    Examples
+    --------
+    >>> cache_dir().name in ("fused", f"maplang-fused-{os.getuid()}")
+    True
+    """
     env = os.environ.get("MAPLANG_CACHE_DIR")
     candidates = [Path(env) / "fused"] if env else []
     candidates.append(Path.home() / ".cache" / "maplang" / "fused")
@@ -45,6 +65,8 @@ def cache_dir() -> Path:
 
 
 def source_key(source: str) -> str:
+    """20 hex digits of the SHA-256 of ``source``, the inlined kernels' source and Numba's
+    version: the name of the cached module."""
     h = hashlib.sha256()
     for part in (source, SOURCE_HASH, numba.__version__):
         h.update(part.encode())
@@ -52,7 +74,30 @@ def source_key(source: str) -> str:
 
 
 def load(source: str):
-    """Import (writing it first if needed) the module of ``source``; returns (module, path)."""
+    """Import the module of ``source``, writing it to the cache directory first if needed.
+
+    ``HASH`` in ``source`` is replaced by :func:`source_key` (unique function names); the file
+    is written atomically (concurrent writers of one key write the same text), and a module
+    already imported in this process is returned as it is.
+
+    Parameters
+    ----------
+    source : str
+        Generated Python source (:func:`~maplang.compile.codegen.generate`).
+
+    Returns
+    -------
+    module : module
+        The imported module, registered in ``sys.modules`` as ``maplang_fused_<key>``.
+    path : pathlib.Path
+        Its file, ``<cache dir>/mlf_<key>.py``.
+
+    Examples
+    --------
+    >>> mod, path = load(f"NAME = 'mlf_{HASH}'")
+    >>> mod.NAME == path.stem, load(f"NAME = 'mlf_{HASH}'")[0] is mod
+    (True, True)
+    """
     key = source_key(source)
     text = source.replace(HASH, key)
     if key in _MODULES:

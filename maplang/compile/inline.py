@@ -24,6 +24,8 @@ import numpy as np
 from ..ops import _kernel, focal, local
 from . import cells
 
+__all__ = ["SOURCE_HASH", "inline_lines"]
+
 _MV_TEST = {
     "f": "({x} != {x})",
     "int32": "({x} == np.int32(-2147483648))",
@@ -83,10 +85,33 @@ def _returns(stmts) -> bool:
 
 
 def inline_lines(name: str, args: list[str], dtypes: list, result: str, suffix: str):
-    """Lines (no indentation at depth 0) computing ``result = name(*args)``.
+    """Source lines computing ``result = name(*args)`` from the kernel's own source.
 
-    ``args`` are simple expressions (names or literals), ``dtypes`` their NumPy dtypes,
-    ``suffix`` makes the kernel's local names unique.
+    Parameters
+    ----------
+    name : str
+        A scalar kernel of :mod:`maplang.ops.local` (``"_k_add"``, ``"_k_sqrt"``, ...).
+    args : list of str
+        Simple expressions (names or literals) for its parameters.
+    dtypes : list
+        Their NumPy dtypes (they pick the missing-value test and sentinel).
+    result : str
+        Name assigned the kernel's return value.
+    suffix : str
+        Appended to the kernel's local names so that two inlined calls do not clash.
+
+    Returns
+    -------
+    list of str
+        Lines, not indented at depth 0 (an ``if`` nests its branches by four spaces).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> for line in inline_lines("_k_add", ["x", "2.0"], [np.float64] * 2, "r", "0"):
+    ...     print(line)
+    r_0 = x + 2.0
+    r = r_0 if math.isfinite(r_0) else np.nan
     """
     params, assigned, body = _parsed(name)
     subst = dict(zip(params, args, strict=True))

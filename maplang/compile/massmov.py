@@ -1,6 +1,6 @@
 """A MassMov2D-like debris-flow step written in maplang map algebra (the ``@fused`` yardstick).
 
-The same scheme as ``shared/perf/massmov_reference.py`` (hand-fused Numba kernel): explicit
+The same scheme as the hand-fused Numba kernel ``scripts/bench_fused.py`` compares it with: explicit
 depth-averaged update of flow depth ``h`` [m] and momenta ``hu``, ``hv`` [m2/s] over bed
 elevation ``z`` [m], with
 
@@ -22,11 +22,56 @@ from __future__ import annotations
 from ..ops.focal import shift
 from ..ops.local import ifthenelse, sqrt
 
+__all__ = ["massmov_step"]
+
 
 def massmov_step(h, hu, hv, z, dt, dx, g, k, tand, xi, hmin):
-    """One step; returns (h, hu, hv) new. dt [s], dx [m], g [m/s2], k earth-pressure
-    coefficient [-], tand = tan(delta) [-], xi Voellmy turbulence coefficient [m/s2], hmin
-    wet threshold [m]."""
+    """One explicit step of the scheme in the module docstring.
+
+    Parameters
+    ----------
+    h : Field
+        Flow depth (m).
+    hu, hv : Field
+        Momenta per unit density along columns (+1) and rows (+1) (m^2/s).
+    z : Field
+        Bed elevation (m).
+    dt : float
+        Time step (s).
+    dx : float
+        Cell size (m).
+    g : float
+        Gravitational acceleration (m/s^2).
+    k : float
+        Earth-pressure coefficient.
+    tand : float
+        ``tan(delta)``, the Voellmy friction coefficient.
+    xi : float
+        Voellmy turbulence coefficient (m/s^2).
+    hmin : float
+        Wet threshold (m): thinner cells have no velocity.
+
+    Returns
+    -------
+    h, hu, hv : Field
+        The new depth and momenta; missing values on the outer ring (``shift`` reads off
+        the map there).
+
+    Examples
+    --------
+    A two-cell pile starts to spread (the deeper cell west, the other east), keeping its
+    mass:
+
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 70.0, 10.0, (7, 7))
+    >>> h0 = np.zeros((7, 7)); h0[3, 3], h0[3, 4] = 2.0, 1.0
+    >>> h, zero = Field.from_numpy(h0, like=g), Field.full(0.0, g)
+    >>> h1, hu1, hv1 = massmov_step(h, zero, zero, zero, 0.1, 10.0, 9.81, 1.0, 0.01, 500.0, 1e-3)
+    >>> h1n, hun = h1.values, hu1.values
+    >>> round(float(np.nansum(h1n)), 12), bool(hun[3, 3] < 0 < hun[3, 4])
+    (3.0, True)
+    """
     c = dt / dx
     hid = 0.5 / dx
     wet = h > hmin

@@ -23,6 +23,8 @@ from dataclasses import dataclass, field
 
 from .node import Node
 
+__all__ = ["FULL", "Output", "Plan", "Stage", "build_plan"]
+
 RECOMPUTE_LIMIT = 32
 FULL = 1 << 30  # margin meaning "the whole map"
 ARRAY_KINDS = ("input", "eager")
@@ -30,6 +32,25 @@ ARRAY_KINDS = ("input", "eager")
 
 @dataclass
 class Output:
+    """One item a traced function returns.
+
+    Parameters
+    ----------
+    kind : {"field", "number", "value"}
+        A traced Field, a traced number, or a plain value returned as it is.
+    node : Node, optional
+        The traced node of a field or number.
+    scale : ValueScale, optional
+        The value scale of a field.
+    value : object, optional
+        The plain value (``kind="value"``).
+
+    Examples
+    --------
+    >>> Output("value", value=3).kind
+    'value'
+    """
+
     kind: str  # "field", "number" or "value" (a plain value the function returned)
     node: Node | None = None
     scale: object = None
@@ -38,6 +59,25 @@ class Output:
 
 @dataclass
 class Stage:
+    """What one kernel computes: outputs, scratch buffers and reduction partials.
+
+    Parameters
+    ----------
+    index : int
+        The stage's level (kernels run in level order).
+    outputs : list, optional
+        ``(output position, node)`` pairs stored here.
+    scratch : list, optional
+        Nodes stored to scratch buffers here.
+    reductions : list, optional
+        ``reduce`` nodes whose per-row partials are accumulated here.
+
+    Examples
+    --------
+    >>> Stage(0)
+    Stage(index=0, outputs=[], scratch=[], reductions=[])
+    """
+
     index: int
     outputs: list = field(default_factory=list)  # (output position, node)
     scratch: list = field(default_factory=list)  # nodes stored to scratch buffers
@@ -46,6 +86,44 @@ class Stage:
 
 @dataclass
 class Plan:
+    """The stages of a traced graph and the order in which everything runs.
+
+    Parameters
+    ----------
+    nodes : list of Node
+        The graph's nodes in creation (topological) order.
+    outputs : list of Output
+        What the function returns.
+    n_inputs, n_params : int
+        Number of Field and number arguments.
+    scratch : set of int
+        Ids of the materialised intermediates.
+    level0 : dict
+        Node id -> earliest stage in which a field node can be evaluated at its own cell.
+    avail : dict
+        Node id -> stage from which a number node's value exists.
+    stages : list of Stage
+        One per level (possibly empty).
+    steps : list of tuple
+        Execution order: ``("number", node)``, ``("eager", node)``, ``("kernel", k)``,
+        ``("reduce", node)``.
+    live : set of int, optional
+        Ids of the nodes the outputs depend on.
+    full_margin : set of int, optional
+        Scratch computed over the whole map (arguments of eager operators).
+
+    Examples
+    --------
+    >>> from maplang import Field, Grid
+    >>> from maplang.compile.trace import trace
+    >>> x = Field.full(1.0, Grid.from_origin(0.0, 30.0, 10.0, (3, 3)))
+    >>> graph, outputs, _ = trace(lambda a, b: a * b + 1.0, [x], [2.0],
+    ...                           {"a": ("F", 0), "b": ("N", 0)})
+    >>> plan = build_plan(graph, outputs, 1, 1)
+    >>> len(plan.stages), [what for what, _ in plan.steps]
+    (1, ['number', 'kernel'])
+    """
+
     nodes: list
     outputs: list
     n_inputs: int
@@ -59,7 +137,34 @@ class Plan:
     full_margin: set = field(default_factory=set)  # scratch computed over the whole map
 
     def is_array(self, node: Node, stage: int, off) -> bool:
-        """Is ``node`` read from an array (input, eager result, earlier scratch) here?"""
+        """Is ``node`` read from an array (input, eager result, earlier scratch) here?
+
+        Parameters
+        ----------
+        node : Node
+            A field node.
+        stage : int
+            The stage reading it.
+        off : tuple of int
+            The ``(row, column)`` offset of the read.
+
+        Returns
+        -------
+        bool
+            True for inputs and eager results; for a scratch node, True when it is read at
+            another cell or from a later stage than its own; else False (inline code).
+
+        Examples
+        --------
+        >>> from maplang import Field, Grid
+        >>> from maplang.compile.trace import trace
+        >>> x = Field.full(1.0, Grid.from_origin(0.0, 30.0, 10.0, (3, 3)))
+        >>> graph, outputs, _ = trace(lambda a, b: a * b + 1.0, [x], [2.0],
+        ...                           {"a": ("F", 0), "b": ("N", 0)})
+        >>> plan = build_plan(graph, outputs, 1, 1)
+        >>> plan.is_array(graph.nodes[0], 0, (0, 0)), plan.is_array(outputs[0].node, 0, (0, 0))
+        (True, False)
+        """
         if node.kind in ARRAY_KINDS:
             return True
         if node.id in self.scratch:
@@ -72,6 +177,35 @@ def _field_deps(n: Node):
 
 
 def build_plan(graph, outputs: list[Output], n_inputs: int, n_params: int) -> Plan:
+    """Decide what is inlined and what materialised, and the stages (rules above).
+
+    Parameters
+    ----------
+    graph : Graph
+        The traced graph (:func:`~maplang.compile.trace.trace`).
+    outputs : list of Output
+        What the traced function returns.
+    n_inputs, n_params : int
+        Number of Field and number arguments.
+
+    Returns
+    -------
+    Plan
+        Stages, scratch buffers and the execution order.
+
+    Examples
+    --------
+    A 3x3 focal operator reads an array, so its argument is materialised in stage 0 and
+    the slope computed in stage 1:
+
+    >>> from maplang import Field, Grid, slope
+    >>> from maplang.compile.trace import trace
+    >>> x = Field.full(1.0, Grid.from_origin(0.0, 30.0, 10.0, (3, 3)))
+    >>> graph, outputs, _ = trace(lambda a: slope(a * 2.0), [x], [], {"a": ("F", 0)})
+    >>> plan = build_plan(graph, outputs, 1, 0)
+    >>> [n.kind for n in graph.nodes if n.id in plan.scratch], len(plan.stages)
+    (['call'], 2)
+    """
     nodes = graph.nodes
     # -- live nodes --------------------------------------------------------------------------
     live = set()

@@ -26,6 +26,8 @@ from numba import njit
 from ..field import Field
 from .plan import FULL
 
+__all__ = ["Executable"]
+
 
 @njit(cache=True)
 def _combine_sum(pv, pn, r0, r1):
@@ -118,7 +120,47 @@ _ENV_NAMES = {"er0", "er1", "ejlo", "ejhi", "rr0", "rr1", "jlo", "jhi"}
 
 
 class Executable:
-    """One traced signature: the plan, its kernels and reusable scratch buffers."""
+    """One traced signature: the plan, its kernels and reusable scratch buffers.
+
+    Scratch buffers are kept per thread and per grid shape, so one executable can run in
+    several threads at once.
+
+    Parameters
+    ----------
+    plan : Plan
+        The plan (:func:`~maplang.compile.plan.build_plan`).
+    module : module
+        The imported generated module (:func:`~maplang.compile.cache.load`), holding one
+        ``stage_<key>_<k>`` kernel per entry of ``meta``.
+    meta : dict
+        Stage index -> ``(argument names, margin, array reads)``, as
+        :func:`~maplang.compile.codegen.generate` returns it.
+    grid : Grid
+        The grid the function was traced on.
+    input_scales : list of ValueScale
+        Value scales of the Field arguments.
+
+    Examples
+    --------
+    The whole pipeline of ``@fused`` by hand (the first run compiles a small kernel, later
+    runs load it from the cache):
+
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> from maplang.compile.cache import load
+    >>> from maplang.compile.codegen import generate
+    >>> from maplang.compile.plan import build_plan
+    >>> from maplang.compile.trace import trace
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))
+    >>> x = Field.from_numpy(np.arange(9.0).reshape(3, 3), like=g)
+    >>> graph, outputs, _ = trace(lambda a, b: a * b + 1.0, [x], [2.0],
+    ...                           {"a": ("F", 0), "b": ("N", 0)})
+    >>> plan = build_plan(graph, outputs, 1, 1)
+    >>> source, meta = generate(plan)
+    >>> exe = Executable(plan, load(source)[0], meta, g, [x.scale])
+    >>> exe.run([x._data], [2.0])[0].values.tolist()
+    [[1.0, 3.0, 5.0], [7.0, 9.0, 11.0], [13.0, 15.0, 17.0]]
+    """
 
     def __init__(self, plan, module, meta, grid, input_scales):
         self.plan, self.module, self.grid = plan, module, grid
@@ -172,6 +214,49 @@ class Executable:
         return all(k < s or (k == s and off == (0, 0)) for k, off in self.input_reads.get(i, ()))
 
     def run(self, arrays, numbers, out=None, region=None):
+        """Perform the plan's steps for one call (module docstring: regions, in place).
+
+        Parameters
+        ----------
+        arrays : list of numpy.ndarray
+            The Field arguments' arrays, in the order of the traced inputs.
+        numbers : list
+            The number arguments.
+        out : list of Field, optional
+            Fields the field outputs are written into (by output position); they may be
+            arguments.
+        region : tuple, optional
+            ``(r0, r1, c0, c1)`` or ``(r0, r1, jlo, jhi)``: the cells to compute (default
+            all).
+
+        Returns
+        -------
+        list
+            One item per output: a Field (``out[j]`` when given), a number or a plain value.
+
+        Raises
+        ------
+        ValueError
+            A region outside the map or of the wrong form.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> from maplang.compile.cache import load
+        >>> from maplang.compile.codegen import generate
+        >>> from maplang.compile.plan import build_plan
+        >>> from maplang.compile.trace import trace
+        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))
+        >>> x = Field.from_numpy(np.arange(9.0).reshape(3, 3), like=g)
+        >>> graph, outputs, _ = trace(lambda a, b: a * b + 1.0, [x], [2.0],
+        ...                           {"a": ("F", 0), "b": ("N", 0)})
+        >>> plan = build_plan(graph, outputs, 1, 1)
+        >>> source, meta = generate(plan)
+        >>> exe = Executable(plan, load(source)[0], meta, g, [x.scale])
+        >>> exe.run([x._data], [2.0], region=(0, 1, 0, 3))[0].values[:2].tolist()
+        [[1.0, 3.0, 5.0], [nan, nan, nan]]
+        """
         plan, grid = self.plan, self.grid
         nr, nc = grid.shape
         r0, r1, jlo, jhi, full = _spans(region, nr, nc)

@@ -18,6 +18,8 @@ from . import node as nd
 from .node import FusedTraceError, Graph, Node, SymNumber
 from .plan import Output
 
+__all__ = ["trace"]
+
 _PASS = (FusedTraceError, ValueScaleError, GridMismatchError, InputError)
 
 
@@ -43,9 +45,42 @@ def _raised_in_maplang(tb) -> bool:
 
 
 def trace(fn, fields: list, numbers: list, names: dict):
-    """Trace ``fn``; ``names`` maps argument name -> ('F', index) or ('N', index).
+    """Run ``fn`` once on symbolic arguments and return the graph of what it computed.
 
-    Returns (graph, outputs, single) where ``single`` says the function returned one value.
+    Parameters
+    ----------
+    fn : callable
+        The ``@fused`` function, called with keyword arguments only.
+    fields : list of Field
+        The Field arguments (their grid, value scale and dtype are kept).
+    numbers : list
+        The number arguments (floats become float ``param`` nodes, others int64).
+    names : dict
+        Argument name -> ``("F", i)`` (``fields[i]``) or ``("N", i)`` (``numbers[i]``).
+
+    Returns
+    -------
+    graph : Graph
+        Every node recorded, in creation (topological) order.
+    outputs : list of Output
+        One per returned item: a Field, a traced number or a plain value.
+    single : bool
+        ``fn`` returned one value rather than a tuple or list.
+
+    Raises
+    ------
+    FusedTraceError
+        An operator with no fused form was called, or ``fn`` returned something other than
+        Fields and numbers (or a Field not computed from its arguments).
+
+    Examples
+    --------
+    >>> from maplang import Field, Grid
+    >>> x = Field.full(1.0, Grid.from_origin(0.0, 30.0, 10.0, (3, 3)))
+    >>> graph, outputs, single = trace(lambda a, b: a * b + 1.0, [x], [2.0],
+    ...                                {"a": ("F", 0), "b": ("N", 0)})
+    >>> [n.kind for n in graph.nodes], [o.kind for o in outputs], single
+    (['input', 'param', 'pyfn', 'call', 'const', 'call'], ['field'], True)
     """
     graph = Graph()
     prev = nd.tracing_graph()
