@@ -35,16 +35,55 @@ import threading
 
 import numpy as np
 
+__all__ = [
+    "FusedTraceError",
+    "Graph",
+    "Node",
+    "SymNumber",
+    "call_node",
+    "eager_node",
+    "focal_node",
+    "full_node",
+    "reduce_node",
+    "shift_node",
+    "symcall",
+    "tracing_graph",
+]
+
 
 class FusedTraceError(TypeError):
-    """An operation inside a ``@fused`` function that has no fused form."""
+    """An operation inside a ``@fused`` function that has no fused form.
+
+    Parameters
+    ----------
+    message : str
+        What was called, and where.
+
+    Examples
+    --------
+    >>> raise FusedTraceError("fused: readmap has no fused form")
+    Traceback (most recent call last):
+    ...
+    maplang.compile.node.FusedTraceError: fused: readmap has no fused form
+    """
 
 
 _STATE = threading.local()
 
 
 def tracing_graph():
-    """The graph being traced in this thread, or None."""
+    """The graph being traced in this thread, or None.
+
+    Returns
+    -------
+    Graph or None
+        The graph :func:`~maplang.compile.trace.trace` records into; None outside a trace.
+
+    Examples
+    --------
+    >>> tracing_graph() is None
+    True
+    """
     return getattr(_STATE, "graph", None)
 
 
@@ -63,17 +102,51 @@ def _caller_op() -> str:
 
 
 def trace_error(what: str) -> FusedTraceError:
+    """The error for ``what`` (an operator name) used on a traced value as an array."""
     return FusedTraceError(f"fused: {what} has no fused form (inside a @fused function)")
 
 
 class Graph:
-    """The nodes of one trace, in creation (= topological) order."""
+    """The nodes of one trace, in creation (= topological) order.
+
+    ``pyfn`` maps ``(fn, argument ids)`` to the node computing that number, so that a number
+    computed twice from the same traced numbers is computed once.
+
+    Examples
+    --------
+    >>> _STATE.graph = Graph()  # what trace() does around the user's function
+    >>> n = Node("input", (), "float64", index=0)  # a Node adds itself to the graph
+    >>> tracing_graph().nodes == [n], n.id
+    (True, 0)
+    >>> _STATE.graph = None
+    """
 
     def __init__(self):
         self.nodes: list[Node] = []
         self.pyfn: dict = {}  # (fn, argument ids) -> node, to compute a number once
 
     def add(self, node: Node) -> Node:
+        """Append ``node``, giving it the next id (every :class:`Node` adds itself).
+
+        Parameters
+        ----------
+        node : Node
+            The node to record.
+
+        Returns
+        -------
+        Node
+            ``node``, its ``id`` set to its position.
+
+        Examples
+        --------
+        >>> _STATE.graph = Graph()  # what trace() does around the user's function
+        >>> n = Node("input", (), "float64", index=0)
+        >>> g = Graph()
+        >>> g.add(n) is n, n.id, len(g.nodes)
+        (True, 0, 1)
+        >>> _STATE.graph = None
+        """
         node.id = len(self.nodes)
         self.nodes.append(node)
         return node
@@ -90,7 +163,42 @@ def _graph() -> Graph:
 
 
 class Node:
-    """One operation of a traced graph (see the module docstring for the kinds)."""
+    """One operation of a traced graph (see the module docstring for the kinds).
+
+    Creating a node records it in the graph being traced (:func:`tracing_graph`). Anything
+    that uses a node as an array (indexing, ``len``, NumPy, comparisons, arithmetic) raises
+    a :class:`FusedTraceError` naming the operator that did it.
+
+    Parameters
+    ----------
+    kind : str
+        The node kind (module docstring).
+    args : tuple of Node, optional
+        The operands.
+    dtype : numpy.dtype or str, optional
+        The value's dtype.
+    is_field : bool, optional
+        A map (True) or a number (False).
+    **attrs
+        Kind-specific attributes (``index``, ``kernel``, ``offset``, ...).
+
+    Raises
+    ------
+    FusedTraceError
+        No graph is being traced (a traced value kept after its ``@fused`` function).
+
+    Examples
+    --------
+    >>> _STATE.graph = Graph()  # what trace() does around the user's function
+    >>> x = Node("input", (), "float64", index=0)
+    >>> x, x.is_field, x.attrs
+    (<traced input #0 float64>, True, {'index': 0})
+    >>> x[0]  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    maplang.compile.node.FusedTraceError: fused: an operation has no fused form ...
+    >>> _STATE.graph = None
+    """
 
     _maplang_node = True
     __array_priority__ = 2000
@@ -107,9 +215,38 @@ class Node:
     # -- used by operator hooks ---------------------------------------------------------------
     @property
     def ndim(self) -> int:
+        """2 for a field node, 0 for a number (what operator hooks ask of an array).
+
+        Returns
+        -------
+        int
+            The number of dimensions the value has at run time.
+
+        Examples
+        --------
+        >>> _STATE.graph = Graph()  # what trace() does around the user's function
+        >>> Node("input", (), "float64", index=0).ndim, Node("param", (), "int64", False).ndim
+        (2, 0)
+        >>> _STATE.graph = None
+        """
         return 2 if self.is_field else 0
 
     def copy(self) -> Node:
+        """The node itself: nodes are immutable values, so ``Field.copy`` in a trace is free.
+
+        Returns
+        -------
+        Node
+            ``self``.
+
+        Examples
+        --------
+        >>> _STATE.graph = Graph()  # what trace() does around the user's function
+        >>> x = Node("input", (), "float64", index=0)
+        >>> x.copy() is x
+        True
+        >>> _STATE.graph = None
+        """
         return self  # nodes are immutable values
 
     def __repr__(self) -> str:
@@ -152,6 +289,7 @@ class Node:
 
 
 def is_symbolic(x) -> bool:
+    """Whether ``x`` is a traced value (a :class:`Node` or :class:`SymNumber`)."""
     return isinstance(x, Node | SymNumber)
 
 
@@ -196,7 +334,37 @@ def _pytype_of(values) -> type | None:
 
 
 def symcall(fn, *args, pytype=None, dtype=None) -> SymNumber:
-    """A traced number ``fn(*args)`` evaluated in Python at run time (args may be traced)."""
+    """A traced number ``fn(*args)`` evaluated in Python at run time (args may be traced).
+
+    The same ``fn`` of the same traced numbers gives the same node (computed once).
+
+    Parameters
+    ----------
+    fn : callable
+        The Python function, called with the arguments' values at run time.
+    *args
+        Traced numbers, Nodes or plain numbers.
+    pytype : type, optional
+        ``float`` or ``int``: the result's Python type (default by Python's rules from the
+        arguments; None when unknown).
+    dtype : numpy.dtype, optional
+        The result's dtype, where a kernel reads it.
+
+    Returns
+    -------
+    SymNumber
+        The traced result (a ``pyfn`` node).
+
+    Examples
+    --------
+    >>> import operator
+    >>> _STATE.graph = Graph()  # what trace() does around the user's function
+    >>> s = SymNumber(Node("param", (), "float64", False, index=0), float)
+    >>> t = symcall(operator.add, s, s)
+    >>> t.node.kind, t.pytype, symcall(operator.add, s, s).node is t.node
+    ('pyfn', <class 'float'>, True)
+    >>> _STATE.graph = None
+    """
     nodes = tuple(as_node(a) for a in args)
     if pytype is None:
         pytype = _pytype_of([a for a in args if isinstance(a, SymNumber | int | float)])
@@ -217,6 +385,26 @@ class SymNumber:
 
     Arithmetic gives another traced number; anything that needs its value now (``if``,
     ``float()``, ``math.*``) is a trace-time error, since the value exists only at run time.
+
+    Parameters
+    ----------
+    node : Node
+        The number's node (``param``, ``reduce``, ``pyfn`` or ``const``).
+    pytype : type, optional
+        ``float`` or ``int`` (Python's rules for the result of arithmetic), None if unknown.
+
+    Examples
+    --------
+    >>> _STATE.graph = Graph()  # what trace() does around the user's function
+    >>> s = SymNumber(Node("param", (), "float64", False, index=0), float)
+    >>> (s + 1.0).node.kind, (s / 2).is_float
+    ('pyfn', True)
+    >>> if s > 0:  # doctest: +ELLIPSIS
+    ...     pass
+    Traceback (most recent call last):
+    ...
+    maplang.compile.node.FusedTraceError: fused: Python control flow or conversion ...
+    >>> _STATE.graph = None
     """
 
     _maplang_symbolic_number = True
@@ -228,6 +416,20 @@ class SymNumber:
 
     @property
     def is_float(self) -> bool:
+        """Whether the number is a Python float (``pytype is float``).
+
+        Returns
+        -------
+        bool
+            True for a float, False for an int or an unknown type.
+
+        Examples
+        --------
+        >>> _STATE.graph = Graph()  # what trace() does around the user's function
+        >>> SymNumber(Node("param", (), "float64", False, index=0), float).is_float
+        True
+        >>> _STATE.graph = None
+        """
         return self.pytype is float
 
     def _bin(fn, reflected=False):
@@ -302,6 +504,34 @@ def call_node(ufunc, args) -> Node:
 
     The loop is chosen as NumPy chooses a ufunc loop: the first signature every argument
     casts to safely; arguments of another dtype are cast to it in the generated code.
+
+    Parameters
+    ----------
+    ufunc : _LazyUfunc
+        The operator's kernel (its ``__name__`` is the kernel inlined, ``_sigs`` its loops).
+    args : list
+        Nodes, traced numbers or plain numbers.
+
+    Returns
+    -------
+    Node
+        A ``call`` node when an argument is a map; with numbers only, a ``pyfn`` number node
+        (the eager ufunc at run time).
+
+    Raises
+    ------
+    FusedTraceError
+        No loop takes the arguments' dtypes.
+
+    Examples
+    --------
+    >>> from maplang.ops import local
+    >>> _STATE.graph = Graph()  # what trace() does around the user's function
+    >>> x = Node("input", (), "float64", index=0)
+    >>> n = call_node(local._k_add, [x, 1.0])
+    >>> n.kind, n.attrs["kernel"], n.dtype
+    ('call', '_k_add', dtype('float64'))
+    >>> _STATE.graph = None
     """
     nodes = [as_node(a) for a in args]
     for sig in ufunc._sigs:
@@ -320,12 +550,58 @@ def call_node(ufunc, args) -> Node:
 
 
 def full_node(value, dtype) -> Node:
-    """A map of one value (``Field.full`` / ``spatial`` inside a trace)."""
+    """A map of one value (``Field.full`` / ``spatial`` inside a trace).
+
+    Parameters
+    ----------
+    value : Node, SymNumber or number
+        The value (a traced number is evaluated at run time).
+    dtype : numpy.dtype
+        The map's dtype.
+
+    Returns
+    -------
+    Node
+        A ``full`` field node.
+
+    Examples
+    --------
+    >>> _STATE.graph = Graph()  # what trace() does around the user's function
+    >>> n = full_node(2.0, "float64")
+    >>> n.kind, n.args[0].kind, n.args[0].attrs["value"]
+    ('full', 'const', 2.0)
+    >>> _STATE.graph = None
+    """
     return Node("full", (as_node(value),), dtype)
 
 
 def shift_node(arg: Node, dr: int, dc: int, fill, mv_to_fill: bool) -> Node:
-    """``arg`` read at (row + dr, col + dc); ``fill`` off the map (and for MV if mv_to_fill)."""
+    """``arg`` read at (row + dr, col + dc); ``fill`` off the map (and for MV if mv_to_fill).
+
+    Parameters
+    ----------
+    arg : Node
+        The field node read.
+    dr, dc : int
+        Row and column offset of the cell read.
+    fill : float or int
+        Value off the map (maplang's ``shift``: MV; ``shift0``: 0).
+    mv_to_fill : bool
+        Missing values read become ``fill`` too.
+
+    Returns
+    -------
+    Node
+        A ``shift`` field node of ``arg``'s dtype.
+
+    Examples
+    --------
+    >>> _STATE.graph = Graph()  # what trace() does around the user's function
+    >>> x = Node("input", (), "float64", index=0)
+    >>> shift_node(x, -1, 0, 0.0, True).attrs
+    {'offset': (-1, 0), 'fill': 0.0, 'mv_to_fill': True}
+    >>> _STATE.graph = None
+    """
     return Node(
         "shift",
         (arg,),
@@ -342,14 +618,60 @@ def focal_node(op: str, arg: Node, consts=(), dtype=np.float64) -> Node:
 
 
 def reduce_node(op: str, arg: Node) -> Node:
-    """Map reduction ``op`` ('sum', 'max', 'min', 'count'): value (result, count of non-MV)."""
+    """Map reduction ``op`` of ``arg``, accumulated as per-row partials.
+
+    Parameters
+    ----------
+    op : {"sum", "max", "min", "count"}
+        The reduction.
+    arg : Node
+        The field node reduced.
+
+    Returns
+    -------
+    Node
+        A ``reduce`` number node; its run-time value is ``(result, count of non-MV cells)``.
+
+    Examples
+    --------
+    >>> _STATE.graph = Graph()  # what trace() does around the user's function
+    >>> x = Node("input", (), "float64", index=0)
+    >>> r = reduce_node("sum", x)
+    >>> r.kind, r.is_field, r.attrs["op"]
+    ('reduce', False, 'sum')
+    >>> _STATE.graph = None
+    """
     return Node("reduce", (arg,), arg.dtype, is_field=False, op=op)
 
 
 def eager_node(fn, args, dtype) -> Node:
     """An operator with no fused form: ``fn(*args)`` (a Field) run as today between kernels.
 
-    ``args`` are the operator's arguments; traced Fields among them are computed first.
+    Parameters
+    ----------
+    fn : callable
+        The eager operator; it returns a Field.
+    args : tuple
+        The operator's arguments; traced Fields and numbers among them are its dependencies,
+        computed first (over the whole map).
+    dtype : numpy.dtype
+        The result's dtype.
+
+    Returns
+    -------
+    Node
+        An ``eager`` field node.
+
+    Examples
+    --------
+    >>> from maplang import Field, Grid, ValueScale
+    >>> _STATE.graph = Graph()  # what trace() does around the user's function
+    >>> g = Grid.from_origin(0.0, 3.0, 1.0, (3, 3))
+    >>> x = Field(Node("input", (), "float64", index=0), g, ValueScale.SCALAR)
+    >>> n = eager_node(lambda f, k: f, (x, 2), "float64")
+    >>> n.kind, [d.kind for d in n.args], n.attrs["call_args"][1]
+    ('eager', ['input'], 2)
+    >>> _STATE.graph = None
     """
     deps = []
     for a in args:
