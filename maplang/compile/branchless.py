@@ -4,8 +4,8 @@ The inlined scalar kernels and the bounds-checked neighbour reads are full of co
 (``x if c else y`` and small ``if``/``else`` statements assigning one value). As Python
 branches every one is a basic block (so is each short-circuit ``and``/``or``), and Numba's SSA
 reconstruction and type inference grow faster than linearly with the number of blocks: a
-runout sub-step of a few thousand lines did not compile in ten minutes (or hit Python's
-recursion limit). Written as ``_sel(c, a, b)`` (an intrinsic that emits one ``select``
+runout sub-step of a few thousand lines takes more than ten minutes to compile (or hits
+Python's recursion limit). Written as ``_sel(c, a, b)`` (an intrinsic that emits one ``select``
 instruction) and ``&``/``|`` of booleans, the cell code is one straight block that compiles in
 seconds and that LLVM can vectorise.
 
@@ -170,7 +170,36 @@ class _Flattener:
 
 
 def branchless(source: str, prefixes=("row_", "edge_")) -> str:
-    """``source`` with the cell functions (names starting with ``prefixes``) branch-free."""
+    r"""``source`` with the cell functions (names starting with ``prefixes``) branch-free.
+
+    Conditional expressions become ``_sel(c, a, b)`` and ``if``/``else`` statements that only
+    assign become assignments to fresh names and one ``_sel`` per assigned name; other
+    functions are left as they are. The generated module imports :func:`select` as ``_sel``.
+
+    Parameters
+    ----------
+    source : str
+        Python source of a generated module.
+    prefixes : tuple of str, optional
+        Name prefixes of the cell functions to rewrite.
+
+    Returns
+    -------
+    str
+        The rewritten source.
+
+    Examples
+    --------
+    >>> src = "def row_0(c, a):\n    if c > 0.0:\n        x = a\n    else:\n        x = 0.0\n"
+    >>> print(branchless(src + "    return x\n"))
+    def row_0(c, a):
+        c_b0 = c > 0.0
+        x_b1 = a
+        x_b2 = 0.0
+        x = _sel(c_b0, x_b1, x_b2)
+        return x
+    <BLANKLINE>
+    """
     tree = ast.parse(source)
     for fn in tree.body:
         if isinstance(fn, ast.FunctionDef) and fn.name.startswith(prefixes):
