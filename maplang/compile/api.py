@@ -38,6 +38,8 @@ from .plan import build_plan
 from .runtime import Executable
 from .trace import trace
 
+__all__ = ["FusedFunction", "fused"]
+
 
 class FusedFunction:
     """A ``@fused`` function: call it like the original (plus ``out=`` and ``region=``).
