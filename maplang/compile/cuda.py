@@ -23,18 +23,90 @@ from .codegen import HASH, Backend, CellCode, _names
 from .node import FusedTraceError
 from .runtime import Executable, _combine_extreme, _combine_sum, _copy_spans, _extent, _spans
 
+__all__ = ["CudaBackend", "CudaExecutable"]
+
 BLOCK = (16, 16)
 
 
 class CudaBackend(Backend):
+    """Code generation for ``numba.cuda``: one ``@cuda.jit`` kernel per stage, a thread per cell.
+
+    The cell code is the CPU backend's (:class:`~maplang.compile.codegen.CellCode`), with its
+    branches kept; every cell takes the bounds-checked path.
+
+    Examples
+    --------
+    >>> CudaBackend().decorator, CudaBackend.branch_free
+    ('@cuda.jit', False)
+    """
+
     branch_free = False  # numba.cuda kernels keep their branches (the simulator runs Python)
     decorator = "@cuda.jit"
     header = "import math\n\nimport numpy as np\nfrom numba import cuda\n"
 
     def cell(self, op, array, off):
+        """3x3 focal operators are CPU-only: always raises.
+
+        Parameters
+        ----------
+        op : str
+            The focal cell function (``"slope"``, ...).
+        array : str
+            Name of the array it reads.
+        off : tuple of int
+            The cell offset.
+
+        Raises
+        ------
+        FusedTraceError
+            Naming the operator.
+
+        Examples
+        --------
+        >>> CudaBackend().cell("slope", "a0", (0, 0))  # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ...
+        maplang.compile.node.FusedTraceError: fused(device='cuda'): the focal operator slope ...
+        """
         raise FusedTraceError(f"fused(device='cuda'): the focal operator {op} is CPU-only")
 
     def stage_source(self, plan, k: int, guarded: bool):
+        """Source of stage ``k``'s CUDA kernel, its argument names and its array reads.
+
+        Parameters
+        ----------
+        plan : Plan
+            The plan (:func:`~maplang.compile.plan.build_plan`).
+        k : int
+            The stage.
+        guarded : bool
+            Stores are limited to the region (the stage's extent is larger than it).
+
+        Returns
+        -------
+        source : str
+            The kernel, named ``stage_<HASH>_<k>``.
+        args : list of str
+            Its parameters, in order.
+        reads : set
+            ``(node id, offset)`` of the arrays it reads.
+
+        Examples
+        --------
+        >>> from maplang import Field, Grid
+        >>> from maplang.compile.plan import build_plan
+        >>> from maplang.compile.trace import trace
+        >>> x = Field.full(1.0, Grid.from_origin(0.0, 30.0, 10.0, (3, 3)))
+        >>> graph, outputs, _ = trace(lambda a, b: a * b + 1.0, [x], [2.0],
+        ...                           {"a": ("F", 0), "b": ("N", 0)})
+        >>> source, args, reads = CudaBackend().stage_source(build_plan(graph, outputs, 1, 1),
+        ...                                                  0, False)
+        >>> print(source.splitlines()[0]); print(source.splitlines()[2])
+        @cuda.jit
+            r, c = cuda.grid(2)
+        >>> args[-3:], reads
+        (['a0', 'o0', 's2'], {(0, (0, 0))})
+        """
         st = plan.stages[k]
         cc = CellCode(self, plan, k, checked=True)
         stores = [f"{self.read(f'o{j}', (0, 0))} = {cc.val(n)}" for j, n in st.outputs]
@@ -86,9 +158,70 @@ def _row_partials(buf, r0, r1, jlo, jhi, op, pv, pn):
 
 
 class CudaExecutable(Executable):
-    """Runs a plan's stages as CUDA kernels (see the module docstring)."""
+    """Runs a plan's stages as CUDA kernels (see the module docstring).
+
+    Parameters
+    ----------
+    plan : Plan
+        The plan.
+    module : module
+        The generated module of :class:`CudaBackend` source.
+    meta : dict
+        Stage index -> ``(argument names, margin, array reads)``.
+    grid : Grid
+        The grid the function was traced on.
+    input_scales : list of ValueScale
+        Value scales of the Field arguments.
+
+    Examples
+    --------
+    ``@fused(device="cuda")`` builds one; running it needs a CUDA device or Numba's
+    simulator (``NUMBA_ENABLE_CUDASIM=1`` before Numba is imported):
+
+    >>> from maplang import Field, Grid
+    >>> from maplang.compile import fused
+    >>> x = Field.full(1.0, Grid.from_origin(0.0, 30.0, 10.0, (3, 3)))
+    >>> twice = fused(device="cuda")(lambda a: a * 2.0)
+    >>> twice(x).values  # doctest: +SKIP
+    array([[2., 2., 2.],
+           [2., 2., 2.],
+           [2., 2., 2.]])
+    """
 
     def run(self, arrays, numbers, out=None, region=None):
+        """Perform the plan's steps for one call, copying arrays to and from the device.
+
+        Parameters
+        ----------
+        arrays : list of numpy.ndarray
+            The Field arguments' arrays.
+        numbers : list
+            The number arguments.
+        out : list of Field, optional
+            Fields the field outputs are copied into.
+        region : tuple, optional
+            ``(r0, r1, c0, c1)`` or ``(r0, r1, jlo, jhi)`` (default all cells).
+
+        Returns
+        -------
+        list
+            One item per output: a Field, a number or a plain value.
+
+        Raises
+        ------
+        FusedTraceError
+            A reduction of a non-scalar map, or an operator with no fused form (CPU-only).
+
+        Examples
+        --------
+        Through ``@fused(device="cuda")`` (a device or the simulator is needed):
+
+        >>> from maplang import Field, Grid
+        >>> from maplang.compile import fused
+        >>> x = Field.full(1.0, Grid.from_origin(0.0, 30.0, 10.0, (3, 3)))
+        >>> fused(device="cuda")(lambda a: a + 1.0)(x).values.tolist()  # doctest: +SKIP
+        [[2.0, 2.0, 2.0], [2.0, 2.0, 2.0], [2.0, 2.0, 2.0]]
+        """
         from numba import cuda
 
         plan, grid = self.plan, self.grid
