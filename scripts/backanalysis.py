@@ -81,7 +81,7 @@ SOLVER = {
     "kaipalli": dict(xi=275.0, delta=29.0, phi_int=33.0, rho=1650.0, rho_bed=2000.0),
 }
 COMMON = dict(
-    scheme="fv",
+    scheme="massmov2d",
     rheology="voellmy",
     t_end=300.0,
     stop_speed=0.05,
@@ -90,6 +90,9 @@ COMMON = dict(
     cfl=0.45,
 )
 MOVING = dict(moving_speed=0.3, moving_fraction=0.02)
+#: solver numerics a grid may search besides the CaseGeometry fields (massmov2d's Lax-type
+#: smoothing weight f per sub-step: the scheme's only dissipation, docs/runout.md)
+NUMERICS = ("smoothing",)
 
 #: observations (target, weight, source)
 TARGETS = {
@@ -99,6 +102,7 @@ TARGETS = {
         "h_dep_max": (6.4, 1.0, "Table 4.2"),
     },
     "kaipalli": {
+        "deposit_volume": (2276.25, 1.0, "no observation (Table 4.2 '-'): the release volume"),
         "h_D": (5.5, 1.0, "Table 4.3 MC mean h_max at D (no observation)"),
         "h_dep_max": (6.7, 1.0, "thesis 4.7.2"),
     },
@@ -107,16 +111,78 @@ TARGETS = {
 #: default search grids (builder CaseGeometry fields)
 SEARCH = {
     "peringalam": {
-        "erodible_depth": [1.0, 1.2, 1.4],
-        "floor_width": [4.0, 8.0],
-        "incision_depth": [3.0, 5.0],
-        "slope_fan_top": [30.0, 33.0],
+        "erodible_depth": [1.0, 1.4],
+        "slope_fan_top": [0.0, 30.0],
+        "smoothing": [0.2, 0.1, 0.05],
     },
     "kaipalli": {
-        "erodible_depth": [0.6, 0.8],
-        "floor_width": [6.0, 10.0, 14.0],
-        "incision_depth": [3.0, 5.0],
+        "erodible_depth": [0.6, 1.0],
+        "smoothing": [0.2, 0.1, 0.05],
     },
+}
+
+
+#: exploratory families tried before the grid (Peringalam; one run each, ``--explore``): what
+#: confines a deposit in these solvers. Each entry: (family, scheme, changes to CASES[case]).
+_HW = dict(half_width=40.0)  # a narrower raster: these layouts keep the flow near the axis
+_FLAT = dict(slope_fan_top=0.0, slope_floor=0.0, fan_concavity=16.0)  # abrupt break, flat floor
+_STREAM = dict(
+    **_HW, **_FLAT, len_floor=50.0, len_tail=30.0, floor_width=60.0, side_floor=20.0,
+    erodible_depth=0.9, stream_depth=7.0, stream_width=10.0, bank_slope=40.0, d_offset=17.5,
+)
+_POCKET = dict(**_HW, **_FLAT, blend_break=8.0, erodible_depth=1.0)
+EXPLORE = {
+    "peringalam": [
+        ("committed terrain (open 30 deg fan)", "fv", {}),
+        ("committed terrain, smoothing 0", "massmov2d", {"smoothing": 0.0}),
+        ("committed terrain, smoothing 0.02", "massmov2d", {"smoothing": 0.02}),
+        ("incised stream across the floor", "fv", _STREAM),
+        ("incised stream across the floor", "massmov2d", _STREAM),
+        ("stream, 30 deg banks", "fv", {**_STREAM, "bank_slope": 30.0, "d_offset": 23.0}),
+        (
+            "stream, 30 deg banks, flat bed, 4 m wide",
+            "fv",
+            {**_STREAM, "bank_slope": 30.0, "stream_slope": 0.0, "stream_width": 4.0,
+             "blend_break": 16.0, "d_offset": 20.0},
+        ),
+        (
+            "closed scour pool",
+            "fv",
+            {**_STREAM, "erodible_depth": 1.0, "blend_break": 16.0, "stream_slope": 0.0,
+             "bank_slope": 34.0, "stream_width": 4.0, "pool_length": 1.0, "d_offset": 17.6},
+        ),
+        (
+            "closed scour pool",
+            "massmov2d",
+            {**_STREAM, "erodible_depth": 1.0, "blend_break": 16.0, "stream_slope": 0.0,
+             "bank_slope": 34.0, "stream_width": 4.0, "pool_length": 1.0, "d_offset": 17.6},
+        ),
+        ("pocket, 30 deg walls", "fv", {**_POCKET, "floor_width": 8.0, "side_floor": 30.0,
+                                        "len_floor": 20.0, "len_tail": 40.0}),
+        ("pocket, 30 deg walls, 36 deg channel end", "fv",
+         {**_POCKET, "floor_width": 8.0, "side_floor": 30.0, "len_floor": 20.0, "len_tail": 40.0,
+          "slope_channel_end": 36.0}),
+        ("slot, 42 deg walls", "fv", {**_POCKET, "floor_width": 6.0, "side_floor": 42.0,
+                                      "len_floor": 24.0, "len_tail": 40.0, "d_offset": 10.0}),
+        ("slot, 42 deg walls", "massmov2d",
+         {**_POCKET, "floor_width": 6.0, "side_floor": 42.0, "len_floor": 24.0, "len_tail": 40.0,
+          "d_offset": 10.0}),
+        ("slot, 60 deg walls, 55 deg closure", "fv",
+         {**_POCKET, "floor_width": 4.0, "side_floor": 60.0, "len_floor": 30.0, "len_tail": 30.0,
+          "slope_tail": -55.0, "d_offset": 10.0}),
+        ("pit, 34 deg walls and closure", "fv",
+         {**_POCKET, "floor_width": 2.0, "side_floor": 34.0, "len_floor": 6.0, "len_tail": 40.0,
+          "slope_tail": -34.0, "d_offset": 4.0}),
+        ("compact release 20 x 12 m", "fv", {"release_length": 20.0, "release_width": 12.0}),
+        ("compact release, narrow 5 m deep channel", "fv",
+         {"release_length": 20.0, "release_width": 12.0, "incision_depth": 5.0,
+          "channel_width": 4.0}),
+        ("erodible valley-floor fill 3 m", "fv",
+         {"erodible_depth": 0.6, "floor_erodible_depth": 3.0}),
+        ("erodible valley-floor fill 6 m, thin channel layer", "fv",
+         {"erodible_depth": 0.2, "floor_erodible_depth": 6.0, "floor_erodible_length": 18.0,
+          "floor_erodible_width": 8.0}),
+    ]
 }
 
 
@@ -131,13 +197,15 @@ def run_case(g, solver: dict) -> dict:
     dem, rel, ero, zones, grid, meta = B.build(g)
     params = {**COMMON, **solver}
     frac, vmove = MOVING["moving_fraction"], MOVING["moving_speed"]
+    last = {"moving": 1.0}
 
     def stop_rule(s, rec):  # the moving-volume rule of models/runout_mc.py (RunoutMC.run_once)
         if s.stopped:
             return
         h = s.h.values
         total = float(h.sum())
-        if total <= 0 or float(h[s.speed().values > vmove].sum()) < frac * total:
+        last["moving"] = float(h[s.speed().values > vmove].sum()) / total if total > 0 else 0.0
+        if total <= 0 or last["moving"] < frac:
             s.stopped = True
 
     t0 = time.perf_counter()
@@ -168,6 +236,7 @@ def run_case(g, solver: dict) -> dict:
         "final_volume": float(hf.sum() * ca),
         "t": float(res.t),
         "stop_reason": reason,
+        "moving_end": last["moving"],
         "edge": float(border.max()),
         "cells": int(dem.size),
         "substeps": int(res.n_substeps),
@@ -183,29 +252,104 @@ def objective(out: dict, targets: dict) -> tuple[float, float]:
 
 
 def _one(args):
-    case, changes = args
-    g = replace(B.CASES[case], **changes)
-    out = run_case(g, SOLVER[case])
+    case, changes, scheme = args
+    COMMON["scheme"] = scheme  # in the worker process
+    numerics = {k: v for k, v in changes.items() if k in NUMERICS}
+    geometry = {k: v for k, v in changes.items() if k not in NUMERICS}
+    g = replace(B.CASES[case], **geometry)
+    out = run_case(g, {**SOLVER[case], **numerics})
     j, pen = objective(out, TARGETS[case])
     return {**changes, **out, "J": j, "penalty": pen}
+
+
+def _explore(args):
+    case, family, scheme, changes = args
+    row = _one((case, changes, scheme))
+    return {"family": family, "scheme": scheme, **row, "changes": changes}
+
+
+def write_explore(case: str, rows: list[dict], folder: Path) -> None:
+    """backanalysis_explore.csv / .md: one row per exploratory run, in EXPLORE's order."""
+    cols = ["family", "scheme", "changes", "deposit_volume", "h_D", "h_dep_max", "h_max_path",
+            "v_max", "entrained", "t", "stop_reason", "moving_end", "edge", "J", "penalty"]
+    with open(folder / "backanalysis_explore.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=cols, extrasaction="ignore")
+        w.writeheader()
+        w.writerows([{**r, "changes": json.dumps(r["changes"])} for r in rows])
+    lines = [
+        f"# Exploratory runs of the SYNTHETIC {case} back-analysis ({len(rows)} runs)",
+        "",
+        "One run each of layouts meant to confine the deposit (`scripts/backanalysis.py "
+        "--explore`, the families in `EXPLORE`; same fixed parameters, stopping rule and "
+        "objective J as backanalysis.md). `changes` are the CaseGeometry fields (and solver "
+        "numerics) changed from the committed case.",
+        "",
+        "| family | scheme | deposit m3 | h_D m | h_dep_max m | h_max_path m | v_max m/s | "
+        "t s | stop | moving at end | edge h m | J | changes |",
+        "|" + "---|" * 13,
+    ]
+    for r in rows:
+        ch = ", ".join(f"{k}={v:g}" for k, v in r["changes"].items()) or "-"
+        lines.append(
+            f"| {r['family']} | {r['scheme']} | {r['deposit_volume']:.0f} | {r['h_D']:.2f} | "
+            f"{r['h_dep_max']:.2f} | {r['h_max_path']:.2f} | {r['v_max']:.1f} | {r['t']:.0f} | "
+            f"{r['stop_reason']} | {r['moving_end']:.0%} | {r['edge']:.2f} | {r['J']:.3f} | "
+            f"{ch} |"
+        )
+    (folder / "backanalysis_explore.md").write_text("\n".join(lines) + "\n")
+
+
+def _default(case: str, name: str) -> float:
+    """The value a run used for ``name`` when its grid did not search it."""
+    if name in NUMERICS:
+        return float(getattr(MC.RunoutMC, name).default)
+    return float(getattr(B.CASES[case], name))
+
+
+def _merge(case: str, path: Path, rows: list[dict], names: list[str]):
+    """The rows of an earlier stage (``path``) and this stage's, every searched name filled in
+    (a name one stage did not search holds the value its runs used)."""
+    old = list(csv.DictReader(open(path, newline="")))
+    old_names = [k for k in old[0] if k in B.CaseGeometry.__dataclass_fields__ or k in NUMERICS]
+    merged = old_names + [n for n in names if n not in old_names]
+    text = ("stop_reason",)
+    for r in old:
+        for k, v in r.items():
+            if k not in text and v != "":
+                r[k] = float(v)
+    stage = max(r.get("stage", 1.0) for r in old) + 1
+    for r in old:
+        r.setdefault("stage", 1.0)
+    for r in rows:
+        r["stage"] = stage
+    for r in old + rows:
+        for n in merged:
+            r.setdefault(n, _default(case, n))
+    return old + rows, merged
 
 
 def _parse_grid(items) -> dict:
     grid = {}
     for item in items or []:
         name, _, vals = item.partition("=")
-        if name not in B.CaseGeometry.__dataclass_fields__ or not vals:
+        if (name not in B.CaseGeometry.__dataclass_fields__ and name not in NUMERICS) or not vals:
             raise SystemExit(
-                f"--grid: expected FIELD=v1,v2 with FIELD a CaseGeometry field, got {item!r}"
+                f"--grid: expected FIELD=v1,v2 with FIELD a CaseGeometry field or one of "
+                f"{', '.join(NUMERICS)}, got {item!r}"
             )
         grid[name] = [float(v) for v in vals.split(",")]
     return grid
 
 
-def write_tables(case: str, rows: list[dict], names: list[str], folder: Path) -> None:
-    """backanalysis.csv (every run) and backanalysis.md (the same, best first)."""
+def write_tables(
+    case: str, rows: list[dict], names: list[str], folder: Path, suffix: str = ""
+) -> None:
+    """backanalysis<suffix>.csv (every run) and backanalysis<suffix>.md (the same, best
+    first)."""
     folder.mkdir(parents=True, exist_ok=True)
-    cols = names + [
+    for r in rows:
+        r.setdefault("stage", 1)
+    cols = ["stage"] + names + [
         "deposit_volume",
         "h_D",
         "h_dep_max",
@@ -218,12 +362,13 @@ def write_tables(case: str, rows: list[dict], names: list[str], folder: Path) ->
         "erodible",
         "t",
         "stop_reason",
+        "moving_end",
         "edge",
         "J",
         "penalty",
         "wall",
     ]
-    with open(folder / "backanalysis.csv", "w", newline="") as f:
+    with open(folder / f"backanalysis{suffix}.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=cols, extrasaction="ignore")
         w.writeheader()
         w.writerows(rows)
@@ -241,23 +386,47 @@ def write_tables(case: str, rows: list[dict], names: list[str], folder: Path) ->
         "Targets: " + "; ".join(f"{k} = {o:g} ({src})" for k, (o, _, src) in tg.items()),
         "",
         "Objective J = sum ((sim - obs) / obs)^2 over the targets, + 10 if the run ended "
-        "at t_end, + 10 if flow reached the raster edge. Search: full grid over "
+        "at t_end, + 10 if flow reached the raster edge. Search: a full grid per stage over "
         + ", ".join(names)
-        + ". Rows best first.",
+        + " (a name a stage did not search holds the committed case's value, or the scheme "
+        "default: `smoothing` is massmov2d's Lax-type smoothing weight, default 0.2). "
+        "`moving at end`: share of the volume faster than 0.3 m/s at the last step. "
+        "Rows best first.",
         "",
-        "| " + " | ".join(names) + " | deposit m3 | h_D m | h_dep_max m | h_max_path m | "
-        "v_max m/s | entrained m3 | t s | stop | J |",
-        "|" + "---|" * (len(names) + 9),
+        "| stage | " + " | ".join(names) + " | deposit m3 | h_D m | h_dep_max m | h_max_path m | "
+        "v_max m/s | entrained m3 | t s | stop | moving at end | edge h m | J |",
+        "|" + "---|" * (len(names) + 12),
     ]
+    if "smoothing" in names:  # how the scheme's numerical smoothing shapes stop and depth
+        per = {}
+        for r in rows:
+            per.setdefault(float(r["smoothing"]), []).append(r)
+        lines[-2:-2] = [
+            "By massmov2d smoothing weight (runs that stop by the rule inside the raster / "
+            "runs; deepest h_D and h_dep_max among them): "
+            + "; ".join(
+                f"{f:g}: {sum(r['penalty'] == 0 for r in rs)}/{len(rs)}, "
+                + (
+                    f"h_D <= {max(r['h_D'] for r in rs if r['penalty'] == 0):.2f} m, "
+                    f"h_dep_max <= {max(r['h_dep_max'] for r in rs if r['penalty'] == 0):.2f} m"
+                    if any(r["penalty"] == 0 for r in rs)
+                    else "none"
+                )
+                for f, rs in sorted(per.items(), reverse=True)
+            )
+            + ".",
+            "",
+        ]
     for r in sorted(rows, key=lambda r: r["J"]):
         lines.append(
-            "| "
+            f"| {r['stage']:g} | "
             + " | ".join(f"{r[n]:g}" for n in names)
             + f" | {r['deposit_volume']:.0f} | {r['h_D']:.2f} | {r['h_dep_max']:.2f} | "
             f"{r['h_max_path']:.2f} | {r['v_max']:.1f} | {r['entrained']:.0f} | "
-            f"{r['t']:.0f} | {r['stop_reason']} | {r['J']:.4f} |"
+            f"{r['t']:.0f} | {r['stop_reason']} | {r['moving_end']:.0%} | {r['edge']:.2f} | "
+            f"{r['J']:.4f} |"
         )
-    (folder / "backanalysis.md").write_text("\n".join(lines) + "\n")
+    (folder / f"backanalysis{suffix}.md").write_text("\n".join(lines) + "\n")
 
 
 def main(argv=None) -> int:
@@ -265,12 +434,36 @@ def main(argv=None) -> int:
     ap.add_argument("--case", choices=sorted(B.CASES), required=True)
     ap.add_argument("--grid", nargs="*", help="FIELD=v1,v2,... (replaces the default grid)")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument(
+        "--scheme",
+        choices=("massmov2d", "fv"),
+        default=COMMON["scheme"],
+        help="solver scheme (default massmov2d, the case files' scheme); fv tables get _fv",
+    )
     ap.add_argument("--out", default=None, help="folder of the tables (default data/<case>/)")
+    ap.add_argument(
+        "--explore", action="store_true", help="run the EXPLORE families instead of the grid"
+    )
+    ap.add_argument(
+        "--append",
+        action="store_true",
+        help="add this grid's runs to the existing table (a second search stage)",
+    )
     args = ap.parse_args(argv)
+    folder = Path(args.out) if args.out else ROOT / "data" / args.case
+    if args.explore:
+        jobs = [(args.case, *e) for e in EXPLORE.get(args.case, [])]
+        with ProcessPoolExecutor(max_workers=max(1, args.workers)) as ex:
+            rows = list(ex.map(_explore, jobs))
+        folder.mkdir(parents=True, exist_ok=True)
+        write_explore(args.case, rows, folder)
+        print(f"{len(rows)} exploratory runs -> {folder / 'backanalysis_explore.md'}")
+        return 0
     grid = _parse_grid(args.grid) or SEARCH[args.case]
     names = list(grid)
+    COMMON["scheme"] = args.scheme
     jobs = [
-        (args.case, dict(zip(names, vals, strict=True)))
+        (args.case, dict(zip(names, vals, strict=True)), args.scheme)
         for vals in itertools.product(*grid.values())
     ]
     t0 = time.perf_counter()
@@ -284,8 +477,10 @@ def main(argv=None) -> int:
                 ),
                 flush=True,
             )
-    folder = Path(args.out) if args.out else ROOT / "data" / args.case
-    write_tables(args.case, rows, names, folder)
+    suffix = "" if args.scheme == "massmov2d" else "_fv"
+    if args.append and (folder / f"backanalysis{suffix}.csv").exists():
+        rows, names = _merge(args.case, folder / f"backanalysis{suffix}.csv", rows, names)
+    write_tables(args.case, rows, names, folder, suffix)
     ok = [r for r in rows if r["penalty"] == 0]
     best = min(ok or rows, key=lambda r: r["J"])
     print(

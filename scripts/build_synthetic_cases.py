@@ -17,6 +17,11 @@ the thesis's observations. Nothing in them is surveyed. Each terrain drains east
 * a **slope break** onto a gentler **valley floor / fan** (zone 3) of width ``floor_width``
   between walls of ``side_floor`` degrees, closed downstream by a gentle counter-slope, where the
   deposit spreads and thickens; the domain is large enough that no run reaches its edge;
+* optional (``stream_depth > 0``): an **incised stream** crossing the valley floor at the
+  channel's mouth (``stream``), or with ``pool_length > 0`` a closed scour pool there; and
+  (``floor_erodible_depth > 0``) an erodible valley-floor fill over the first
+  ``floor_erodible_length`` m past the break. The back-analysis explored both
+  (``data/peringalam/backanalysis_explore.md``); the committed cases use neither;
 * **multi-scale roughness**: a seeded Gaussian random surface with power spectrum
   ``P(k) ~ k^-beta`` for wavelengths between ``2 * cellsize`` and ``rough_lmax`` (FFT synthesis),
   scaled to ``rough_rms`` m RMS (halved on the channel floor);
@@ -31,7 +36,8 @@ Cross profile (``d`` = distance from the centreline)::
     z = z_long(s) + tan(side(s)) (sqrt(d^2 + b(s)^2) - b(s)) + incision(s, d)      (hollow, channel)
     z = z_long(s) + tan(side_floor) * softplus(|d| - floor_width / 2) + tan(fan_cross) |d|  (floor)
 
-blended across the break. The CRS is UTM zone 43N (EPSG:32643, metres), the zone of Kerala; the
+blended across the break (smoothstep over ``blend_break`` m), plus ``stream(s, y)`` where a
+stream is asked for. The CRS is UTM zone 43N (EPSG:32643, metres), the zone of Kerala; the
 origin is a nominal one and does **not** locate the real sites.
 
 Files written to ``data/<case>/`` (GeoTIFF, float64 unless told): ``dem.tif`` (bed surface
@@ -87,6 +93,7 @@ class CaseGeometry:
     slope_floor: float = 0.0
     slope_tail: float = -25.0  # negative: rising downstream
     blend: float = 16.0  # length of each slope transition
+    blend_break: float = 16.0  # length of the transition at the slope break
     # cross profile
     half_width: float = 60.0  # half width of the raster across the valley
     side_hollow: float = 30.0
@@ -100,9 +107,21 @@ class CaseGeometry:
     floor_width: float = 8.0  # width of the deposition valley floor
     side_floor: float = 30.0  # its walls
     fan_cross: float = 2.0  # cross slope of the floor towards the axis
+    # incised stream on the valley floor, running across the valley (north to south) at the
+    # channel's mouth: the debris flow enters it over its west bank (0 depth: no stream)
+    stream_depth: float = 0.0  # bank height (m)
+    stream_width: float = 10.0  # width of its bed (m)
+    bank_slope: float = 40.0  # steepest slope of the banks (smoothstep-shaped; mean 2/3 of it)
+    stream_slope: float = 2.0  # gradient of its bed, falling southwards
+    pool_length: float = 0.0  # > 0: a closed scour pool of this bed length (m, north-south)
     # erodible colluvium on the channel floor
     erodible_depth: float = 1.0
     erodible_width: float = 8.0
+    # erodible valley-floor fill at the channel's mouth (the first floor_erodible_length m past
+    # the break, floor_erodible_width wide): the flow scours it before it deposits
+    floor_erodible_depth: float = 0.0
+    floor_erodible_length: float = 20.0
+    floor_erodible_width: float = 12.0
     # roughness
     rough_rms: float = 0.25
     rough_beta: float = 3.0
@@ -136,6 +155,12 @@ class CaseGeometry:
     def s_break(self) -> float:
         """Along-valley distance of the slope break onto the valley floor (m)."""
         return self.len_hollow + self.len_channel
+
+    @property
+    def stream_bank_run(self) -> float:
+        """Horizontal run (m) of a stream bank: a smoothstep is steepest (1.5 x its mean
+        gradient) at its middle, so the run is 1.5 D / tan(bank_slope)."""
+        return 1.5 * self.stream_depth / math.tan(math.radians(self.bank_slope))
 
     @property
     def s_tail(self) -> float:
@@ -189,15 +214,17 @@ THESIS = {
     },
 }
 
-#: the back-analysed cases (values from data/<case>/backanalysis.md, the best run of the search)
+#: the back-analysed cases (values from data/<case>/backanalysis.md, the best feasible run of the
+#: massmov2d search; its smoothing weight is in models/cases/<case>.toml)
 CASES = {
     "peringalam": CaseGeometry(
         name="peringalam",
         release_volume=437.0,
         erodible_depth=1.4,
-        floor_width=8.0,
+        floor_width=4.0,
         incision_depth=3.0,
         slope_fan_top=30.0,
+        fan_concavity=20.0,
     ),
     "kaipalli": CaseGeometry(
         name="kaipalli",
@@ -212,11 +239,12 @@ CASES = {
         side_valley=26.0,
         side_floor=26.0,
         slope_fan_top=20.0,
+        fan_concavity=20.0,
         slope_tail=-22.0,
         release_length=44.0,
         release_width=28.0,
-        floor_width=6.0,
-        erodible_depth=0.6,
+        floor_width=4.0,
+        erodible_depth=1.0,
         incision_depth=5.0,
         rough_seed=2009,
         d_offset=16.0,
@@ -266,7 +294,7 @@ def slope_angle(s: np.ndarray, g: CaseGeometry) -> np.ndarray:
         (g.len_hollow * 0.45, g.slope_hollow, g.blend),
         (g.s_channel, g.slope_channel, g.blend),
         (g.s_break - g.len_lower, g.slope_channel_end, g.blend),
-        (g.s_break, g.slope_fan_top, g.blend),
+        (g.s_break, g.slope_fan_top, g.blend_break),
         (g.s_break + 0.5 * g.fan_concavity, g.slope_floor, g.fan_concavity),
         (g.s_tail, g.slope_tail, g.blend),
     ]
@@ -336,6 +364,33 @@ def _softplus(x: np.ndarray, width: float) -> np.ndarray:
     return width * np.logaddexp(0.0, x / width)
 
 
+def stream_centre(g: CaseGeometry) -> float:
+    """Along-valley distance (m) of the stream's axis: its west bank starts at the break."""
+    return g.s_break + g.stream_bank_run + 0.5 * g.stream_width
+
+
+def stream(S: np.ndarray, Y: np.ndarray, g: CaseGeometry) -> np.ndarray:
+    """Bed lowering (m, <= 0) of the incised stream crossing the valley floor.
+
+    With ``e = |s - s_c|`` the distance from its axis and ``r`` = ``stream_bank_run``::
+
+        dz = -(D - y tan(stream_slope)) (1 - smoothstep((e - w / 2) / r))
+
+    (``D`` stream_depth, ``w`` stream_width, ``y`` northwards): a flat bed ``w`` wide whose
+    banks rise ``D`` over ``r`` m (steepest ``bank_slope``), falling southwards. With
+    ``pool_length`` L > 0 it is a closed scour pool instead: the same banks close it at
+    ``|y| = L / 2``, i.e. ``dz`` is multiplied by ``1 - smoothstep((|y| - L / 2) / r)``.
+    """
+    if g.stream_depth <= 0:
+        return np.zeros_like(S)
+    e = np.abs(S - stream_centre(g)) - 0.5 * g.stream_width
+    depth = g.stream_depth - Y * math.tan(math.radians(g.stream_slope))
+    dz = -depth * (1.0 - _smoothstep(e / g.stream_bank_run))
+    if g.pool_length > 0:
+        dz = dz * (1.0 - _smoothstep((np.abs(Y) - 0.5 * g.pool_length) / g.stream_bank_run))
+    return dz
+
+
 def build(g: CaseGeometry):
     """Arrays (dem, release, erodible, zones), the Grid, and the case metadata dict."""
     ny, nx = g.shape
@@ -359,11 +414,11 @@ def build(g: CaseGeometry):
         + np.tan(np.radians(g.fan_cross)) * ad
     )
     # the valley floor takes over from the channel over the slope break
-    wf = _smoothstep((S - g.s_break) / g.blend + 0.5)
+    wf = _smoothstep((S - g.s_break) / g.blend_break + 0.5)
     rough = roughness((ny, nx), g)
     floor_mask = (S > g.s_channel) & (S < g.s_break) & (ad < 0.5 * g.channel_width)
     rough = np.where(floor_mask, 0.5 * rough, rough)
-    dem = longitudinal_profile(S, g) + (1.0 - wf) * upper + wf * lower + rough
+    dem = longitudinal_profile(S, g) + (1.0 - wf) * upper + wf * lower + rough + stream(S, Y, g)
 
     # release: a cosine dome in the hollow on the axis, scaled to the exact volume
     s0 = g.release_top + g.release_length / 2
@@ -381,6 +436,14 @@ def build(g: CaseGeometry):
         0.0,
     )
     erodible = g.erodible_depth * along * across
+    if g.floor_erodible_depth > 0:
+        on_floor = ((S >= g.s_break) & (S < g.s_break + g.floor_erodible_length)).astype(float)
+        across_floor = np.where(
+            ad < 0.5 * g.floor_erodible_width,
+            np.sqrt(np.cos(math.pi * np.minimum(ad / g.floor_erodible_width, 0.5))),
+            0.0,
+        )
+        erodible = erodible + g.floor_erodible_depth * on_floor * across_floor
     if not (erodible > 0).any():
         raise ValueError(f"{g.name}: the erodible channel floor covers no cell")
 
@@ -388,7 +451,8 @@ def build(g: CaseGeometry):
     valley = ad <= 0.6 * g.half_width
     zones[(S < g.s_channel) & valley] = ZONE_CODES["initiation"]
     zones[(S >= g.s_channel) & (S < g.s_break) & valley] = ZONE_CODES["scour"]
-    zones[(S >= g.s_break) & valley] = ZONE_CODES["deposition"]
+    # the deposition zone: the valley floor (with a stream, all of it: deposits run along it)
+    zones[(S >= g.s_break) & (valley | (g.stream_depth > 0))] = ZONE_CODES["deposition"]
 
     def xy(s_m, y_m):
         """Map coordinates (cell centre) of along/across-valley position (s_m, y_m)."""

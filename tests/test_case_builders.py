@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import csv
 import json
+import tomllib
 from dataclasses import replace
 from pathlib import Path
 
@@ -125,6 +126,12 @@ def test_case_is_the_best_feasible_backanalysis_row(name):
     assert searched
     for k in searched:
         assert getattr(g, k) == pytest.approx(float(best[k])), k
+    # solver numerics the grid searched (massmov2d's smoothing) are set in the case file
+    case = tomllib.loads((ROOT / "models" / "cases" / f"{name}.toml").read_text())["parameters"]
+    assert case["scheme"] == "massmov2d"
+    for k in ("smoothing",):
+        if k in best:
+            assert case[k] == pytest.approx(float(best[k])), k
 
 
 def test_objective_penalises_t_end_and_the_edge():
@@ -142,3 +149,37 @@ def test_tiny_geometry_for_ci():
     dem, rel, ero, zones, grid, meta = B.build(g)
     assert dem.size <= 400 and rel.sum() * g.cellsize**2 == pytest.approx(300.0)
     assert (zones == 3).any() and (ero > 0).any()
+
+
+def test_stream_and_scour_pool_options():
+    """The optional incised stream lowers the floor by its depth along its axis, across the
+    whole valley; a scour pool is the same cut closed beyond its length."""
+    g0 = replace(B.CASES["peringalam"], rough_rms=0.0)
+    g = replace(g0, stream_depth=7.0, stream_width=10.0, stream_slope=0.0)
+    base = B.build(g0)[0]
+    j = int(B.stream_centre(g) // g.cellsize)
+    cut = base[:, j] - B.build(g)[0][:, j]
+    assert cut == pytest.approx(np.full(g.shape[0], 7.0), abs=1e-9)  # the bed of the stream
+    assert B.stream_centre(g) - 0.5 * g.stream_width - g.stream_bank_run == pytest.approx(g.s_break)
+    jb = int((g.s_break - 1.0) // g.cellsize)  # upstream of the west bank: untouched
+    assert np.array_equal(B.build(g)[0][:, jb], base[:, jb])
+    pool = replace(g, pool_length=4.0)
+    cut_pool = base[:, j] - B.build(pool)[0][:, j]
+    y = g.half_width - (np.arange(g.shape[0]) + 0.5) * g.cellsize
+    assert cut_pool[np.abs(y) < 2.0] == pytest.approx(7.0, abs=1e-9)
+    assert np.all(cut_pool[np.abs(y) > 2.0 + g.stream_bank_run] == 0.0)
+    assert np.all(np.diff(cut_pool[y >= 0]) >= 0)  # deepening towards the pool's axis
+
+
+def test_floor_erodible_fill_option():
+    g0 = B.CASES["peringalam"]
+    g = replace(g0, floor_erodible_depth=3.0, floor_erodible_length=20.0, floor_erodible_width=8.0)
+    _, _, e0, zones, _, _ = B.build(g0)
+    _, _, e1, _, _, meta = B.build(g)
+    extra = e1 - e0
+    assert extra.max() == pytest.approx(3.0, rel=0.05) and extra.min() >= 0.0
+    assert set(np.unique(zones[extra > 0])) == {3}
+    cols = np.nonzero(extra.any(axis=0))[0]
+    s = (cols + 0.5) * g.cellsize
+    assert s.min() >= g.s_break and s.max() < g.s_break + 20.0
+    assert meta["erodible_volume_m3"] > B.build(g0)[5]["erodible_volume_m3"]
