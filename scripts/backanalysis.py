@@ -7,36 +7,44 @@ Kaipalli xi 275, delta 29, phi_int 33, rho 1650 / rho_bed 2000), it searches the
 erodible-layer parameters of ``scripts/build_synthetic_cases.py`` until one run reproduces the
 observations. xi and delta are **not** tuned.
 
-Search: a full grid (every combination of the values given per parameter, ``--grid``; the
-defaults per case are in ``SEARCH``), each point one deterministic run of the solver. Objective
-(dimensionless, smaller is better)::
+Search: full grids in stages (every combination of the values given per parameter,
+``--grid``; the first stage's defaults per case are in ``SEARCH``; ``--append`` adds a later
+stage's runs to the table, a name a stage did not search holding the value its runs used), each
+point one deterministic run of the solver with the case files' scheme, ``massmov2d``
+(``--scheme fv`` writes ``backanalysis_fv.*`` for comparison). Besides ``CaseGeometry`` fields a
+grid may search massmov2d's smoothing weight (``NUMERICS``): the scheme's only dissipation,
+which decides whether a run stops at all (docs/runout_mc.md). Objective (dimensionless, smaller
+is better)::
 
     J = sum_k w_k ((sim_k - obs_k) / obs_k)^2  +  penalty
 
 over the observations the thesis gives: ``deposit_volume`` (flow volume left in the deposition
 zone when the run ends, m^3; Peringalam 1533), ``h_D`` (final deposit depth at D, m; 5.2) and
 ``h_dep_max`` (largest final deposit depth, m; 6.4 for Peringalam, 6.7 for Kaipalli). Kaipalli
-has no observed deposit volume or depth at D (Table 4.2 gives none); its D target is the
-thesis's Monte Carlo mean h_max at D (Table 4.3, 5.5 m), flagged as such in the table. The
-release volume (437 / 2276.25 m^3) is exact by construction. ``penalty`` is 10 when the run
-ended at ``t_end`` instead of by the stopping rule, and 10 when any flow (h_max >= 0.01 m)
-reaches the raster's edge; a run with a penalty cannot be chosen.
+has no observed deposit volume or depth at D (Table 4.2 gives none); its volume target is its
+release volume (2276.25 m^3) and its D target the thesis's Monte Carlo mean h_max at D (Table
+4.3, 5.5 m), flagged as such in the table. The release volume (437 / 2276.25 m^3) is exact by
+construction. ``penalty`` is 10 when the run ended at ``t_end`` instead of by the stopping
+rule, and 10 when any flow (h_max >= 0.01 m) reaches the raster's edge; a run with a penalty
+cannot be chosen.
 
-The geometry outside the grid (``CaseGeometry`` defaults) follows from what the solver needs
-for a run to stop by the rule at all, found in exploratory runs on the same objective: side
-slopes below delta (a film on a wall steeper than delta has no rest state and keeps the moving
-volume above the rule's 2 %), a channel steeper than delta all the way to the break (a pile
-backing up onto a bed steeper than delta creeps for minutes), and a fan apex just below delta
-easing to a flat floor closed by a counter-slope (the flow decelerates over tens of metres
-instead of stopping at the break). Within that family the deposit stays about as thick as the
-arriving flow (2-3 m), below the observed 5.2 / 6.4 m; the tables show by how much.
+``--explore`` runs the layouts of ``EXPLORE`` once each (an incised stream across the floor, a
+closed scour pool, slots and pits with steep walls, an erodible valley-floor fill, a compact
+release) into ``backanalysis_explore.md``: what confines a deposit in these solvers, tried
+before the grids. The geometry outside the grids (``CaseGeometry`` defaults) keeps side slopes
+below delta (a film on a wall steeper than delta has no rest state) and a channel steeper than
+delta to the break.
 
-Every run's row (parameters, outputs, J, stop reason, wall time) goes to
-``data/<case>/backanalysis.csv`` and ``.md``; the best row is printed, to be copied into
-``CASES`` of the builder. Run::
+Every run's row (parameters, outputs, J, stop reason, share of the volume still moving, wall
+time) goes to ``data/<case>/backanalysis.csv`` and ``.md``; the best row is printed, to be
+copied into ``CASES`` of the builder (its smoothing into the case file). Run::
 
     .venv/bin/python scripts/backanalysis.py --case peringalam [--workers 2]
-    .venv/bin/python scripts/backanalysis.py --case kaipalli --grid erodible_depth=0.8,1.0
+    .venv/bin/python scripts/backanalysis.py --case peringalam --append \
+        --grid smoothing=0.05 floor_width=4,8 fan_concavity=20,50 len_floor=10,20
+    .venv/bin/python scripts/backanalysis.py --case peringalam --scheme fv \
+        --grid erodible_depth=1.0,1.4 slope_fan_top=0,30
+    .venv/bin/python scripts/backanalysis.py --case peringalam --explore
 
 The runs go through :func:`run_case`, the one place that calls the solver (the same
 ``simulate`` and moving-volume stopping rule as ``models/runout_mc.py``).
@@ -308,7 +316,8 @@ def _default(case: str, name: str) -> float:
 
 def _merge(case: str, path: Path, rows: list[dict], names: list[str]):
     """The rows of an earlier stage (``path``) and this stage's, every searched name filled in
-    (a name one stage did not search holds the value its runs used)."""
+    (a name one stage did not search holds the value its runs used: the committed case's, so
+    append a stage before changing ``CASES``), each row with its ``stage`` number."""
     old = list(csv.DictReader(open(path, newline="")))
     old_names = [k for k in old[0] if k in B.CaseGeometry.__dataclass_fields__ or k in NUMERICS]
     merged = old_names + [n for n in names if n not in old_names]

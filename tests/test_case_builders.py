@@ -183,3 +183,22 @@ def test_floor_erodible_fill_option():
     s = (cols + 0.5) * g.cellsize
     assert s.min() >= g.s_break and s.max() < g.s_break + 20.0
     assert meta["erodible_volume_m3"] > B.build(g0)[5]["erodible_volume_m3"]
+
+
+def test_backanalysis_stages_merge(tmp_path):
+    """A later search stage joins the table: names a stage did not search hold the values its
+    runs used (the committed case's geometry, the scheme's default smoothing)."""
+    BA = load_script("scripts/backanalysis.py")
+    out = dict.fromkeys(
+        ("deposit_volume", "h_D", "h_dep_max", "h_max_path", "v_max", "entrained", "t"), 1.0
+    )
+    out.update(stop_reason="energy", moving_end=0.1, edge=0.0)
+    first = [{"erodible_depth": 1.0, **out, "J": 1.0, "penalty": 0.0}]
+    BA.write_tables("peringalam", first, ["erodible_depth"], tmp_path)
+    second = [{"smoothing": 0.05, **out, "J": 0.5, "penalty": 0.0}]
+    rows, names = BA._merge("peringalam", tmp_path / "backanalysis.csv", second, ["smoothing"])
+    assert names == ["erodible_depth", "smoothing"]
+    assert [r["stage"] for r in rows] == [1.0, 2.0]
+    assert rows[0]["smoothing"] == 0.2  # RunoutParameters' default
+    assert rows[1]["erodible_depth"] == B.CASES["peringalam"].erodible_depth
+    assert rows[0]["erodible_depth"] == 1.0 and rows[0]["stop_reason"] == "energy"
