@@ -135,8 +135,17 @@ SEARCH = {
 _HW = dict(half_width=40.0)  # a narrower raster: these layouts keep the flow near the axis
 _FLAT = dict(slope_fan_top=0.0, slope_floor=0.0, fan_concavity=16.0)  # abrupt break, flat floor
 _STREAM = dict(
-    **_HW, **_FLAT, len_floor=50.0, len_tail=30.0, floor_width=60.0, side_floor=20.0,
-    erodible_depth=0.9, stream_depth=7.0, stream_width=10.0, bank_slope=40.0, d_offset=17.5,
+    **_HW,
+    **_FLAT,
+    len_floor=50.0,
+    len_tail=30.0,
+    floor_width=60.0,
+    side_floor=20.0,
+    erodible_depth=0.9,
+    stream_depth=7.0,
+    stream_width=10.0,
+    bank_slope=40.0,
+    d_offset=17.5,
 )
 _POCKET = dict(**_HW, **_FLAT, blend_break=8.0, erodible_depth=1.0)
 EXPLORE = {
@@ -150,46 +159,142 @@ EXPLORE = {
         (
             "stream, 30 deg banks, flat bed, 4 m wide",
             "fv",
-            {**_STREAM, "bank_slope": 30.0, "stream_slope": 0.0, "stream_width": 4.0,
-             "blend_break": 16.0, "d_offset": 20.0},
+            {
+                **_STREAM,
+                "bank_slope": 30.0,
+                "stream_slope": 0.0,
+                "stream_width": 4.0,
+                "blend_break": 16.0,
+                "d_offset": 20.0,
+            },
         ),
         (
             "closed scour pool",
             "fv",
-            {**_STREAM, "erodible_depth": 1.0, "blend_break": 16.0, "stream_slope": 0.0,
-             "bank_slope": 34.0, "stream_width": 4.0, "pool_length": 1.0, "d_offset": 17.6},
+            {
+                **_STREAM,
+                "erodible_depth": 1.0,
+                "blend_break": 16.0,
+                "stream_slope": 0.0,
+                "bank_slope": 34.0,
+                "stream_width": 4.0,
+                "pool_length": 1.0,
+                "d_offset": 17.6,
+            },
         ),
         (
             "closed scour pool",
             "massmov2d",
-            {**_STREAM, "erodible_depth": 1.0, "blend_break": 16.0, "stream_slope": 0.0,
-             "bank_slope": 34.0, "stream_width": 4.0, "pool_length": 1.0, "d_offset": 17.6},
+            {
+                **_STREAM,
+                "erodible_depth": 1.0,
+                "blend_break": 16.0,
+                "stream_slope": 0.0,
+                "bank_slope": 34.0,
+                "stream_width": 4.0,
+                "pool_length": 1.0,
+                "d_offset": 17.6,
+            },
         ),
-        ("pocket, 30 deg walls", "fv", {**_POCKET, "floor_width": 8.0, "side_floor": 30.0,
-                                        "len_floor": 20.0, "len_tail": 40.0}),
-        ("pocket, 30 deg walls, 36 deg channel end", "fv",
-         {**_POCKET, "floor_width": 8.0, "side_floor": 30.0, "len_floor": 20.0, "len_tail": 40.0,
-          "slope_channel_end": 36.0}),
-        ("slot, 42 deg walls", "fv", {**_POCKET, "floor_width": 6.0, "side_floor": 42.0,
-                                      "len_floor": 24.0, "len_tail": 40.0, "d_offset": 10.0}),
-        ("slot, 42 deg walls", "massmov2d",
-         {**_POCKET, "floor_width": 6.0, "side_floor": 42.0, "len_floor": 24.0, "len_tail": 40.0,
-          "d_offset": 10.0}),
-        ("slot, 60 deg walls, 55 deg closure", "fv",
-         {**_POCKET, "floor_width": 4.0, "side_floor": 60.0, "len_floor": 30.0, "len_tail": 30.0,
-          "slope_tail": -55.0, "d_offset": 10.0}),
-        ("pit, 34 deg walls and closure", "fv",
-         {**_POCKET, "floor_width": 2.0, "side_floor": 34.0, "len_floor": 6.0, "len_tail": 40.0,
-          "slope_tail": -34.0, "d_offset": 4.0}),
+        (
+            "pocket, 30 deg walls",
+            "fv",
+            {
+                **_POCKET,
+                "floor_width": 8.0,
+                "side_floor": 30.0,
+                "len_floor": 20.0,
+                "len_tail": 40.0,
+            },
+        ),
+        (
+            "pocket, 30 deg walls, 36 deg channel end",
+            "fv",
+            {
+                **_POCKET,
+                "floor_width": 8.0,
+                "side_floor": 30.0,
+                "len_floor": 20.0,
+                "len_tail": 40.0,
+                "slope_channel_end": 36.0,
+            },
+        ),
+        (
+            "slot, 42 deg walls",
+            "fv",
+            {
+                **_POCKET,
+                "floor_width": 6.0,
+                "side_floor": 42.0,
+                "len_floor": 24.0,
+                "len_tail": 40.0,
+                "d_offset": 10.0,
+            },
+        ),
+        (
+            "slot, 42 deg walls",
+            "massmov2d",
+            {
+                **_POCKET,
+                "floor_width": 6.0,
+                "side_floor": 42.0,
+                "len_floor": 24.0,
+                "len_tail": 40.0,
+                "d_offset": 10.0,
+            },
+        ),
+        (
+            "slot, 60 deg walls, 55 deg closure",
+            "fv",
+            {
+                **_POCKET,
+                "floor_width": 4.0,
+                "side_floor": 60.0,
+                "len_floor": 30.0,
+                "len_tail": 30.0,
+                "slope_tail": -55.0,
+                "d_offset": 10.0,
+            },
+        ),
+        (
+            "pit, 34 deg walls and closure",
+            "fv",
+            {
+                **_POCKET,
+                "floor_width": 2.0,
+                "side_floor": 34.0,
+                "len_floor": 6.0,
+                "len_tail": 40.0,
+                "slope_tail": -34.0,
+                "d_offset": 4.0,
+            },
+        ),
         ("compact release 20 x 12 m", "fv", {"release_length": 20.0, "release_width": 12.0}),
-        ("compact release, narrow 5 m deep channel", "fv",
-         {"release_length": 20.0, "release_width": 12.0, "incision_depth": 5.0,
-          "channel_width": 4.0}),
-        ("erodible valley-floor fill 3 m", "fv",
-         {"erodible_depth": 0.6, "floor_erodible_depth": 3.0}),
-        ("erodible valley-floor fill 6 m, thin channel layer", "fv",
-         {"erodible_depth": 0.2, "floor_erodible_depth": 6.0, "floor_erodible_length": 18.0,
-          "floor_erodible_width": 8.0}),
+        (
+            "compact release, narrow 5 m deep channel",
+            "fv",
+            {
+                "release_length": 20.0,
+                "release_width": 12.0,
+                "incision_depth": 5.0,
+                "channel_width": 4.0,
+            },
+        ),
+        (
+            "erodible valley-floor fill 3 m",
+            "fv",
+            {"erodible_depth": 0.6, "floor_erodible_depth": 3.0},
+        ),
+        (
+            "erodible valley-floor fill 6 m, thin channel layer",
+            "fv",
+            {
+                "erodible_depth": 0.2,
+                "floor_erodible_depth": 6.0,
+                "floor_erodible_length": 18.0,
+                "floor_erodible_width": 8.0,
+            },
+        ),
     ]
 }
 
@@ -278,8 +383,23 @@ def _explore(args):
 
 def write_explore(case: str, rows: list[dict], folder: Path) -> None:
     """backanalysis_explore.csv / .md: one row per exploratory run, in EXPLORE's order."""
-    cols = ["family", "scheme", "changes", "deposit_volume", "h_D", "h_dep_max", "h_max_path",
-            "v_max", "entrained", "t", "stop_reason", "moving_end", "edge", "J", "penalty"]
+    cols = [
+        "family",
+        "scheme",
+        "changes",
+        "deposit_volume",
+        "h_D",
+        "h_dep_max",
+        "h_max_path",
+        "v_max",
+        "entrained",
+        "t",
+        "stop_reason",
+        "moving_end",
+        "edge",
+        "J",
+        "penalty",
+    ]
     with open(folder / "backanalysis_explore.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=cols, extrasaction="ignore")
         w.writeheader()
@@ -358,25 +478,29 @@ def write_tables(
     folder.mkdir(parents=True, exist_ok=True)
     for r in rows:
         r.setdefault("stage", 1)
-    cols = ["stage"] + names + [
-        "deposit_volume",
-        "h_D",
-        "h_dep_max",
-        "h_max_D",
-        "h_max_path",
-        "v_max",
-        "v_R",
-        "v_D",
-        "entrained",
-        "erodible",
-        "t",
-        "stop_reason",
-        "moving_end",
-        "edge",
-        "J",
-        "penalty",
-        "wall",
-    ]
+    cols = (
+        ["stage"]
+        + names
+        + [
+            "deposit_volume",
+            "h_D",
+            "h_dep_max",
+            "h_max_D",
+            "h_max_path",
+            "v_max",
+            "v_R",
+            "v_D",
+            "entrained",
+            "erodible",
+            "t",
+            "stop_reason",
+            "moving_end",
+            "edge",
+            "J",
+            "penalty",
+            "wall",
+        ]
+    )
     with open(folder / f"backanalysis{suffix}.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=cols, extrasaction="ignore")
         w.writeheader()
