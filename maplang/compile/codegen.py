@@ -19,6 +19,8 @@ eager and fused evaluation share one implementation of each law. The
 from __future__ import annotations
 
 import math
+import re
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -67,7 +69,9 @@ class CellCode:
         self.reads: set = set()  # (node id, offset) array reads
         self.guards: set = set()  # offsets whose in-map test a shift needs
         self.deferred: set = set()  # temporaries whose "non-finite -> MV" test is deferred
-        self.compares: dict = {}  # uint8 temporaries of float comparisons: (MV test, test)
+        self.conds: dict = {}  # uint8 temporaries of comparisons and boolean ops -> _Cond
+        self.finite_vals: set = set()  # results of "non-finite -> MV" tests: finite or NaN
+        self._implied: dict = {}
 
     def emit(self, line: str) -> None:
         self.lines.append("    " * self.depth + line)
@@ -100,9 +104,29 @@ class CellCode:
         t = self._lookup(key)
         if t is None:
             t = self.tmp()
-            self.emit(f"{t} = {v} if math.isfinite({v}) else np.nan")
+            self.emit(f"{t} = {v} if {self.finite(v)} else np.nan")
             self.memo[-1][key] = t
+            self.finite_vals.add(t)
         return t
+
+    def finite(self, v: str) -> str:
+        """Name of the bool "v is finite" (shared by every test of v)."""
+        key = ("isfinite", v)
+        f = self._lookup(key)
+        if f is None:
+            f = f"f{self.tmp()}"
+            # fabs(v) < inf is isfinite(v) (False for NaN) in fewer vector instructions
+            self.emit(f"{f} = math.fabs({v}) < np.inf")
+            self.memo[-1][key] = f
+        return f
+
+    def mv_of(self, v: str, dtype) -> str:
+        """Bool source "v is MV" (a deferred v is MV where it is not finite); "" never."""
+        if _never_mv(v):
+            return ""
+        if v in self.deferred:
+            return f"(not {self.finite(v)})"
+        return f"({mv_test(v, dtype)})"
 
     def _val(self, n, off) -> str:
         plan = self.plan
@@ -116,26 +140,35 @@ class CellCode:
             self.emit(f"{t} = {self.b.read(f'a{n.id}', off, clamp=self.checked)}")
             return t
         kind = n.kind
-        if kind == "call" and n.attrs["kernel"] in _DEFERRED:
+        kern = n.attrs.get("kernel")
+        if kind == "call" and kern in _DEFERRED:
             return self._deferred(n, off)
+        if kind == "call" and kern in _CMP and _same_dtypes(n):
+            return self._compare(n, off)
+        if kind == "call" and kern in _BOOL:
+            t = self._boolop(n, off)
+            if t is not None:
+                return t
+        if kind == "call" and kern == "_k_ifthenelse":
+            t = self._ifthenelse(n, off)
+            if t is not None:
+                return t
+        if kind == "call" and kern in ("_k_sqrt", "_k_abs") and _same_dtypes(n):
+            # non-finite in, non-finite out (sqrt(inf) = inf, sqrt(-inf) = NaN): a deferred
+            # argument stays deferred
+            a = self.raw(n.args[0], off)
+            t = self.tmp()
+            for line in inline_lines(kern, [a], n.attrs["in_dtypes"], t, t):
+                self.emit(line)
+            if a in self.deferred:
+                self.deferred.add(t)
+            return t
         if kind == "call":
             args = []
             for d, want in zip(n.args, n.attrs["in_dtypes"], strict=True):
                 v = self.val(d, off)
                 args.append(v if d.dtype == want else f"{_NP[want.name]}({v})")
             t = self.tmp()
-            kern = n.attrs["kernel"]
-            if kern == "_k_ifthenelse" and args[0] in self.compares:
-                # ifthenelse on a float comparison: choose on the comparison itself (same
-                # result as the uint8 condition: MV where an operand is MV, else a or b)
-                nan, true = self.compares[args[0]]
-                mv = literal(np.nan if n.dtype.kind == "f" else _int_mv(n.dtype), n.dtype)
-                self.emit(f"{t} = {mv} if {nan} else ({args[1]} if {true} else {args[2]})")
-                return t
-            if kern in ("_k_lt", "_k_le") and n.attrs["in_dtypes"][0].kind == "f":
-                a, b = args
-                op = "<" if kern == "_k_lt" else "<="
-                self.compares[t] = (f"({a} != {a} or {b} != {b})", f"{a} {op} {b}")
             for line in inline_lines(n.attrs["kernel"], args, n.attrs["in_dtypes"], t, t):
                 self.emit(line)
             if n.attrs["kernel"] == "_k_ifthenelse":  # the wrapper's rule: MV condition -> MV
@@ -188,28 +221,178 @@ class CellCode:
         raise AssertionError(f"no code for node kind {kind}")
 
     def _deferred(self, n, off) -> str:
-        # _k_add/_k_sub/_k_mul/_k_div/_k_neg with the "non-finite result -> NaN (MV)" test
-        # moved to where a value leaves a chain of these operators. Exact: a non-finite
+        # _k_add/_k_sub/_k_mul/_k_div/_k_neg/_k_sqr with the "non-finite result -> NaN (MV)"
+        # test moved to where a value leaves a chain of these operators. Exact: a non-finite
         # operand gives a non-finite result of + - * and of the numerator of /, and NaN
         # stays NaN, so the test at the end of the chain maps to MV exactly the cells the
         # eager per-operator tests do; a denominator is always tested first (x / inf = 0).
         k = n.attrs["kernel"]
         t = self.tmp()
-        if k == "_k_neg":
+        if k in ("_k_neg", "_k_sqr"):
             a = self.raw(n.args[0], off)
-            self.emit(f"{t} = -{a}")
-            if a in self.deferred:
-                self.deferred.add(t)
+            if k == "_k_neg":
+                self.emit(f"{t} = -{a}")
+                if a in self.deferred:
+                    self.deferred.add(t)
+                return t
+            self.emit(f"{t} = {a} * {a}")
+            self.deferred.add(t)
             return t
-        a = self.raw(n.args[0], off)
+        x, y = n.args
         if k == "_k_div":
-            b = self.val(n.args[1], off)
+            b = self.val(y, off)
+            a = self._operand(x, y, off)
             self.emit(f"{t} = np.nan if {b} == 0.0 else {a} / {b}")
         else:
-            b = self.raw(n.args[1], off)
+            # at most one operand without its MV test: the other must make the result MV
+            b = self._operand(y, x, off)
+            nomv = b == self._lookup(("nomv", y.id, off))
+            a = self.raw(x, off) if nomv else self._operand(x, y, off)
             self.emit(f"{t} = {a} {_DEFERRED[k]} {b}")
         self.deferred.add(t)
         return t
+
+    def _operand(self, b, a, off) -> str:
+        """Raw value of operand ``b`` of a deferred ``+ - *`` (or numerator of ``/``) whose
+        other operand is ``a``. An ``ifthenelse`` whose condition can be MV only where
+        ``a`` is MV skips its MV test: where it would apply, ``a`` makes the result MV."""
+        if not (b.kind == "call" and b.attrs["kernel"] == "_k_ifthenelse" and a.is_field):
+            return self.raw(b, off)
+        key = ("nomv", b.id, off)
+        v = self._lookup(key) or self._lookup((b.id, off))  # computed already: no gain
+        if v is not None:
+            return v
+        cond = self.conds.get(self.raw(b.args[0], off))
+        if cond is None or not _same_dtypes(b):
+            return self.raw(b, off)
+        if not all(self.implies(lf, (a, off)) for lf in cond.leaves):
+            return self.raw(b, off)
+        v = self._ifthenelse(b, off, nomv=True)
+        self.memo[-1][key] = v
+        return v
+
+    def _cond_tmp(self, mv: str, true: str, leaves: list, cmp=None) -> str:
+        """A boolean (uint8 0/1/255) temporary from its "is MV" and "is true" bools."""
+        t = self.tmp()
+        m = f"m{t}" if mv else "False"
+        if mv:
+            self.emit(f"{m} = {mv}")
+        b = f"b{t}"
+        self.emit(f"{b} = {true}")
+        self.emit(f"{t} = np.uint8(255) if {m} else np.uint8({b})")
+        self.conds[t] = _Cond(m, b, leaves, cmp)
+        return t
+
+    def _compare(self, n, off) -> str:
+        # _k_lt & co. as two bools: MV (an operand is MV) and the comparison; a deferred
+        # float operand is MV where it is not finite, and compares exactly where finite
+        kern = n.attrs["kernel"]
+        dt = n.attrs["in_dtypes"][0]
+        vals, mvs, leaves = [], [], []
+        for d in n.args:
+            v = self.raw(d, off) if dt.kind == "f" else self.val(d, off)
+            vals.append(v)
+            m = self.mv_of(v, dt)
+            if m:
+                mvs.append(m)
+                leaves.append(_Leaf(d, off if d.is_field else (0, 0), v in self.deferred, m))
+        a, b = vals
+        cmp = (kern, a, b) if dt.kind == "f" and kern in _COMPLEMENT else None
+        return self._cond_tmp(" | ".join(mvs), f"{a} {_CMP[kern]} {b}", leaves, cmp)
+
+    def _boolop(self, n, off) -> str | None:
+        # & | ^ ~ of booleans that are themselves comparisons or boolean ops: on the bools
+        conds = [self.conds.get(self.raw(d, off)) for d in n.args]
+        if any(c is None for c in conds):
+            return None
+        kern = n.attrs["kernel"]
+        mv = " | ".join(c.mv for c in conds if c.mv != "False")
+        if kern == "_k_not":
+            true = f"not {conds[0].true}"
+        else:
+            true = f" {_BOOL[kern]} ".join(c.true for c in conds)
+        return self._cond_tmp(mv, true, [lf for c in conds for lf in c.leaves])
+
+    def _ifthenelse(self, n, off, nomv: bool = False) -> str | None:
+        """``ifthenelse`` on a comparison or boolean op, choosing on its bools.
+
+        MV where the condition is MV, except that a condition operand that is MV only
+        where the chosen branch is MV anyway needs no test (``ifthenelse(h > hmin, q / h,
+        0)``: where h is MV, an unordered-true comparison picks q / h, which is MV). With
+        ``nomv`` no MV test at all (see :meth:`_operand`). Deferred branches stay deferred
+        when the other branch is deferred or finite/NaN. None: not this form."""
+        c, x, y = n.args
+        cond = self.conds.get(self.raw(c, off))
+        if cond is None or not _same_dtypes(n):
+            return None
+        fl = n.dtype.kind == "f"
+        xr, yr = self.raw(x, off), self.raw(y, off)
+        keep = (
+            fl
+            and (xr in self.deferred or yr in self.deferred)
+            and all(v in self.deferred or self._fin(v) for v in (xr, yr))
+        )
+        if not keep:
+            xr, yr = self.val(x, off), self.val(y, off)
+        true, leaves = cond.true, cond.leaves
+        if nomv:
+            leaves = []
+        elif fl and cond.cmp is not None:
+            kern, a, b = cond.cmp
+            exact = [lf for lf in leaves if not lf.deferred]
+            dx = [lf for lf in exact if self.implies(lf, (x, off))]
+            dy = [lf for lf in exact if self.implies(lf, (y, off))]
+            if dx and len(dx) >= len(dy):
+                true = f"not ({a} {_COMPLEMENT[kern]} {b})"  # true also where a or b is NaN
+                leaves = [lf for lf in leaves if lf not in dx]
+            elif dy:  # an ordered comparison is false where a or b is NaN
+                leaves = [lf for lf in leaves if lf not in dy]
+        t = self.tmp()
+        choose = f"({xr} if {true} else {yr})"
+        if leaves:
+            mv = literal(np.nan if fl else _int_mv(n.dtype), n.dtype)
+            mvs = " | ".join(lf.mv for lf in leaves)
+            self.emit(f"{t} = {mv} if {mvs} else {choose}")
+        else:
+            self.emit(f"{t} = {choose}")
+        if keep:
+            self.deferred.add(t)
+        return t
+
+    def _fin(self, v: str) -> bool:
+        """Is v known to be finite or NaN (never ±inf)?"""
+        return v in self.finite_vals or _finite_literal(v) or v == "np.nan"
+
+    def implies(self, leaf, target, budget: int = 4096) -> bool:
+        """Is ``target`` (node, offset) MV wherever ``leaf`` is MV? Searches the operands
+        through which eager MV propagation is certain (arithmetic, comparisons, boolean
+        ops, the condition of ``ifthenelse``, ``shift``); False when not found."""
+        key = (leaf.node.id, leaf.off, target[0].id, target[1])
+        got = self._implied.get(key)
+        if got is not None:
+            return got
+        want = (leaf.node.id, leaf.off)
+        stack, seen = [target], set()
+        found = False
+        while stack and len(seen) < budget:
+            m, o = stack.pop()
+            if (m.id, o) == want:
+                found = True
+                break
+            if (m.id, o) in seen:
+                continue
+            seen.add((m.id, o))
+            if m.kind == "call":
+                k = m.attrs["kernel"]
+                if k == "_k_ifthenelse":
+                    stack.append((m.args[0], o))
+                elif k in _STRICT:
+                    stack.extend((d, o if d.is_field else (0, 0)) for d in m.args)
+            elif m.kind == "shift" and not m.attrs["mv_to_fill"]:
+                dr, dc = m.attrs["offset"]
+                stack.append((m.args[0], (o[0] + dr, o[1] + dc)))
+        self._implied[key] = found
+        return found
 
     def _shifted(self, t, v, fill, mv_to_fill, dtype):
         if mv_to_fill:
@@ -218,7 +401,59 @@ class CellCode:
             self.emit(f"{t} = {v}")
 
 
-_DEFERRED = {"_k_add": "+", "_k_sub": "-", "_k_mul": "*", "_k_div": "/", "_k_neg": "-"}
+_DEFERRED = {
+    "_k_add": "+",
+    "_k_sub": "-",
+    "_k_mul": "*",
+    "_k_div": "/",
+    "_k_neg": "-",
+    "_k_sqr": "*",
+}
+_CMP = {"_k_lt": "<", "_k_le": "<=", "_k_eq": "==", "_k_ne": "!="}
+_COMPLEMENT = {"_k_lt": ">=", "_k_le": ">"}  # not (a >= b): a < b, or a or b NaN
+_BOOL = {"_k_and": "&", "_k_or": "|", "_k_xor": "^", "_k_not": "not"}
+# kernels whose result is MV wherever an argument is MV (eager semantics)
+_STRICT = {*_DEFERRED, *_CMP, *_BOOL, "_k_sqrt", "_k_abs", "_k_exp", "_k_ln", "_k_log10"}
+
+
+@dataclass(frozen=True, eq=False)
+class _Leaf:
+    """An operand of a comparison that can be MV: node, offset, deferred?, MV test."""
+
+    node: object
+    off: tuple
+    deferred: bool
+    mv: str
+
+
+@dataclass
+class _Cond:
+    """A boolean as bools: ``mv`` (name or "False"), ``true``; the operands that can make
+    it MV; for a float ``<``/``<=``, (kernel, a, b)."""
+
+    mv: str
+    true: str
+    leaves: list
+    cmp: tuple | None = None
+
+
+def _same_dtypes(n) -> bool:
+    return all(d.dtype == w for d, w in zip(n.args, n.attrs["in_dtypes"], strict=True))
+
+
+_LITERAL = re.compile(r"-?\d+\.\d*(e[-+]?\d+)?|-?\d+e[-+]?\d+")
+
+
+def _finite_literal(v: str) -> bool:
+    return bool(_LITERAL.fullmatch(v))
+
+
+def _never_mv(v: str) -> bool:
+    """Is v a literal that is not MV (a finite or infinite float, an int not a sentinel)?"""
+    if _finite_literal(v) or v in ("np.inf", "-np.inf"):
+        return True
+    m = re.fullmatch(r"np\.(int32|uint8|int64)\((-?\d+)\)", v)
+    return bool(m) and int(m.group(2)) not in (255 if m.group(1) == "uint8" else -(2**31),)
 
 
 def _int_mv(dtype) -> int:
