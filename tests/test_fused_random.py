@@ -34,6 +34,10 @@ def _extend(children):
         st.tuples(st.just("shift"), st.booleans(), offsets, offsets, children),
         st.tuples(st.just("ite"), st.sampled_from(CMP), children, children, children, children),
         st.tuples(st.just("item"), children, children),
+        # patterns whose MV tests the code generator drops: an upwind flux x * (y if x cmp 0
+        # else z) and a guarded division (y / x if x > k else 0)
+        st.tuples(st.just("flux"), st.sampled_from(CMP), children, children, children),
+        st.tuples(st.just("guard"), st.booleans(), children, children),
     )
 
 
@@ -66,6 +70,15 @@ def ev(e, env):
         return ml.ifthenelse(cond, ev(e[4], env), ev(e[5], env))
     if kind == "item":
         return ml.ifthenelse(env["m"], ev(e[1], env), ev(e[2], env))
+    if kind == "flux":
+        x = ev(e[2], env)
+        cond = {"<": x < 0.0, "<=": x <= 0.0, ">": x > 0.0, ">=": x >= 0.0, "==": x == 0.0}
+        cond["!="] = x != 0.0
+        return x * ml.ifthenelse(cond[e[1]], ev(e[3], env), ev(e[4], env))
+    if kind == "guard":
+        x, y = ev(e[2], env), ev(e[3], env)
+        wet = x > env["k"] if e[1] else env["k"] <= x
+        return ml.ifthenelse(wet, y / x, 0.0) + ml.ifthenelse(wet, 0.0, x * y)
     raise AssertionError(kind)
 
 
@@ -83,10 +96,13 @@ def program(roots, reduced):
 grid = Grid.from_origin(0.0, 30.0, 1.0, (6, 8))
 
 
-def inputs(seed):
+def inputs(seed, extreme=False):
     rng = np.random.default_rng(seed)
     a = rng.normal(0.0, 2.0, grid.shape)
     b = rng.choice([0.0, 1.0, -1.0, 3.5, 700.0], grid.shape) + rng.normal(0, 0.1, grid.shape)
+    if extreme:  # values whose sums, products and quotients overflow to ±inf (-> MV)
+        a[rng.random(grid.shape) < 0.2] = rng.choice([1e308, -1e308, 1e-308, 0.0])
+        b[rng.random(grid.shape) < 0.2] = rng.choice([1e308, -1e308, 1e-308, 0.0])
     a[rng.random(grid.shape) < 0.15] = np.nan
     b[rng.random(grid.shape) < 0.1] = np.nan
     m = rng.random(grid.shape) < 0.5
@@ -105,7 +121,21 @@ def inputs(seed):
     k=st.sampled_from([0.5, -2.0, 3.0]),
 )
 def test_random_graphs_fused_equal_eager(roots, reduced, seed, k):
-    a, b, m = inputs(seed)
+    check_fused_equal_eager(roots, reduced, inputs(seed), k)
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    roots=st.lists(exprs, min_size=1, max_size=3),
+    seed=st.integers(0, 2**16),
+    k=st.sampled_from([np.nan, np.inf, -np.inf, 1e308, 0.0, 1.5]),
+)
+def test_random_graphs_with_infinities_and_mv_numbers(roots, seed, k):
+    check_fused_equal_eager(roots, [], inputs(seed, extreme=True), k)
+
+
+def check_fused_equal_eager(roots, reduced, maps, k):
+    a, b, m = maps
     fn = program(roots, reduced)
     want = fn(a, b, m, k)
     f = fused(fn)

@@ -159,82 +159,80 @@ def _horn_filled(z, r, c, nr, nc):
     return we, sn
 
 
-# The Horn kernels below repeat the direct interior path inline on purpose: written in the
-# kernel it runs ~3x faster than the same code in an inlined helper (measured, numba 0.68).
+@njit(inline="always")
+def horn_sums(z, r, c, nr, nc):
+    """Horn sums (west - east, south - north) at a defined cell (r, c): the 1-2-1 weighted
+    column/row totals of the 3x3 window, through :func:`_horn_filled` where the window has
+    MV or off-map cells. Divide by 8 h for the derivatives (-dz/dx, -dz/dy, y north)."""
+    we = sn = np.nan
+    if 0 < r < nr - 1 and 0 < c < nc - 1:
+        we = (z[r - 1, c - 1] + 2.0 * z[r, c - 1] + z[r + 1, c - 1]) - (
+            z[r - 1, c + 1] + 2.0 * z[r, c + 1] + z[r + 1, c + 1]
+        )
+        sn = (z[r + 1, c - 1] + 2.0 * z[r + 1, c] + z[r + 1, c + 1]) - (
+            z[r - 1, c - 1] + 2.0 * z[r - 1, c] + z[r - 1, c + 1]
+        )
+    if not (we == we and sn == sn):
+        we, sn = _horn_filled(z, r, c, nr, nc)
+    return we, sn
+
+
+@njit(inline="always")
+def cell_slope(z, r, c, nr, nc, d):
+    """Slope (rise over run) at (r, c): ``sqrt(gx**2 + gy**2)``, ``g = horn_sums / d`` with
+    ``d = 8 h``; MV where z[r, c] is MV. The one law of slope (eager and fused)."""
+    if z[r, c] != z[r, c]:
+        return np.nan
+    we, sn = horn_sums(z, r, c, nr, nc)
+    gx = we / d
+    gy = sn / d
+    return math.sqrt(gx * gx + gy * gy)
+
+
+@njit(inline="always")
+def cell_aspect(z, r, c, nr, nc):
+    """Aspect at (r, c) in degrees clockwise from north, [0, 360): ``atan2(we, sn)``; -1 on
+    flat cells (both Horn sums 0), MV where z[r, c] is MV. The one law of aspect (eager and
+    fused)."""
+    if z[r, c] != z[r, c]:
+        return np.nan
+    we, sn = horn_sums(z, r, c, nr, nc)
+    if we == 0.0 and sn == 0.0:
+        return -1.0
+    a = math.atan2(we, sn)
+    if a < 0.0:
+        a += 2.0 * math.pi
+    deg = a * (180.0 / math.pi)
+    if deg >= 360.0:
+        deg -= 360.0
+    return deg
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
 def _k_slope(z, d, out):
     nr, nc = z.shape
     for r in prange(nr):
-        inner = 0 < r < nr - 1
         for c in range(nc):
-            if z[r, c] != z[r, c]:
-                out[r, c] = np.nan
-                continue
-            we = sn = np.nan
-            if inner and 0 < c < nc - 1:
-                we = (z[r - 1, c - 1] + 2.0 * z[r, c - 1] + z[r + 1, c - 1]) - (
-                    z[r - 1, c + 1] + 2.0 * z[r, c + 1] + z[r + 1, c + 1]
-                )
-                sn = (z[r + 1, c - 1] + 2.0 * z[r + 1, c] + z[r + 1, c + 1]) - (
-                    z[r - 1, c - 1] + 2.0 * z[r - 1, c] + z[r - 1, c + 1]
-                )
-            if not (we == we and sn == sn):
-                we, sn = _horn_filled(z, r, c, nr, nc)
-            gx = we / d
-            gy = sn / d
-            out[r, c] = math.sqrt(gx * gx + gy * gy)
+            out[r, c] = cell_slope(z, r, c, nr, nc, d)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def _k_aspect(z, out):
     nr, nc = z.shape
     for r in prange(nr):
-        inner = 0 < r < nr - 1
         for c in range(nc):
-            if z[r, c] != z[r, c]:
-                out[r, c] = np.nan
-                continue
-            we = sn = np.nan
-            if inner and 0 < c < nc - 1:
-                we = (z[r - 1, c - 1] + 2.0 * z[r, c - 1] + z[r + 1, c - 1]) - (
-                    z[r - 1, c + 1] + 2.0 * z[r, c + 1] + z[r + 1, c + 1]
-                )
-                sn = (z[r + 1, c - 1] + 2.0 * z[r + 1, c] + z[r + 1, c + 1]) - (
-                    z[r - 1, c - 1] + 2.0 * z[r - 1, c] + z[r - 1, c + 1]
-                )
-            if not (we == we and sn == sn):
-                we, sn = _horn_filled(z, r, c, nr, nc)
-            if we == 0.0 and sn == 0.0:
-                out[r, c] = -1.0
-                continue
-            a = math.atan2(we, sn)
-            if a < 0.0:
-                a += 2.0 * math.pi
-            deg = a * (180.0 / math.pi)
-            if deg >= 360.0:
-                deg -= 360.0
-            out[r, c] = deg
+            out[r, c] = cell_aspect(z, r, c, nr, nc)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def _k_hillshade(z, d, sin_alt, kx, ky, zf2, out):
     nr, nc = z.shape
     for r in prange(nr):
-        inner = 0 < r < nr - 1
         for c in range(nc):
             if z[r, c] != z[r, c]:
                 out[r, c] = np.nan
                 continue
-            we = sn = np.nan
-            if inner and 0 < c < nc - 1:
-                we = (z[r - 1, c - 1] + 2.0 * z[r, c - 1] + z[r + 1, c - 1]) - (
-                    z[r - 1, c + 1] + 2.0 * z[r, c + 1] + z[r + 1, c + 1]
-                )
-                sn = (z[r + 1, c - 1] + 2.0 * z[r + 1, c] + z[r + 1, c + 1]) - (
-                    z[r - 1, c - 1] + 2.0 * z[r - 1, c] + z[r - 1, c + 1]
-                )
-            if not (we == we and sn == sn):
-                we, sn = _horn_filled(z, r, c, nr, nc)
+            we, sn = horn_sums(z, r, c, nr, nc)
             gx = we / d  # = -dz/dx (x east)
             gy = sn / d  # = -dz/dy (y north)
             cang = (sin_alt + kx * gx + ky * gy) / math.sqrt(1.0 + zf2 * (gx * gx + gy * gy))
