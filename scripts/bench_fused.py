@@ -13,8 +13,11 @@ Reports Mcell-updates/s (best of ``--repeat`` timings of ``steps`` steps), the r
 fused/ref and fused/eager, and, in fresh subprocesses, the cold compile time (empty cache:
 trace, generate, Numba compile) and the warm cache load time (second process, same cache).
 
-    python scripts/bench_fused.py                 # 300, 1000 (and 4000 with --sizes)
-    python scripts/bench_fused.py --sizes 300 1000 4000 --threads 1 2
+    python scripts/bench_fused.py                 # 300, 1000, 4000 on 1 and 2 threads
+    python scripts/bench_fused.py --sizes 1000 --threads 1
+
+Above 1000 x 1000 the run is kept short: 2 timed repetitions of 2 steps (the eager and NumPy
+versions: 1 step, once; they allocate ~25 temporary maps, ~3 GB at 4000 x 4000).
 """
 
 from __future__ import annotations
@@ -128,7 +131,7 @@ def compile_times():
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--sizes", type=int, nargs="+", default=[300, 1000])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[300, 1000, 4000])
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--reference", type=Path, default=DEFAULT_REF)
@@ -151,7 +154,8 @@ def main(argv=None):
         for t in args.threads:
             if t > numba.config.NUMBA_NUM_THREADS:
                 continue
-            r = bench_size(ref, n, t, steps, args.repeat, eager_steps)
+            repeat = args.repeat if n <= 1000 else min(args.repeat, 2)
+            r = bench_size(ref, n, t, steps, repeat, eager_steps)
             rows.append({"n": n, "threads": t, **r})
             print(
                 f"| {n} | {t} | {r['fused']:.1f} | {r['ref']:.1f} | {r['eager']:.1f} | "

@@ -179,6 +179,29 @@ def test_grid_mismatch_raises(maps, grid):
         f(a, b, 1.0, out=(other, a.copy(), a.copy()))
 
 
+def terrain(z, k):
+    return slope(z) * k + laplacian(z) - shift(gradx(z), 1, 0) + grady(z), maptotal(z)
+
+
+def test_another_grid_retraces_without_recompiling(maps):
+    # the kernels take shape and cell size at run time: a grid of another shape, origin and
+    # cell size is traced again (its operator checks run) but reuses the compiled kernels
+    a, _ = maps
+    rng = np.random.default_rng(5)
+    z2 = rng.normal(size=(7, 13))
+    z2[2, 4] = np.nan
+    b = Field.from_numpy(z2, Grid.from_origin(50.0, 900.0, 5.0, (7, 13)))
+    f = fused(terrain)
+    seen = []
+    for z in (a, b, a):
+        (got, tot), (want, wtot) = f(z, 0.5), terrain(z, 0.5)
+        assert same(got, want) and got.grid == z.grid
+        np.testing.assert_allclose(tot, wtot, rtol=1e-12)
+        seen.append((f.n_compiles, f.source))
+    assert f.n_traces == 2
+    assert seen[0] == seen[1] == seen[2]
+
+
 def test_trace_errors_name_the_operator(maps):
     a, b = maps
     ldd = ml.ldd(Field.full(5, a, ml.ldd_scale))

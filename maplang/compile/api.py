@@ -342,10 +342,10 @@ class FusedFunction:
         >>> twice.n_compiles
         0
         """
+        # traces of two grids share the kernels of one generated module: count each once
+        kernels = {id(k): k for e in self._exes.values() for k in e.kernels.values()}
         return sum(
-            len(getattr(k, "signatures", getattr(k, "overloads", ())))
-            for e in self._exes.values()
-            for k in e.kernels.values()
+            len(getattr(k, "signatures", getattr(k, "overloads", ()))) for k in kernels.values()
         )
 
 

@@ -19,6 +19,7 @@ anything else (stores, reductions into arrays) stay branches.
 from __future__ import annotations
 
 import ast
+import functools
 import itertools
 
 from numba.core import errors, types
@@ -169,6 +170,7 @@ class _Flattener:
         return out
 
 
+@functools.lru_cache(maxsize=32)  # a retrace for another grid gives the same source
 def branchless(source: str, prefixes=("row_", "edge_")) -> str:
     """``source`` with the cell functions (names starting with ``prefixes``) branch-free."""
     tree = ast.parse(source)

@@ -213,7 +213,10 @@ class CellCode:
             for dr in (-reach, reach):
                 for dc in (-reach, reach):
                     self.reads.add((a.id, (off[0] + dr, off[1] + dc)))
-            consts = "".join(f", {literal(c, np.float64)}" for c in n.attrs["consts"])
+            consts = "".join(  # runconst nodes (cell sizes) are kernel arguments
+                f", {self.b.scalar(f's{c.id}') if hasattr(c, 'kind') else literal(c, np.float64)}"
+                for c in n.attrs["consts"]
+            )
             t = self.tmp()
             cell = self.b.cell(n.attrs["op"], f"a{a.id}", off)
             self.emit(f"{t} = {cell}{consts})")

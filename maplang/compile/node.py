@@ -19,6 +19,8 @@ full        yes     one value everywhere (``args[0]`` scalar or constant)
 eager       yes     an operator with no fused form, run as today between kernels
 param       no      argument number ``attrs['index']``
 const       no      literal ``attrs['value']`` of ``dtype``
+runconst    no      number ``attrs['value']`` known at trace time but passed to the kernels
+                    at run time (a cell size), so that their source is grid-independent
 pyfn        no      ``attrs['fn'](*values of args)``, run in Python between kernels
 reduce      no      map reduction ``attrs['op']`` of ``args[0]`` (per-row partials)
 ==========  ======  ==================================================================
@@ -167,6 +169,12 @@ def const(value, dtype=None) -> Node:
         else:
             dtype = np.int64
     return Node("const", (), dtype, is_field=False, value=value)
+
+
+def runconst(value) -> Node:
+    """A float known at trace time that the kernels take as an argument (e.g. ``8 h`` of
+    slope): kernels of two grids that differ only in cell size have the same source."""
+    return Node("runconst", (), np.float64, is_field=False, value=float(value))
 
 
 def as_node(x) -> Node:
@@ -337,8 +345,10 @@ def shift_node(arg: Node, dr: int, dc: int, fill, mv_to_fill: bool) -> Node:
 
 
 def focal_node(op: str, arg: Node, consts=(), dtype=np.float64) -> Node:
-    """A 3x3 focal operator ``op`` of maplang.compile.cells at each cell; ``consts`` literal."""
-    return Node("focal", (arg,), dtype, op=op, consts=tuple(float(c) for c in consts))
+    """A 3x3 focal operator ``op`` of maplang.compile.cells at each cell; ``consts`` are
+    literals (floats) or :func:`runconst` nodes."""
+    consts = tuple(c if isinstance(c, Node) else float(c) for c in consts)
+    return Node("focal", (arg,), dtype, op=op, consts=consts)
 
 
 def reduce_node(op: str, arg: Node) -> Node:

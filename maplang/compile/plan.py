@@ -134,7 +134,7 @@ def build_plan(graph, outputs: list[Output], n_inputs: int, n_params: int) -> Pl
         if n.id not in live:
             continue
         if not n.is_field:
-            if n.kind in ("param", "const"):
+            if n.kind in ("param", "const", "runconst"):
                 avail[n.id] = 0
             elif n.kind == "reduce":
                 avail[n.id] = level0[n.args[0].id] + 1

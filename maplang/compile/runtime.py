@@ -141,7 +141,9 @@ class Executable:
                         self.input_reads.setdefault(d.attrs["index"], []).append((lv, (1, 1)))
         self._inputs = [(f"a{n.id}", n.attrs["index"]) for n in plan.nodes if n.kind == "input"]
         self._params = [(n.id, n.attrs["index"]) for n in plan.nodes if n.kind == "param"]
-        self._consts = {n.id: n.attrs["value"] for n in plan.nodes if n.kind == "const"}
+        self._consts = {
+            n.id: n.attrs["value"] for n in plan.nodes if n.kind in ("const", "runconst")
+        }
         self._fetch = {
             k: [
                 (a in _ENV_NAMES or not a.startswith("s"), a if a[0] != "s" else int(a[1:]))

@@ -30,7 +30,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from ..compile.node import Node, eager_node, focal_node, shift_node
+from ..compile.node import Node, eager_node, focal_node, runconst, shift_node
 from ..field import Field, ValueScale, ValueScaleError
 from ._checks import field_arg
 from ._kernel import is_mv, mv_of
@@ -509,7 +509,7 @@ def slope(dem: Field) -> Field:
     _field(dem, "slope", "dem", (S,))
     h = _derivative_cellsize(dem.grid, "slope")
     if isinstance(dem._data, Node):  # tracing @fused
-        return Field(focal_node("slope", dem._data, (8.0 * h,)), dem.grid, S)
+        return Field(focal_node("slope", dem._data, (runconst(8.0 * h),)), dem.grid, S)
     out = np.empty(dem.shape, dtype=np.float64)
     _k_slope(dem._data, 8.0 * h, out)
     return Field(out, dem.grid, S)
@@ -585,7 +585,7 @@ def gradx(expression: Field) -> Field:
     _field(expression, "gradx", "expression", (S,))
     h = _derivative_cellsize(expression.grid, "gradx")
     if isinstance(expression._data, Node):
-        return Field(focal_node("grad", expression._data, (h, 0, 1)), expression.grid, S)
+        return Field(focal_node("grad", expression._data, (runconst(h), 0, 1)), expression.grid, S)
     out = np.empty(expression.shape, dtype=np.float64)
     _k_grad(expression._data, h, 0, 1, out)  # east minus west
     return Field(out, expression.grid, S)
@@ -622,7 +622,7 @@ def grady(expression: Field) -> Field:
     _field(expression, "grady", "expression", (S,))
     h = _derivative_cellsize(expression.grid, "grady")
     if isinstance(expression._data, Node):
-        return Field(focal_node("grad", expression._data, (h, -1, 0)), expression.grid, S)
+        return Field(focal_node("grad", expression._data, (runconst(h), -1, 0)), expression.grid, S)
     out = np.empty(expression.shape, dtype=np.float64)
     _k_grad(expression._data, h, -1, 0, out)  # north minus south (y points north)
     return Field(out, expression.grid, S)
@@ -661,7 +661,8 @@ def laplacian(expression: Field) -> Field:
     _field(expression, "laplacian", "expression", (S,))
     h = _derivative_cellsize(expression.grid, "laplacian")
     if isinstance(expression._data, Node):
-        return Field(focal_node("laplacian", expression._data, (h * h,)), expression.grid, S)
+        node = focal_node("laplacian", expression._data, (runconst(h * h),))
+        return Field(node, expression.grid, S)
     out = np.empty(expression.shape, dtype=np.float64)
     _k_laplacian(expression._data, h * h, out)
     return Field(out, expression.grid, S)
