@@ -519,13 +519,16 @@ class Backend:
             red_lines = []
             for red in st.reductions:
                 v = cc.val(red.args[0])
-                red_lines += _reduce_lines(red, v)
+                if checked:
+                    red_lines += _reduce_lines(red, v)
+                else:  # a row buffer: an in-order sum in the loop would keep it scalar
+                    red_lines.append(f"rb{red.id}[np.uint64(c - ca)] = {v}")
             scratch = [f"{self.read(f'a{n.id}', (0, 0))} = {cc.val(n)}" for n in st.scratch]
             lines = cc.lines + scratch
-            if guarded and (stores or red_lines):
+            if guarded and checked and (stores or red_lines):
                 lines.append("if rowin and g0 <= c < g1:")
                 lines += ["    " + s for s in stores + red_lines]
-            else:
+            else:  # the interior columns lie inside the region (see the row function)
                 lines += stores + red_lines
             bodies[checked] = (lines, cc)
         unchecked, cu = bodies[False]
@@ -559,7 +562,7 @@ class Backend:
         accs = ", ".join(f"b{red.id}, n{red.id}" for red in st.reductions)
         src = []
         body = list(row_head)
-        if guards:
+        if guards or guarded:
             edge = (
                 row_head
                 + init
@@ -580,17 +583,29 @@ class Backend:
                 "else:",
                 "    ca = c1",
                 "    cb = c1",
-                f"e = edge_{HASH}_{k}({ri}, ca, cb, {', '.join(args)})  # edge columns, checked",
             ]
+            if guarded:  # interior: region columns only (no store guard in the loop)
+                body += [
+                    "if rowin:",
+                    "    ca = min(max(ca, g0), cb)",
+                    "    cb = max(min(cb, g1), ca)",
+                    "else:",
+                    "    ca = c1",
+                    "    cb = c1",
+                ]
+            body.append(
+                f"e = edge_{HASH}_{k}({ri}, ca, cb, {', '.join(args)})  # edge columns, checked"
+            )
             for i, red in enumerate(st.reductions):
                 body += [f"b{red.id} = e[{2 * i}]", f"n{red.id} = e[{2 * i + 1}]"]
-            body += [
-                "for c in range(ca, cb):  # interior columns",
-                *["    " + s for s in unchecked],
-            ]
         else:
-            body += init + ["for c in range(c0, c1):", *["    " + s for s in unchecked]]
+            body += init + ["ca = c0", "cb = c1"]
         for red in st.reductions:
+            body.append(f"rb{red.id} = np.empty(cb - ca, {_NP[red.dtype.name]})")
+        body += ["for c in range(ca, cb):  # interior columns", *["    " + s for s in unchecked]]
+        for red in st.reductions:  # in column order, after the edge columns
+            v = f"rb{red.id}[np.uint64(c - ca)]"
+            body += ["for c in range(ca, cb):", *["    " + s for s in _reduce_lines(red, v)]]
             body += [f"pv{red.id}[{ri}] = b{red.id}", f"pn{red.id}[{ri}] = n{red.id}"]
         src += [self.row_decorator, f"def row_{HASH}_{k}({ri}, {', '.join(args)}):"]
         src += ["    " + s for s in body]
