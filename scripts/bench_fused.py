@@ -9,7 +9,8 @@ four ways on n x n grids, on 1 and 2 threads:
 * eager   - the same maplang function without ``@fused`` (operator by operator);
 * numpy   - the reference's NumPy whole-array version.
 
-Reports Mcell-updates/s (best of ``--repeat`` timings of ``steps`` steps), the ratios
+Reports Mcell-updates/s (best of ``--repeat`` rounds of ``steps`` steps, fused and
+reference alternating within each round), the ratios
 fused/ref and fused/eager, and, in fresh subprocesses, the cold compile time (empty cache:
 trace, generate, Numba compile) and the warm cache load time (second process, same cache).
 
@@ -48,11 +49,18 @@ def load_reference(path: Path):
 
 
 def best_time(fn, repeat: int) -> float:
-    best = float("inf")
+    return best_times([fn], repeat)[0]
+
+
+def best_times(fns, repeat: int) -> list[float]:
+    """Best wall time of each function over ``repeat`` rounds; the functions alternate
+    within a round, so a change of background load hits all of them alike."""
+    best = [float("inf")] * len(fns)
     for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t)
+        for i, fn in enumerate(fns):
+            t = time.perf_counter()
+            fn()
+            best[i] = min(best[i], time.perf_counter() - t)
     return best
 
 
@@ -92,9 +100,10 @@ def bench_size(ref, n: int, threads: int, steps: int, repeat: int, eager_steps: 
 
     massmov_step(h, hu, hv, z, *p)  # warm the eager kernels
     cells = (n - 2) ** 2
+    t_fused, t_ref = best_times([run_fused, run_ref], repeat)
     rate = {
-        "fused": cells * steps / best_time(run_fused, repeat) / 1e6,
-        "ref": cells * steps / best_time(run_ref, repeat) / 1e6,
+        "fused": cells * steps / t_fused / 1e6,
+        "ref": cells * steps / t_ref / 1e6,
         "numpy": cells * steps / best_time(run_numpy, 1) / 1e6,
         "eager": cells * eager_steps / best_time(run_eager, 1) / 1e6,
     }
@@ -133,7 +142,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[300, 1000, 4000])
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--reference", type=Path, default=DEFAULT_REF)
     ap.add_argument("--json", type=Path, help="also write the figures to this file")
     args = ap.parse_args(argv)
