@@ -179,6 +179,20 @@ def test_grid_mismatch_raises(maps, grid):
         f(a, b, 1.0, out=(other, a.copy(), a.copy()))
 
 
+def booleans(a, b):
+    c = (a > 0.0) ^ (b < 0.5)
+    d = ~((a > b) ^ (a > 0.2)) | (b >= 1.0) & (a != b)
+    return c, d, ifthenelse(c, a, b), ifthenelse(d, a * 2.0, b), ifthenelse(a > b, c, d)
+
+
+def test_boolean_operators_of_comparisons(maps):
+    # comparisons and & | ^ ~ of them are compiled as (MV, true) bool pairs
+    a, b = maps
+    f = fused(booleans)
+    for got, want in zip(f(a, b), booleans(a, b), strict=True):
+        assert same(got, want)
+
+
 def terrain(z, k):
     return slope(z) * k + laplacian(z) - shift(gradx(z), 1, 0) + grady(z), maptotal(z)
 
