@@ -9,12 +9,16 @@ four ways on n x n grids, on 1 and 2 threads:
 * eager   - the same maplang function without ``@fused`` (operator by operator);
 * numpy   - the reference's NumPy whole-array version.
 
-Reports Mcell-updates/s (best of ``--repeat`` timings of ``steps`` steps), the ratios
+Reports Mcell-updates/s (best of ``--repeat`` rounds of ``steps`` steps, fused and
+reference alternating within each round), the ratios
 fused/ref and fused/eager, and, in fresh subprocesses, the cold compile time (empty cache:
 trace, generate, Numba compile) and the warm cache load time (second process, same cache).
 
-    python scripts/bench_fused.py                 # 300, 1000 (and 4000 with --sizes)
-    python scripts/bench_fused.py --sizes 300 1000 4000 --threads 1 2
+    python scripts/bench_fused.py                 # 300, 1000, 4000 on 1 and 2 threads
+    python scripts/bench_fused.py --sizes 1000 --threads 1
+
+Above 1000 x 1000 the run is kept short: 2 timed repetitions of 2 steps (the eager and NumPy
+versions: 1 step, once; they allocate ~25 temporary maps, ~3 GB at 4000 x 4000).
 """
 
 from __future__ import annotations
@@ -45,11 +49,18 @@ def load_reference(path: Path):
 
 
 def best_time(fn, repeat: int) -> float:
-    best = float("inf")
+    return best_times([fn], repeat)[0]
+
+
+def best_times(fns, repeat: int) -> list[float]:
+    """Best wall time of each function over ``repeat`` rounds; the functions alternate
+    within a round, so a change of background load hits all of them alike."""
+    best = [float("inf")] * len(fns)
     for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t)
+        for i, fn in enumerate(fns):
+            t = time.perf_counter()
+            fn()
+            best[i] = min(best[i], time.perf_counter() - t)
     return best
 
 
@@ -89,9 +100,10 @@ def bench_size(ref, n: int, threads: int, steps: int, repeat: int, eager_steps: 
 
     massmov_step(h, hu, hv, z, *p)  # warm the eager kernels
     cells = (n - 2) ** 2
+    t_fused, t_ref = best_times([run_fused, run_ref], repeat)
     rate = {
-        "fused": cells * steps / best_time(run_fused, repeat) / 1e6,
-        "ref": cells * steps / best_time(run_ref, repeat) / 1e6,
+        "fused": cells * steps / t_fused / 1e6,
+        "ref": cells * steps / t_ref / 1e6,
         "numpy": cells * steps / best_time(run_numpy, 1) / 1e6,
         "eager": cells * eager_steps / best_time(run_eager, 1) / 1e6,
     }
@@ -128,9 +140,9 @@ def compile_times():
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--sizes", type=int, nargs="+", default=[300, 1000])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[300, 1000, 4000])
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--reference", type=Path, default=DEFAULT_REF)
     ap.add_argument("--json", type=Path, help="also write the figures to this file")
     args = ap.parse_args(argv)
@@ -151,7 +163,8 @@ def main(argv=None):
         for t in args.threads:
             if t > numba.config.NUMBA_NUM_THREADS:
                 continue
-            r = bench_size(ref, n, t, steps, args.repeat, eager_steps)
+            repeat = args.repeat if n <= 1000 else min(args.repeat, 2)
+            r = bench_size(ref, n, t, steps, repeat, eager_steps)
             rows.append({"n": n, "threads": t, **r})
             print(
                 f"| {n} | {t} | {r['fused']:.1f} | {r['ref']:.1f} | {r['eager']:.1f} | "
