@@ -27,11 +27,49 @@ from numba import njit
 from ..ops._kernel import is_mv, mv_of
 from ..ops.focal import cell_aspect, cell_grad, cell_laplacian, cell_slope  # noqa: F401
 
+__all__ = [
+    "REACH",
+    "cell_aspect",
+    "cell_grad",
+    "cell_laplacian",
+    "cell_slope",
+    "cell_wext",
+    "cell_wsum",
+]
+
+#: how far (cells) each cell function reads from (r, c)
 REACH = {"slope": 2, "aspect": 2, "grad": 1, "laplacian": 1, "wsum": 1, "wext": 1}
 
 
 @njit(inline="always")
 def cell_wsum(z, r, c, nr, nc, average):
+    """windowtotal or windowaverage of the 3x3 window at (r, c), MV and off-map cells left out.
+
+    Summed row by row, then the row totals, as the separable eager kernel does.
+
+    Parameters
+    ----------
+    z : numpy.ndarray
+        2-D float array (MV as NaN).
+    r, c : int
+        The cell's row and column.
+    nr, nc : int
+        The array's shape.
+    average : bool
+        The mean (windowaverage) rather than the total (windowtotal).
+
+    Returns
+    -------
+    float
+        The total or mean of the defined cells; NaN if none is defined.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> z = np.arange(9.0).reshape(3, 3); z[0, 0] = np.nan
+    >>> cell_wsum(z, 1, 1, 3, 3, False), cell_wsum(z, 0, 0, 3, 3, True)
+    (36.0, 2.6666666666666665)
+    """
     t = 0.0
     w = 0.0
     for rr in range(max(0, r - 1), min(nr, r + 2)):
@@ -65,6 +103,31 @@ def _row_extreme(z, rr, c, nc, want_max):
 
 @njit(inline="always")
 def cell_wext(z, r, c, nr, nc, want_max):
+    """windowmaximum or windowminimum of the 3x3 window at (r, c), MV and off-map cells left out.
+
+    Parameters
+    ----------
+    z : numpy.ndarray
+        2-D array (float, int32 or uint8; MV by its dtype's rule).
+    r, c : int
+        The cell's row and column.
+    nr, nc : int
+        The array's shape.
+    want_max : bool
+        The maximum rather than the minimum.
+
+    Returns
+    -------
+    scalar
+        The extreme of the defined cells, of ``z``'s dtype; MV if none is defined.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> z = np.arange(9.0).reshape(3, 3); z[0, 0] = np.nan
+    >>> cell_wext(z, 0, 0, 3, 3, True), cell_wext(z, 1, 1, 3, 3, False)
+    (4.0, 1.0)
+    """
     b = _row_extreme(z, r, c, nc, want_max)
     for rr in range(max(0, r - 1), min(nr, r + 2)):
         if rr == r:

@@ -47,6 +47,7 @@ __all__ = [
     "focal_node",
     "full_node",
     "reduce_node",
+    "runconst",
     "shift_node",
     "symcall",
     "tracing_graph",
@@ -311,7 +312,26 @@ def const(value, dtype=None) -> Node:
 
 def runconst(value) -> Node:
     """A float known at trace time that the kernels take as an argument (e.g. ``8 h`` of
-    slope): kernels of two grids that differ only in cell size have the same source."""
+    slope): kernels of two grids that differ only in cell size have the same source.
+
+    Parameters
+    ----------
+    value : float
+        The number.
+
+    Returns
+    -------
+    Node
+        A ``runconst`` number node (float64).
+
+    Examples
+    --------
+    >>> _STATE.graph = Graph()  # what trace() does around the user's function
+    >>> n = runconst(80.0)
+    >>> n.kind, n.attrs["value"], n.is_field
+    ('runconst', 80.0, False)
+    >>> _STATE.graph = None
+    """
     return Node("runconst", (), np.float64, is_field=False, value=float(value))
 
 
@@ -621,8 +641,33 @@ def shift_node(arg: Node, dr: int, dc: int, fill, mv_to_fill: bool) -> Node:
 
 
 def focal_node(op: str, arg: Node, consts=(), dtype=np.float64) -> Node:
-    """A 3x3 focal operator ``op`` of maplang.compile.cells at each cell; ``consts`` are
-    literals (floats) or :func:`runconst` nodes."""
+    """A 3x3 focal operator ``op`` of :mod:`maplang.compile.cells` at each cell.
+
+    Parameters
+    ----------
+    op : str
+        The cell function's name without ``cell_`` (``"slope"``, ``"grad"``, ``"wsum"``, ...).
+    arg : Node
+        The field node it reads (materialised into an array by the planner).
+    consts : tuple, optional
+        Its extra arguments: literals (stored as floats) or :func:`runconst` nodes.
+    dtype : numpy.dtype, optional
+        The result's dtype (default float64).
+
+    Returns
+    -------
+    Node
+        A ``focal`` field node.
+
+    Examples
+    --------
+    >>> _STATE.graph = Graph()  # what trace() does around the user's function
+    >>> z = Node("input", (), "float64", index=0)
+    >>> n = focal_node("grad", z, (runconst(10.0), 0, 1))
+    >>> n.kind, n.attrs["op"], n.attrs["consts"][1:]
+    ('focal', 'grad', (0.0, 1.0))
+    >>> _STATE.graph = None
+    """
     consts = tuple(c if isinstance(c, Node) else float(c) for c in consts)
     return Node("focal", (arg,), dtype, op=op, consts=consts)
 

@@ -161,9 +161,34 @@ def _horn_filled(z, r, c, nr, nc):
 
 @njit(inline="always")
 def horn_sums(z, r, c, nr, nc):
-    """Horn sums (west - east, south - north) at a defined cell (r, c): the 1-2-1 weighted
-    column/row totals of the 3x3 window, through :func:`_horn_filled` where the window has
-    MV or off-map cells. Divide by 8 h for the derivatives (-dz/dx, -dz/dy, y north)."""
+    """Horn sums (west - east, south - north) at a defined cell (r, c).
+
+    The 1-2-1 weighted column and row totals of the 3x3 window,
+    ``we = (z_nw + 2 z_w + z_sw) - (z_ne + 2 z_e + z_se)`` and likewise ``sn``, with
+    PCRaster's interpolation of MV and off-map neighbours (:func:`_horn_filled`) where the
+    window has any. Divided by ``8 h`` they are ``-dz/dx`` and ``-dz/dy`` (y north).
+
+    Parameters
+    ----------
+    z : numpy.ndarray
+        2-D float array (MV as NaN).
+    r, c : int
+        The cell's row and column.
+    nr, nc : int
+        The array's shape.
+
+    Returns
+    -------
+    we, sn : float
+        The two sums (map units of z).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> z = np.array([[3.0, 2.0, 1.0]] * 3)  # falls 1 m per 10 m cell eastwards
+    >>> horn_sums(z, 1, 1, 3, 3)
+    (8.0, 0.0)
+    """
     we = sn = np.nan
     if 0 < r < nr - 1 and 0 < c < nc - 1:
         we = (z[r - 1, c - 1] + 2.0 * z[r, c - 1] + z[r + 1, c - 1]) - (
@@ -179,8 +204,33 @@ def horn_sums(z, r, c, nr, nc):
 
 @njit(inline="always")
 def cell_slope(z, r, c, nr, nc, d):
-    """Slope (rise over run) at (r, c): ``sqrt(gx**2 + gy**2)``, ``g = horn_sums / d`` with
-    ``d = 8 h``; MV where z[r, c] is MV. The one law of slope (eager and fused)."""
+    """Slope (rise over run) at (r, c): ``sqrt(gx**2 + gy**2)`` with ``g = horn_sums / d``.
+
+    The one law of :func:`slope`, called by its eager kernel and by fused kernels.
+
+    Parameters
+    ----------
+    z : numpy.ndarray
+        2-D float array (MV as NaN).
+    r, c : int
+        The cell's row and column.
+    nr, nc : int
+        The array's shape.
+    d : float
+        ``8 h``, ``h`` the cell size (map units).
+
+    Returns
+    -------
+    float
+        The slope (m/m); NaN where ``z[r, c]`` is MV.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> z = np.array([[3.0, 2.0, 1.0]] * 3)  # falls 1 m per 10 m cell eastwards
+    >>> cell_slope(z, 1, 1, 3, 3, 80.0)
+    0.1
+    """
     if z[r, c] != z[r, c]:
         return np.nan
     we, sn = horn_sums(z, r, c, nr, nc)
@@ -191,9 +241,32 @@ def cell_slope(z, r, c, nr, nc, d):
 
 @njit(inline="always")
 def cell_aspect(z, r, c, nr, nc):
-    """Aspect at (r, c) in degrees clockwise from north, [0, 360): ``atan2(we, sn)``; -1 on
-    flat cells (both Horn sums 0), MV where z[r, c] is MV. The one law of aspect (eager and
-    fused)."""
+    """Aspect at (r, c) in degrees clockwise from north, [0, 360): ``atan2(we, sn)``.
+
+    The one law of :func:`aspect` (eager and fused kernels).
+
+    Parameters
+    ----------
+    z : numpy.ndarray
+        2-D float array (MV as NaN).
+    r, c : int
+        The cell's row and column.
+    nr, nc : int
+        The array's shape.
+
+    Returns
+    -------
+    float
+        The direction the surface faces (degrees); -1 on flat cells (both Horn sums 0), NaN
+        where ``z[r, c]`` is MV.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> z = np.array([[3.0, 2.0, 1.0]] * 3)  # falls 1 m per 10 m cell eastwards
+    >>> cell_aspect(z, 1, 1, 3, 3)  # faces east
+    90.0
+    """
     if z[r, c] != z[r, c]:
         return np.nan
     we, sn = horn_sums(z, r, c, nr, nc)
@@ -244,9 +317,37 @@ def _k_hillshade(z, d, sin_alt, kx, ky, zf2, out):
 # ---------------------------------------------------------------------------------------------
 @njit(inline="always")
 def cell_grad(z, r, c, nr, nc, h, pr, pc):
-    """Central difference of ``z`` at (r, c) toward the neighbour at offset (pr, pc):
-    (plus - minus) / 2h, one-sided where only one of the two neighbours is defined, 0 where
-    neither is, MV where (r, c) is MV. The one law of gradx/grady (eager and fused)."""
+    """Central difference of ``z`` at (r, c) toward the neighbour at offset (pr, pc).
+
+    ``(plus - minus) / 2h``, one-sided where only one of the two neighbours is defined, 0
+    where neither is. The one law of :func:`gradx` (offset (0, 1)) and :func:`grady`
+    (offset (-1, 0), y north), eager and fused.
+
+    Parameters
+    ----------
+    z : numpy.ndarray
+        2-D float array (MV as NaN).
+    r, c : int
+        The cell's row and column.
+    nr, nc : int
+        The array's shape.
+    h : float
+        Cell size (map units).
+    pr, pc : int
+        Offset of the "plus" neighbour.
+
+    Returns
+    -------
+    float
+        The derivative (units of z per map unit); NaN where ``z[r, c]`` is MV.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> z = np.array([[3.0, 2.0, 1.0]] * 3)  # falls 1 m per 10 m cell eastwards
+    >>> cell_grad(z, 1, 1, 3, 3, 10.0, 0, 1), cell_grad(z, 1, 0, 3, 3, 10.0, 0, 1)
+    (-0.1, -0.1)
+    """
     v = z[r, c]
     if v != v:
         return np.nan
@@ -264,9 +365,35 @@ def cell_grad(z, r, c, nr, nc, h, pr, pc):
 
 @njit(inline="always")
 def cell_laplacian(z, r, c, nr, nc, h2):
-    """PCRaster's weighted second difference at (r, c) (weights 3 direct, 2 diagonal; a MV or
-    off-map neighbour counts as the centre value), divided by ``h2``. The one law of
-    laplacian (eager and fused)."""
+    """PCRaster's weighted second difference at (r, c), divided by ``h2``.
+
+    ``sum(w (z_nb - z)) / h2`` over the 8 neighbours, ``w`` 3 for the direct and 2 for the
+    diagonal ones; an MV or off-map neighbour counts as the centre value. The one law of
+    :func:`laplacian` (eager and fused).
+
+    Parameters
+    ----------
+    z : numpy.ndarray
+        2-D float array (MV as NaN).
+    r, c : int
+        The cell's row and column.
+    nr, nc : int
+        The array's shape.
+    h2 : float
+        ``h**2``, the cell area (map units squared).
+
+    Returns
+    -------
+    float
+        The Laplacian; NaN where ``z[r, c]`` is MV.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> z = np.zeros((3, 3)); z[1, 1] = 1.0  # a peak
+    >>> cell_laplacian(z, 1, 1, 3, 3, 100.0), cell_laplacian(z, 0, 0, 3, 3, 100.0)
+    (-0.2, 0.02)
+    """
     v = z[r, c]
     if v != v:
         return np.nan
