@@ -29,6 +29,8 @@ from .cells import REACH
 from .inline import inline_lines
 from .plan import FULL, Plan
 
+__all__ = ["HASH", "Backend", "CellCode", "generate", "index"]
+
 HASH = "@@HASH@@"  # replaced by the source hash (unique function names)
 _NP = {"float64": "np.float64", "int32": "np.int32", "uint8": "np.uint8", "int64": "np.int64"}
 
@@ -51,14 +53,71 @@ def _idx(var: str, d: int) -> str:
 
 
 def index(var: str, d: int, n: str, clamp: bool) -> str:
-    """Unsigned index source of ``var + d``; clamped into ``[0, n)`` when ``clamp``."""
+    """Unsigned index source of ``var + d``; clamped into ``[0, n)`` when ``clamp``.
+
+    Unsigned, because Numba adds negative-index wraparound to signed indices, which keeps
+    LLVM from vectorising the interior loop.
+
+    Parameters
+    ----------
+    var : str
+        The index variable (``"r"`` or ``"c"``).
+    d : int
+        The offset.
+    n : str
+        The axis length's name (``"nr"`` or ``"nc"``).
+    clamp : bool
+        Clamp into the map (bounds-checked code reads an off-map neighbour at the edge).
+
+    Returns
+    -------
+    str
+        Source of the index expression.
+
+    Examples
+    --------
+    >>> index("c", 2, "nc", False), index("r", -1, "nr", True)
+    ('np.uint64(c + 2)', 'np.uint64(min(max(r - 1, 0), nr - 1))')
+    """
     if clamp and d:
         return f"np.uint64(min(max({_idx(var, d)}, 0), {n} - 1))"
     return f"np.uint64({_idx(var, d)})"
 
 
 class CellCode:
-    """Straight-line code computing plan roots at one cell (r, c) of one stage."""
+    """Straight-line code computing plan roots at one cell (r, c) of one stage.
+
+    Each node's value is a temporary ``tN`` (or an array read, a literal, a scalar
+    argument), memoised per (node, offset); :attr:`lines` collects the assignments.
+    Arithmetic whose result may be infinite is *deferred*: its "non-finite -> MV" test is
+    emitted once, where an operator or a store needs the eager value (:meth:`val`).
+
+    Parameters
+    ----------
+    backend : Backend
+        Array reads, focal cell calls and scalar names of the target.
+    plan : Plan
+        The plan.
+    stage : int
+        The stage whose code this is.
+    checked : bool
+        Neighbour reads are bounds-checked (edge columns) or not (interior).
+
+    Examples
+    --------
+    >>> from maplang import Field, Grid
+    >>> from maplang.compile.plan import build_plan
+    >>> from maplang.compile.trace import trace
+    >>> x = Field.full(1.0, Grid.from_origin(0.0, 30.0, 10.0, (3, 3)))
+    >>> graph, outputs, _ = trace(lambda a, b: a * b + 1.0, [x], [2.0],
+    ...                           {"a": ("F", 0), "b": ("N", 0)})
+    >>> plan = build_plan(graph, outputs, 1, 1)
+    >>> cc = CellCode(Backend(), plan, 0, checked=False)
+    >>> cc.val(outputs[0].node)
+    't4'
+    >>> cc.lines[:3], cc.reads
+    (['t3 = a0[np.uint64(r), np.uint64(c)]', 't2 = t3 * s2', 't1 = t2 + 1.0'], {(0, (0, 0))})
+    """
 
     def __init__(self, backend: Backend, plan: Plan, stage: int, checked: bool):
         self.b, self.plan, self.stage, self.checked = backend, plan, stage, checked
@@ -74,9 +133,50 @@ class CellCode:
         self._implied: dict = {}
 
     def emit(self, line: str) -> None:
+        """Append ``line`` at the current nesting depth.
+
+        Parameters
+        ----------
+        line : str
+            One line of source.
+
+        Examples
+        --------
+        >>> from maplang import Field, Grid
+        >>> from maplang.compile.plan import build_plan
+        >>> from maplang.compile.trace import trace
+        >>> x = Field.full(1.0, Grid.from_origin(0.0, 30.0, 10.0, (3, 3)))
+        >>> graph, outputs, _ = trace(lambda a, b: a * b + 1.0, [x], [2.0],
+        ...                           {"a": ("F", 0), "b": ("N", 0)})
+        >>> plan = build_plan(graph, outputs, 1, 1)
+        >>> cc = CellCode(Backend(), plan, 0, checked=False)
+        >>> cc.emit("t1 = 0.0")
+        >>> cc.lines
+        ['t1 = 0.0']
+        """
         self.lines.append("    " * self.depth + line)
 
     def tmp(self) -> str:
+        """A fresh temporary name.
+
+        Returns
+        -------
+        str
+            ``t1``, ``t2``, ... in order.
+
+        Examples
+        --------
+        >>> from maplang import Field, Grid
+        >>> from maplang.compile.plan import build_plan
+        >>> from maplang.compile.trace import trace
+        >>> x = Field.full(1.0, Grid.from_origin(0.0, 30.0, 10.0, (3, 3)))
+        >>> graph, outputs, _ = trace(lambda a, b: a * b + 1.0, [x], [2.0],
+        ...                           {"a": ("F", 0), "b": ("N", 0)})
+        >>> plan = build_plan(graph, outputs, 1, 1)
+        >>> cc = CellCode(Backend(), plan, 0, checked=False)
+        >>> cc.tmp(), cc.tmp()
+        ('t1', 't2')
+        """
         self.n += 1
         return f"t{self.n}"
 
@@ -87,7 +187,34 @@ class CellCode:
         return None
 
     def raw(self, n, off=(0, 0)) -> str:
-        """The value of node n at offset off; a deferred arithmetic result may be ±inf."""
+        """The value of node ``n`` at offset ``off``; a deferred arithmetic result may be ±inf.
+
+        Parameters
+        ----------
+        n : Node
+            A node of the plan.
+        off : tuple of int, optional
+            The ``(row, column)`` offset of the cell.
+
+        Returns
+        -------
+        str
+            A temporary, array read, literal or scalar name holding the value.
+
+        Examples
+        --------
+        >>> from maplang import Field, Grid
+        >>> from maplang.compile.plan import build_plan
+        >>> from maplang.compile.trace import trace
+        >>> x = Field.full(1.0, Grid.from_origin(0.0, 30.0, 10.0, (3, 3)))
+        >>> graph, outputs, _ = trace(lambda a, b: a * b + 1.0, [x], [2.0],
+        ...                           {"a": ("F", 0), "b": ("N", 0)})
+        >>> plan = build_plan(graph, outputs, 1, 1)
+        >>> cc = CellCode(Backend(), plan, 0, checked=False)
+        >>> v = cc.raw(outputs[0].node)
+        >>> v, v in cc.deferred  # t1 = t2 + 1.0, not yet tested for overflow
+        ('t1', True)
+        """
         key = (n.id, off)
         v = self._lookup(key)
         if v is None:
@@ -96,7 +223,33 @@ class CellCode:
         return v
 
     def val(self, n, off=(0, 0)) -> str:
-        """The value of node n at offset off, exactly as the eager operator gives it."""
+        """The value of node ``n`` at offset ``off``, exactly as the eager operator gives it.
+
+        Parameters
+        ----------
+        n : Node
+            A node of the plan.
+        off : tuple of int, optional
+            The ``(row, column)`` offset of the cell.
+
+        Returns
+        -------
+        str
+            A name holding the value (a deferred result after its "non-finite -> MV" test).
+
+        Examples
+        --------
+        >>> from maplang import Field, Grid
+        >>> from maplang.compile.plan import build_plan
+        >>> from maplang.compile.trace import trace
+        >>> x = Field.full(1.0, Grid.from_origin(0.0, 30.0, 10.0, (3, 3)))
+        >>> graph, outputs, _ = trace(lambda a, b: a * b + 1.0, [x], [2.0],
+        ...                           {"a": ("F", 0), "b": ("N", 0)})
+        >>> plan = build_plan(graph, outputs, 1, 1)
+        >>> cc = CellCode(Backend(), plan, 0, checked=False)
+        >>> cc.val(outputs[0].node), cc.lines[-1]
+        ('t4', 't4 = t1 if ft5 else np.nan')
+        """
         v = self.raw(n, off)
         if v not in self.deferred:
             return v
@@ -110,7 +263,31 @@ class CellCode:
         return t
 
     def finite(self, v: str) -> str:
-        """Name of the bool "v is finite" (shared by every test of v)."""
+        """Name of the bool "v is finite" (shared by every test of v).
+
+        Parameters
+        ----------
+        v : str
+            A float value's name.
+
+        Returns
+        -------
+        str
+            The name of the test's temporary (emitted on first use).
+
+        Examples
+        --------
+        >>> from maplang import Field, Grid
+        >>> from maplang.compile.plan import build_plan
+        >>> from maplang.compile.trace import trace
+        >>> x = Field.full(1.0, Grid.from_origin(0.0, 30.0, 10.0, (3, 3)))
+        >>> graph, outputs, _ = trace(lambda a, b: a * b + 1.0, [x], [2.0],
+        ...                           {"a": ("F", 0), "b": ("N", 0)})
+        >>> plan = build_plan(graph, outputs, 1, 1)
+        >>> cc = CellCode(Backend(), plan, 0, checked=False)
+        >>> cc.finite("t9"), cc.finite("t9"), cc.lines
+        ('ft1', 'ft1', ['ft1 = math.fabs(t9) < np.inf'])
+        """
         key = ("isfinite", v)
         f = self._lookup(key)
         if f is None:
@@ -121,7 +298,33 @@ class CellCode:
         return f
 
     def mv_of(self, v: str, dtype) -> str:
-        """Bool source "v is MV" (a deferred v is MV where it is not finite); "" never."""
+        """Bool source "v is MV" (a deferred v is MV where it is not finite).
+
+        Parameters
+        ----------
+        v : str
+            A value's name or literal.
+        dtype : numpy.dtype
+            Its dtype.
+
+        Returns
+        -------
+        str
+            The test's source; ``""`` when ``v`` can never be MV (a finite literal).
+
+        Examples
+        --------
+        >>> from maplang import Field, Grid
+        >>> from maplang.compile.plan import build_plan
+        >>> from maplang.compile.trace import trace
+        >>> x = Field.full(1.0, Grid.from_origin(0.0, 30.0, 10.0, (3, 3)))
+        >>> graph, outputs, _ = trace(lambda a, b: a * b + 1.0, [x], [2.0],
+        ...                           {"a": ("F", 0), "b": ("N", 0)})
+        >>> plan = build_plan(graph, outputs, 1, 1)
+        >>> cc = CellCode(Backend(), plan, 0, checked=False)
+        >>> cc.mv_of("t3", "float64"), cc.mv_of("t3", "uint8"), cc.mv_of("2.0", "float64")
+        ('(t3 != t3)', '(t3 == np.uint8(255))', '')
+        """
         if _never_mv(v):
             return ""
         if v in self.deferred:
@@ -367,9 +570,41 @@ class CellCode:
         return v in self.finite_vals or _finite_literal(v) or v == "np.nan"
 
     def implies(self, leaf, target, budget: int = 4096) -> bool:
-        """Is ``target`` (node, offset) MV wherever ``leaf`` is MV? Searches the operands
-        through which eager MV propagation is certain (arithmetic, comparisons, boolean
-        ops, the condition of ``ifthenelse``, ``shift``); False when not found."""
+        """Is ``target`` (node, offset) MV wherever ``leaf`` is MV?
+
+        Searches the operands through which eager MV propagation is certain (arithmetic,
+        comparisons, boolean ops, the condition of ``ifthenelse``, ``shift``).
+
+        Parameters
+        ----------
+        leaf : _Leaf
+            An operand of a condition (its node and offset).
+        target : tuple
+            ``(node, offset)``.
+        budget : int, optional
+            Most (node, offset) pairs visited before giving up.
+
+        Returns
+        -------
+        bool
+            True when found; False when not (or the budget ran out).
+
+        Examples
+        --------
+        >>> from maplang import Field, Grid
+        >>> from maplang.compile.plan import build_plan
+        >>> from maplang.compile.trace import trace
+        >>> x = Field.full(1.0, Grid.from_origin(0.0, 30.0, 10.0, (3, 3)))
+        >>> graph, outputs, _ = trace(lambda a, b: a * b + 1.0, [x], [2.0],
+        ...                           {"a": ("F", 0), "b": ("N", 0)})
+        >>> plan = build_plan(graph, outputs, 1, 1)
+        >>> cc = CellCode(Backend(), plan, 0, checked=False)
+        >>> a, root = graph.nodes[0], outputs[0].node
+        >>> cc.implies(_Leaf(a, (0, 0), False, ""), (root, (0, 0)))
+        True
+        >>> cc.implies(_Leaf(a, (0, 1), False, ""), (root, (0, 0)))  # another cell
+        False
+        """
         key = (leaf.node.id, leaf.off, target[0].id, target[1])
         got = self._implied.get(key)
         if got is not None:
@@ -464,7 +699,18 @@ def _int_mv(dtype) -> int:
 
 
 class Backend:
-    """CPU backend: rows in ``prange``, columns in three runs (checked, interior, checked)."""
+    """CPU backend: rows in ``prange``, columns in three runs (checked, interior, checked).
+
+    Subclasses (:class:`~maplang.compile.batch.BatchBackend`,
+    :class:`~maplang.compile.cuda.CudaBackend`) override the class attributes and methods
+    that are specific to the loop nest and the target.
+
+    Examples
+    --------
+    >>> b = Backend()
+    >>> b.branch_free, b.row_index, b.extra_args
+    (True, 'r', [])
+    """
 
     decorator = '@njit(parallel=True, cache=True, error_model="numpy", nogil=True)'
     row_decorator = '@njit(cache=True, error_model="numpy", nogil=True)'
@@ -483,12 +729,69 @@ class Backend:
     extra_args: list = []  # kernel arguments the backend adds
 
     def scalar(self, name: str) -> str:
+        """Source of the scalar argument ``name`` at the current cell (the name itself here).
+
+        Parameters
+        ----------
+        name : str
+            The argument (``"s2"``).
+
+        Returns
+        -------
+        str
+            Its source (a batch backend indexes a per-sample vector).
+
+        Examples
+        --------
+        >>> Backend().scalar("s2")
+        's2'
+        """
         return name
 
     def stage_loop(self, row: str, args) -> list[str]:
+        """Body of a stage kernel: the ``prange`` over rows calling the row function.
+
+        Parameters
+        ----------
+        row : str
+            The row function's name.
+        args : list of str
+            Its arguments after the row index.
+
+        Returns
+        -------
+        list of str
+            Source lines.
+
+        Examples
+        --------
+        >>> Backend().stage_loop("row_0", ["nr", "nc"])
+        ['for r in prange(er0, er1):', '    row_0(r, nr, nc)']
+        """
         return ["for r in prange(er0, er1):", f"    {row}(r, {', '.join(args)})"]
 
     def read(self, array: str, off, clamp: bool = False) -> str:
+        """Source reading ``array`` at offset ``off`` of the current cell.
+
+        Parameters
+        ----------
+        array : str
+            The array's name.
+        off : tuple of int
+            The ``(row, column)`` offset.
+        clamp : bool, optional
+            Clamp the indices into the map (bounds-checked code).
+
+        Returns
+        -------
+        str
+            The indexing expression.
+
+        Examples
+        --------
+        >>> Backend().read("a0", (1, -1))
+        'a0[np.uint64(r + 1), np.uint64(c - 1)]'
+        """
         # unsigned indices: Numba adds negative-index wraparound to signed ones, which keeps
         # LLVM from vectorising the interior loop (4x slower); reads are always in the map
         # (``clamp``: bounds-checked code reads an off-map neighbour at the nearest edge cell,
@@ -497,6 +800,23 @@ class Backend:
         return f"{array}[{r}, {c}]"
 
     def inmap(self, off) -> str:
+        """Bool source "the cell at offset ``off`` is on the map".
+
+        Parameters
+        ----------
+        off : tuple of int
+            The ``(row, column)`` offset.
+
+        Returns
+        -------
+        str
+            The test; ``""`` for offset (0, 0).
+
+        Examples
+        --------
+        >>> Backend().inmap((1, -1)), Backend().inmap((0, 0))
+        ('0 <= r + 1 < nr and 0 <= c - 1 < nc', '')
+        """
         tests = []
         if off[0]:
             tests.append(f"0 <= {_idx('r', off[0])} < nr")
@@ -505,10 +825,66 @@ class Backend:
         return " and ".join(tests)
 
     def cell(self, op: str, array: str, off) -> str:
+        """Start of the call of focal cell function ``op`` at offset ``off`` (the caller
+        appends its constants and the closing parenthesis).
+
+        Parameters
+        ----------
+        op : str
+            The cell function without ``cell_`` (``"slope"``, ...).
+        array : str
+            The array it reads.
+        off : tuple of int
+            The ``(row, column)`` offset.
+
+        Returns
+        -------
+        str
+            The call's source up to its constants.
+
+        Examples
+        --------
+        >>> Backend().cell("slope", "a0", (0, 1))
+        'cell_slope(a0, r, c + 1, nr, nc'
+        """
         return f"cell_{op}({array}, {_idx('r', off[0])}, {_idx('c', off[1])}, nr, nc"
 
     def stage_source(self, plan: Plan, k: int, guarded: bool):
-        """Source of stage k's kernel, its argument names, and its array reads."""
+        """Source of stage ``k``'s kernel, its argument names, and its array reads.
+
+        Parameters
+        ----------
+        plan : Plan
+            The plan.
+        k : int
+            The stage.
+        guarded : bool
+            Stores are limited to the region (the stage computes a halo around it).
+
+        Returns
+        -------
+        source : str
+            The row function(s) and the ``stage_<HASH>_<k>`` kernel.
+        args : list of str
+            The kernel's parameters, in order.
+        reads : set
+            ``(node id, offset)`` of the arrays it reads.
+
+        Examples
+        --------
+        >>> from maplang import Field, Grid
+        >>> from maplang.compile.plan import build_plan
+        >>> from maplang.compile.trace import trace
+        >>> x = Field.full(1.0, Grid.from_origin(0.0, 30.0, 10.0, (3, 3)))
+        >>> graph, outputs, _ = trace(lambda a, b: a * b + 1.0, [x], [2.0],
+        ...                           {"a": ("F", 0), "b": ("N", 0)})
+        >>> plan = build_plan(graph, outputs, 1, 1)
+        >>> source, args, reads = Backend().stage_source(plan, 0, False)
+        >>> [line for line in source.splitlines() if line.startswith("def")][1][:22]
+        'def stage_@@HASH@@_0(n'
+        >>> args[-3:], reads
+        (['a0', 'o0', 's2'], {(0, (0, 0))})
+        """
         st = plan.stages[k]
         bodies = {}
         for checked in (False, True):
@@ -675,7 +1051,42 @@ def margins(plan: Plan, stage_reads: dict) -> dict:
 
 
 def generate(plan: Plan, backend: Backend | None = None):
-    """Source of the plan's module and, per kernel stage, (argument names, margin, reads)."""
+    """Source of the plan's module and, per kernel stage, (argument names, margin, reads).
+
+    Stages whose scratch buffers later stages read at neighbour offsets compute a halo
+    around the region (their margin), with stores guarded to the region; with a
+    branch-free backend the cell functions go through
+    :func:`~maplang.compile.branchless.branchless`.
+
+    Parameters
+    ----------
+    plan : Plan
+        The plan (:func:`~maplang.compile.plan.build_plan`).
+    backend : Backend, optional
+        The target (default the CPU backend).
+
+    Returns
+    -------
+    source : str
+        The module, with ``HASH`` where :func:`~maplang.compile.cache.load` puts the key.
+    meta : dict
+        Kernel stage -> ``(argument names, margin (top, bottom, left, right), reads)``.
+
+    Examples
+    --------
+    The slope's argument is stored in stage 0 over a 2-cell halo that stage 1 reads:
+
+    >>> from maplang import Field, Grid, slope
+    >>> from maplang.compile.plan import build_plan
+    >>> from maplang.compile.trace import trace
+    >>> x = Field.full(1.0, Grid.from_origin(0.0, 30.0, 10.0, (3, 3)))
+    >>> graph, outputs, _ = trace(lambda a: slope(a * 2.0), [x], [], {"a": ("F", 0)})
+    >>> source, meta = generate(build_plan(graph, outputs, 1, 0))
+    >>> {k: margin for k, (_, margin, _) in meta.items()}
+    {0: (2, 2, 2, 2), 1: (0, 0, 0, 0)}
+    >>> "def stage_@@HASH@@_1(" in source
+    True
+    """
     backend = backend or Backend()
     ks = [k for what, k in plan.steps if what == "kernel"]
     # margins need the reads of later stages first: generate unguarded, then regenerate
