@@ -2,17 +2,21 @@
 sections it needs (Parameters, Returns or Yields, Examples), checked by numpydoc's validator.
 
 Modules under ``INTERNAL`` (the compiler's internals; its public API is what
-``maplang.compile.__all__`` exports) must define ``__all__``: the names other modules import
-from them. Those names, and the public methods of classes among them, need the full sections;
-every other public name there needs a docstring (GL08). Everywhere else every public name
-needs the full sections. Modules listed in ``NOT_YET`` are not held to this yet.
+``maplang.compile.__all__`` exports) must define ``__all__``, and it must hold every public
+name another maplang module imports from them. Those names, and the public methods of classes
+among them, need the full sections; every other public name there needs a docstring (GL08).
+Everywhere else every public name needs the full sections. Modules listed in ``NOT_YET`` are
+not held to this yet.
 """
 
 from __future__ import annotations
 
+import ast
+import functools
 import importlib
 import inspect
 import pkgutil
+from pathlib import Path
 
 import pytest
 
@@ -23,7 +27,7 @@ validate = pytest.importorskip("numpydoc.validate").validate
 # GL08 no docstring, PR01 a parameter not documented, RT01 no Returns, YD01 no Yields,
 # EX01 no Examples (PR02 is left out: exception classes take *args)
 CHECKS = {"GL08", "PR01", "RT01", "YD01", "EX01"}
-NOT_YET = ("maplang.compile", "maplang.runout", "maplang.ops.focal")
+NOT_YET = ("maplang.compile.batch", "maplang.runout")
 INTERNAL = ("maplang.compile.",)
 # an Enum's signature is the Enum machinery's, not the class's
 SIGNATURE_NOT_OURS = {"maplang.field.ValueScale": {"PR01"}}
@@ -74,6 +78,51 @@ def _missing(modname, internal=False):
         if codes:
             missing.append(f"{qual}: {' '.join(sorted(codes))}")
     return missing
+
+
+@functools.cache
+def _imports() -> dict:
+    """Module name -> public names other maplang modules import from it (``from m import x``,
+    or ``m.x`` where ``m`` was imported as a module), found by parsing maplang's source."""
+    root = Path(maplang.__file__).parent
+    files = {}
+    for path in root.rglob("*.py"):
+        parts = ("maplang", *path.relative_to(root).with_suffix("").parts)
+        files[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
+    found: dict = {}
+    for me, path in files.items():
+        package = me.split(".") if path.name == "__init__.py" else me.split(".")[:-1]
+        modules = {}  # local name -> module it refers to
+        names = []  # (module, name) imported
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom):
+                base = package[: len(package) - node.level + 1] if node.level else []
+                target = ".".join([*base, *([node.module] if node.module else [])])
+                for a in node.names:
+                    if f"{target}.{a.name}" in files:
+                        modules[a.asname or a.name] = f"{target}.{a.name}"
+                    else:
+                        names.append((target, a.name))
+            elif isinstance(node, ast.Import):
+                modules.update({a.asname: a.name for a in node.names if a.asname})
+            elif isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name):
+                if node.value.id in modules:
+                    names.append((modules[node.value.id], node.attr))
+        for target, name in names:
+            if target != me and target in files and not name.startswith("_"):
+                found.setdefault(target, set()).add(name)
+    return found
+
+
+def test_internal_all_lists_what_other_modules_import():
+    assert {"Node", "focal_node"} <= _imports()["maplang.compile.node"]  # the scan works
+    assert "generate" in _imports()["maplang.compile.codegen"]
+    unlisted = []
+    for m in _modules():
+        if m.startswith(INTERNAL):
+            exported = set(getattr(importlib.import_module(m), "__all__", ()))
+            unlisted += [f"{m}.{n}" for n in sorted(_imports().get(m, set()) - exported)]
+    assert not unlisted, "imported by other modules but not in __all__:\n" + "\n".join(unlisted)
 
 
 def test_public_api_has_numpydoc_sections():
