@@ -120,9 +120,20 @@ from maplang.runout import (
     wet_box,
 )
 from maplang.runout import simulate as _simulate
+from maplang.runout.batch_solver import simulate_batch as _simulate_batch
+from maplang.runout.batch_solver import wet_boxes
 from maplang.runout.inputs import edge_outlet
 
-__all__ = ["ADVANCE", "MARGIN", "Runout", "massmov2d_substep", "simulate"]
+__all__ = [
+    "ADVANCE",
+    "BATCH_SCHEMES",
+    "MARGIN",
+    "Runout",
+    "massmov2d_batch_substep",
+    "massmov2d_substep",
+    "simulate",
+    "simulate_batch",
+]
 
 G = 9.81
 MARGIN = 4  # cells a massmov2d sub-step can reach beyond the wet cells (module doc)
@@ -483,6 +494,29 @@ def make_advance(rheology: str):
 ADVANCE = {name: fused(make_advance(name)) for name in ("voellmy", "coulomb", "bingham")}
 
 
+def substep_numbers(p) -> dict:
+    """The runtime numbers of a sub-step (:data:`NUMBERS`) from a sample's FlowParams ``p``
+    (angles to tangents, Rankine coefficients from ``phi_int``)."""
+    return dict(
+        alpha=p.alpha,
+        h_min=p.h_min,
+        mu=math.tan(math.radians(p.delta)),
+        xi=p.xi,
+        r_u=p.r_u,
+        tau_y=p.tau_y,
+        eta=p.eta,
+        rho=p.rho,
+        rho_bed=p.rho_bed,
+        mu_bed=math.tan(math.radians(p.phi_bed)),
+        c_bed=p.c_bed,
+        v_min=p.v_min,
+        k_a=p.k_active,
+        k_p=p.k_passive,
+        k_relax=p.k_relax,
+        smoothing=p.smoothing,
+    )
+
+
 def massmov2d_substep(s, dt_limit: float):
     """One CFL sub-step of the MassMov2D scheme on solver ``s`` (in place), on the active
     region (the wet cells' box grown by MARGIN). Returns ``(dt, outflow_m3, correction_m3,
@@ -491,24 +525,7 @@ def massmov2d_substep(s, dt_limit: float):
     if not hasattr(s, "dom_map"):  # Field copies of the solver's domain/outlet masks, once
         s.dom_map = Field.from_numpy(s.dom != 0, like=s.grid)
         s.outlet_map = Field.from_numpy(s.outlet != 0, like=s.grid)
-        s.numbers = dict(
-            alpha=p.alpha,
-            h_min=p.h_min,
-            mu=math.tan(math.radians(p.delta)),
-            xi=p.xi,
-            r_u=p.r_u,
-            tau_y=p.tau_y,
-            eta=p.eta,
-            rho=p.rho,
-            rho_bed=p.rho_bed,
-            mu_bed=math.tan(math.radians(p.phi_bed)),
-            c_bed=p.c_bed,
-            v_min=p.v_min,
-            k_a=p.k_active,
-            k_p=p.k_passive,
-            k_relax=p.k_relax,
-            smoothing=p.smoothing,
-        )
+        s.numbers = substep_numbers(p)
     # wet_box takes an array: the active region is bookkeeping, not physics
     box = (
         wet_box(np.where(s.dom != 0, s.h.values, 0.0), MARGIN)
@@ -539,13 +556,105 @@ def massmov2d_substep(s, dt_limit: float):
     return dt, outflow, corr, ent
 
 
+def massmov2d_batch_substep(b, dt_limit, active):
+    """:func:`massmov2d_substep` of every ``active`` sample of the batch ``b``
+    (:class:`maplang.runout.batch_solver.BatchRunoutSolver`) in one call of the compiled
+    sub-step: each sample with its own numbers and its own CFL step
+    ``min(cfl dx / courant_speed, dt_limit)`` (per-sample ``mapmaximum``), on the union of the
+    samples' active boxes. Returns ``(dt, outflow_m3, correction_m3, entrained_bed_m3)`` as
+    (S,) arrays (``dt = 0``: the sample did not move).
+
+    The one thing a sub-step changes in dry cells beyond a sample's own box is ``k`` (1 away
+    from the flow, where the sample alone leaves the value the flow left behind): it is put
+    back there, so every sample's state is what its one-sample run gives, bit for bit.
+    """
+    S = b.samples
+    if not hasattr(b, "numbers"):  # shared masks and per-sample numbers, once
+        b.dom_map = Field.from_numpy(b.dom != 0, like=b.grid)
+        b.outlet_map = Field.from_numpy(b.outlet != 0, like=b.grid)
+        per = [substep_numbers(s.p) for s in b.solvers]
+        b.numbers = {n: np.array([q[n] for q in per], dtype=np.float64) for n in NUMBERS}
+        b.cfl = b.values("cfl")
+    zero = np.zeros(S)
+    ny, nx = b.grid.shape
+    if b.track:
+        boxes, wet = wet_boxes(b.h._data, b.dom, MARGIN)
+    else:
+        boxes = np.tile(np.array([0, ny - 1, 0, nx - 1], np.int64), (S, 1))
+        wet = np.ones(S, bool)
+    act = np.asarray(active, bool) & wet
+    if not act.any():
+        return zero, zero, zero, zero
+    on = boxes[act]
+    lo, hi = on.min(axis=0), on.max(axis=0)
+    region = (int(lo[0]), int(hi[1]) + 1, int(lo[2]), int(hi[3]) + 1)  # union, half-open
+    state = b.state()
+    amax = courant_speed(
+        b.h, b.mx, b.my, b.k, b.dom_map, b.numbers["h_min"], region=region, active=act
+    )
+    go = act & (np.asarray(amax, dtype=np.float64) > 0.0)
+    if not go.any():
+        return zero, zero, zero, zero
+    dt = zero.copy()
+    dt[go] = np.minimum(b.cfl[go] * b.dx / amax[go], dt_limit[go])
+    r0, r1, c0, c1 = region
+    rows, cols = np.arange(r0, r1), np.arange(c0, c1)
+    own = (
+        ((rows >= boxes[:, :1]) & (rows <= boxes[:, 1:2]))[:, :, None]
+        & ((cols >= boxes[:, 2:3]) & (cols <= boxes[:, 3:4]))[:, None, :]
+    )
+    k_window = b.k._data[:, r0:r1, c0:c1]
+    k_before = k_window.copy()
+    *_, outflow, corr, ent, n_limited = ADVANCE[b.rheology](
+        *state,
+        b.dom_map,
+        b.outlet_map,
+        dt,
+        b.dx,
+        *(b.numbers[n] for n in NUMBERS),
+        out=(*state, None, None, None, None),
+        region=region,
+        active=go,
+    )
+    np.copyto(k_window, k_before, where=~own)
+    for i in np.flatnonzero(go):
+        s = b.solvers[i]
+        box = boxes[i]
+        s.active_cells = int((box[1] - box[0] + 1) * (box[3] - box[2] + 1))
+        s.n_limited = getattr(s, "n_limited", 0) + int(n_limited[i])
+    return dt, outflow, corr, ent
+
+
 SCHEMES = {"massmov2d": massmov2d_substep}
+#: the schemes with a batch form (maplang.runout.batch_solver): massmov2d only; fv's hand
+#: operators run one sample at a time
+BATCH_SCHEMES = {"massmov2d": massmov2d_batch_substep}
 
 
 def simulate(dem, release, erodible=0.0, params=None, outlet=None, points=None, callback=None):
     """:func:`maplang.runout.simulate` with this script's ``massmov2d`` scheme (the Monte
     Carlo and test entry point; ``params['scheme']`` picks ``massmov2d`` or ``fv``)."""
     return _simulate(dem, release, erodible, params, outlet, points, callback, schemes=SCHEMES)
+
+
+def simulate_batch(
+    dem, release, erodible=0.0, params=None, outlet=None, points=None, callback=None
+):
+    """:func:`maplang.runout.batch_solver.simulate_batch` with this script's schemes:
+    ``params`` is a list of one :func:`simulate` parameter dict per sample (scheme
+    ``massmov2d``, one rheology for the batch); returns one RunoutResult per sample, equal to
+    :func:`simulate` of that sample bit for bit."""
+    return _simulate_batch(
+        dem,
+        release,
+        erodible,
+        params,
+        outlet,
+        points,
+        callback,
+        schemes=SCHEMES,
+        batch_schemes=BATCH_SCHEMES,
+    )
 
 
 # ------------------------------------------------------------------------------------------

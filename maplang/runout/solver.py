@@ -239,7 +239,7 @@ class RunoutSolver:
         self.k = f(np.ones_like(h0))
         self.erosion, self.vmax = f(np.zeros_like(h0)), f(np.zeros_like(h0))
         self.hmax = f(h0.copy())
-        self.work = FlowWork(h0.shape)
+        self._work = None  # fv's FlowWork, made on first use (a batch's samples never need one)
         self.track = True  # False: every sub-step sweeps the whole grid (for checks)
         self.active_cells = h0.size  # cells the last sub-step updated
         self.t, self.n_sub = 0.0, 0
@@ -248,6 +248,14 @@ class RunoutSolver:
         self.records: list[dict] = []
         self.stopped = False
         self.stop_reason = ""
+
+    @property
+    def work(self) -> FlowWork:
+        """The ``fv`` scheme's work buffers (:class:`~maplang.ops.shallow_flow.FlowWork`),
+        allocated on first use."""
+        if self._work is None:
+            self._work = FlowWork(self.h.shape)
+        return self._work
 
     # totals of the balance, for callers and tests
     v_initial = property(lambda self: self.balance.initial)
@@ -283,10 +291,27 @@ class RunoutSolver:
         dt, out, corr, ent = self.substep_fn(self, min(dt_limit, self.dt_max))
         if dt == 0.0:
             return 0.0
-        self.balance.add(ent, out, corr)
+        self.account(dt, out, corr, ent)
+        return dt
+
+    def account(self, dt: float, outflow: float, correction: float, entrained: float) -> None:
+        """Book a sub-step of ``dt`` s taken (by :meth:`substep` or a batch of samples): add
+        its volumes (m^3) to the balance, advance the clock and the sub-step count.
+
+        Parameters
+        ----------
+        dt : float
+            The step taken (s), > 0.
+        outflow, correction, entrained : float
+            The sub-step's outflow, round-off correction and entrained bed volume (m^3).
+
+        Returns
+        -------
+        None
+        """
+        self.balance.add(entrained, outflow, correction)
         self.t += dt
         self.n_sub += 1
-        return dt
 
     def advance(self, t_target: float) -> None:
         """Sub-step until ``t_target`` (s); a state where nothing flows jumps to it.
@@ -386,7 +411,22 @@ class RunoutSolver:
         >>> # skipped: compiles the flow kernels, too slow for a doctest
         >>> rec = s.master_step()  # doctest: +SKIP
         """
-        self.advance(min(self.t + self.dt_report, self.t_end))
+        self.advance(self.next_target())
+        return self.end_master_step()
+
+    def next_target(self) -> float:
+        """The time the current master step ends at: ``min(t + dt_report, t_end)`` (s)."""
+        return min(self.t + self.dt_report, self.t_end)
+
+    def end_master_step(self) -> dict:
+        """Record the balance and apply the stopping rules at the end of a master step
+        (:meth:`master_step` after its sub-steps; a batch of samples per sample).
+
+        Returns
+        -------
+        dict
+            The record of :meth:`record`; :attr:`stopped` and :attr:`stop_reason` are set.
+        """
         rec = self.record()
         self.stop_reason = self.rule.check(self.t, rec["max_speed"], rec["kinetic_energy"])
         self.stopped = bool(self.stop_reason)

@@ -1,0 +1,314 @@
+"""Many runout simulations on one grid advanced together: a Monte Carlo batch of S samples.
+
+:class:`BatchRunoutSolver` holds the state of S samples as :class:`~maplang.compile.batch.
+FieldBatch` arrays of shape (S, rows, cols) (``h``, ``mx``, ``my``, ``z``, ``e``, ``k``,
+``erosion``, ``hmax``, ``vmax``; see :class:`~maplang.runout.solver.RunoutSolver` for units).
+Every sample also keeps its own :class:`~maplang.runout.solver.RunoutSolver` (``solvers[s]``)
+whose state Fields are views of sample s of the batch, so the bookkeeping is the one-sample
+code itself: mass balance, stopping rules, records, results and the per-master-step callback.
+Only the sub-step is batched: a *batch scheme*
+``substep(batch, dt_limit, active) -> (dt, outflow_m3, correction_m3, entrained_bed_m3)``
+(arrays of length S) advances every ``active`` sample by one CFL sub-step of its own ``dt``
+in one call of the compiled kernels (``models/runout.py`` gives ``massmov2d``'s).
+
+Per sample, exactly as :func:`~maplang.runout.solver.simulate` does it alone: its own CFL
+step ``dt_s = min(cfl dx / max(|u| + |v| + 2 sqrt(k g h)), t_target_s - t_s, dt_max)``
+(a per-sample ``mapmaximum``), its own master-step target ``min(t_s + dt_report, t_end)``,
+stopping rule and stop time. A sample that stopped is frozen: ``active`` is false for it, so
+the kernels skip its rows (one flag test per row) and its state is not touched again.
+
+Active region: one region for the whole batch, the union of the active samples' wet boxes
+(:func:`wet_boxes`: each sample's wet cells' bounding box grown by the scheme's margin), so
+one kernel call serves all samples. A sample whose own box is smaller gets, in the cells
+between its box and the union, what a sweep of the whole grid gives there (dry cells
+stay dry); the scheme restores what its one-sample run would have left there (``massmov2d``:
+the Rankine ``k`` of cells the flow has left), which makes every sample's results equal to
+running it alone, bit for bit (tests/test_runout_batch.py).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..compile.batch import FieldBatch
+from ..field import Field, ValueScale
+from .inputs import RunoutInputError
+from .solver import RunoutResult, RunoutSolver
+
+__all__ = ["STATE", "BatchRunoutSolver", "simulate_batch", "wet_boxes"]
+
+#: the per-sample state arrays held as FieldBatches, in the order schemes take them
+STATE = ("h", "mx", "my", "z", "e", "k", "erosion", "hmax", "vmax")
+
+_CLOCK_EPS = 1e-12  # RunoutSolver.advance's tolerance on reaching a master step's target
+
+
+def wet_boxes(h: np.ndarray, dom: np.ndarray, margin: int):
+    """Per-sample wet box: the bounding rows and columns of the cells with ``h > 0`` on the
+    domain, grown by ``margin`` cells and clipped to the grid (what
+    :func:`~maplang.runout.region.wet_box` gives each sample).
+
+    Parameters
+    ----------
+    h : numpy.ndarray
+        Flow thickness (m), (S, rows, cols).
+    dom : numpy.ndarray
+        Flow domain (non-zero inside), (rows, cols).
+    margin : int
+        Cells added on every side.
+
+    Returns
+    -------
+    boxes : numpy.ndarray
+        (S, 4) int64 ``(r0, r1, c0, c1)``, inclusive (undefined where ``wet`` is false).
+    wet : numpy.ndarray
+        (S,) bool, the sample has a wet cell.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> h = np.zeros((2, 5, 6)); h[0, 2, 3] = 1.0
+    >>> boxes, wet = wet_boxes(h, np.ones((5, 6)), 1)
+    >>> boxes[0].tolist(), wet.tolist()
+    ([1, 3, 2, 4], [True, False])
+    """
+    w = (h > 0.0) & (dom != 0)[None]
+    rows, cols = w.any(axis=2), w.any(axis=1)
+    ny, nx = h.shape[1:]
+    first_r = rows.argmax(axis=1)
+    last_r = ny - 1 - rows[:, ::-1].argmax(axis=1)
+    first_c = cols.argmax(axis=1)
+    last_c = nx - 1 - cols[:, ::-1].argmax(axis=1)
+    boxes = np.stack(
+        [
+            np.maximum(first_r - margin, 0),
+            np.minimum(last_r + margin, ny - 1),
+            np.maximum(first_c - margin, 0),
+            np.minimum(last_c + margin, nx - 1),
+        ],
+        axis=1,
+    ).astype(np.int64)
+    return boxes, rows.any(axis=1)
+
+
+def _as_list(x, n: int, name: str) -> list:
+    if isinstance(x, list | tuple):
+        if len(x) != n:
+            raise RunoutInputError(f"{name}: {len(x)} values for a batch of {n} samples")
+        return list(x)
+    return [x] * n
+
+
+class BatchRunoutSolver:
+    """State and time stepping of S runout simulations on one grid (module docstring).
+
+    Parameters
+    ----------
+    dem : Field
+        DEM (m), shared by the samples.
+    release : Field, numpy.ndarray or list of them
+        Release thickness (m): one for all samples or one per sample.
+    erodible : Field, numpy.ndarray, float or list of them
+        Erodible depth (m): one for all samples or one per sample.
+    outlet : Field, numpy.ndarray or None
+        Open-boundary mask, shared.
+    params : list of dict
+        One :class:`~maplang.runout.solver.RunoutSolver` keyword dict per sample (``scheme``,
+        ``rheology``, ``xi``, ``delta``, ...). All samples need the same scheme and rheology
+        (the law is compiled in) and the same inputs' grid.
+    schemes : dict
+        One-sample sub-steps ``{name: substep(solver, dt_limit)}`` (as for RunoutSolver).
+    batch_schemes : dict
+        Batch sub-steps ``{name: substep(batch, dt_limit, active)}``; the samples' scheme must
+        be one of them.
+
+    Raises
+    ------
+    RunoutInputError
+        No samples, mixed schemes or rheologies, a scheme with no batch form, or a sample's
+        parameter or input that RunoutSolver refuses.
+    """
+
+    def __init__(
+        self, dem, release, erodible, outlet, params, schemes=None, batch_schemes=None
+    ):
+        params = [dict(p) for p in params]
+        if not params:
+            raise RunoutInputError("a batch of runout simulations needs at least one sample")
+        S = len(params)
+        rels, eros = _as_list(release, S, "release"), _as_list(erodible, S, "erodible")
+        self.solvers = [
+            RunoutSolver(dem, r, e, outlet, schemes=schemes, **p)
+            for r, e, p in zip(rels, eros, params, strict=True)
+        ]
+        first = self.solvers[0]
+        scheme, rheology = first.scheme, first.p.rheology
+        for s in self.solvers[1:]:
+            if s.scheme != scheme or s.p.rheology != rheology:
+                raise RunoutInputError(
+                    "a batch of runout simulations needs one scheme and one rheology, got "
+                    f"{scheme}/{rheology} and {s.scheme}/{s.p.rheology}"
+                )
+        available = batch_schemes or {}
+        if scheme not in available:
+            raise RunoutInputError(
+                f"scheme {scheme!r} has no batch form (batched: {sorted(available) or 'none'});"
+                " run its samples one by one"
+            )
+        self.substep_fn = available[scheme]
+        self.scheme, self.rheology = scheme, rheology
+        self.grid, self.dx = first.grid, first.dx
+        self.dom, self.outlet = first.dom, first.outlet
+        for s in self.solvers[1:]:  # same DEM and outlet: share one copy
+            s.dom, s.outlet = first.dom, first.outlet
+            if np.array_equal(s.z0, first.z0):
+                s.z0 = first.z0
+        # the state as FieldBatches; each sample's solver sees views of its sample
+        for name in STATE:
+            data = np.stack([getattr(s, name)._data for s in self.solvers])
+            batch = FieldBatch(data, self.grid, ValueScale.SCALAR)
+            setattr(self, name, batch)
+            for i, s in enumerate(self.solvers):
+                setattr(s, name, Field(data[i], self.grid, ValueScale.SCALAR))
+        self.track = True  # False: every sub-step sweeps the whole grid (for checks)
+        self.target = np.array([s.next_target() for s in self.solvers])
+
+    @property
+    def samples(self) -> int:
+        """Number of samples S."""
+        return len(self.solvers)
+
+    @property
+    def running(self) -> np.ndarray:
+        """(S,) bool: the samples that have not stopped."""
+        return np.array([not s.stopped for s in self.solvers])
+
+    def state(self) -> tuple:
+        """The FieldBatches of :data:`STATE`, in that order."""
+        return tuple(getattr(self, name) for name in STATE)
+
+    def values(self, name: str) -> np.ndarray:
+        """A per-sample number of the samples' :class:`~maplang.ops.shallow_flow.FlowParams`
+        (``"xi"``, ``"cfl"``, ``"k_active"``, ...) as an (S,) float64 array."""
+        return np.array([float(getattr(s.p, name)) for s in self.solvers])
+
+    def step(self, callback=None, on_master_step=None) -> np.ndarray:
+        """One batched sub-step of every running sample, then the end of the master step of
+        each sample that reached its target (record, stopping rules, ``callback(solver,
+        record)``, ``on_master_step(i, solver)``). Returns the (S,) steps taken (0 where a
+        sample did not move: nothing flows, or it has stopped).
+
+        Parameters
+        ----------
+        callback : callable or None
+            ``callback(solver, record)`` after each master step of a sample (as in
+            :func:`~maplang.runout.solver.simulate`); it may set ``solver.stopped = True``.
+        on_master_step : callable or None
+            ``on_master_step(i, solver)`` after that (point series).
+
+        Returns
+        -------
+        numpy.ndarray
+            (S,) float64 steps (s).
+        """
+        act = self.running
+        dt = np.zeros(self.samples)
+        if act.any():
+            t = np.array([s.t for s in self.solvers])
+            dt_max = np.array([s.dt_max for s in self.solvers])
+            dt_limit = np.minimum(self.target - t, dt_max)
+            dt, out, corr, ent = self.substep_fn(self, dt_limit, act)
+        for i in np.flatnonzero(act):
+            s = self.solvers[i]
+            if dt[i] == 0.0:  # nothing flows: the master step jumps to its target
+                s.t = float(self.target[i])
+            else:
+                s.account(float(dt[i]), float(out[i]), float(corr[i]), float(ent[i]))
+            while not s.stopped and not s.t < self.target[i] - _CLOCK_EPS:
+                rec = s.end_master_step()
+                if on_master_step is not None:
+                    on_master_step(i, s)
+                if callback is not None:
+                    callback(s, rec)
+                if not s.stopped:
+                    self.target[i] = s.next_target()
+        return dt
+
+    def run(self, callback=None, points=None) -> list[RunoutResult]:
+        """Run every sample to its stop; returns one :class:`RunoutResult` per sample, each
+        what :func:`~maplang.runout.solver.simulate` returns for that sample alone.
+
+        Parameters
+        ----------
+        callback : callable or None
+            ``callback(solver, record)`` after each master step of each sample.
+        points : dict or None
+            ``{name: (row, col)}`` for time series of h and |v| at every master step.
+
+        Returns
+        -------
+        list of RunoutResult
+        """
+        series = [{name: [] for name in (points or {})} for _ in self.solvers]
+
+        def sample_points(i, s):
+            if points:
+                sp = s.speed().values
+                for name, (r, c) in points.items():
+                    series[i][name].append((s.t, float(s.h.values[r, c]), float(sp[r, c])))
+
+        for s in self.solvers:
+            s.record()
+        while self.running.any():
+            self.step(callback, sample_points)
+        out = []
+        for i, s in enumerate(self.solvers):
+            if not s.stop_reason:  # the callback set solver.stopped
+                s.stop_reason = "callback"
+            out.append(s.result(series[i]))
+        return out
+
+
+def simulate_batch(
+    dem,
+    release,
+    erodible=0.0,
+    params=None,
+    outlet=None,
+    points=None,
+    callback=None,
+    schemes=None,
+    batch_schemes=None,
+) -> list[RunoutResult]:
+    """Run S runout simulations together; sample s gives what
+    :func:`~maplang.runout.solver.simulate` gives with ``params[s]`` (and ``release[s]``,
+    ``erodible[s]`` when lists), bit for bit.
+
+    Parameters
+    ----------
+    dem : Field
+        DEM (m).
+    release : Field, numpy.ndarray or list of them
+        Release thickness (m), shared or one per sample.
+    erodible : Field, numpy.ndarray, float or list of them
+        Erodible depth (m), shared or one per sample.
+    params : list of dict
+        One solver/flow parameter dict per sample (see :func:`~maplang.runout.solver.simulate`).
+    outlet : Field, numpy.ndarray or None
+        Open-boundary mask.
+    points : dict or None
+        ``{name: (row, col)}``.
+    callback : callable or None
+        ``callback(solver, record)`` after each master step of each sample.
+    schemes, batch_schemes : dict or None
+        One-sample and batch sub-steps (``models/runout.py`` passes massmov2d's).
+
+    Returns
+    -------
+    list of RunoutResult
+        One per sample, in the order of ``params``.
+    """
+    params = params or [{}]
+    return BatchRunoutSolver(dem, release, erodible, outlet, params, schemes, batch_schemes).run(
+        callback, points
+    )
