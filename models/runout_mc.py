@@ -66,6 +66,8 @@ import statistics
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
+
 from maplang import (
     Field,
     MonteCarloModel,
@@ -92,6 +94,12 @@ from maplang.runout.summary import column as _column
 #: the runout model script this Monte Carlo samples (its massmov2d scheme and simulate())
 runout = inspect.getmodule(load_model_class(Path(__file__).with_name("runout.py")))
 simulate = runout.simulate
+simulate_batch = runout.simulate_batch
+
+#: bytes per cell of one sample of a batch: 9 state arrays, ~40 scratch arrays of the compiled
+#: sub-step, the per-sample solver's copies, its 7 result maps and the 5 collected maps
+#: (float64), rounded up; the measured peak RSS (docs/runout_mc.md) stays below it
+BATCH_BYTES_PER_CELL = 8 * 72
 
 __all__ = ["RunoutMC", "DEPTH_CLASSES", "summarise", "zone_statistics"]
 
@@ -164,6 +172,21 @@ class RunoutMC(RunoutParameters, StaticModel, MonteCarloModel):
     )
     figures = Parameter(True, help="write the PNG figures after the samples")
 
+    # -- batches of samples (--batch) -------------------------------------------------------------
+    @property
+    def batch_capable(self) -> bool:
+        """massmov2d advances a batch of samples in one pass (maplang.runout.batch_solver);
+        fv's hand-written operators run one sample at a time (the framework then runs a
+        batch's samples one after the other)."""
+        return self.scheme in runout.BATCH_SCHEMES
+
+    def batch_bytes_per_sample(self) -> int | None:
+        """Memory of one sample of a batch (:data:`BATCH_BYTES_PER_CELL` per grid cell)."""
+        if not self.batch_capable:
+            return None
+        ny, nx = self.dem_map.shape
+        return BATCH_BYTES_PER_CELL * ny * nx
+
     # -- before the samples ---------------------------------------------------------------------
     def _read_reference(self) -> dict:
         """The ``reference`` JSON (checked before the samples run, so a bad file costs no run)."""
@@ -218,20 +241,20 @@ class RunoutMC(RunoutParameters, StaticModel, MonteCarloModel):
         self.dep_zone = dz
         self.point_list = self.readparameter("points", dem)
 
-    def solver_params(self) -> dict:
-        """Keyword arguments of :func:`simulate` for the current parameter values."""
-        p = solver_params(self)
+    def solver_params(self, sample: int | None = None) -> dict:
+        """Keyword arguments of :func:`simulate` for the current parameter values; in a batch,
+        those of the batch's sample number ``sample`` (0-based position in the batch)."""
+        v = self if sample is None else _SampleValues(self, sample)
+        p = solver_params(v)
         p["phi_bed"] = (
-            self.phi_bed
-            if self.phi_bed >= 0
-            else min(max(self.delta + self.phi_bed_offset, 0.0), 89.0)
+            v.phi_bed if v.phi_bed >= 0 else min(max(v.delta + v.phi_bed_offset, 0.0), 89.0)
         )
         return p
 
-    # -- one sample -----------------------------------------------------------------------------
-    def run_once(self):
-        """One runout simulation with this sample's parameters; returns the RunoutResult."""
-        frac, vmove = self.moving_fraction, self.moving_speed
+    def _stop_rule(self, v):
+        """The moving-volume stopping rule (module doc) as a :func:`simulate` callback, with
+        the values ``v`` of one sample (the model, or a batch sample's values)."""
+        frac, vmove = v.moving_fraction, v.moving_speed
 
         def stop_rule(solver, rec):
             if frac <= 0 or solver.stopped:
@@ -241,24 +264,62 @@ class RunoutMC(RunoutParameters, StaticModel, MonteCarloModel):
             if total <= 0 or not moving >= frac * total:
                 solver.stopped = True
 
+        return stop_rule
+
+    # -- one sample -----------------------------------------------------------------------------
+    def run_once(self):
+        """One runout simulation with this sample's parameters; returns the RunoutResult."""
         return simulate(
             self.dem_map,
             self.release_map,
             self.erodible_map,
             params=self.solver_params(),
             outlet=self.outlet_map,
-            callback=stop_rule,
+            callback=self._stop_rule(self),
         )
 
+    def run_batch(self):
+        """The simulations of every sample of the running batch in one pass
+        (:func:`simulate_batch`); one RunoutResult per sample, each equal to its
+        :meth:`run_once` bit for bit."""
+        n = len(self.batchSamples())
+        batch = runout.BatchRunoutSolver(
+            self.dem_map,
+            self.release_map,
+            self.erodible_map,
+            self.outlet_map,
+            [self.solver_params(i) for i in range(n)],
+            schemes=runout.SCHEMES,
+            batch_schemes=runout.BATCH_SCHEMES,
+        )
+        return batch.run([self._stop_rule(_SampleValues(self, i)) for i in range(n)])
+
     def initial(self):
-        res = self.run_once()
+        if self.batchSamples() is None:
+            outs = self._outputs(self.run_once(), self)
+            for name, (field, kw) in outs[0].items():
+                self.collect(field, name, **kw)
+            self.record(**outs[1])
+            return
+        per = [
+            self._outputs(res, _SampleValues(self, i)) for i, res in enumerate(self.run_batch())
+        ]
+        for name, (_, kw) in per[0][0].items():
+            self.collect([p[0][name][0] for p in per], name, **kw)
+        self.record(**{k: [p[1][k] for p in per] for k in per[0][1]})
+
+    def _outputs(self, res, v) -> tuple[dict, dict]:
+        """The collected Fields ``{name: (Field, collect keywords)}`` and the recorded numbers
+        of one sample's RunoutResult ``res`` (``v``: that sample's parameter values)."""
         h_max, v_max, h_final = res.map("h_max"), res.map("v_max"), res.map("h_final")
-        self.collect(h_max, "h_max")
-        self.collect(v_max, "v_max")
-        self.collect(h_max >= self.h_reach, "reach")
-        edges = [self.h_reach] + [hi for _, _, hi in DEPTH_CLASSES]
-        self.collect(h_final, "deposit", bins=edges)
-        self.collect(res.map("dod"), "dod")
+        edges = [v.h_reach] + [hi for _, _, hi in DEPTH_CLASSES]
+        fields = {
+            "h_max": (h_max, {}),
+            "v_max": (v_max, {}),
+            "reach": (h_max >= v.h_reach, {}),
+            "deposit": (h_final, {"bins": edges}),
+            "dod": (res.map("dod"), {}),
+        }
         ca = self.dem_map.grid.cellarea
         hf = cover(h_final, 0.0)
         rec = {
@@ -277,8 +338,8 @@ class RunoutMC(RunoutParameters, StaticModel, MonteCarloModel):
                 for key, f in (("h_max", h_max), ("v_max", v_max), ("h_final", hf))
             }
             for i, (name, _, _) in enumerate(self.point_list):
-                rec.update({f"{key}_{name}": float(v[i]) for key, v in at.items()})
-        self.record(**rec)
+                rec.update({f"{key}_{name}": float(x[i]) for key, x in at.items()})
+        return fields, rec
 
     # -- after the samples ----------------------------------------------------------------------
     def postmcloop(self):
@@ -371,6 +432,20 @@ class RunoutMC(RunoutParameters, StaticModel, MonteCarloModel):
             synthetic=synthetic,
             config=run.get("config", ""),
         )
+
+
+class _SampleValues:
+    """One sample's parameter values inside a batch: the batch's per-sample arrays (the
+    uncertain parameters) give their element ``i``, every other attribute is the model's."""
+
+    def __init__(self, model, i: int):
+        self._model, self._i = model, i
+
+    def __getattr__(self, name):
+        v = getattr(self._model, name)
+        if isinstance(v, np.ndarray) and v.ndim == 1:
+            return v[self._i].item()
+        return v
 
 
 # ---------------------------------------------------------------------------------------------

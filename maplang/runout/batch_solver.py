@@ -200,9 +200,10 @@ class BatchRunoutSolver:
 
         Parameters
         ----------
-        callback : callable or None
+        callback : callable, list of callables or None
             ``callback(solver, record)`` after each master step of a sample (as in
-            :func:`~maplang.runout.solver.simulate`); it may set ``solver.stopped = True``.
+            :func:`~maplang.runout.solver.simulate`; a list: one per sample); it may set
+            ``solver.stopped = True``.
         on_master_step : callable or None
             ``on_master_step(i, solver)`` after that (point series).
 
@@ -228,8 +229,9 @@ class BatchRunoutSolver:
                 rec = s.end_master_step()
                 if on_master_step is not None:
                     on_master_step(i, s)
-                if callback is not None:
-                    callback(s, rec)
+                cb = callback[i] if isinstance(callback, list | tuple) else callback
+                if cb is not None:
+                    cb(s, rec)
                 if not s.stopped:
                     self.target[i] = s.next_target()
         return dt
@@ -240,8 +242,9 @@ class BatchRunoutSolver:
 
         Parameters
         ----------
-        callback : callable or None
-            ``callback(solver, record)`` after each master step of each sample.
+        callback : callable, list of callables or None
+            ``callback(solver, record)`` after each master step of each sample (a list: one
+            per sample).
         points : dict or None
             ``{name: (row, col)}`` for time series of h and |v| at every master step.
 
