@@ -88,6 +88,7 @@ from maplang.atomic import atomic_write_csv, atomic_write_text
 from maplang.framework.runner import load_model_class
 from maplang.runout import RunoutInputError, RunoutParameters, read_release, solver_params
 from maplang.runout import summary as mc_summary
+from maplang.runout.batch_solver import BatchRunoutSolver
 from maplang.runout.inputs import edge_outlet
 from maplang.runout.summary import column as _column
 
@@ -283,7 +284,7 @@ class RunoutMC(RunoutParameters, StaticModel, MonteCarloModel):
         (:func:`simulate_batch`); one RunoutResult per sample, each equal to its
         :meth:`run_once` bit for bit."""
         n = len(self.batchSamples())
-        batch = runout.BatchRunoutSolver(
+        batch = BatchRunoutSolver(
             self.dem_map,
             self.release_map,
             self.erodible_map,

@@ -269,3 +269,39 @@ def test_zone_share_counts_cells_exactly_at_the_level():
     )
     assert rows[0]["zone_cells"] == 6
     assert rows[0]["share"] == 4 / 6  # 0.8, 0.8, 0.9, 1.0 of 0.8, 0.8, 0.7, 0.9, 1.0, 0.0
+
+
+def test_massmov2d_batches_equal_per_sample_runs(tiny_case, tmp_path):
+    """massmov2d runs batched (BatchRunoutSolver): aggregates and samples.csv are the same
+    for any batch size and executor, and every sample's numbers are its one-sample run's."""
+    toml, folder, meta = tiny_case
+    mm = ["scheme=massmov2d"]
+    b4 = outputs(run(toml, tmp_path / "b4", samples=6, seed=5, batch=4, set=mm))  # 4 + 2
+    b1 = outputs(run(toml, tmp_path / "b1", samples=6, seed=5, batch=1, set=mm))
+    assert_same(b4, b1)
+    procs = run(toml, tmp_path / "p", samples=6, seed=5, executor="processes", workers=2, set=mm)
+    assert_same(b4, outputs(procs))  # default --batch (2 here: two jobs per worker)
+    model = runout_mc.RunoutMC()
+    for k, v in {
+        "dem": folder / "dem.tif",
+        "release": folder / "release.tif",
+        "erodible": folder / "erodible.tif",
+        "zones": folder / "zones.tif",
+        "t_end": 15.0,
+        "scheme": "massmov2d",
+    }.items():
+        setattr(model, k, str(v) if isinstance(v, Path) else v)
+    model.points = ""
+    model.premcloop()
+    assert model.batch_capable and model.batch_bytes_per_sample() > 0
+    rows = read_rows(tmp_path / "b4")
+    for r in rows:  # the per-sample path (simulate, one sample), compared exactly
+        model.xi, model.delta = float(r["xi"]), float(r["delta"])
+        res = model.run_once()
+        assert float(r["t_end"]) == res.t and int(float(r["substeps"])) == res.n_substeps
+        assert float(r["h_max"]) == np.nanmax(res.h_max)
+        assert float(r["v_max"]) == np.nanmax(res.v_max)
+        assert float(r["mass_error"]) == res.max_rel_mass_error
+    assert len({r["substeps"] for r in rows}) > 1
+    model.scheme = "fv"  # fv's hand operators: one sample at a time
+    assert not model.batch_capable and model.batch_bytes_per_sample() is None
