@@ -20,10 +20,12 @@ from __future__ import annotations
 import operator
 
 import numpy as np
+from numba import njit
 
 from ..field import Field, ValueScale, as_scale
+from ..ops import zonal
 from .codegen import Backend, index
-from .runtime import Executable, _combine_extreme, _combine_sum, _copy_spans, _extent, _spans
+from .runtime import Executable, _copy_spans, _extent, _spans
 
 
 class FieldBatch:
@@ -312,7 +314,7 @@ class BatchExecutable(Executable):
         env["active"] = active
         for name, i in self._inputs:
             env[name] = arrays[i]
-        vals = {nid: np.full(S, v) for nid, v in self._consts.items()}
+        vals = dict(self._const_arrays(S))
         for nid, i in self._params:
             v = numbers[i]
             vals[nid] = v if isinstance(v, np.ndarray) else np.full(S, v)
@@ -340,6 +342,11 @@ class BatchExecutable(Executable):
                     with np.errstate(all="ignore"):
                         vals[n.id] = _ELEMENTWISE[fn](*args)
                     continue
+                got = _vectorised(fn, args, on)
+                if got is not None:
+                    vals[n.id] = got
+                    continue
+                args = [a.tuples() if isinstance(a, _Pairs) else a for a in args]
                 res = np.empty(S, dtype=object)
                 for s in on:
                     res[s] = fn(*[a[s] for a in args])
@@ -349,7 +356,7 @@ class BatchExecutable(Executable):
                 ext = (
                     (r0, r1, jlo, jhi)
                     if margin == (0, 0, 0, 0)
-                    else _extent(r0, r1, jlo, jhi, margin, nr, nc)
+                    else self._extent(region, margin, r0, r1, jlo, jhi, nr, nc)
                 )
                 env.update(
                     er0=ext[0],
@@ -366,13 +373,11 @@ class BatchExecutable(Executable):
             elif what == "reduce":
                 pv, pn = env[f"pv{n.id}"], env[f"pn{n.id}"]
                 op = n.attrs["op"]
-                res = np.empty(S, dtype=object)
-                for s in on:
-                    if op in ("sum", "count"):
-                        res[s] = _combine_sum(pv[s].astype(np.float64), pn[s], r0, r1)
-                    else:
-                        res[s] = _combine_extreme(pv[s], pn[s], r0, r1, op == "max")
-                vals[n.id] = res
+                if op in ("sum", "count"):
+                    pair = _combine_sum_batch(pv.astype(np.float64), pn, r0, r1, active)
+                else:
+                    pair = _combine_extreme_batch(pv, pn, r0, r1, active, op == "max")
+                vals[n.id] = _Pairs(*pair)
             elif what == "eager":
                 res = env.get(f"a{n.id}")
                 if res is None:
@@ -384,7 +389,8 @@ class BatchExecutable(Executable):
                             src = env[f"a{a._data.id}"]
                             call.append(Field(src[s] if src.ndim == 3 else src, a.grid, a.scale))
                         elif hasattr(a, "node"):
-                            call.append(vals[a.node.id][s])
+                            v = vals[a.node.id]
+                            call.append(v.tuples()[s] if isinstance(v, _Pairs) else v[s])
                         else:
                             call.append(a)
                     res[s] = n.attrs["fn"](*call)._data
@@ -401,10 +407,33 @@ class BatchExecutable(Executable):
                     out[j] if out is not None else FieldBatch(env[f"o{j}"], grid, o.scale)
                 )
             elif o.kind == "number":
-                results.append(vals[o.node.id])
+                v = vals[o.node.id]
+                results.append(v.tuples() if isinstance(v, _Pairs) else np.array(v))
             else:
                 results.append(o.value)
         return results
+
+    def _const_arrays(self, S):
+        """The plan's constants as length-S arrays (made once per S; never written)."""
+        cache = getattr(self._local, "consts", None)
+        if cache is None or cache[0] != S:
+            arrays = {nid: np.full(S, v) for nid, v in self._consts.items()}
+            cache = self._local.consts = (S, arrays)
+        return cache[1]
+
+    def _extent(self, region, margin, r0, r1, jlo, jhi, nr, nc):
+        """:func:`~maplang.compile.runtime._extent`, remembered for box regions (a batch
+        steps many times on the same box)."""
+        if region is None or not all(np.ndim(x) == 0 for x in region):
+            return _extent(r0, r1, jlo, jhi, margin, nr, nc)
+        cache = self._local.__dict__.setdefault("extents", {})
+        key = (tuple(int(x) for x in region), margin)
+        ext = cache.get(key)
+        if ext is None:
+            if len(cache) > 256:
+                cache.clear()
+            ext = cache[key] = _extent(r0, r1, jlo, jhi, margin, nr, nc)
+        return ext
 
 
 _ELEMENTWISE = {
@@ -415,6 +444,88 @@ _ELEMENTWISE = {
     operator.neg: np.negative,
     abs: np.abs,
 }
+
+
+class _Pairs:
+    """Per-sample results of a map reduction: (S,) values and (S,) counts of defined cells
+    (what one-sample code holds as a ``(value, count)`` tuple)."""
+
+    def __init__(self, value, count):
+        self.value, self.count = value, count
+
+    def tuples(self):
+        out = np.empty(len(self.count), dtype=object)
+        for s in range(len(self.count)):
+            out[s] = (self.value[s], self.count[s])
+        return out
+
+
+@njit(cache=True)
+def _combine_sum_batch(pv, pn, r0, r1, active):
+    """Per active sample, the row-order sum of the per-row partials (runtime._combine_sum)."""
+    S = pv.shape[0]
+    total = np.zeros(S)
+    count = np.zeros(S, np.int64)
+    for s in range(S):
+        if not active[s]:
+            continue
+        t = 0.0
+        n = 0
+        for r in range(r0, r1):
+            if pn[s, r]:
+                t += pv[s, r]
+                n += pn[s, r]
+        total[s], count[s] = t, n
+    return total, count
+
+
+@njit(cache=True)
+def _combine_extreme_batch(pv, pn, r0, r1, active, want_max):
+    """Per active sample, the extreme of the per-row partials (runtime._combine_extreme)."""
+    S = pv.shape[0]
+    best = np.zeros(S, pv.dtype)
+    count = np.zeros(S, np.int64)
+    for s in range(S):
+        if not active[s]:
+            continue
+        b = pv[s, r0] if r1 > r0 else pv[s, 0]
+        n = 0
+        for r in range(r0, r1):
+            if pn[s, r] == 0:
+                continue
+            v = pv[s, r]
+            if n == 0 or (v > b if want_max else v < b):
+                b = v
+            n += pn[s, r]
+        best[s], count[s] = b, n
+    return best, count
+
+
+def _vectorised(fn, args, on):
+    """``fn`` on every sample at once where that is the one-sample operation exactly:
+    the results of reductions (``maptotal``, ``mapmaximum``/``mapminimum`` of a scalar,
+    ``mapnrcells``) and a float division with no zero denominator among the active samples
+    (Python raises there: those go one by one). None where it does not apply."""
+    with np.errstate(all="ignore"):
+        if fn is zonal._total_of and isinstance(args[0], _Pairs):
+            p = args[0]
+            return np.where((p.count > 0) & np.isfinite(p.value), p.value, np.nan)
+        if fn is zonal._count_of and isinstance(args[0], _Pairs):
+            return args[0].count.copy()
+        if (
+            fn is zonal._extreme_of
+            and isinstance(args[0], _Pairs)
+            and np.all(args[1])
+            and args[0].value.dtype == np.float64
+        ):
+            p = args[0]
+            return np.where(p.count > 0, p.value, np.nan)
+        if fn is operator.truediv and all(
+            isinstance(a, np.ndarray) and a.dtype == np.float64 for a in args
+        ):
+            if np.all(args[1][on] != 0.0):
+                return np.true_divide(args[0], args[1])
+    return None
 
 
 def _typed(res, on, dtype):
