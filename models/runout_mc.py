@@ -172,6 +172,11 @@ class RunoutMC(RunoutParameters, StaticModel, MonteCarloModel):
         0.02, range=(0.0, 1.0), help="stop when the moving volume is below this share (0 off)"
     )
     figures = Parameter(True, help="write the PNG figures after the samples")
+    batched = Parameter(
+        True,
+        help="massmov2d: advance each --batch of samples together (false: one sample at a "
+        "time, the same results bit for bit)",
+    )
 
     # -- batches of samples (--batch) -------------------------------------------------------------
     @property
@@ -179,7 +184,7 @@ class RunoutMC(RunoutParameters, StaticModel, MonteCarloModel):
         """massmov2d advances a batch of samples in one pass (maplang.runout.batch_solver);
         fv's hand-written operators run one sample at a time (the framework then runs a
         batch's samples one after the other)."""
-        return self.scheme in runout.BATCH_SCHEMES
+        return bool(self.batched) and self.scheme in runout.BATCH_SCHEMES
 
     def batch_bytes_per_sample(self) -> int | None:
         """Memory of one sample of a batch (:data:`BATCH_BYTES_PER_CELL` per grid cell)."""

@@ -277,8 +277,8 @@ def test_massmov2d_batches_equal_per_sample_runs(tiny_case, tmp_path):
     toml, folder, meta = tiny_case
     mm = ["scheme=massmov2d"]
     b4 = outputs(run(toml, tmp_path / "b4", samples=6, seed=5, batch=4, set=mm))  # 4 + 2
-    b1 = outputs(run(toml, tmp_path / "b1", samples=6, seed=5, batch=1, set=mm))
-    assert_same(b4, b1)
+    one = ["scheme=massmov2d", "batched=false"]  # the per-sample path: simulate() per sample
+    assert_same(b4, outputs(run(toml, tmp_path / "one", samples=6, seed=5, batch=4, set=one)))
     procs = run(toml, tmp_path / "p", samples=6, seed=5, executor="processes", workers=2, set=mm)
     assert_same(b4, outputs(procs))  # default --batch (2 here: two jobs per worker)
     model = runout_mc.RunoutMC()
