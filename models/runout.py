@@ -577,8 +577,8 @@ def massmov2d_batch_substep(b, dt_limit, active):
         b.cfl = b.values("cfl")
     zero = np.zeros(S)
     ny, nx = b.grid.shape
-    if b.track:
-        boxes, wet = wet_boxes(b.h._data, b.dom, MARGIN)
+    if b.track:  # no cell outside the last region can have become wet (MARGIN > reach)
+        boxes, wet = wet_boxes(b.h._data, b.dom, MARGIN, getattr(b, "last_region", None))
     else:
         boxes = np.tile(np.array([0, ny - 1, 0, nx - 1], np.int64), (S, 1))
         wet = np.ones(S, bool)
@@ -588,6 +588,7 @@ def massmov2d_batch_substep(b, dt_limit, active):
     on = boxes[act]
     lo, hi = on.min(axis=0), on.max(axis=0)
     region = (int(lo[0]), int(hi[1]) + 1, int(lo[2]), int(hi[3]) + 1)  # union, half-open
+    b.last_region = region
     state = b.state()
     amax = courant_speed(
         b.h, b.mx, b.my, b.k, b.dom_map, b.numbers["h_min"], region=region, active=act

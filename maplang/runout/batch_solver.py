@@ -43,7 +43,7 @@ STATE = ("h", "mx", "my", "z", "e", "k", "erosion", "hmax", "vmax")
 _CLOCK_EPS = 1e-12  # RunoutSolver.advance's tolerance on reaching a master step's target
 
 
-def wet_boxes(h: np.ndarray, dom: np.ndarray, margin: int):
+def wet_boxes(h: np.ndarray, dom: np.ndarray, margin: int, window=None):
     """Per-sample wet box: the bounding rows and columns of the cells with ``h > 0`` on the
     domain, grown by ``margin`` cells and clipped to the grid (what
     :func:`~maplang.runout.region.wet_box` gives each sample).
@@ -56,6 +56,9 @@ def wet_boxes(h: np.ndarray, dom: np.ndarray, margin: int):
         Flow domain (non-zero inside), (rows, cols).
     margin : int
         Cells added on every side.
+    window : tuple of int, optional
+        ``(r0, r1, c0, c1)`` half-open: look for wet cells there only (a caller that knows
+        no cell outside it is wet, e.g. the last sub-step's region); default the grid.
 
     Returns
     -------
@@ -71,14 +74,17 @@ def wet_boxes(h: np.ndarray, dom: np.ndarray, margin: int):
     >>> boxes, wet = wet_boxes(h, np.ones((5, 6)), 1)
     >>> boxes[0].tolist(), wet.tolist()
     ([1, 3, 2, 4], [True, False])
+    >>> wet_boxes(h, np.ones((5, 6)), 1, window=(1, 4, 2, 6))[0][0].tolist()
+    [1, 3, 2, 4]
     """
-    w = (h > 0.0) & (dom != 0)[None]
-    rows, cols = w.any(axis=2), w.any(axis=1)
     ny, nx = h.shape[1:]
-    first_r = rows.argmax(axis=1)
-    last_r = ny - 1 - rows[:, ::-1].argmax(axis=1)
-    first_c = cols.argmax(axis=1)
-    last_c = nx - 1 - cols[:, ::-1].argmax(axis=1)
+    w0, w1, v0, v1 = window if window is not None else (0, ny, 0, nx)
+    w = (h[:, w0:w1, v0:v1] > 0.0) & (dom[w0:w1, v0:v1] != 0)[None]
+    rows, cols = w.any(axis=2), w.any(axis=1)
+    first_r = w0 + rows.argmax(axis=1)
+    last_r = w1 - 1 - rows[:, ::-1].argmax(axis=1)
+    first_c = v0 + cols.argmax(axis=1)
+    last_c = v1 - 1 - cols[:, ::-1].argmax(axis=1)
     boxes = np.stack(
         [
             np.maximum(first_r - margin, 0),
