@@ -97,10 +97,11 @@ runout = inspect.getmodule(load_model_class(Path(__file__).with_name("runout.py"
 simulate = runout.simulate
 simulate_batch = runout.simulate_batch
 
-#: bytes per cell of one sample of a batch: 9 state arrays, ~40 scratch arrays of the compiled
-#: sub-step, the per-sample solver's copies, its 7 result maps and the 5 collected maps
-#: (float64), rounded up; the measured peak RSS (docs/runout_mc.md) stays below it
-BATCH_BYTES_PER_CELL = 8 * 72
+#: bytes per grid cell of one sample of a batch (float64): the 31 scratch arrays of the
+#: compiled sub-step, 9 state arrays, the per-sample solvers' arrays while the batch is built,
+#: the result and collected maps; measured 354 (peak RSS of a 500 x 500 batch of 64 samples,
+#: 5.7 GiB, docs/runout_mc.md), plus a quarter for safety
+BATCH_BYTES_PER_CELL = 8 * 56
 
 __all__ = ["RunoutMC", "DEPTH_CLASSES", "summarise", "zone_statistics"]
 
