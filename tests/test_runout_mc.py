@@ -305,3 +305,18 @@ def test_massmov2d_batches_equal_per_sample_runs(tiny_case, tmp_path):
     assert len({r["substeps"] for r in rows}) > 1
     model.scheme = "fv"  # fv's hand operators: one sample at a time
     assert not model.batch_capable and model.batch_bytes_per_sample() is None
+
+
+def test_batch_that_does_not_fit_is_refused(tiny_case, tmp_path):
+    from maplang import FrameworkError
+
+    opts = RunOptions(
+        samples=4,
+        out=str(tmp_path / "big"),
+        config=str(tiny_case[0]),
+        quiet=True,
+        batch=10**8,
+        set=["scheme=massmov2d"],
+    )
+    with pytest.raises(FrameworkError, match=r"--batch 100000000 needs .* use --batch \d+"):
+        run_model(MODEL, opts)
