@@ -39,6 +39,12 @@ Definitions (documented choices):
   cells where ``observed_dod >= h_reach``; the deposited volume is the final thickness summed
   over it times the cell area (m^3).
 
+Batches: with ``scheme = "massmov2d"`` the model is batch-capable: a worker advances each
+``--batch`` of samples (default chosen by the framework, up to 64) together in one
+:class:`~maplang.runout.batch_solver.BatchRunoutSolver`, each sample with its own parameter
+values, CFL steps, stopping rule and stop time, its results equal to its one-sample run bit
+for bit (``batched = false`` runs them one at a time). ``fv`` runs one sample at a time.
+
 Outputs in ``--out`` (GeoTIFF, CRS and nodata -9999 kept): ``p_reach``, ``p_depth_0_2``,
 ``p_depth_2_4``, ``p_depth_4_6``, ``p_depth_gt_6``, ``h_max_mean``, ``h_max_sd``,
 ``v_max_mean``, ``v_max_sd``, ``dod_mean``, ``dod_sd`` (sd with ddof = 1; the simulated DEM

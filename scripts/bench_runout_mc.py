@@ -23,7 +23,7 @@ one run, not absolute times across runs):
    and a 500 x 500 slope at B = 64 (``ru_maxrss`` of the child).
 
 Run: ``nice -n 19 .venv/bin/python scripts/bench_runout_mc.py [--samples 2000]
-[--samples-single 64] [--quick]``.
+[--samples-single 64] [--msh-samples 16] [--parts 1234] [--quick]``.
 """
 
 from __future__ import annotations
@@ -195,6 +195,91 @@ def peak_rss(kind: str, B: int) -> dict:
     return json.loads(out.strip().splitlines()[-1])
 
 
+MM = ["scheme=massmov2d"]
+
+
+def part1(args, tmp: Path) -> float:
+    """The Monte Carlo on the default case, batched and per sample; returns the mean number
+    of sub-steps of a sample."""
+    mm = MM
+    # warm the caches (both paths, workers too)
+    timed_run(CASE, tmp / "warm", 4, mm, executor="processes", workers=2)
+    timed_run(CASE, tmp / "warm1", 2, [*mm, "batched=false"], executor="serial")
+    print("1. Monte Carlo, peringalam_v1 (960 cells), massmov2d, 2 worker processes, warm")
+    n, n1 = args.samples, args.samples_single
+    tb = timed_run(CASE, tmp / "batched", n, mm, executor="processes", workers=2)
+    ts = timed_run(
+        CASE, tmp / "single", n1, [*mm, "batched=false"], executor="processes", workers=2
+    )
+    tbn = timed_run(CASE, tmp / "batched_n1", n1, mm, executor="processes", workers=2)
+    same = same_outputs(tmp / "single", tmp / "batched_n1")
+    print(f"   batched (default --batch): {n} samples {tb:7.1f} s  {n / tb:7.2f} samples/s")
+    print(
+        f"   per sample:                {n1} samples {ts:7.1f} s  {n1 / ts:7.2f} samples/s"
+        f"  -> 2000 samples ~{2000 * ts / n1:.0f} s (extrapolated)"
+    )
+    print(f"   batched, same {n1} samples: {tbn:7.1f} s  {n1 / tbn:7.2f} samples/s")
+    print(f"   samples/s batched / per sample: {(n / tb) / (n1 / ts):.1f}x")
+    print(f"   aggregates and samples.csv identical ({n1} samples): {same}")
+    with open(tmp / "batched" / "samples.csv") as f:  # sub-steps of a full sample
+        return float(np.mean([float(r["substeps"]) for r in csv.DictReader(f)]))
+
+
+def part2(args, per_sample, slope: bool) -> None:
+    """Sample-substeps/s at B = 1, 8, 64, 256 (default case; the 300 x 300 slope)."""
+    print("2. batch size, one worker, 1 thread (sample-substeps/s)")
+    dem, rel, ero, outlet, model = default_case_inputs(t_end=args.sim_time)
+    params = sample_params(model, 256)
+    rows = []
+    for B in (1, 8, 64, 256):
+        rate, _ = throughput((dem, rel, ero, outlet), params, B)
+        rows.append((B, rate))
+    base = rows[0][1]
+    full = f"; a full sample: {per_sample:.0f} sub-steps on average" if per_sample else ""
+    print(f"   default case ({args.sim_time:g} s simulated{full})")
+    for B, rate in rows:
+        extra = f"  {rate / per_sample:7.2f} samples/s" if per_sample else ""
+        print(f"     B={B:4d}  {rate:9.0f} sample-substeps/s{extra}  x{rate / base:5.1f}")
+    if not slope:
+        return
+    from maplang.framework.montecarlo import _available_memory
+
+    sdem, srel, sero = slope_inputs(300)
+    sp = [dict(scheme="massmov2d", xi=250.0 + i, delta=30.0) for i in range(256)]
+    print(f"   300 x 300 slope ({args.steps} sub-steps from the release)")
+    per_cell = inspect.getmodule(load_model_class(MODEL)).BATCH_BYTES_PER_CELL
+    base = None
+    for B in (1, 8, 64, 256):
+        need = B * 300 * 300 * per_cell
+        if need > 0.25 * _available_memory():  # a shared machine: stay well below
+            print(f"     B={B:4d}  skipped: needs ~{need / 2**30:.1f} GiB")
+            continue
+        rate, _ = throughput((sdem, srel, sero, None), sp, B, steps=args.steps)
+        base = base or rate
+        print(f"     B={B:4d}  {rate:9.1f} sample-substeps/s  x{rate / base:5.1f}")
+
+
+def part3(args, tmp: Path) -> None:
+    """msh2021_mc: fv per sample (the case as it is), massmov2d per sample and batched."""
+    m = args.msh_samples
+    print(f"3. msh2021_mc ({m} samples, 2 workers, extrapolated to 2000)")
+    for label, sets, batch in (
+        ("fv, per sample (the case as it is)", [], None),
+        ("massmov2d, per sample", [*MM, "batched=false"], None),
+        ("massmov2d, batched", MM, max(1, m // 2)),  # one batch per worker
+    ):
+        timed_run(MSH, tmp / "mshwarm", 2, sets, executor="processes", workers=2)
+        t = timed_run(MSH, tmp / "msh", m, sets, executor="processes", workers=2, batch=batch)
+        print(f"   {label:36s} {m / t:6.2f} samples/s  2000 samples ~{2000 * t / m:.0f} s")
+
+
+def part4() -> None:
+    print("4. peak RSS of a batch (child process, a few sub-steps, results made)")
+    for kind, B in (("default", 64), ("500", 64)):
+        r = peak_rss(kind, B)
+        print(f"   {kind} case {r['cells']}, B={B}: {r['rss_mib']:.0f} MiB")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=2000, help="batched Monte Carlo samples")
@@ -203,6 +288,7 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=int, default=5, help="sub-steps on the 300 x 300 slope")
     ap.add_argument("--msh-samples", type=int, default=16)
     ap.add_argument("--quick", action="store_true", help="parts 1 and 2 on the default case only")
+    ap.add_argument("--parts", default="1234", help="which parts to run (e.g. 34)")
     ap.add_argument("--child-rss", nargs=2, metavar=("KIND", "B"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child_rss:
@@ -212,79 +298,15 @@ def main(argv=None) -> int:
 
     numba.set_num_threads(1)
     tmp = Path(tempfile.mkdtemp(prefix="bench_runout_mc_"))
-    mm = ["scheme=massmov2d"]
+    parts = set("12" if args.quick else args.parts)
     try:
-        # warm the caches (both paths, workers too)
-        timed_run(CASE, tmp / "warm", 4, mm, executor="processes", workers=2)
-        timed_run(CASE, tmp / "warm1", 2, [*mm, "batched=false"], executor="serial")
-        print("1. Monte Carlo, peringalam_v1 (960 cells), massmov2d, 2 worker processes, warm")
-        n, n1 = args.samples, args.samples_single
-        tb = timed_run(CASE, tmp / "batched", n, mm, executor="processes", workers=2)
-        ts = timed_run(
-            CASE, tmp / "single", n1, [*mm, "batched=false"], executor="processes", workers=2
-        )
-        tbn = timed_run(CASE, tmp / "batched_n1", n1, mm, executor="processes", workers=2)
-        same = same_outputs(tmp / "single", tmp / "batched_n1")
-        print(f"   batched (default --batch): {n} samples {tb:7.1f} s  {n / tb:7.2f} samples/s")
-        print(
-            f"   per sample:                {n1} samples {ts:7.1f} s  {n1 / ts:7.2f} samples/s"
-            f"  -> 2000 samples ~{2000 * ts / n1:.0f} s (extrapolated)"
-        )
-        print(f"   batched, same {n1} samples: {tbn:7.1f} s  {n1 / tbn:7.2f} samples/s")
-        print(f"   samples/s batched / per sample: {(n / tb) / (n1 / ts):.1f}x")
-        print(f"   aggregates and samples.csv identical ({n1} samples): {same}")
-
-        print("2. batch size, one worker, 1 thread (sample-substeps/s)")
-        dem, rel, ero, outlet, model = default_case_inputs(t_end=args.sim_time)
-        params = sample_params(model, 256)
-        with open(tmp / "batched" / "samples.csv") as f:  # sub-steps of a full sample
-            per_sample = np.mean([float(r["substeps"]) for r in csv.DictReader(f)])
-        rows = []
-        for B in (1, 8, 64, 256):
-            rate, _ = throughput((dem, rel, ero, outlet), params, B)
-            rows.append((B, rate))
-        base = rows[0][1]
-        print(
-            f"   default case ({args.sim_time:g} s simulated; a full sample: {per_sample:.0f} "
-            "sub-steps on average)"
-        )
-        for B, rate in rows:
-            print(
-                f"     B={B:4d}  {rate:9.0f} sample-substeps/s  "
-                f"{rate / per_sample:7.2f} samples/s  x{rate / base:5.1f}"
-            )
-        if not args.quick:
-            sdem, srel, sero = slope_inputs(300)
-            sp = [dict(scheme="massmov2d", xi=250.0 + i, delta=30.0) for i in range(256)]
-            print(f"   300 x 300 slope ({args.steps} sub-steps from the release)")
-            from maplang.framework.montecarlo import _available_memory
-
-            per_cell = inspect.getmodule(load_model_class(MODEL)).BATCH_BYTES_PER_CELL
-            base = None
-            for B in (1, 8, 64, 256):
-                need = B * 300 * 300 * per_cell
-                if need > 0.25 * _available_memory():  # a shared machine: stay well below
-                    print(f"     B={B:4d}  skipped: needs ~{need / 2**30:.1f} GiB")
-                    continue
-                rate, _ = throughput((sdem, srel, sero, None), sp, B, steps=args.steps)
-                base = base or rate
-                print(f"     B={B:4d}  {rate:9.1f} sample-substeps/s  x{rate / base:5.1f}")
-
-            print(f"3. msh2021_mc ({args.msh_samples} samples, 2 workers, extrapolated to 2000)")
-            m = args.msh_samples
-            for label, sets in (
-                ("fv, per sample (the case as it is)", []),
-                ("massmov2d, per sample", [*mm, "batched=false"]),
-                ("massmov2d, batched", mm),
-            ):
-                timed_run(MSH, tmp / "mshwarm", 2, sets, executor="processes", workers=2)
-                t = timed_run(MSH, tmp / "msh", m, sets, executor="processes", workers=2)
-                print(f"   {label:36s} {m / t:6.2f} samples/s  2000 samples ~{2000 * t / m:.0f} s")
-
-            print("4. peak RSS of a batch (child process, a few sub-steps, results made)")
-            for kind, B in (("default", 64), ("500", 64)):
-                r = peak_rss(kind, B)
-                print(f"   {kind} case {r['cells']}, B={B}: {r['rss_mib']:.0f} MiB")
+        per_sample = part1(args, tmp) if "1" in parts else None
+        if "2" in parts:
+            part2(args, per_sample, slope="3" in parts or not args.quick)
+        if "3" in parts:
+            part3(args, tmp)
+        if "4" in parts:
+            part4()
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return 0

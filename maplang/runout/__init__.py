@@ -6,6 +6,8 @@
   stopping rules;
 * :mod:`~maplang.runout.region` -- the active region (wet cells' box plus a margin);
 * :mod:`~maplang.runout.solver` -- state, master steps, results and :func:`simulate`;
+* :mod:`~maplang.runout.batch_solver` -- S simulations advanced together (a Monte Carlo
+  batch), each equal to its :func:`simulate` run;
 * :mod:`~maplang.runout.fv` -- the ``fv`` scheme's sub-step.
 * :mod:`~maplang.runout.summary` -- Monte Carlo summaries (Table 4.3 normal fits, flow-path
   medians).
