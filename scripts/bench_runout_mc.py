@@ -13,7 +13,8 @@ one run, not absolute times across runs):
    linearly (said in the output).
 2. **Batch size** -- sample-substeps/s of one worker (1 thread) at B = 1 (the one-sample
    sub-step, :func:`simulate`'s code) and B = 8, 64, 256 (:class:`BatchRunoutSolver`), on the
-   default case (``--sim-time`` s simulated per sample) and on a 300 x 300 synthetic slope
+   default case (``--sim-time`` s simulated per sample; the kernels' region grows as the flow
+   spreads, so a short time flatters every B alike) and on a 300 x 300 synthetic slope
    (``--steps`` sub-steps from the release); on the default case also as samples/s (with the
    sub-steps one full sample takes).
 3. **msh2021_mc** (real data, ../shared) -- samples/s of today's case (``fv``, one sample at a
@@ -142,6 +143,11 @@ def throughput(inputs, params, B, steps=None):
     R = runout_script()
     dem, rel, ero, outlet = inputs
     ps = params[:B]
+    # warm: trace (per grid and path) and load the compiled kernels outside the timing
+    if B == 1:
+        RunoutSolver(dem, rel, ero, outlet, schemes=R.SCHEMES, **ps[0]).substep(1.0)
+    else:
+        BatchRunoutSolver(dem, rel, ero, outlet, params[:2], R.SCHEMES, R.BATCH_SCHEMES).step()
     t0 = time.perf_counter()
     if B == 1:
         s = RunoutSolver(dem, rel, ero, outlet, schemes=R.SCHEMES, **ps[0])
@@ -284,7 +290,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=2000, help="batched Monte Carlo samples")
     ap.add_argument("--samples-single", type=int, default=64, help="per-sample path samples")
-    ap.add_argument("--sim-time", type=float, default=10.0, help="s simulated in part 2")
+    ap.add_argument("--sim-time", type=float, default=40.0, help="s simulated in part 2")
     ap.add_argument("--steps", type=int, default=5, help="sub-steps on the 300 x 300 slope")
     ap.add_argument("--msh-samples", type=int, default=16)
     ap.add_argument("--quick", action="store_true", help="parts 1 and 2 on the default case only")
