@@ -21,7 +21,7 @@ one run, not absolute times across runs):
    time) and of ``massmov2d`` per sample and batched, each over ``--msh-samples`` samples,
    2 workers, extrapolated to 2000 samples.
 4. **Peak RSS** -- of a child process running a batch: the default case at the default B (64)
-   and a 500 x 500 slope at B = 64 (``ru_maxrss`` of the child).
+   and a 500 x 500 slope at B = 64 (``VmHWM`` of the child).
 
 Run: ``nice -n 19 .venv/bin/python scripts/bench_runout_mc.py [--samples 2000]
 [--samples-single 64] [--msh-samples 16] [--parts 1234] [--quick]``.
@@ -35,7 +35,6 @@ import filecmp
 import inspect
 import json
 import os
-import resource
 import shutil
 import subprocess
 import sys
@@ -190,8 +189,10 @@ def child_rss(kind: str, B: int) -> None:
     for _ in range(3):
         b.step()
     results = [s.result() for s in b.solvers]  # the maps a batch hands to the framework
-    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(json.dumps({"rss_mib": rss, "samples": len(results), "cells": dem.shape}))
+    # VmHWM: this process image's peak (ru_maxrss would include the forking parent's)
+    with open("/proc/self/status") as f:
+        hwm = next(int(line.split()[1]) for line in f if line.startswith("VmHWM:"))
+    print(json.dumps({"rss_mib": hwm / 1024, "samples": len(results), "cells": dem.shape}))
 
 
 def peak_rss(kind: str, B: int) -> dict:
