@@ -142,11 +142,13 @@ def throughput(inputs, params, B, steps=None):
     R = runout_script()
     dem, rel, ero, outlet = inputs
     ps = params[:B]
-    # warm: trace (per grid and path) and load the compiled kernels outside the timing
+    # warm outside the timing: trace (per grid and path), load the compiled kernels, and
+    # touch the scratch buffers of this batch size once (a worker reuses them batch after
+    # batch; their first page faults cost more than the steps on a large grid)
     if B == 1:
         RunoutSolver(dem, rel, ero, outlet, schemes=R.SCHEMES, **ps[0]).substep(1.0)
     else:
-        BatchRunoutSolver(dem, rel, ero, outlet, params[:2], R.SCHEMES, R.BATCH_SCHEMES).step()
+        BatchRunoutSolver(dem, rel, ero, outlet, ps, R.SCHEMES, R.BATCH_SCHEMES).step()
     t0 = time.perf_counter()
     if B == 1:
         s = RunoutSolver(dem, rel, ero, outlet, schemes=R.SCHEMES, **ps[0])
