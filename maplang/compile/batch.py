@@ -233,13 +233,15 @@ class BatchBackend(Backend):
     def __init__(self, batched: set):
         self.batched = batched  # names of (S, rows, cols) arrays
 
+    # the sample index is unsigned like the row and column ones: Numba adds negative-index
+    # wraparound to a signed index, which keeps LLVM from vectorising the column loop
     def scalar(self, name: str) -> str:
-        return f"{name}[smp]"
+        return f"{name}[np.uint64(smp)]"
 
     def read(self, array: str, off, clamp: bool = False) -> str:
         if array in self.batched or array.startswith("o"):
             r, c = index("r", off[0], "nr", clamp), index("c", off[1], "nc", clamp)
-            return f"{array}[smp, {r}, {c}]"
+            return f"{array}[np.uint64(smp), {r}, {c}]"
         return super().read(array, off, clamp)
 
     def cell(self, op: str, array: str, off) -> str:
