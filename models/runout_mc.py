@@ -39,6 +39,12 @@ Definitions (documented choices):
   cells where ``observed_dod >= h_reach``; the deposited volume is the final thickness summed
   over it times the cell area (m^3).
 
+Batches: with ``scheme = "massmov2d"`` the model is batch-capable: a worker advances each
+``--batch`` of samples (default chosen by the framework, up to 64) together in one
+:class:`~maplang.runout.batch_solver.BatchRunoutSolver`, each sample with its own parameter
+values, CFL steps, stopping rule and stop time, its results equal to its one-sample run bit
+for bit (``batched = false`` runs them one at a time). ``fv`` runs one sample at a time.
+
 Outputs in ``--out`` (GeoTIFF, CRS and nodata -9999 kept): ``p_reach``, ``p_depth_0_2``,
 ``p_depth_2_4``, ``p_depth_4_6``, ``p_depth_gt_6``, ``h_max_mean``, ``h_max_sd``,
 ``v_max_mean``, ``v_max_sd``, ``dod_mean``, ``dod_sd`` (sd with ddof = 1; the simulated DEM
@@ -66,6 +72,8 @@ import statistics
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
+
 from maplang import (
     Field,
     MonteCarloModel,
@@ -86,12 +94,20 @@ from maplang.atomic import atomic_write_csv, atomic_write_text
 from maplang.framework.runner import load_model_class
 from maplang.runout import RunoutInputError, RunoutParameters, read_release, solver_params
 from maplang.runout import summary as mc_summary
+from maplang.runout.batch_solver import BatchRunoutSolver
 from maplang.runout.inputs import edge_outlet
 from maplang.runout.summary import column as _column
 
 #: the runout model script this Monte Carlo samples (its massmov2d scheme and simulate())
 runout = inspect.getmodule(load_model_class(Path(__file__).with_name("runout.py")))
 simulate = runout.simulate
+simulate_batch = runout.simulate_batch
+
+#: bytes per grid cell of one sample of a batch (float64): the 31 scratch arrays of the
+#: compiled sub-step, 9 state arrays, the per-sample solvers' arrays while the batch is built,
+#: the result and collected maps; measured 354 (peak RSS of a 500 x 500 batch of 64 samples,
+#: 5.7 GiB, docs/runout_mc.md), plus a quarter for safety
+BATCH_BYTES_PER_CELL = 8 * 56
 
 __all__ = ["RunoutMC", "DEPTH_CLASSES", "summarise", "zone_statistics"]
 
@@ -163,6 +179,26 @@ class RunoutMC(RunoutParameters, StaticModel, MonteCarloModel):
         0.02, range=(0.0, 1.0), help="stop when the moving volume is below this share (0 off)"
     )
     figures = Parameter(True, help="write the PNG figures after the samples")
+    batched = Parameter(
+        True,
+        help="massmov2d: advance each --batch of samples together (false: one sample at a "
+        "time, the same results bit for bit)",
+    )
+
+    # -- batches of samples (--batch) -------------------------------------------------------------
+    @property
+    def batch_capable(self) -> bool:
+        """massmov2d advances a batch of samples in one pass (maplang.runout.batch_solver);
+        fv's hand-written operators run one sample at a time (the framework then runs a
+        batch's samples one after the other)."""
+        return bool(self.batched) and self.scheme in runout.BATCH_SCHEMES
+
+    def batch_bytes_per_sample(self) -> int | None:
+        """Memory of one sample of a batch (:data:`BATCH_BYTES_PER_CELL` per grid cell)."""
+        if not self.batch_capable:
+            return None
+        ny, nx = self.dem_map.shape
+        return BATCH_BYTES_PER_CELL * ny * nx
 
     # -- before the samples ---------------------------------------------------------------------
     def _read_reference(self) -> dict:
@@ -218,20 +254,20 @@ class RunoutMC(RunoutParameters, StaticModel, MonteCarloModel):
         self.dep_zone = dz
         self.point_list = self.readparameter("points", dem)
 
-    def solver_params(self) -> dict:
-        """Keyword arguments of :func:`simulate` for the current parameter values."""
-        p = solver_params(self)
+    def solver_params(self, sample: int | None = None) -> dict:
+        """Keyword arguments of :func:`simulate` for the current parameter values; in a batch,
+        those of the batch's sample number ``sample`` (0-based position in the batch)."""
+        v = self if sample is None else _SampleValues(self, sample)
+        p = solver_params(v)
         p["phi_bed"] = (
-            self.phi_bed
-            if self.phi_bed >= 0
-            else min(max(self.delta + self.phi_bed_offset, 0.0), 89.0)
+            v.phi_bed if v.phi_bed >= 0 else min(max(v.delta + v.phi_bed_offset, 0.0), 89.0)
         )
         return p
 
-    # -- one sample -----------------------------------------------------------------------------
-    def run_once(self):
-        """One runout simulation with this sample's parameters; returns the RunoutResult."""
-        frac, vmove = self.moving_fraction, self.moving_speed
+    def _stop_rule(self, v):
+        """The moving-volume stopping rule (module doc) as a :func:`simulate` callback, with
+        the values ``v`` of one sample (the model, or a batch sample's values)."""
+        frac, vmove = v.moving_fraction, v.moving_speed
 
         def stop_rule(solver, rec):
             if frac <= 0 or solver.stopped:
@@ -241,24 +277,62 @@ class RunoutMC(RunoutParameters, StaticModel, MonteCarloModel):
             if total <= 0 or not moving >= frac * total:
                 solver.stopped = True
 
+        return stop_rule
+
+    # -- one sample -----------------------------------------------------------------------------
+    def run_once(self):
+        """One runout simulation with this sample's parameters; returns the RunoutResult."""
         return simulate(
             self.dem_map,
             self.release_map,
             self.erodible_map,
             params=self.solver_params(),
             outlet=self.outlet_map,
-            callback=stop_rule,
+            callback=self._stop_rule(self),
         )
 
+    def run_batch(self):
+        """The simulations of every sample of the running batch in one pass
+        (:func:`simulate_batch`); one RunoutResult per sample, each equal to its
+        :meth:`run_once` bit for bit."""
+        n = len(self.batchSamples())
+        batch = BatchRunoutSolver(
+            self.dem_map,
+            self.release_map,
+            self.erodible_map,
+            self.outlet_map,
+            [self.solver_params(i) for i in range(n)],
+            schemes=runout.SCHEMES,
+            batch_schemes=runout.BATCH_SCHEMES,
+        )
+        return batch.run([self._stop_rule(_SampleValues(self, i)) for i in range(n)])
+
     def initial(self):
-        res = self.run_once()
+        if self.batchSamples() is None:
+            outs = self._outputs(self.run_once(), self)
+            for name, (field, kw) in outs[0].items():
+                self.collect(field, name, **kw)
+            self.record(**outs[1])
+            return
+        per = [
+            self._outputs(res, _SampleValues(self, i)) for i, res in enumerate(self.run_batch())
+        ]
+        for name, (_, kw) in per[0][0].items():
+            self.collect([p[0][name][0] for p in per], name, **kw)
+        self.record(**{k: [p[1][k] for p in per] for k in per[0][1]})
+
+    def _outputs(self, res, v) -> tuple[dict, dict]:
+        """The collected Fields ``{name: (Field, collect keywords)}`` and the recorded numbers
+        of one sample's RunoutResult ``res`` (``v``: that sample's parameter values)."""
         h_max, v_max, h_final = res.map("h_max"), res.map("v_max"), res.map("h_final")
-        self.collect(h_max, "h_max")
-        self.collect(v_max, "v_max")
-        self.collect(h_max >= self.h_reach, "reach")
-        edges = [self.h_reach] + [hi for _, _, hi in DEPTH_CLASSES]
-        self.collect(h_final, "deposit", bins=edges)
-        self.collect(res.map("dod"), "dod")
+        edges = [v.h_reach] + [hi for _, _, hi in DEPTH_CLASSES]
+        fields = {
+            "h_max": (h_max, {}),
+            "v_max": (v_max, {}),
+            "reach": (h_max >= v.h_reach, {}),
+            "deposit": (h_final, {"bins": edges}),
+            "dod": (res.map("dod"), {}),
+        }
         ca = self.dem_map.grid.cellarea
         hf = cover(h_final, 0.0)
         rec = {
@@ -277,8 +351,8 @@ class RunoutMC(RunoutParameters, StaticModel, MonteCarloModel):
                 for key, f in (("h_max", h_max), ("v_max", v_max), ("h_final", hf))
             }
             for i, (name, _, _) in enumerate(self.point_list):
-                rec.update({f"{key}_{name}": float(v[i]) for key, v in at.items()})
-        self.record(**rec)
+                rec.update({f"{key}_{name}": float(x[i]) for key, x in at.items()})
+        return fields, rec
 
     # -- after the samples ----------------------------------------------------------------------
     def postmcloop(self):
@@ -371,6 +445,20 @@ class RunoutMC(RunoutParameters, StaticModel, MonteCarloModel):
             synthetic=synthetic,
             config=run.get("config", ""),
         )
+
+
+class _SampleValues:
+    """One sample's parameter values inside a batch: the batch's per-sample arrays (the
+    uncertain parameters) give their element ``i``, every other attribute is the model's."""
+
+    def __init__(self, model, i: int):
+        self._model, self._i = model, i
+
+    def __getattr__(self, name):
+        v = getattr(self._model, name)
+        if isinstance(v, np.ndarray) and v.ndim == 1:
+            return v[self._i].item()
+        return v
 
 
 # ---------------------------------------------------------------------------------------------
