@@ -595,10 +595,9 @@ def massmov2d_batch_substep(b, dt_limit, active):
     dt[go] = np.minimum(b.cfl[go] * b.dx / amax[go], dt_limit[go])
     r0, r1, c0, c1 = region
     rows, cols = np.arange(r0, r1), np.arange(c0, c1)
-    own = (
-        ((rows >= boxes[:, :1]) & (rows <= boxes[:, 1:2]))[:, :, None]
-        & ((cols >= boxes[:, 2:3]) & (cols <= boxes[:, 3:4]))[:, None, :]
-    )
+    own = ((rows >= boxes[:, :1]) & (rows <= boxes[:, 1:2]))[:, :, None] & (
+        (cols >= boxes[:, 2:3]) & (cols <= boxes[:, 3:4])
+    )[:, None, :]
     k_window = b.k._data[:, r0:r1, c0:c1]
     k_before = k_window.copy()
     *_, outflow, corr, ent, n_limited = ADVANCE[b.rheology](

@@ -314,9 +314,7 @@ class RunoutMC(RunoutParameters, StaticModel, MonteCarloModel):
                 self.collect(field, name, **kw)
             self.record(**outs[1])
             return
-        per = [
-            self._outputs(res, _SampleValues(self, i)) for i, res in enumerate(self.run_batch())
-        ]
+        per = [self._outputs(res, _SampleValues(self, i)) for i, res in enumerate(self.run_batch())]
         for name, (_, kw) in per[0][0].items():
             self.collect([p[0][name][0] for p in per], name, **kw)
         self.record(**{k: [p[1][k] for p in per] for k in per[0][1]})

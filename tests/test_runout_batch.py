@@ -101,9 +101,7 @@ def test_union_box_keeps_the_k_a_samples_own_box_leaves():
     east = np.zeros_like(rel)
     east[3:7, 20:24] = 2.0
     p = dict(BASE, xi=250.0, delta=30.0)
-    b = BatchRunoutSolver(
-        dem, [rel, east], ero, None, [p, p], runout.SCHEMES, runout.BATCH_SCHEMES
-    )
+    b = BatchRunoutSolver(dem, [rel, east], ero, None, [p, p], runout.SCHEMES, runout.BATCH_SCHEMES)
     alone = RunoutSolver(dem, rel, ero, None, schemes=runout.SCHEMES, **p)
     stale = np.zeros(rel.shape, bool)
     stale[2:8, 16:28] = True  # beyond sample 0's box (columns 0..9), inside sample 1's
@@ -115,9 +113,7 @@ def test_union_box_keeps_the_k_a_samples_own_box_leaves():
     dt0, *_ = runout.massmov2d_substep(alone, 0.5)
     assert dt[0] == dt0 > 0.0 and dt[1] > 0.0
     for name in ("h", "mx", "my", "z", "e", "k", "erosion", "hmax", "vmax"):
-        assert np.array_equal(
-            getattr(b, name).sample(0).values, getattr(alone, name).values
-        ), name
+        assert np.array_equal(getattr(b, name).sample(0).values, getattr(alone, name).values), name
     assert np.all(b.k.sample(0).values[stale] == 1.25)
 
 

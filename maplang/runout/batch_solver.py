@@ -135,9 +135,7 @@ class BatchRunoutSolver:
         parameter or input that RunoutSolver refuses.
     """
 
-    def __init__(
-        self, dem, release, erodible, outlet, params, schemes=None, batch_schemes=None
-    ):
+    def __init__(self, dem, release, erodible, outlet, params, schemes=None, batch_schemes=None):
         params = [dict(p) for p in params]
         if not params:
             raise RunoutInputError("a batch of runout simulations needs at least one sample")
