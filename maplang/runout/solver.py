@@ -256,16 +256,116 @@ class RunoutSolver:
     @property
     def work(self) -> FlowWork:
         """The ``fv`` scheme's work buffers (:class:`~maplang.ops.shallow_flow.FlowWork`),
-        allocated on first use."""
+        allocated on first use.
+
+        Returns
+        -------
+        FlowWork
+            The same object on every access.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 40.0, 10.0, (4, 4))
+        >>> dem = Field.from_numpy(np.repeat([[15.0], [10.0], [5.0], [0.0]], 4, axis=1), like=g)
+        >>> release = np.zeros((4, 4)); release[1, 1] = 2.0
+        >>> s = RunoutSolver(dem, release, scheme="fv", t_end=10.0)
+        >>> s.work.shape, s.work is s.work
+        ((4, 4), True)
+        """
         if self._work is None:
             self._work = FlowWork(self.h.shape)
         return self._work
 
     # totals of the balance, for callers and tests
-    v_initial = property(lambda self: self.balance.initial)
-    entrained = property(lambda self: self.balance.entrained)
-    outflow = property(lambda self: self.balance.outflow)
-    correction = property(lambda self: self.balance.correction)
+    @property
+    def v_initial(self) -> float:
+        """Flow volume on the grid at the start (m^3).
+
+        Returns
+        -------
+        float
+            ``sum(h) * cell area`` of the release as prepared.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 40.0, 10.0, (4, 4))
+        >>> dem = Field.from_numpy(np.repeat([[15.0], [10.0], [5.0], [0.0]], 4, axis=1), like=g)
+        >>> release = np.zeros((4, 4)); release[1, 1] = 2.0
+        >>> s = RunoutSolver(dem, release, scheme="fv")
+        >>> s.v_initial  # 2 m on one 100 m^2 cell
+        200.0
+        """
+        return self.balance.initial
+
+    @property
+    def entrained(self) -> float:
+        """Bed volume entrained so far (m^3 of bed).
+
+        Returns
+        -------
+        float
+            The total of the sub-steps' entrainment; 0 before the first step.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 40.0, 10.0, (4, 4))
+        >>> dem = Field.from_numpy(np.repeat([[15.0], [10.0], [5.0], [0.0]], 4, axis=1), like=g)
+        >>> release = np.zeros((4, 4)); release[1, 1] = 2.0
+        >>> s = RunoutSolver(dem, release, scheme="fv")
+        >>> s.entrained
+        0.0
+        """
+        return self.balance.entrained
+
+    @property
+    def outflow(self) -> float:
+        """Flow volume that has left through the outlet so far (m^3).
+
+        Returns
+        -------
+        float
+            0 with closed boundaries.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 40.0, 10.0, (4, 4))
+        >>> dem = Field.from_numpy(np.repeat([[15.0], [10.0], [5.0], [0.0]], 4, axis=1), like=g)
+        >>> release = np.zeros((4, 4)); release[1, 1] = 2.0
+        >>> s = RunoutSolver(dem, release, scheme="fv")
+        >>> s.outflow
+        0.0
+        """
+        return self.balance.outflow
+
+    @property
+    def correction(self) -> float:
+        """Volume of round-off negatives set to zero so far (m^3).
+
+        Returns
+        -------
+        float
+            Logged in the mass balance, never a rescale.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 40.0, 10.0, (4, 4))
+        >>> dem = Field.from_numpy(np.repeat([[15.0], [10.0], [5.0], [0.0]], 4, axis=1), like=g)
+        >>> release = np.zeros((4, 4)); release[1, 1] = 2.0
+        >>> s = RunoutSolver(dem, release, scheme="fv")
+        >>> s.correction
+        0.0
+        """
+        return self.balance.correction
 
     def substep(self, dt_limit: float) -> float:
         """One CFL sub-step of at most ``dt_limit`` s; returns the step (0: nothing flows).
@@ -312,6 +412,18 @@ class RunoutSolver:
         Returns
         -------
         None
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 40.0, 10.0, (4, 4))
+        >>> dem = Field.from_numpy(np.repeat([[15.0], [10.0], [5.0], [0.0]], 4, axis=1), like=g)
+        >>> release = np.zeros((4, 4)); release[1, 1] = 2.0
+        >>> s = RunoutSolver(dem, release, scheme="fv", t_end=10.0)
+        >>> s.account(0.5, 1.0, 0.0, 2.0)
+        >>> s.t, s.n_sub, s.outflow, s.entrained
+        (0.5, 1, 1.0, 2.0)
         """
         self.balance.add(entrained, outflow, correction)
         self.t += dt
@@ -419,7 +531,27 @@ class RunoutSolver:
         return self.end_master_step()
 
     def next_target(self) -> float:
-        """The time the current master step ends at: ``min(t + dt_report, t_end)`` (s)."""
+        """The time the current master step ends at: ``min(t + dt_report, t_end)`` (s).
+
+        Returns
+        -------
+        float
+            The target time (s).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 40.0, 10.0, (4, 4))
+        >>> dem = Field.from_numpy(np.repeat([[15.0], [10.0], [5.0], [0.0]], 4, axis=1), like=g)
+        >>> release = np.zeros((4, 4)); release[1, 1] = 2.0
+        >>> s = RunoutSolver(dem, release, scheme="fv", t_end=10.0)
+        >>> s.next_target()  # dt_report 1 s
+        1.0
+        >>> s.t = 9.5
+        >>> s.next_target()  # t_end
+        10.0
+        """
         return min(self.t + self.dt_report, self.t_end)
 
     def end_master_step(self) -> dict:
@@ -430,6 +562,20 @@ class RunoutSolver:
         -------
         dict
             The record of :meth:`record`; :attr:`stopped` and :attr:`stop_reason` are set.
+
+        Examples
+        --------
+        A release at rest (no step taken) stops on the speed rule:
+
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 40.0, 10.0, (4, 4))
+        >>> dem = Field.from_numpy(np.repeat([[15.0], [10.0], [5.0], [0.0]], 4, axis=1), like=g)
+        >>> release = np.zeros((4, 4)); release[1, 1] = 2.0
+        >>> s = RunoutSolver(dem, release, scheme="fv", t_end=10.0)
+        >>> rec = s.end_master_step()
+        >>> rec["max_speed"], rec["volume_current"], s.stopped, s.stop_reason
+        (0.0, 200.0, True, 'speed')
         """
         rec = self.record()
         self.stop_reason = self.rule.check(self.t, rec["max_speed"], rec["kinetic_energy"])
@@ -513,7 +659,7 @@ def simulate(
     (``scheme``, ``t_end``, ``stop_speed``, ``stop_energy``, ``dt_report``) and the
     :class:`~maplang.ops.shallow_flow.FlowParams` names (``rheology``, ``xi``, ``delta``,
     ``phi_int``, ``rho``, ``rho_bed``, ``tau_y``, ``eta``, ``r_u``, ``phi_bed``, ``c_bed``,
-    ...). points: ``{name: (row, col)}`` for time series of h and |v| at every master step.
+    ...). points: ``{name: (row, col)}`` for time series of h and ``|v|`` at every master step.
     callback(solver, record) is called after each master step; it may end the run by setting
     ``solver.stopped = True`` (``stop_reason`` "callback"). schemes: see :class:`RunoutSolver`.
 
