@@ -133,6 +133,24 @@ class BatchRunoutSolver:
     RunoutInputError
         No samples, mixed schemes or rheologies, a scheme with no batch form, or a sample's
         parameter or input that RunoutSolver refuses.
+
+    Examples
+    --------
+    Two samples that differ in ``xi`` (``models/runout.py`` has the real batch scheme,
+    ``massmov2d``'s; this one keeps the example free of compiling):
+
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 40.0, 10.0, (4, 4))
+    >>> dem = Field.from_numpy(np.repeat([[15.0], [10.0], [5.0], [0.0]], 4, axis=1), like=g)
+    >>> release = np.zeros((4, 4)); release[1, 1] = 2.0
+    >>> def still(batch, dt_limit, active):  # a batch scheme in which nothing flows
+    ...     zero = np.zeros(batch.samples)
+    ...     return zero, zero, zero, zero
+    >>> b = BatchRunoutSolver(dem, release, 0.0, None, [{"scheme": "fv", "xi": 200.0},
+    ...                       {"scheme": "fv", "xi": 300.0}], batch_schemes={"fv": still})
+    >>> b.samples, b.h.samples, b.values("xi").tolist()
+    (2, 2, [200.0, 300.0])
     """
 
     def __init__(self, dem, release, erodible, outlet, params, schemes=None, batch_schemes=None):
@@ -179,21 +197,111 @@ class BatchRunoutSolver:
 
     @property
     def samples(self) -> int:
-        """Number of samples S."""
+        """Number of samples S.
+
+        Returns
+        -------
+        int
+            The number of samples.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 40.0, 10.0, (4, 4))
+        >>> dem = Field.from_numpy(np.repeat([[15.0], [10.0], [5.0], [0.0]], 4, axis=1), like=g)
+        >>> release = np.zeros((4, 4)); release[1, 1] = 2.0
+        >>> def still(batch, dt_limit, active):  # a batch scheme in which nothing flows
+        ...     zero = np.zeros(batch.samples)
+        ...     return zero, zero, zero, zero
+        >>> b = BatchRunoutSolver(dem, release, 0.0, None, [{"scheme": "fv", "xi": 200.0},
+        ...                       {"scheme": "fv", "xi": 300.0}], batch_schemes={"fv": still})
+        >>> b.samples
+        2
+        """
         return len(self.solvers)
 
     @property
     def running(self) -> np.ndarray:
-        """(S,) bool: the samples that have not stopped."""
+        """(S,) bool: the samples that have not stopped.
+
+        Returns
+        -------
+        numpy.ndarray
+            True for each sample still running.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 40.0, 10.0, (4, 4))
+        >>> dem = Field.from_numpy(np.repeat([[15.0], [10.0], [5.0], [0.0]], 4, axis=1), like=g)
+        >>> release = np.zeros((4, 4)); release[1, 1] = 2.0
+        >>> def still(batch, dt_limit, active):  # a batch scheme in which nothing flows
+        ...     zero = np.zeros(batch.samples)
+        ...     return zero, zero, zero, zero
+        >>> b = BatchRunoutSolver(dem, release, 0.0, None, [{"scheme": "fv", "xi": 200.0},
+        ...                       {"scheme": "fv", "xi": 300.0}], batch_schemes={"fv": still})
+        >>> b.running.tolist()
+        [True, True]
+        """
         return np.array([not s.stopped for s in self.solvers])
 
     def state(self) -> tuple:
-        """The FieldBatches of :data:`STATE`, in that order."""
+        """The FieldBatches of :data:`STATE`, in that order.
+
+        Returns
+        -------
+        tuple of FieldBatch
+            ``h, mx, my, z, e, k, erosion, hmax, vmax``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 40.0, 10.0, (4, 4))
+        >>> dem = Field.from_numpy(np.repeat([[15.0], [10.0], [5.0], [0.0]], 4, axis=1), like=g)
+        >>> release = np.zeros((4, 4)); release[1, 1] = 2.0
+        >>> def still(batch, dt_limit, active):  # a batch scheme in which nothing flows
+        ...     zero = np.zeros(batch.samples)
+        ...     return zero, zero, zero, zero
+        >>> b = BatchRunoutSolver(dem, release, 0.0, None, [{"scheme": "fv", "xi": 200.0},
+        ...                       {"scheme": "fv", "xi": 300.0}], batch_schemes={"fv": still})
+        >>> state = b.state()
+        >>> len(state), state[0] is b.h
+        (9, True)
+        """
         return tuple(getattr(self, name) for name in STATE)
 
     def values(self, name: str) -> np.ndarray:
         """A per-sample number of the samples' :class:`~maplang.ops.shallow_flow.FlowParams`
-        (``"xi"``, ``"cfl"``, ``"k_active"``, ...) as an (S,) float64 array."""
+        (``"xi"``, ``"cfl"``, ``"k_active"``, ...) as an (S,) float64 array.
+
+        Parameters
+        ----------
+        name : str
+            A FlowParams attribute.
+
+        Returns
+        -------
+        numpy.ndarray
+            Its value for each sample.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 40.0, 10.0, (4, 4))
+        >>> dem = Field.from_numpy(np.repeat([[15.0], [10.0], [5.0], [0.0]], 4, axis=1), like=g)
+        >>> release = np.zeros((4, 4)); release[1, 1] = 2.0
+        >>> def still(batch, dt_limit, active):  # a batch scheme in which nothing flows
+        ...     zero = np.zeros(batch.samples)
+        ...     return zero, zero, zero, zero
+        >>> b = BatchRunoutSolver(dem, release, 0.0, None, [{"scheme": "fv", "xi": 200.0},
+        ...                       {"scheme": "fv", "xi": 300.0}], batch_schemes={"fv": still})
+        >>> b.values("xi").tolist(), b.values("cfl").tolist()
+        ([200.0, 300.0], [0.45, 0.45])
+        """
         return np.array([float(getattr(s.p, name)) for s in self.solvers])
 
     def step(self, callback=None, on_master_step=None) -> np.ndarray:
@@ -215,6 +323,24 @@ class BatchRunoutSolver:
         -------
         numpy.ndarray
             (S,) float64 steps (s).
+
+        Examples
+        --------
+        Nothing flows: both samples jump to the end of their first master step and stop on
+        the speed rule:
+
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 40.0, 10.0, (4, 4))
+        >>> dem = Field.from_numpy(np.repeat([[15.0], [10.0], [5.0], [0.0]], 4, axis=1), like=g)
+        >>> release = np.zeros((4, 4)); release[1, 1] = 2.0
+        >>> def still(batch, dt_limit, active):  # a batch scheme in which nothing flows
+        ...     zero = np.zeros(batch.samples)
+        ...     return zero, zero, zero, zero
+        >>> b = BatchRunoutSolver(dem, release, 0.0, None, [{"scheme": "fv", "xi": 200.0},
+        ...                       {"scheme": "fv", "xi": 300.0}], batch_schemes={"fv": still})
+        >>> b.step().tolist(), [s.t for s in b.solvers], b.running.tolist()
+        ([0.0, 0.0], [1.0, 1.0], [False, False])
         """
         act = self.running
         dt = np.zeros(self.samples)
@@ -250,11 +376,28 @@ class BatchRunoutSolver:
             ``callback(solver, record)`` after each master step of each sample (a list: one
             per sample).
         points : dict or None
-            ``{name: (row, col)}`` for time series of h and |v| at every master step.
+            ``{name: (row, col)}`` for time series of h and ``|v|`` at every master step.
 
         Returns
         -------
         list of RunoutResult
+            One per sample.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 40.0, 10.0, (4, 4))
+        >>> dem = Field.from_numpy(np.repeat([[15.0], [10.0], [5.0], [0.0]], 4, axis=1), like=g)
+        >>> release = np.zeros((4, 4)); release[1, 1] = 2.0
+        >>> def still(batch, dt_limit, active):  # a batch scheme in which nothing flows
+        ...     zero = np.zeros(batch.samples)
+        ...     return zero, zero, zero, zero
+        >>> b = BatchRunoutSolver(dem, release, 0.0, None, [{"scheme": "fv", "xi": 200.0},
+        ...                       {"scheme": "fv", "xi": 300.0}], batch_schemes={"fv": still})
+        >>> results = b.run(points={"P": (1, 1)})
+        >>> [r.stop_reason for r in results], results[0].points["P"]  # (t, h, |v|)
+        (['speed', 'speed'], [(1.0, 2.0, 0.0)])
         """
         series = [{name: [] for name in (points or {})} for _ in self.solvers]
 
@@ -314,6 +457,24 @@ def simulate_batch(
     -------
     list of RunoutResult
         One per sample, in the order of ``params``.
+
+    Examples
+    --------
+    One release per sample (with a batch scheme in which nothing flows, see
+    :class:`BatchRunoutSolver`):
+
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 40.0, 10.0, (4, 4))
+    >>> dem = Field.from_numpy(np.repeat([[15.0], [10.0], [5.0], [0.0]], 4, axis=1), like=g)
+    >>> release = np.zeros((4, 4)); release[1, 1] = 2.0
+    >>> def still(batch, dt_limit, active):
+    ...     zero = np.zeros(batch.samples)
+    ...     return zero, zero, zero, zero
+    >>> results = simulate_batch(dem, [release, 2 * release], params=[{"scheme": "fv"}] * 2,
+    ...                          batch_schemes={"fv": still})
+    >>> [float(np.nansum(r.h_final)) for r in results]
+    [2.0, 4.0]
     """
     params = params or [{}]
     return BatchRunoutSolver(dem, release, erodible, outlet, params, schemes, batch_schemes).run(
