@@ -5,8 +5,8 @@ Modules under ``INTERNAL`` (the compiler's internals; its public API is what
 ``maplang.compile.__all__`` exports) must define ``__all__``, and it must hold every public
 name another maplang module imports from them. Those names, and the public methods of classes
 among them, need the full sections; every other public name there needs a docstring (GL08).
-Everywhere else every public name needs the full sections. Modules listed in ``NOT_YET`` are
-not held to this yet.
+Everywhere else every public name needs the full sections. A module being written may be
+listed in ``NOT_YET`` (not held to this yet); the list is empty.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ validate = pytest.importorskip("numpydoc.validate").validate
 # GL08 no docstring, PR01 a parameter not documented, RT01 no Returns, YD01 no Yields,
 # EX01 no Examples (PR02 is left out: exception classes take *args)
 CHECKS = {"GL08", "PR01", "RT01", "YD01", "EX01"}
-NOT_YET = ("maplang.compile.batch", "maplang.runout")
+NOT_YET: tuple = ()
 INTERNAL = ("maplang.compile.",)
 # an Enum's signature is the Enum machinery's, not the class's
 SIGNATURE_NOT_OURS = {"maplang.field.ValueScale": {"PR01"}}

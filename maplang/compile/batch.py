@@ -27,6 +27,8 @@ from ..ops import zonal
 from .codegen import Backend, index
 from .runtime import Executable, _copy_spans, _extent, _spans
 
+__all__ = ["BatchBackend", "BatchExecutable", "FieldBatch", "batched_names"]
+
 
 class FieldBatch:
     """S Fields of one value scale on one grid, stored as one (S, rows, cols) array.
@@ -225,7 +227,20 @@ class FieldBatch:
 
 
 class BatchBackend(Backend):
-    """CPU backend with a leading sample index ``smp`` on batched arrays and numbers."""
+    """CPU backend with a leading sample index ``smp`` on batched arrays and numbers.
+
+    Parameters
+    ----------
+    batched : set of str
+        Names of the (S, rows, cols) arrays (:func:`batched_names`); output arrays
+        (``o<j>``) always carry the sample axis.
+
+    Examples
+    --------
+    >>> b = BatchBackend({"a0"})
+    >>> b.row_index, b.extra_args
+    ('smp, r', ['active'])
+    """
 
     row_index = "smp, r"
     extra_args = ["active"]
@@ -236,19 +251,107 @@ class BatchBackend(Backend):
     # the sample index is unsigned like the row and column ones: Numba adds negative-index
     # wraparound to a signed index, which keeps LLVM from vectorising the column loop
     def scalar(self, name: str) -> str:
+        """Source of the per-sample number ``name``: its element for sample ``smp``.
+
+        Parameters
+        ----------
+        name : str
+            The argument (``"s2"``), a length-S array in a batch kernel.
+
+        Returns
+        -------
+        str
+            The indexing expression.
+
+        Examples
+        --------
+        >>> BatchBackend(set()).scalar("s2")
+        's2[np.uint64(smp)]'
+        """
         return f"{name}[np.uint64(smp)]"
 
     def read(self, array: str, off, clamp: bool = False) -> str:
+        """Source reading ``array`` at offset ``off``: ``[smp, r, c]`` for batched arrays,
+        ``[r, c]`` for shared ones.
+
+        Parameters
+        ----------
+        array : str
+            The array's name.
+        off : tuple of int
+            The ``(row, column)`` offset.
+        clamp : bool, optional
+            Clamp the indices into the map (bounds-checked code).
+
+        Returns
+        -------
+        str
+            The indexing expression.
+
+        Examples
+        --------
+        >>> b = BatchBackend({"a0"})
+        >>> b.read("a0", (0, 1))
+        'a0[np.uint64(smp), np.uint64(r), np.uint64(c + 1)]'
+        >>> b.read("a1", (0, 1))
+        'a1[np.uint64(r), np.uint64(c + 1)]'
+        """
         if array in self.batched or array.startswith("o"):
             r, c = index("r", off[0], "nr", clamp), index("c", off[1], "nc", clamp)
             return f"{array}[np.uint64(smp), {r}, {c}]"
         return super().read(array, off, clamp)
 
     def cell(self, op: str, array: str, off) -> str:
+        """Start of the call of focal cell function ``op`` on sample ``smp``'s map.
+
+        Parameters
+        ----------
+        op : str
+            The cell function without ``cell_``.
+        array : str
+            The array it reads.
+        off : tuple of int
+            The ``(row, column)`` offset.
+
+        Returns
+        -------
+        str
+            The call's source up to its constants.
+
+        Examples
+        --------
+        >>> BatchBackend({"a0"}).cell("slope", "a0", (0, 0))
+        'cell_slope(a0[smp], r, c, nr, nc'
+        """
         a = f"{array}[smp]" if array in self.batched else array
         return super().cell(op, a, off)
 
     def stage_loop(self, row: str, args) -> list[str]:
+        """Body of a batch stage kernel: one ``prange`` over (sample, row) pairs, skipping
+        inactive samples.
+
+        Parameters
+        ----------
+        row : str
+            The row function's name.
+        args : list of str
+            Its arguments after the sample and row indices.
+
+        Returns
+        -------
+        list of str
+            Source lines.
+
+        Examples
+        --------
+        >>> for line in BatchBackend(set()).stage_loop("row_0", ["nr", "nc"]):
+        ...     print(line)
+        nrow = er1 - er0
+        for q in prange(active.shape[0] * nrow):
+            smp = q // nrow
+            if active[smp]:
+                row_0(smp, er0 + q % nrow, nr, nc)
+        """
         return [
             "nrow = er1 - er0",
             "for q in prange(active.shape[0] * nrow):",
@@ -276,6 +379,18 @@ def batched_names(plan, batched_inputs: set) -> set:
     -------
     set of str
         Generated-code array names (``a<node id>``) indexed ``[smp, r, c]``.
+
+    Examples
+    --------
+    >>> from maplang import Field, Grid
+    >>> from maplang.compile.plan import build_plan
+    >>> from maplang.compile.trace import trace
+    >>> x = Field.full(1.0, Grid.from_origin(0.0, 30.0, 10.0, (3, 3)))
+    >>> graph, outputs, _ = trace(lambda a, b: a * b + 1.0, [x], [2.0],
+    ...                           {"a": ("F", 0), "b": ("N", 0)})
+    >>> plan = build_plan(graph, outputs, 1, 1)
+    >>> batched_names(plan, {0}), batched_names(plan, set())
+    ({'a0'}, set())
     """
     names = set()
     for n in plan.nodes:
@@ -287,7 +402,43 @@ def batched_names(plan, batched_inputs: set) -> set:
 
 
 class BatchExecutable(Executable):
-    """Runs a plan on S samples at once (see the module docstring)."""
+    """Runs a plan on S samples at once (see the module docstring).
+
+    Parameters
+    ----------
+    plan : Plan
+        The plan.
+    module : module
+        The generated module of :class:`BatchBackend` source.
+    meta : dict
+        Stage index -> ``(argument names, margin, array reads)``.
+    grid : Grid
+        The grid shared by the samples.
+    input_scales : list of ValueScale
+        Value scales of the Field arguments.
+
+    Examples
+    --------
+    ``@fused`` builds one when called with FieldBatch arguments; by hand (compiles a small
+    kernel on the first run):
+
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> from maplang.compile.cache import load
+    >>> from maplang.compile.codegen import generate
+    >>> from maplang.compile.plan import build_plan
+    >>> from maplang.compile.trace import trace
+    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))
+    >>> x = Field.full(1.0, g)
+    >>> graph, outputs, _ = trace(lambda a, b: a * b + 1.0, [x], [2.0],
+    ...                           {"a": ("F", 0), "b": ("N", 0)})
+    >>> plan = build_plan(graph, outputs, 1, 1)
+    >>> source, meta = generate(plan, BatchBackend(batched_names(plan, {0})))
+    >>> exe = BatchExecutable(plan, load(source)[0], meta, g, [x.scale])
+    >>> xb = FieldBatch(np.stack([np.ones((3, 3)), np.full((3, 3), 2.0)]), g, "scalar")
+    >>> exe.run_batch([xb._data], [np.array([2.0, 3.0])], 2, None)[0].sample(1).values[0, 0]
+    np.float64(7.0)
+    """
 
     def _bbuffers(self, S, nr, nc):
         pool = getattr(self._local, "bpool", None)
@@ -303,6 +454,58 @@ class BatchExecutable(Executable):
         return pool[1]
 
     def run_batch(self, arrays, numbers, S, active, out=None, region=None):
+        """Perform the plan's steps for S samples (regions and in place as
+        :meth:`~maplang.compile.runtime.Executable.run`).
+
+        Parameters
+        ----------
+        arrays : list of numpy.ndarray
+            The Field arguments' arrays: (S, rows, cols) for FieldBatches, (rows, cols) for
+            shared Fields.
+        numbers : list
+            The number arguments: numbers (shared) or length-S arrays (per sample).
+        S : int
+            Number of samples.
+        active : array_like of bool or None
+            Length S: samples to compute (None: all); the others' outputs are left as they
+            are.
+        out : list of FieldBatch, optional
+            Batches the field outputs are written into.
+        region : tuple, optional
+            ``(r0, r1, c0, c1)`` or ``(r0, r1, jlo, jhi)`` (default all cells).
+
+        Returns
+        -------
+        list
+            One item per output: a FieldBatch (``out[j]`` when given), a length-S array of
+            numbers, or a plain value.
+
+        Raises
+        ------
+        ValueError
+            ``active`` of the wrong length, or a bad region.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> from maplang.compile.cache import load
+        >>> from maplang.compile.codegen import generate
+        >>> from maplang.compile.plan import build_plan
+        >>> from maplang.compile.trace import trace
+        >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))
+        >>> x = Field.full(1.0, g)
+        >>> graph, outputs, _ = trace(lambda a, b: a * b + 1.0, [x], [2.0],
+        ...                           {"a": ("F", 0), "b": ("N", 0)})
+        >>> plan = build_plan(graph, outputs, 1, 1)
+        >>> source, meta = generate(plan, BatchBackend(batched_names(plan, {0})))
+        >>> exe = BatchExecutable(plan, load(source)[0], meta, g, [x.scale])
+        >>> xb = FieldBatch(np.stack([np.ones((3, 3)), np.full((3, 3), 2.0)]), g, "scalar")
+        >>> out = FieldBatch(np.zeros((2, 3, 3)), g, "scalar")
+        >>> _ = exe.run_batch([xb._data], [np.array([2.0, 3.0])], 2, [True, False], out=[out])
+        >>> out._data[:, 0, 0].tolist()  # a * b + 1 for sample 0; sample 1 left untouched
+        [3.0, 0.0]
+        """
         plan, grid = self.plan, self.grid
         nr, nc = grid.shape
         r0, r1, jlo, jhi, full = _spans(region, nr, nc)
