@@ -1,4 +1,4 @@
-"""Branch-free cell code: conditionals of the generated kernels become LLVM ``select``s.
+"""Branch-free cell code: conditionals of the generated kernels become LLVM selects.
 
 The inlined scalar kernels and the bounds-checked neighbour reads are full of conditionals
 (``x if c else y`` and small ``if``/``else`` statements assigning one value). As Python

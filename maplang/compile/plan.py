@@ -5,10 +5,12 @@ Rules (docs/fused.md has the reader's version):
 * Every live field node is evaluated inline in the kernel that needs it, at the cell offset
   at which it is needed (``shift`` adds its offset, so a shifted intermediate is recomputed at
   the neighbour cell), unless it is *materialised* into a scratch buffer:
+
   - the argument of a 3x3 focal operator (the cell functions read an array);
   - an argument of an operator with no fused form (``eager``), computed over the whole map;
   - an intermediate needed at k > 1 different offsets whose inline cost (operations in its
     inline sub-graph) times (k - 1) exceeds ``RECOMPUTE_LIMIT``.
+
 * Levels: a materialised node computed in stage s can be read at its own cell in stage s
   (the value is still in a register) but at another cell only from stage s + 1 on. A map
   reduction accumulated in stage s gives its number from stage s + 1 on. An eager operator
