@@ -7,7 +7,7 @@ reduction stores its argument inside the region into a buffer, and the per-row p
 are summed on the host in row and column order, so results do not depend on the launch
 configuration (they can differ from the CPU path in the last bits: 1e-12 relative).
 
-Limits of this first version: arrays are copied to the device before and back after each
+Limits: arrays are copied to the device before and back after each
 kernel (correct, not fast); 3x3 focal operators and the sample axis are CPU-only (a clear
 error when traced for CUDA). Tested under Numba's CUDA simulator
 (``NUMBA_ENABLE_CUDASIM=1``) against the CPU path.

@@ -18,7 +18,7 @@ Conventions (row 0 is the northern edge, as in PCRaster and GDAL):
 * Missing values (MV) and cells off the map follow PCRaster per operator; each docstring
   states its rule. Where maplang deliberately differs from PCRaster the docstring says so.
 
-The rules were taken from PCRaster's operator manual and checked against its C sources
+The rules are those of PCRaster's operator manual and its C sources
 (``calc/delta.c``, ``calc/slope.c``, ``calc/orient.c``, ``calc/window.c``, ``calc/vf.c``);
 ``hillshade`` follows GDAL's ``gdaldem hillshade`` (Horn) formula.
 """
