@@ -138,11 +138,16 @@ def _summary_only(x):
     return x
 
 
+def _here(name: str) -> str:
+    """``name`` in this test module's package (pytest imports it with or without ``tests.``)."""
+    return ".".join([*__name__.split(".")[:-1], name])
+
+
 def test_the_check_sees_a_missing_section():
     """The validator flags what the test above relies on it to flag."""
-    codes = {code for code, _ in validate("tests.test_docstrings._summary_only")["errors"]}
+    codes = {code for code, _ in validate(f"{__name__}._summary_only")["errors"]}
     assert {"PR01", "RT01", "EX01"} <= codes
-    codes = {code for code, _ in validate("tests.test_docstrings._undocumented")["errors"]}
+    codes = {code for code, _ in validate(f"{__name__}._undocumented")["errors"]}
     assert "GL08" in codes
 
 
@@ -153,7 +158,7 @@ def _undocumented():
 def test_internal_rule_checks_what_all_exports():
     """In an internal module a name in ``__all__`` needs the full sections, any other public
     name a docstring; a module without ``__all__`` fails."""
-    probe = "tests.docstring_probe"
+    probe = _here("docstring_probe")
     assert sorted(_missing(probe, internal=True)) == [
         f"{probe}.Exported.method: EX01 PR01 RT01",
         f"{probe}.exported_summary_only: EX01 PR01 RT01",
@@ -161,6 +166,6 @@ def test_internal_rule_checks_what_all_exports():
     ]
     # the same names held to the full rule: the documented helper now lacks its sections too
     assert f"{probe}.helper_with_summary: EX01 PR01 RT01" in _missing(probe)
-    assert _missing("tests.test_docstrings", internal=True) == [
-        "tests.test_docstrings: no __all__ (an internal module lists what it exports)"
+    assert _missing(__name__, internal=True) == [
+        f"{__name__}: no __all__ (an internal module lists what it exports)"
     ]
