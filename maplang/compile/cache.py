@@ -66,7 +66,24 @@ def cache_dir() -> Path:
 
 def source_key(source: str) -> str:
     """20 hex digits of the SHA-256 of ``source``, the inlined kernels' source and Numba's
-    version: the name of the cached module."""
+    version: the name of the cached module.
+
+    Parameters
+    ----------
+    source : str
+        Generated source (with ``HASH`` not yet replaced).
+
+    Returns
+    -------
+    str
+        The key.
+
+    Examples
+    --------
+    >>> key = source_key("x = 1")
+    >>> len(key), key == source_key("x = 1"), key == source_key("x = 2")
+    (20, True, False)
+    """
     h = hashlib.sha256()
     for part in (source, SOURCE_HASH, numba.__version__):
         h.update(part.encode())

@@ -36,7 +36,26 @@ _NP = {"float64": "np.float64", "int32": "np.int32", "uint8": "np.uint8", "int64
 
 
 def literal(value, dtype) -> str:
-    """Source text of a constant of ``dtype`` (exact: floats by repr)."""
+    """Source text of a constant of ``dtype`` (exact: floats by repr).
+
+    Parameters
+    ----------
+    value : number
+        The constant.
+    dtype : numpy.dtype
+        Its dtype.
+
+    Returns
+    -------
+    str
+        ``repr`` of a float (``np.nan``, ``np.inf``, ``-np.inf`` for those), else
+        ``np.<dtype>(<int>)``.
+
+    Examples
+    --------
+    >>> literal(0.1, "float64"), literal(float("-inf"), "float64"), literal(3, "int32")
+    ('0.1', '-np.inf', 'np.int32(3)')
+    """
     dtype = np.dtype(dtype)
     if dtype.kind == "f":
         v = float(value)
@@ -1000,7 +1019,25 @@ def _names(lines, prefix):
 
 
 def mv_test(v: str, dtype) -> str:
-    """Source of "v is MV" for a value of ``dtype`` (as maplang.ops._kernel.is_mv)."""
+    """Source of "v is MV" for a value of ``dtype`` (as maplang.ops._kernel.is_mv).
+
+    Parameters
+    ----------
+    v : str
+        The value's name.
+    dtype : numpy.dtype
+        Its dtype (NaN for floats, the scale's sentinel for integers).
+
+    Returns
+    -------
+    str
+        The test's source.
+
+    Examples
+    --------
+    >>> mv_test("t1", "float64"), mv_test("t1", "uint8")
+    ('t1 != t1', 't1 == np.uint8(255)')
+    """
     dtype = np.dtype(dtype)
     if dtype.kind == "f":
         return f"{v} != {v}"
@@ -1025,7 +1062,32 @@ def _reduce_lines(red, v):
 
 def margins(plan: Plan, stage_reads: dict) -> dict:
     """Extent margins (top, bottom, left, right) per stage: how far beyond the region each
-    stage must compute so that later stages can read its scratch buffers at their offsets."""
+    stage must compute so that later stages can read its scratch buffers at their offsets.
+
+    Parameters
+    ----------
+    plan : Plan
+        The plan.
+    stage_reads : dict
+        Kernel stage -> set of ``(node id, offset)`` array reads of its source.
+
+    Returns
+    -------
+    dict
+        Stage -> ``(top, bottom, left, right)`` in cells (``FULL``: the whole map).
+
+    Examples
+    --------
+    >>> from maplang import Field, Grid, slope
+    >>> from maplang.compile.plan import build_plan
+    >>> from maplang.compile.trace import trace
+    >>> x = Field.full(1.0, Grid.from_origin(0.0, 30.0, 10.0, (3, 3)))
+    >>> graph, outputs, _ = trace(lambda a: slope(a * 2.0), [x], [], {"a": ("F", 0)})
+    >>> plan = build_plan(graph, outputs, 1, 0)
+    >>> reads = {k: Backend().stage_source(plan, k, False)[2] for k in (0, 1)}
+    >>> margins(plan, reads)  # the slope reads stage 0's scratch 2 cells around
+    {1: (0, 0, 0, 0), 0: (2, 2, 2, 2)}
+    """
     need = {}  # scratch node id -> margin
     for nid in plan.full_margin:
         need[nid] = (FULL,) * 4

@@ -105,7 +105,23 @@ def _caller_op() -> str:
 
 
 def trace_error(what: str) -> FusedTraceError:
-    """The error for ``what`` (an operator name) used on a traced value as an array."""
+    """The error for ``what`` (an operator name) used on a traced value as an array.
+
+    Parameters
+    ----------
+    what : str
+        The operator's name.
+
+    Returns
+    -------
+    FusedTraceError
+        The error to raise.
+
+    Examples
+    --------
+    >>> str(trace_error("readmap"))
+    'fused: readmap has no fused form (inside a @fused function)'
+    """
     return FusedTraceError(f"fused: {what} has no fused form (inside a @fused function)")
 
 
@@ -292,12 +308,51 @@ class Node:
 
 
 def is_symbolic(x) -> bool:
-    """Whether ``x`` is a traced value (a :class:`Node` or :class:`SymNumber`)."""
+    """Whether ``x`` is a traced value (a :class:`Node` or :class:`SymNumber`).
+
+    Parameters
+    ----------
+    x : object
+        Any value.
+
+    Returns
+    -------
+    bool
+        True for a Node or SymNumber.
+
+    Examples
+    --------
+    >>> _STATE.graph = Graph()  # what trace() does around the user's function
+    >>> is_symbolic(Node("input", (), "float64", index=0)), is_symbolic(1.0)
+    (True, False)
+    >>> _STATE.graph = None
+    """
     return isinstance(x, Node | SymNumber)
 
 
 def const(value, dtype=None) -> Node:
-    """A literal scalar node (dtype from the value unless given)."""
+    """A literal scalar node (dtype from the value unless given).
+
+    Parameters
+    ----------
+    value : number
+        The literal.
+    dtype : numpy.dtype, optional
+        Its dtype; default uint8 for booleans, the NumPy scalar's own, float64 for floats,
+        int64 otherwise.
+
+    Returns
+    -------
+    Node
+        A ``const`` number node.
+
+    Examples
+    --------
+    >>> _STATE.graph = Graph()  # what trace() does around the user's function
+    >>> const(2.0).dtype, const(True).dtype, const(3).attrs
+    (dtype('float64'), dtype('uint8'), {'value': 3})
+    >>> _STATE.graph = None
+    """
     if dtype is None:
         if isinstance(value, bool | np.bool_):
             dtype = np.uint8
@@ -336,7 +391,30 @@ def runconst(value) -> Node:
 
 
 def as_node(x) -> Node:
-    """A Node for a traced value, a NumPy scalar or a Python number (constant)."""
+    """A Node for a traced value, a NumPy scalar or a Python number (constant).
+
+    Parameters
+    ----------
+    x : Node, SymNumber, number or 0-d numpy.ndarray
+        The value.
+
+    Returns
+    -------
+    Node
+        ``x`` itself, a SymNumber's node, or a ``const`` node.
+
+    Raises
+    ------
+    FusedTraceError
+        ``x`` is an array (a Field captured from outside the ``@fused`` function).
+
+    Examples
+    --------
+    >>> _STATE.graph = Graph()  # what trace() does around the user's function
+    >>> as_node(1.5).kind, as_node(SymNumber(const(2))).attrs
+    ('const', {'value': 2})
+    >>> _STATE.graph = None
+    """
     if isinstance(x, Node):
         return x
     if isinstance(x, SymNumber):
