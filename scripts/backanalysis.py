@@ -10,9 +10,9 @@ observations. xi and delta are **not** tuned.
 Search: full grids in stages (every combination of the values given per parameter,
 ``--grid``; the first stage's defaults per case are in ``SEARCH``; ``--append`` adds a later
 stage's runs to the table, a name a stage did not search holding the value its runs used), each
-point one deterministic run of the solver with the case files' scheme, ``massmov2d``
-(``--scheme fv`` writes ``backanalysis_fv.*`` for comparison). Besides ``CaseGeometry`` fields a
-grid may search massmov2d's smoothing weight (``NUMERICS``): the scheme's only dissipation,
+point one deterministic run of the solver with the case files' scheme, ``fv``
+(``--scheme massmov2d`` writes ``backanalysis_massmov2d.*``). Besides ``CaseGeometry`` fields a
+massmov2d grid may search its smoothing weight (``NUMERICS``): that scheme's only dissipation,
 which decides whether a run stops at all (docs/runout_mc.md). Objective (dimensionless, smaller
 is better)::
 
@@ -37,13 +37,13 @@ delta to the break.
 
 Every run's row (parameters, outputs, J, stop reason, share of the volume still moving, wall
 time) goes to ``data/<case>/backanalysis.csv`` and ``.md``; the best row is printed, to be
-copied into ``CASES`` of the builder (its smoothing into the case file). Run::
+copied into ``CASES`` of the builder. Run::
 
     .venv/bin/python scripts/backanalysis.py --case peringalam [--workers 2]
-    .venv/bin/python scripts/backanalysis.py --case peringalam --append \
+    .venv/bin/python scripts/backanalysis.py --case peringalam \
+        --grid erodible_depth=1.0,1.4 slope_fan_top=0,30 floor_width=4,8 fan_concavity=20,50
+    .venv/bin/python scripts/backanalysis.py --case peringalam --scheme massmov2d --append \
         --grid smoothing=0.05 floor_width=4,8 fan_concavity=20,50 len_floor=10,20
-    .venv/bin/python scripts/backanalysis.py --case peringalam --scheme fv \
-        --grid erodible_depth=1.0,1.4 slope_fan_top=0,30
     .venv/bin/python scripts/backanalysis.py --case peringalam --explore
 
 The runs go through :func:`run_case`, the one place that calls the solver (the same
@@ -89,7 +89,7 @@ SOLVER = {
     "kaipalli": dict(xi=275.0, delta=29.0, phi_int=33.0, rho=1650.0, rho_bed=2000.0),
 }
 COMMON = dict(
-    scheme="massmov2d",
+    scheme="fv",
     rheology="voellmy",
     t_end=300.0,
     stop_speed=0.05,
@@ -571,7 +571,7 @@ def main(argv=None) -> int:
         "--scheme",
         choices=("massmov2d", "fv"),
         default=COMMON["scheme"],
-        help="solver scheme (default massmov2d, the case files' scheme); fv tables get _fv",
+        help="solver scheme (default fv, the case files' scheme); massmov2d tables get _massmov2d",
     )
     ap.add_argument("--out", default=None, help="folder of the tables (default data/<case>/)")
     ap.add_argument(
@@ -610,7 +610,7 @@ def main(argv=None) -> int:
                 ),
                 flush=True,
             )
-    suffix = "" if args.scheme == "massmov2d" else "_fv"
+    suffix = "" if args.scheme == "fv" else "_massmov2d"
     if args.append and (folder / f"backanalysis{suffix}.csv").exists():
         rows, names = _merge(args.case, folder / f"backanalysis{suffix}.csv", rows, names)
     write_tables(args.case, rows, names, folder, suffix)

@@ -215,16 +215,17 @@ THESIS = {
 }
 
 #: the back-analysed cases (values from data/<case>/backanalysis.md, the best feasible run of the
-#: massmov2d search; its smoothing weight is in models/cases/<case>.toml)
+#: search with the case files' ``fv`` scheme; data/<case>/backanalysis_massmov2d.md has the
+#: massmov2d search)
 CASES = {
     "peringalam": CaseGeometry(
         name="peringalam",
         release_volume=437.0,
         erodible_depth=1.4,
-        floor_width=4.0,
+        floor_width=8.0,
         incision_depth=3.0,
         slope_fan_top=30.0,
-        fan_concavity=20.0,
+        fan_concavity=50.0,
     ),
     "kaipalli": CaseGeometry(
         name="kaipalli",
@@ -243,7 +244,7 @@ CASES = {
         slope_tail=-22.0,
         release_length=44.0,
         release_width=28.0,
-        floor_width=4.0,
+        floor_width=6.0,
         erodible_depth=1.0,
         incision_depth=5.0,
         rough_seed=2009,

@@ -126,9 +126,11 @@ def test_case_is_the_best_feasible_backanalysis_row(name):
     assert searched
     for k in searched:
         assert getattr(g, k) == pytest.approx(float(best[k])), k
-    # solver numerics the grid searched (massmov2d's smoothing) are set in the case file
+    # the table is the search with the case file's scheme; solver numerics a grid searched
+    # (massmov2d's smoothing) are set in the case file
     case = tomllib.loads((ROOT / "models" / "cases" / f"{name}.toml").read_text())["parameters"]
-    assert case["scheme"] == "massmov2d"
+    table = (ROOT / "data" / name / "backanalysis.md").read_text()
+    assert f"scheme {case['scheme']}," in table
     for k in ("smoothing",):
         if k in best:
             assert case[k] == pytest.approx(float(best[k])), k
