@@ -202,8 +202,9 @@ def test_kill_subprocess_mid_run_then_resume(tmp_path):
     try:
         while time.monotonic() < deadline and proc.poll() is None:
             # the parent deletes per-sample records once a checkpoint covers them, so wait for
-            # the first checkpoint (samples done and folded) rather than for records
-            if (out / ".maplang" / "checkpoint.npz").exists():
+            # the first checkpoint (samples done and folded) rather than for records, and for
+            # samples.csv, which it writes just after the checkpoint
+            if (out / ".maplang" / "checkpoint.npz").exists() and (out / "samples.csv").exists():
                 break
             time.sleep(0.05)
         assert proc.poll() is None, f"the run ended before it was killed: {proc.stderr.read()}"
