@@ -16,7 +16,7 @@ Ldd codes are PCRaster's, laid out like a numeric keypad; row 0 is the northern 
   non-MV cell drains, through non-MV cells, to a pit. ``ldd()`` conversion does not repair an
   ldd and maplang has no ``lddrepair``; ``accuflux`` runs the same check.
 
-The rules follow PCRaster's manual pages and checked against its C sources
+The rules follow PCRaster's manual pages and its C sources
 (``calc/lddm.c``, ``calc/pitrem.c``, ``calc/doaccu.c``, ``calc/upstream.c``,
 ``calc/dwnstrm.c``). Kernels are Numba ``@njit(cache=True)``; ``accuflux`` visits cells in
 topological order (in-degree counting and a queue, no recursion), the local ``upstream`` /
