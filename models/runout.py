@@ -94,11 +94,8 @@ from __future__ import annotations
 import math
 from types import SimpleNamespace
 
-import numpy as np
-
 from maplang import (
     DynamicModel,
-    Field,
     Parameter,
     TimeoutputTimeseries,
     abs,
@@ -120,11 +117,9 @@ from maplang.runout import (
     RunoutSolver,
     read_release,
     solver_params,
-    wet_box,
 )
 from maplang.runout import simulate as _simulate
 from maplang.runout.batch_solver import simulate_batch as _simulate_batch
-from maplang.runout.batch_solver import wet_boxes
 from maplang.runout.inputs import edge_outlet
 
 __all__ = [
@@ -517,30 +512,23 @@ def massmov2d_substep(s, dt_limit: float):
     region (the wet cells' box grown by MARGIN). Returns ``(dt, outflow_m3, correction_m3,
     entrained_bed_m3)``."""
     p = s.p
-    if not hasattr(s, "dom_map"):  # Field copies of the solver's domain/outlet masks, once
-        s.dom_map = Field.from_numpy(s.dom != 0, like=s.grid)
-        s.outlet_map = Field.from_numpy(s.outlet != 0, like=s.grid)
+    if not hasattr(s, "numbers"):
         s.numbers = substep_numbers(p)
-    # wet_box takes an array: the active region is bookkeeping, not physics
-    box = (
-        wet_box(np.where(s.dom != 0, s.h.values, 0.0), MARGIN)
-        if s.track
-        else (0, s.grid.shape[0] - 1, 0, s.grid.shape[1] - 1)
-    )
-    if box is None:
+    dom, outlet = s.masks()
+    region = s.active_region(MARGIN)
+    if region is None:
         return 0.0, 0.0, 0.0, 0.0
-    region = (box[0], box[1] + 1, box[2], box[3] + 1)  # the fused kernels' half-open box
     s.active_cells = (region[1] - region[0]) * (region[3] - region[2])
     state = (s.h, s.mx, s.my, s.z, s.e, s.k, s.erosion, s.hmax, s.vmax)
-    amax = courant_speed(s.h, s.mx, s.my, s.k, s.dom_map, p.h_min, region=region)
+    amax = courant_speed(s.h, s.mx, s.my, s.k, dom, p.h_min, region=region)
     if not amax > 0.0:
         return 0.0, 0.0, 0.0, 0.0
     dt = min(p.cfl * s.dx / amax, dt_limit)
     # in place on the box: cells outside it are dry and stay as they are
     *_, outflow, corr, ent, n_limited = ADVANCE[p.rheology](
         *state,
-        s.dom_map,
-        s.outlet_map,
+        dom,
+        outlet,
         dt,
         s.dx,
         *(s.numbers[n] for n in NUMBERS),
@@ -563,60 +551,30 @@ def massmov2d_batch_substep(b, dt_limit, active):
     from the flow, where the sample alone leaves the value the flow left behind): it is put
     back there, so every sample's state is what its one-sample run gives, bit for bit.
     """
-    S = b.samples
-    if not hasattr(b, "numbers"):  # shared masks and per-sample numbers, once
-        b.dom_map = Field.from_numpy(b.dom != 0, like=b.grid)
-        b.outlet_map = Field.from_numpy(b.outlet != 0, like=b.grid)
-        per = [substep_numbers(s.p) for s in b.solvers]
-        b.numbers = {n: np.array([q[n] for q in per], dtype=np.float64) for n in NUMBERS}
-        b.cfl = b.values("cfl")
-    zero = np.zeros(S)
-    ny, nx = b.grid.shape
-    if b.track:  # no cell outside the last region can have become wet (MARGIN > reach)
-        boxes, wet = wet_boxes(b.h._data, b.dom, MARGIN, getattr(b, "last_region", None))
-    else:
-        boxes = np.tile(np.array([0, ny - 1, 0, nx - 1], np.int64), (S, 1))
-        wet = np.ones(S, bool)
-    act = np.asarray(active, bool) & wet
-    if not act.any():
-        return zero, zero, zero, zero
-    on = boxes[act]
-    lo, hi = on.min(axis=0), on.max(axis=0)
-    region = (int(lo[0]), int(hi[1]) + 1, int(lo[2]), int(hi[3]) + 1)  # union, half-open
-    b.last_region = region
+    numbers = b.per_sample(substep_numbers, NUMBERS)
+    dom, outlet = b.masks()
+    region, boxes, act = b.active_region(active, MARGIN)
+    if region is None:
+        return (0.0 * b.values("cfl"),) * 4  # (S,) zeros: nothing flows
     state = b.state()
-    amax = courant_speed(
-        b.h, b.mx, b.my, b.k, b.dom_map, b.numbers["h_min"], region=region, active=act
-    )
-    go = act & (np.asarray(amax, dtype=np.float64) > 0.0)
+    amax = courant_speed(b.h, b.mx, b.my, b.k, dom, numbers["h_min"], region=region, active=act)
+    dt, go = b.cfl_steps(amax, dt_limit, act)
     if not go.any():
-        return zero, zero, zero, zero
-    dt = zero.copy()
-    dt[go] = np.minimum(b.cfl[go] * b.dx / amax[go], dt_limit[go])
-    r0, r1, c0, c1 = region
-    rows, cols = np.arange(r0, r1), np.arange(c0, c1)
-    own = ((rows >= boxes[:, :1]) & (rows <= boxes[:, 1:2]))[:, :, None] & (
-        (cols >= boxes[:, 2:3]) & (cols <= boxes[:, 3:4])
-    )[:, None, :]
-    k_window = b.k._data[:, r0:r1, c0:c1]
-    k_before = k_window.copy()
+        return (dt,) * 4
+    restore_k = b.keep_outside_boxes(b.k, region, boxes)
     *_, outflow, corr, ent, n_limited = ADVANCE[b.rheology](
         *state,
-        b.dom_map,
-        b.outlet_map,
+        dom,
+        outlet,
         dt,
         b.dx,
-        *(b.numbers[n] for n in NUMBERS),
+        *(numbers[n] for n in NUMBERS),
         out=(*state, None, None, None, None),
         region=region,
         active=go,
     )
-    np.copyto(k_window, k_before, where=~own)
-    for i in np.flatnonzero(go):
-        s = b.solvers[i]
-        box = boxes[i]
-        s.active_cells = int((box[1] - box[0] + 1) * (box[3] - box[2] + 1))
-        s.n_limited = getattr(s, "n_limited", 0) + int(n_limited[i])
+    restore_k()
+    b.count_substep(go, boxes, n_limited)
     return dt, outflow, corr, ent
 
 

@@ -304,6 +304,241 @@ class BatchRunoutSolver:
         """
         return np.array([float(getattr(s.p, name)) for s in self.solvers])
 
+    def masks(self) -> tuple:
+        """The domain and outlet masks as boolean Fields (made once, shared by the samples).
+
+        Returns
+        -------
+        tuple of Field
+            ``(domain, outlet)``: True inside the domain / on open-boundary cells.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 40.0, 10.0, (4, 4))
+        >>> dem = Field.from_numpy(np.repeat([[15.0], [10.0], [5.0], [0.0]], 4, axis=1), like=g)
+        >>> release = np.zeros((4, 4)); release[1, 1] = 2.0
+        >>> b = BatchRunoutSolver(dem, release, 0.0, None, [{"scheme": "fv"}] * 2,
+        ...                       batch_schemes={"fv": None})
+        >>> dom, outlet = b.masks()
+        >>> int(dom.values.sum()), int(outlet.values.sum()), b.masks()[0] is dom
+        (16, 0, True)
+        """
+        if not hasattr(self, "_masks"):
+            self._masks = (
+                Field.from_numpy(self.dom != 0, like=self.grid),
+                Field.from_numpy(self.outlet != 0, like=self.grid),
+            )
+        return self._masks
+
+    def per_sample(self, numbers, names) -> dict:
+        """Per-sample number arrays of a sub-step (made once).
+
+        Parameters
+        ----------
+        numbers : callable
+            ``numbers(FlowParams) -> dict`` of one sample's numbers.
+        names : sequence of str
+            The keys to keep.
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            ``{name: (S,) float64}``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 40.0, 10.0, (4, 4))
+        >>> dem = Field.from_numpy(np.repeat([[15.0], [10.0], [5.0], [0.0]], 4, axis=1), like=g)
+        >>> release = np.zeros((4, 4)); release[1, 1] = 2.0
+        >>> b = BatchRunoutSolver(dem, release, 0.0, None,
+        ...                       [{"scheme": "fv", "xi": 200.0}, {"scheme": "fv", "xi": 300.0}],
+        ...                       batch_schemes={"fv": None})
+        >>> b.per_sample(lambda p: {"xi": p.xi, "twice": 2 * p.xi}, ["twice"])["twice"].tolist()
+        [400.0, 600.0]
+        """
+        if not hasattr(self, "_numbers"):
+            per = [numbers(s.p) for s in self.solvers]
+            self._numbers = {n: np.array([q[n] for q in per], dtype=np.float64) for n in names}
+        return self._numbers
+
+    def active_region(self, active, margin: int):
+        """The samples to advance and the box to sweep: the union of the wet boxes of the
+        ``active`` samples that hold flow, each grown by ``margin`` cells.
+
+        Parameters
+        ----------
+        active : array_like of bool
+            (S,) the samples not yet stopped.
+        margin : int
+            Cells added around each sample's wet cells.
+
+        Returns
+        -------
+        region : tuple of int or None
+            Half-open ``(r0, r1, c0, c1)`` of the fused kernels; None when no active sample
+            holds flow.
+        boxes : numpy.ndarray
+            (S, 4) inclusive ``(r0, r1, c0, c1)`` of each sample.
+        act : numpy.ndarray
+            (S,) bool: active samples that hold flow.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 80.0, 10.0, (8, 8))
+        >>> dem = Field.from_numpy(np.repeat(np.arange(8.0)[::-1, None], 8, axis=1), like=g)
+        >>> r1 = np.zeros((8, 8)); r1[1, 1] = 1.0
+        >>> r2 = np.zeros((8, 8)); r2[5, 6] = 1.0
+        >>> b = BatchRunoutSolver(dem, [r1, r2], 0.0, None, [{"scheme": "fv"}] * 2,
+        ...                       batch_schemes={"fv": None})
+        >>> region, boxes, act = b.active_region([True, True], 1)
+        >>> region, boxes.tolist(), act.tolist()
+        ((0, 7, 0, 8), [[0, 2, 0, 2], [4, 6, 5, 7]], [True, True])
+        >>> b.active_region([True, False], 1)[0]
+        (0, 3, 0, 3)
+        """
+        S = self.samples
+        ny, nx = self.grid.shape
+        if self.track:  # no cell outside the last region can have become wet (margin > reach)
+            boxes, wet = wet_boxes(
+                self.h._data, self.dom, margin, getattr(self, "last_region", None)
+            )
+        else:
+            boxes = np.tile(np.array([0, ny - 1, 0, nx - 1], np.int64), (S, 1))
+            wet = np.ones(S, bool)
+        act = np.asarray(active, bool) & wet
+        if not act.any():
+            return None, boxes, act
+        on = boxes[act]
+        lo, hi = on.min(axis=0), on.max(axis=0)
+        region = (int(lo[0]), int(hi[1]) + 1, int(lo[2]), int(hi[3]) + 1)
+        self.last_region = region
+        return region, boxes, act
+
+    def cfl_steps(self, amax, dt_limit, act):
+        """Each sample's CFL step ``min(cfl dx / amax, dt_limit)`` (s).
+
+        Parameters
+        ----------
+        amax : array_like
+            (S,) largest wave speed of each sample (m/s).
+        dt_limit : array_like
+            (S,) time left to each sample's master-step target (s).
+        act : array_like of bool
+            (S,) samples to advance.
+
+        Returns
+        -------
+        dt : numpy.ndarray
+            (S,) the steps; 0 where a sample does not move.
+        go : numpy.ndarray
+            (S,) bool: active samples with ``amax > 0``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 40.0, 10.0, (4, 4))
+        >>> dem = Field.from_numpy(np.repeat([[15.0], [10.0], [5.0], [0.0]], 4, axis=1), like=g)
+        >>> release = np.zeros((4, 4)); release[1, 1] = 2.0
+        >>> b = BatchRunoutSolver(dem, release, 0.0, None,
+        ...                       [{"scheme": "fv", "cfl": 0.5}] * 3, batch_schemes={"fv": None})
+        >>> dt, go = b.cfl_steps([5.0, 0.0, 1.0], np.array([2.0, 2.0, 2.0]), [True, True, True])
+        >>> dt.tolist(), go.tolist()
+        ([1.0, 0.0, 2.0], [True, False, True])
+        """
+        amax = np.asarray(amax, dtype=np.float64)
+        go = np.asarray(act, bool) & (amax > 0.0)
+        dt = np.zeros(self.samples)
+        cfl = self.values("cfl")
+        dt[go] = np.minimum(cfl[go] * self.dx / amax[go], np.asarray(dt_limit)[go])
+        return dt, go
+
+    def keep_outside_boxes(self, batch, region, boxes):
+        """Snapshot ``batch`` on ``region`` and return a function that puts the snapshot back
+        in every sample's cells outside its own box (inclusive ``boxes``), so a sweep of the
+        union box leaves each sample as its one-sample run would.
+
+        Parameters
+        ----------
+        batch : FieldBatch
+            A state array of this batch (e.g. ``k``).
+        region : tuple of int
+            Half-open ``(r0, r1, c0, c1)``.
+        boxes : numpy.ndarray
+            (S, 4) inclusive boxes.
+
+        Returns
+        -------
+        callable
+            ``restore()``, in place.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 40.0, 10.0, (4, 4))
+        >>> dem = Field.from_numpy(np.repeat([[15.0], [10.0], [5.0], [0.0]], 4, axis=1), like=g)
+        >>> release = np.zeros((4, 4)); release[1, 1] = 2.0
+        >>> b = BatchRunoutSolver(dem, release, 0.0, None, [{"scheme": "fv"}] * 2,
+        ...                       batch_schemes={"fv": None})
+        >>> boxes = np.array([[0, 1, 0, 1], [0, 3, 0, 3]])
+        >>> restore = b.keep_outside_boxes(b.k, (0, 4, 0, 4), boxes)
+        >>> b.k._data[:] = 7.0
+        >>> restore()
+        >>> b.k._data[0].tolist()[0], b.k._data[0].tolist()[3], float(b.k._data[1].min())
+        ([7.0, 7.0, 1.0, 1.0], [1.0, 1.0, 1.0, 1.0], 7.0)
+        """
+        r0, r1, c0, c1 = region
+        rows, cols = np.arange(r0, r1), np.arange(c0, c1)
+        own = ((rows >= boxes[:, :1]) & (rows <= boxes[:, 1:2]))[:, :, None] & (
+            (cols >= boxes[:, 2:3]) & (cols <= boxes[:, 3:4])
+        )[:, None, :]
+        window = batch._data[:, r0:r1, c0:c1]
+        before = window.copy()
+
+        def restore():
+            np.copyto(window, before, where=~own)
+
+        return restore
+
+    def count_substep(self, go, boxes, n_limited) -> None:
+        """Per-sample sub-step counters: cells swept (``active_cells``, the sample's own box)
+        and cells whose outflow the positivity limiter scaled (``n_limited``).
+
+        Parameters
+        ----------
+        go : array_like of bool
+            (S,) samples that moved.
+        boxes : numpy.ndarray
+            (S, 4) inclusive boxes.
+        n_limited : array_like
+            (S,) limited cells of this sub-step.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 40.0, 10.0, (4, 4))
+        >>> dem = Field.from_numpy(np.repeat([[15.0], [10.0], [5.0], [0.0]], 4, axis=1), like=g)
+        >>> release = np.zeros((4, 4)); release[1, 1] = 2.0
+        >>> b = BatchRunoutSolver(dem, release, 0.0, None, [{"scheme": "fv"}] * 2,
+        ...                       batch_schemes={"fv": None})
+        >>> b.count_substep([True, False], np.array([[0, 1, 0, 2], [0, 3, 0, 3]]), [2, 5])
+        >>> b.solvers[0].active_cells, b.solvers[0].n_limited
+        (6, 2)
+        """
+        for i in np.flatnonzero(np.asarray(go, bool)):
+            s = self.solvers[i]
+            box = boxes[i]
+            s.active_cells = int((box[1] - box[0] + 1) * (box[3] - box[2] + 1))
+            s.n_limited = getattr(s, "n_limited", 0) + int(n_limited[i])
+
     def step(self, callback=None, on_master_step=None) -> np.ndarray:
         """One batched sub-step of every running sample, then the end of the master step of
         each sample that reached its target (record, stopping rules, ``callback(solver,

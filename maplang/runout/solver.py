@@ -26,6 +26,7 @@ from ..ops.shallow_flow import FlowParams, FlowWork, flow_speed, flow_volume, sp
 from .balance import MassBalance
 from .fv import fv_substep
 from .inputs import RunoutInputError, prepare_inputs
+from .region import wet_box
 from .stopping import StopRule
 
 __all__ = ["RunoutResult", "RunoutSolver", "simulate"]
@@ -581,6 +582,64 @@ class RunoutSolver:
         self.stop_reason = self.rule.check(self.t, rec["max_speed"], rec["kinetic_energy"])
         self.stopped = bool(self.stop_reason)
         return rec
+
+    def masks(self) -> tuple:
+        """The domain and outlet masks as boolean Fields (made once).
+
+        Returns
+        -------
+        tuple of Field
+            ``(domain, outlet)``: True inside the domain / on open-boundary cells.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 40.0, 10.0, (4, 4))
+        >>> dem = Field.from_numpy(np.repeat([[15.0], [10.0], [5.0], [0.0]], 4, axis=1), like=g)
+        >>> release = np.zeros((4, 4)); release[1, 1] = 2.0
+        >>> s = RunoutSolver(dem, release, scheme="fv")
+        >>> dom, outlet = s.masks()
+        >>> int(dom.values.sum()), int(outlet.values.sum()), s.masks()[1] is outlet
+        (16, 0, True)
+        """
+        if not hasattr(self, "_masks"):
+            self._masks = (
+                Field.from_numpy(self.dom != 0, like=self.grid),
+                Field.from_numpy(self.outlet != 0, like=self.grid),
+            )
+        return self._masks
+
+    def active_region(self, margin: int):
+        """The box a sub-step sweeps: the wet cells' bounding box grown by ``margin`` cells
+        (the whole grid when ``track`` is off), half-open as the fused kernels' ``region=``.
+
+        Parameters
+        ----------
+        margin : int
+            Cells added around the wet cells.
+
+        Returns
+        -------
+        tuple of int or None
+            ``(r0, r1, c0, c1)``; None when no cell of the domain holds flow.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 80.0, 10.0, (8, 8))
+        >>> dem = Field.from_numpy(np.repeat(np.arange(8.0)[::-1, None], 8, axis=1), like=g)
+        >>> release = np.zeros((8, 8)); release[2, 3] = 1.0
+        >>> RunoutSolver(dem, release, scheme="fv").active_region(1)
+        (1, 4, 2, 5)
+        """
+        if not self.track:
+            return (0, self.grid.shape[0], 0, self.grid.shape[1])
+        box = wet_box(np.where(self.dom != 0, self.h.values, 0.0), margin)
+        if box is None:
+            return None
+        return (box[0], box[1] + 1, box[2], box[3] + 1)
 
     def speed(self) -> Field:
         """Along-slope speed (m/s) as a Field.
