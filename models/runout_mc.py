@@ -454,7 +454,7 @@ class _SampleValues:
 
     def __getattr__(self, name):
         v = getattr(self._model, name)
-        if isinstance(v, np.ndarray) and v.ndim == 1:
+        if isinstance(v, np.ndarray) and v.ndim == 1:  # a per-sample array of batchSamples()
             return v[self._i].item()
         return v
 
