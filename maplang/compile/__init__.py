@@ -6,13 +6,18 @@ scratch buffers), :mod:`.inline` (kernel source inlining), :mod:`.codegen` (Pyth
 source for the CPU backend), :mod:`.cells` (3x3 focal cell functions), :mod:`.cache`
 (the generated-source file cache), :mod:`.runtime` (running a compiled plan),
 :mod:`.batch` (a leading sample axis), :mod:`.cuda` (numba.cuda backend) and :mod:`.api`
-(the decorator). See docs/fused.md.
+(the decorator); :mod:`.llvm_options` the LLVM settings its kernels need. See
+docs/fused.md.
 
 The package imports its heavy modules lazily so that :mod:`maplang.field` and the operator
-modules can import :mod:`.node` for their tracing hooks.
+modules can import :mod:`.node` for their tracing hooks. Importing it sets the LLVM options
+of :mod:`.llvm_options` (the vectoriser's overlap-check limit) for the process.
 """
 
+from .llvm_options import apply as _apply_llvm_options
 from .node import FusedTraceError
+
+_apply_llvm_options()
 
 __all__ = ["FieldBatch", "FusedTraceError", "fused"]
 

@@ -529,10 +529,7 @@ class BatchExecutable(Executable):
             if out is not None:
                 dst = out[j]._data
                 buf = dst
-                if any(
-                    np.may_share_memory(dst, a) and not self._direct_ok(j, i)
-                    for i, a in enumerate(arrays)
-                ):
+                if any(np.may_share_memory(dst, a) for a in arrays):
                     buf = self._copy_buffer(j, dst)
                     copy_back.append((buf, dst))
                 env[f"o{j}"] = buf
@@ -617,16 +614,6 @@ class BatchExecutable(Executable):
             else:
                 results.append(o.value)
         return results
-
-    def _copy_buffer(self, j, dst):
-        """A reused buffer for output j written out of place (only its region is written and
-        copied back, so old contents elsewhere do not matter; a fresh one each call costs a
-        page fault per page touched, which dominates on large grids)."""
-        bufs = self._local.__dict__.setdefault("copybufs", {})
-        buf = bufs.get(j)
-        if buf is None or buf.shape != dst.shape or buf.dtype != dst.dtype:
-            buf = bufs[j] = np.empty_like(dst)
-        return buf
 
     def _const_arrays(self, S):
         """The plan's constants as length-S arrays (made once per S; never written)."""

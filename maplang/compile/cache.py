@@ -4,8 +4,9 @@ Numba can cache only functions defined in a file, so the generated source is wri
 ``<cache dir>/mlf_<hash>.py`` and imported from there, with ``cache=True`` kernels: Numba
 stores their machine code next to it (``__pycache__``), and a later process with the same
 graph loads that instead of compiling. The hash covers the generated source, the source of
-the kernels it calls (:data:`maplang.compile.inline.SOURCE_HASH`) and the Numba version, so
-an edited kernel or another Numba gives a new file. Function names embed the hash.
+the kernels it calls (:data:`maplang.compile.inline.SOURCE_HASH`), the Numba version and the
+LLVM options of :mod:`.llvm_options`, so an edited kernel, another Numba or other options give
+a new file. Function names embed the hash.
 
 Cache dir: ``$MAPLANG_CACHE_DIR`` if set, else ``~/.cache/maplang/fused``; if that is not
 writable, a per-user directory under the system temp dir.
@@ -24,6 +25,7 @@ import numba
 
 from .codegen import HASH
 from .inline import SOURCE_HASH
+from .llvm_options import apply as llvm_options
 
 __all__ = ["load"]
 
@@ -65,8 +67,8 @@ def cache_dir() -> Path:
 
 
 def source_key(source: str) -> str:
-    """20 hex digits of the SHA-256 of ``source``, the inlined kernels' source and Numba's
-    version: the name of the cached module.
+    """20 hex digits of the SHA-256 of ``source``, the inlined kernels' source, Numba's
+    version and the LLVM options (:mod:`.llvm_options`): the name of the cached module.
 
     Parameters
     ----------
@@ -85,7 +87,7 @@ def source_key(source: str) -> str:
     (20, True, False)
     """
     h = hashlib.sha256()
-    for part in (source, SOURCE_HASH, numba.__version__):
+    for part in (source, SOURCE_HASH, numba.__version__, llvm_options()):
         h.update(part.encode())
     return h.hexdigest()[:20]
 

@@ -11,9 +11,10 @@ columns ``jlo[r] <= c < jhi[r]`` of each row r. Outputs outside the region are u
 (new outputs are MV there); reductions cover the region only. Stages whose scratch buffers
 are read at neighbour offsets compute a halo around the region as far as those reads reach.
 
-In-place: an output Field in ``out=`` may be an argument. It is written directly when the
-argument is read only at its own cell and only by kernels up to the one that writes the
-output; otherwise the output goes to a scratch buffer that is copied back at the end.
+In-place: an output Field in ``out=`` may be an argument (or share memory with one). Such an
+output is written into a reused buffer and copied back (inside the region) at the end: the
+kernels never write an array they read, which is what lets LLVM vectorise their column loops
+(:mod:`.llvm_options`), and an argument read after it is overwritten keeps its old values.
 """
 
 from __future__ import annotations
@@ -168,19 +169,6 @@ class Executable:
         self.kernels = {k: getattr(module, f"stage_{module.__name__[14:]}_{k}") for k in meta}
         self.meta = meta
         self._local = threading.local()
-        # arguments read by a kernel after (or, off their cell, in) the one writing an output
-        self.input_reads = {}  # input index -> list of (stage, offset)
-        for k, (_, _, reads) in meta.items():
-            for nid, off in reads:
-                n = plan.nodes[nid]
-                if n.kind == "input":
-                    self.input_reads.setdefault(n.attrs["index"], []).append((k, off))
-        for what, n in plan.steps:
-            if what == "eager":
-                for d in n.args:
-                    if d.kind == "input":
-                        lv = plan.level0[n.id]
-                        self.input_reads.setdefault(d.attrs["index"], []).append((lv, (1, 1)))
         self._inputs = [(f"a{n.id}", n.attrs["index"]) for n in plan.nodes if n.kind == "input"]
         self._params = [(n.id, n.attrs["index"]) for n in plan.nodes if n.kind == "param"]
         self._consts = {
@@ -192,9 +180,6 @@ class Executable:
                 for a in args[2:]
             ]
             for k, (args, _, _) in meta.items()
-        }
-        self.out_stage = {
-            j: plan.level0[o.node.id] for j, o in enumerate(plan.outputs) if o.kind == "field"
         }
 
     def _buffers(self, nr, nc):
@@ -210,10 +195,15 @@ class Executable:
             pool = self._local.pool = ((nr, nc), bufs)
         return pool[1]
 
-    def _direct_ok(self, j, i) -> bool:
-        """May output j be written straight into the array of input i?"""
-        s = self.out_stage[j]
-        return all(k < s or (k == s and off == (0, 0)) for k, off in self.input_reads.get(i, ()))
+    def _copy_buffer(self, j, dst):
+        """A reused buffer for output j written out of place (only its region is written and
+        copied back, so old contents elsewhere do not matter; a fresh one each call costs a
+        page fault per page touched, which dominates on large grids)."""
+        bufs = self._local.__dict__.setdefault("copybufs", {})
+        buf = bufs.get(j)
+        if buf is None or buf.shape != dst.shape or buf.dtype != dst.dtype:
+            buf = bufs[j] = np.empty_like(dst)
+        return buf
 
     def run(self, arrays, numbers, out=None, region=None):
         """Perform the plan's steps for one call (module docstring: regions, in place).
@@ -276,11 +266,9 @@ class Executable:
                 target = out[j]
                 dst = target._data
                 buf = dst
-                for i, a in enumerate(arrays):
-                    if np.may_share_memory(dst, a) and not self._direct_ok(j, i):
-                        buf = np.empty_like(dst)
-                        copy_back.append((buf, dst))
-                        break
+                if any(np.may_share_memory(dst, a) for a in arrays):
+                    buf = self._copy_buffer(j, dst)
+                    copy_back.append((buf, dst))
                 env[f"o{j}"] = buf
         else:
             for j, o in field_outs:
