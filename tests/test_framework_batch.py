@@ -118,8 +118,9 @@ def test_choose_batch_default_and_refusal():
     assert choose_batch(2000, 2, 1000) == 64
     assert choose_batch(20, 2, 1000) == 5  # every worker gets two jobs
     assert choose_batch(10, 1, 1000, requested=3) == 3
-    with pytest.raises(FrameworkError, match=r"--batch 100000 needs .* use --batch \d+ or less"):
-        choose_batch(10, 2, 2**30, requested=100_000)
+    assert choose_batch(4, 2, 2**20, requested=10**8) == 4  # capped at the samples to run
+    with pytest.raises(FrameworkError, match=r"--batch 100000 needs .* x 10 samples x 1024 GiB"):
+        choose_batch(10, 2, 2**40, requested=100_000)
 
 
 def test_cli_refuses_a_batch_that_does_not_fit(tmp_path):

@@ -307,8 +307,9 @@ def test_massmov2d_batches_equal_per_sample_runs(tiny_case, tmp_path):
     assert not model.batch_capable and model.batch_bytes_per_sample() is None
 
 
-def test_batch_that_does_not_fit_is_refused(tiny_case, tmp_path):
+def test_batch_that_does_not_fit_is_refused(tiny_case, tmp_path, monkeypatch):
     from maplang import FrameworkError
+    from maplang.framework import montecarlo
 
     opts = RunOptions(
         samples=4,
@@ -318,5 +319,7 @@ def test_batch_that_does_not_fit_is_refused(tiny_case, tmp_path):
         batch=10**8,
         set=["scheme=massmov2d"],
     )
-    with pytest.raises(FrameworkError, match=r"--batch 100000000 needs .* use --batch \d+"):
+    # 64 KiB available: the 4 samples (a batch of 10^8 holds only them) do not fit
+    monkeypatch.setattr(montecarlo, "_available_memory", lambda: 2**16)
+    with pytest.raises(FrameworkError, match=r"--batch 100000000 needs .* x 4 samples x .* KiB"):
         run_model(MODEL, opts)

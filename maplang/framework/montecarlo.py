@@ -731,8 +731,17 @@ def _available_memory() -> int:
     return 4 << 30
 
 
-def _gib(n: float) -> str:
-    return f"{n / 2**30:.2f} GiB"
+def _size(n: float) -> str:
+    """A byte count in the largest binary unit it fills.
+
+    >>> _size(512), _size(3.5 * 2**20), _size(2**41)
+    ('512 B', '3.5 MiB', '2048 GiB')
+    """
+    for unit, scale in (("GiB", 2**30), ("MiB", 2**20), ("KiB", 2**10)):
+        if n >= scale:
+            v = n / scale
+            return f"{v:.3g} {unit}" if v < 1000 else f"{v:.0f} {unit}"
+    return f"{int(n)} B"
 
 
 def choose_batch(n_todo: int, workers: int, bytes_per_sample, requested=None) -> int:
@@ -741,8 +750,9 @@ def choose_batch(n_todo: int, workers: int, bytes_per_sample, requested=None) ->
     Default: 1 for a model that is not batch-capable (``bytes_per_sample`` None); else the
     largest of 64 or fewer that still gives every worker at least two jobs and keeps all
     workers' batches within half the available memory. A ``requested`` batch (``--batch``) is
-    used as given, unless ``workers x batch x bytes_per_sample`` exceeds 80 % of the available
-    memory: then FrameworkError names ``--batch`` and the largest batch that fits.
+    used as given, capped at ``n_todo`` (a job never holds more samples than there are), unless
+    ``workers x batch x bytes_per_sample`` exceeds 80 % of the available memory: then
+    FrameworkError names ``--batch`` and the largest batch that fits.
 
     Parameters
     ----------
@@ -769,22 +779,23 @@ def choose_batch(n_todo: int, workers: int, bytes_per_sample, requested=None) ->
     --------
     >>> choose_batch(100, 2, None), choose_batch(100, 2, 1000), choose_batch(10, 2, 1000)
     (1, 25, 3)
-    >>> choose_batch(100, 2, None, requested=8)
-    8
+    >>> choose_batch(100, 2, None, requested=8), choose_batch(4, 2, 1000, requested=10**8)
+    (8, 4)
     """
     avail = _available_memory()
     workers = max(1, int(workers))
     if requested is not None:
+        size = max(1, min(int(requested), int(n_todo)))
         if bytes_per_sample:
-            need = requested * bytes_per_sample * workers
+            need = size * bytes_per_sample * workers
             if need > 0.8 * avail:
                 fits = max(1, int(0.8 * avail / (bytes_per_sample * workers)))
                 raise FrameworkError(
-                    f"--batch {requested} needs about {_gib(need)} ({workers} workers x "
-                    f"{requested} samples x {_gib(bytes_per_sample)}), more than 80 % of the "
-                    f"{_gib(avail)} available; use --batch {fits} or less"
+                    f"--batch {requested} needs about {_size(need)} ({workers} workers x "
+                    f"{size} samples x {_size(bytes_per_sample)}), more than 80 % of the "
+                    f"{_size(avail)} available; use --batch {fits} or less"
                 )
-        return int(requested)
+        return size
     if bytes_per_sample is None:
         return 1
     size = max(1, min(64, -(-n_todo // (2 * workers))))
