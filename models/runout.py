@@ -509,8 +509,8 @@ def substep_numbers(p) -> dict:
 
 def massmov2d_substep(s, dt_limit: float):
     """One CFL sub-step of the MassMov2D scheme on solver ``s`` (in place), on the active
-    region (the wet cells' box grown by MARGIN). Returns ``(dt, outflow_m3, correction_m3,
-    entrained_bed_m3)``."""
+    region (per-row spans of the wet cells grown by MARGIN). Returns ``(dt, outflow_m3,
+    correction_m3, entrained_bed_m3)``."""
     p = s.p
     if not hasattr(s, "numbers"):
         s.numbers = substep_numbers(p)
@@ -518,7 +518,7 @@ def massmov2d_substep(s, dt_limit: float):
     region = s.active_region(MARGIN)
     if region is None:
         return 0.0, 0.0, 0.0, 0.0
-    s.active_cells = (region[1] - region[0]) * (region[3] - region[2])
+    s.active_cells = int((region[3] - region[2]).sum())
     state = (s.h, s.mx, s.my, s.z, s.e, s.k, s.erosion, s.hmax, s.vmax)
     amax = courant_speed(s.h, s.mx, s.my, s.k, dom, p.h_min, region=region)
     if not amax > 0.0:

@@ -1,21 +1,23 @@
-"""Active region of a runout sub-step: the wet cells' bounding rows and columns plus a margin.
+"""Active region of a runout sub-step: the cells within a margin of the flow.
 
 A sub-step of an explicit scheme changes only cells within a few cells of the flow (mass and
-momentum move at most one cell per stage). :func:`wet_box` gives the box that holds them and
-:class:`Window` cuts Fields to it and writes results back, so a step written in map algebra
-runs on the box instead of the grid. Cells outside the box are dry at the start of the step and
-stay untouched, so the result equals a sweep of the whole grid bit for bit as long as the
-margin covers the scheme's reach (``models/runout.py`` states its reach; the tests check it).
+momentum move at most one cell per stage). :func:`wet_box` gives the bounding box that holds
+them, :func:`wet_spans` the tighter per-row column spans (the form the compiled sub-step's
+``region=(r0, r1, jlo, jhi)`` takes), and :class:`Window` cuts Fields to a box and writes
+results back. Cells outside the region are dry at the start of the step and stay untouched, so
+the result equals a sweep of the whole grid bit for bit as long as the margin covers the
+scheme's reach (``models/runout.py`` states its reach; the tests check it).
 """
 
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from ..field import Field, ValueScale
 from ..grid import Grid
 
-__all__ = ["Window", "wet_box"]
+__all__ = ["Window", "wet_box", "wet_spans"]
 
 
 def wet_box(h: np.ndarray, margin: int):
@@ -56,6 +58,93 @@ def wet_box(h: np.ndarray, margin: int):
         max(int(cols[0]) - margin, 0),
         min(int(cols[-1]) + margin, nx - 1),
     )
+
+
+@njit(cache=True)
+def _spans(h, k, dom, margin, s0, s1, slo, shi, jlo, jhi):
+    # search rows s0..s1-1, row r between columns slo[r] and shi[r] (half-open)
+    ny, nx = h.shape
+    first, last = np.full(ny, nx, np.int64), np.full(ny, -1, np.int64)
+    r0, r1 = ny, -1
+    for r in range(s0, s1):
+        for c in range(slo[r], shi[r]):  # first active cell of the row
+            if dom[r, c] and (h[r, c] > 0.0 or k[r, c] != 1.0):
+                first[r] = c
+                break
+        if first[r] == nx:
+            continue
+        for c in range(shi[r] - 1, first[r] - 1, -1):
+            if dom[r, c] and (h[r, c] > 0.0 or k[r, c] != 1.0):
+                last[r] = c
+                break
+        r0, r1 = min(r0, r), r
+    if r1 < 0:
+        return 0, 0
+    r0, r1 = max(r0 - margin, 0), min(r1 + margin, ny - 1)
+    for r in range(r0, r1 + 1):
+        lo, hi = nx, -1
+        for q in range(max(r - margin, 0), min(r + margin, ny - 1) + 1):
+            lo, hi = min(lo, first[q]), max(hi, last[q])
+        if hi >= lo:
+            jlo[r], jhi[r] = max(lo - margin, 0), min(hi + margin + 1, nx)
+    return r0, r1 + 1
+
+
+def wet_spans(h: np.ndarray, k: np.ndarray, dom: np.ndarray, margin: int, within=None):
+    """Per-row column spans of the active cells (in ``dom``, with ``h > 0`` or ``k != 1``)
+    grown by ``margin`` cells in every direction (a square of ``2 margin + 1`` around each),
+    clipped to the grid.
+
+    ``k != 1`` counts as active so that a dry cell whose earth-pressure coefficient the flow
+    left away from 1 is swept until the sub-step has set it back to 1, as a sweep of the whole
+    grid does.
+
+    Parameters
+    ----------
+    h : numpy.ndarray
+        Flow thickness (m), 2-D float64.
+    k : numpy.ndarray
+        Earth-pressure coefficient, same shape.
+    dom : numpy.ndarray
+        Flow domain (non-zero inside), same shape.
+    margin : int
+        Cells added on every side (the scheme's reach per step), >= 0.
+    within : tuple or None
+        A region of this form known to hold every active cell (the last sub-step's region,
+        when its margin covers the scheme's reach): only it is searched. Default the grid.
+
+    Returns
+    -------
+    tuple or None
+        ``(r0, r1, jlo, jhi)``: rows ``r0 <= r < r1`` and in row ``r`` the columns
+        ``jlo[r] <= c < jhi[r]`` (half-open, ``jlo = jhi = 0`` outside the rows), the form of
+        the fused kernels' ``region=``; ``None`` when no cell is active. The number of cells
+        is ``(jhi - jlo).sum()``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> h = np.zeros((6, 8)); h[1, 1] = h[4, 6] = 1.0
+    >>> k, dom = np.ones((6, 8)), np.ones((6, 8), np.uint8)
+    >>> r0, r1, jlo, jhi = wet_spans(h, k, dom, 1)
+    >>> r0, r1, jlo.tolist(), jhi.tolist()
+    (0, 6, [0, 0, 0, 5, 5, 5], [3, 3, 3, 8, 8, 8])
+    >>> wet_spans(h, k, dom, 1, within=(0, 3, jlo, jhi))[3].tolist()  # (4, 6) not searched
+    [3, 3, 3, 0, 0, 0]
+    >>> k[5, 0] = 1.5  # a dry cell the flow left with k != 1
+    >>> wet_spans(h, k, dom, 0)[2:]
+    (array([0, 1, 0, 0, 6, 0]), array([0, 2, 0, 0, 7, 1]))
+    >>> wet_spans(np.zeros((2, 2)), np.ones((2, 2)), np.ones((2, 2)), 1) is None
+    True
+    """
+    ny, nx = h.shape
+    if within is None:
+        within = (0, ny, np.zeros(ny, np.int64), np.full(ny, nx, np.int64))
+    jlo, jhi = np.zeros(ny, np.int64), np.zeros(ny, np.int64)
+    r0, r1 = _spans(h, k, dom, int(margin), *within, jlo, jhi)
+    if r1 == 0:
+        return None
+    return r0, r1, jlo, jhi
 
 
 class Window:

@@ -26,7 +26,7 @@ from ..ops.shallow_flow import FlowParams, FlowWork, flow_speed, flow_volume, sp
 from .balance import MassBalance
 from .fv import fv_substep
 from .inputs import RunoutInputError, prepare_inputs
-from .region import wet_box
+from .region import wet_spans
 from .stopping import StopRule
 
 __all__ = ["RunoutResult", "RunoutSolver", "simulate"]
@@ -611,18 +611,23 @@ class RunoutSolver:
         return self._masks
 
     def active_region(self, margin: int):
-        """The box a sub-step sweeps: the wet cells' bounding box grown by ``margin`` cells
-        (the whole grid when ``track`` is off), half-open as the fused kernels' ``region=``.
+        """The cells a sub-step sweeps: per-row column spans of the active cells (wet, or dry
+        with ``k != 1``) grown by ``margin`` cells (:func:`~maplang.runout.region.wet_spans`;
+        the whole grid when ``track`` is off), in the form of the fused kernels' ``region=``.
 
         Parameters
         ----------
         margin : int
-            Cells added around the wet cells.
+            Cells added around the active cells.
 
         Returns
         -------
-        tuple of int or None
-            ``(r0, r1, c0, c1)``; None when no cell of the domain holds flow.
+        tuple or None
+            ``(r0, r1, jlo, jhi)``: rows ``r0 <= r < r1``, in row ``r`` the columns
+            ``jlo[r] <= c < jhi[r]``; None when no cell of the domain holds flow. Right after a
+        sub-step (one more in ``n_sub`` than at the last call) only the last region is
+        searched: ``margin`` must exceed the scheme's reach and the state must not have been
+        changed in between other than by that sub-step.
 
         Examples
         --------
@@ -631,15 +636,20 @@ class RunoutSolver:
         >>> g = Grid.from_origin(0.0, 80.0, 10.0, (8, 8))
         >>> dem = Field.from_numpy(np.repeat(np.arange(8.0)[::-1, None], 8, axis=1), like=g)
         >>> release = np.zeros((8, 8)); release[2, 3] = 1.0
-        >>> RunoutSolver(dem, release, scheme="fv").active_region(1)
-        (1, 4, 2, 5)
+        >>> r0, r1, jlo, jhi = RunoutSolver(dem, release, scheme="fv").active_region(1)
+        >>> r0, r1, jlo[r0:r1].tolist(), jhi[r0:r1].tolist()
+        (1, 4, [2, 2, 2], [5, 5, 5])
         """
+        ny, nx = self.grid.shape
         if not self.track:
-            return (0, self.grid.shape[0], 0, self.grid.shape[1])
-        box = wet_box(np.where(self.dom != 0, self.h.values, 0.0), margin)
-        if box is None:
-            return None
-        return (box[0], box[1] + 1, box[2], box[3] + 1)
+            return (0, ny, np.zeros(ny, np.int64), np.full(ny, nx, np.int64))
+        # a sub-step changes cells within its reach (< margin) of the active ones: after one
+        # (n_sub advanced by one), only the last region can hold active cells
+        last = getattr(self, "_last_region", None)
+        within = last[1] if last is not None and last[0] + 1 == self.n_sub else None
+        region = wet_spans(self.h._data, self.k._data, self.dom, margin, within)
+        self._last_region = (self.n_sub, region) if region is not None else None
+        return region
 
     def speed(self) -> Field:
         """Along-slope speed (m/s) as a Field.
