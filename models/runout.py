@@ -20,15 +20,20 @@ With the bed gradient ``(z_x, z_y)`` and ``c2 = cos^2(theta) = 1 / (1 + z_x^2 + 
 slope-aligned equations projected onto the horizontal grid (exact for a planar bed) are::
 
     dh/dt + d(h u)/dx + d(h v)/dy = E                                          (4.4)
-    du/dt + u du/dx + v du/dy = -g c2 z_x - k g c2^2 dh/dx - (tau/rho h) u/|u|  (4.5)
-    dv/dt + u dv/dx + v dv/dy = -g c2 z_y - k g c2^2 dh/dy - (tau/rho h) v/|u|  (4.6)
+    du/dt + u du/dx + v du/dy = -g c2 z_x - k g c2 P_x - (tau/rho h) u/|u|     (4.5)
+    dv/dt + u dv/dx + v dv/dy = -g c2 z_y - k g c2 P_y - (tau/rho h) v/|u|     (4.6)
+    P = (I - c2 grad z grad z^T) grad h
 
-Modelling choices (the thesis leaves them open; they are the same for both schemes, and the
-cell laws, resistance, bed shear and strength, bed gradient and Rankine relaxation, are the
-ones of :mod:`maplang.ops.shallow_flow`, written once in map algebra and applied here to Fields):
+Modelling choices (the thesis leaves them open; the cell laws, resistance, bed shear and
+strength, bed gradient and Rankine relaxation, are the ones of :mod:`maplang.ops.shallow_flow`,
+written once in map algebra and applied here to Fields; all but the pressure's projection are
+the same for both schemes):
 
-* frame: horizontal projection as above; the pressure is isotropic with the steepest-descent
-  metric, curvature terms are neglected (at a slope break the slope-normal velocity is lost).
+* frame: horizontal projection as above; curvature terms are neglected (at a slope break the
+  slope-normal velocity is lost). The pressure term is the exact projection for a plane:
+  ``P`` is ``c2 grad h`` along the steepest descent and ``grad h`` across it, so the
+  cross-slope pressure is ``1/c2`` times the along-slope one (the ``fv`` scheme takes both
+  with the along-slope factor, ``k g c2^2 grad h``; docs/runout.md, avaKot).
 * resistance ``tau/rho`` (Table 2.1, ``V`` the along-slope speed
   ``sqrt(|u|^2 + (grad z . u)^2)``, ``hn = h cos`` the slope-normal thickness): Voellmy
   ``mu g c2 h + g V^2 / xi``; Coulomb ``(1 - r_u) mu g c2 h``; Bingham
@@ -73,9 +78,10 @@ a stage takes the momentum its inflow carries instead of starting at rest.
 
 Active region: a sub-step changes cells at most 3 cells beyond the wet cells (1 by the
 corrector's fluxes, 1 by the smoothing, 1 by the k update next to the flow) and reads one more,
-so it runs on the wet cells' bounding box grown by :data:`MARGIN` = 4 cells (the compiled
-sub-step's ``region=``, in place); the result equals a sweep of the whole grid bit for bit
-(tested).
+so it runs on per-row column spans of the active cells (wet, or dry with ``k != 1``) grown by
+:data:`MARGIN` = 4 cells in every direction (:func:`maplang.runout.region.wet_spans`, the
+compiled sub-step's ``region=(r0, r1, jlo, jhi)``, in place); the result equals a sweep of
+the whole grid bit for bit (tested).
 
 Outputs in ``--out``: ``h_max.tif`` (max thickness, m), ``v_max.tif`` (max along-slope speed,
 m/s), ``h_final.tif``, ``deposit.tif`` (final thickness where at rest), ``erosion.tif`` (bed
@@ -192,7 +198,10 @@ def tendencies(h, u, v, z, slope, k, c):
 
     dhx = (thick(EAST) - thick(WEST)) / (2.0 * dx)
     dhy = (thick(SOUTH) - thick(NORTH)) / (2.0 * dx)
-    kk = k * G * c2 * c2
+    # pressure k g c2 (I - c2 grad z grad z^T) grad h: c2^2 along the slope, c2 across it
+    kk = k * G * c2
+    along = c2 * (zx * dhx + zy * dhy)
+    dhx, dhy = dhx - along * zx, dhy - along * zy
     ue, uw, us, un = (side(u, d, inside) for d in (EAST, WEST, SOUTH, NORTH))
     ve, vw, vs, vn = (side(v, d, inside) for d in (EAST, WEST, SOUTH, NORTH))
     east, south = u > 0.0, v > 0.0  # upwind: west/north neighbour when flowing east/south

@@ -884,6 +884,41 @@ def test_a_jump_in_k_exerts_no_force_on_a_uniform_layer(scheme):
     assert np.abs(s.h.values[:, inner] - 1.0).max() < 1e-12
 
 
+@pytest.mark.parametrize("across", [True, False])
+def test_massmov2d_pressure_is_the_plane_projection(across):
+    """On a plane of slope theta descending east, a layer whose thickness grows by gamma per
+    metre across the slope (south) is pushed back by k g c2 gamma, one along the slope (east)
+    by k g c2^2 gamma (the projection k g c2 (I - c2 grad z grad z^T) grad h; the isotropic
+    c2^2 form makes the cross-slope push c2 times too weak). Frictionless, no smoothing: the
+    first sub-step's velocities are dt times the accelerations of eqs 4.5-4.6."""
+    n, dx, th, gamma = 11, 1.0, math.radians(40.0), 0.01
+    yy, xx = np.mgrid[0:n, 0:n] * dx
+    z = -xx * math.tan(th)
+    h0 = 1.0 + gamma * (yy if across else xx)
+    s = _solver(
+        z,
+        h0,
+        dx,
+        scheme="massmov2d",
+        rheology="coulomb",
+        delta=0.0,
+        phi_int=0.0,
+        stop_speed=0.0,
+        smoothing=0.0,
+    )
+    dt = s.substep(0.01)
+    c2 = math.cos(th) ** 2
+    i = n // 2  # away from the walls' reflections
+    u = s.mx.values[i, i] / s.h.values[i, i]
+    v = s.my.values[i, i] / s.h.values[i, i]
+    if across:
+        assert v / dt == pytest.approx(-G * c2 * gamma, rel=1e-6)
+        assert u / dt == pytest.approx(G * c2 * math.tan(th), rel=1e-6)
+    else:
+        assert u / dt == pytest.approx(G * c2 * math.tan(th) - G * c2 * c2 * gamma, rel=1e-6)
+        assert abs(v) < 1e-12
+
+
 def test_forced_negatives_enter_the_correction_and_the_balance_stays_exact(monkeypatch):
     """Over-drawn fluxes (the limiter made 0.1 % too weak) drive cells below zero: they are
     set to 0, their volume is logged as ``correction`` and the balance still closes."""
