@@ -78,10 +78,12 @@ a stage takes the momentum its inflow carries instead of starting at rest.
 
 Active region: a sub-step changes cells at most 3 cells beyond the wet cells (1 by the
 corrector's fluxes, 1 by the smoothing, 1 by the k update next to the flow) and reads one more,
-so it runs on per-row column spans of the active cells (wet, or dry with ``k != 1``) grown by
-:data:`MARGIN` = 4 cells in every direction (:func:`maplang.runout.region.wet_spans`, the
-compiled sub-step's ``region=(r0, r1, jlo, jhi)``, in place); the result equals a sweep of
-the whole grid bit for bit (tested).
+so it runs on per-row column spans of the wet cells grown by :data:`MARGIN` = 4 cells in every
+direction, plus the dry cells of their box with ``k != 1``
+(:func:`maplang.runout.region.wet_spans`; the compiled sub-step's ``region=(r0, r1, jlo,
+jhi)``, in place); the result equals a sweep of the whole grid bit for bit (tested). The
+sub-step also returns the CFL speed of the state it leaves (every wet cell lies in its region),
+so the next sub-step needs no call of its own for it.
 
 Outputs in ``--out``: ``h_max.tif`` (max thickness, m), ``v_max.tif`` (max along-slope speed,
 m/s), ``h_final.tif``, ``deposit.tif`` (final thickness where at rest), ``erosion.tif`` (bed
@@ -382,11 +384,15 @@ NUMBERS = (
 )
 
 
-@fused
-def courant_speed(h, mx, my, k, dom, h_min):
+def wave_speed(h, mx, my, k, dom, h_min):
     """max over the flow of |u| + |v| + 2 sqrt(k g h): the CFL step is cfl dx / it."""
     wave = 2.0 * sqrt(k * G * h) + ifthenelse(h >= h_min, (abs(mx) + abs(my)) / h, 0.0)
     return mapmaximum(ifthenelse(dom & (h > 0.0), wave, 0.0))
+
+
+#: the CFL speed of a state as a call of its own (the first sub-step; the batch): a sub-step
+#: returns the one of the state it leaves
+courant_speed = fused(wave_speed)
 
 
 def make_advance(rheology: str):
@@ -478,6 +484,7 @@ def make_advance(rheology: str):
             erosion + dz,
             max(hmax, ifthenelse(dom, h, 0.0)),
             max(vmax, vs),
+            wave_speed(h, mx, my, k, dom, h_min),  # the next sub-step's CFL speed
             outflow,
             corr,
             maptotal(dz) * dx * dx,
@@ -529,21 +536,28 @@ def massmov2d_substep(s, dt_limit: float):
         return 0.0, 0.0, 0.0, 0.0
     s.active_cells = int((region[3] - region[2]).sum())
     state = (s.h, s.mx, s.my, s.z, s.e, s.k, s.erosion, s.hmax, s.vmax)
-    amax = courant_speed(s.h, s.mx, s.my, s.k, dom, p.h_min, region=region)
+    # the CFL speed the last sub-step returned, if the state is the one it left (every wet
+    # cell lay in its region, so its maximum is the whole state's); else computed here
+    last = getattr(s, "_next_speed", None)
+    if last is not None and last[0] == s.n_sub:
+        amax = last[1]
+    else:
+        amax = courant_speed(s.h, s.mx, s.my, s.k, dom, p.h_min, region=region)
     if not amax > 0.0:
         return 0.0, 0.0, 0.0, 0.0
     dt = min(p.cfl * s.dx / amax, dt_limit)
-    # in place on the box: cells outside it are dry and stay as they are
-    *_, outflow, corr, ent, n_limited = ADVANCE[p.rheology](
+    # in place on the spans: cells outside them are dry and stay as they are
+    *_, amax_next, outflow, corr, ent, n_limited = ADVANCE[p.rheology](
         *state,
         dom,
         outlet,
         dt,
         s.dx,
         *(s.numbers[n] for n in NUMBERS),
-        out=(*state, None, None, None, None),
+        out=(*state, None, None, None, None, None),
         region=region,
     )
+    s._next_speed = (s.n_sub + 1, amax_next)  # n_sub + 1 once the step is booked
     s.n_limited = getattr(s, "n_limited", 0) + int(n_limited)
     return dt, outflow, corr, ent
 
@@ -578,7 +592,7 @@ def massmov2d_batch_substep(b, dt_limit, active):
         dt,
         b.dx,
         *(numbers[n] for n in NUMBERS),
-        out=(*state, None, None, None, None),
+        out=(*state, None, None, None, None, None),
         region=region,
         active=go,
     )

@@ -62,42 +62,59 @@ def wet_box(h: np.ndarray, margin: int):
 
 @njit(cache=True)
 def _spans(h, k, dom, margin, s0, s1, slo, shi, jlo, jhi):
-    # search rows s0..s1-1, row r between columns slo[r] and shi[r] (half-open)
+    # wet cells searched in rows s0..s1-1, row r between columns slo[r] and shi[r] (half-open)
     ny, nx = h.shape
     first, last = np.full(ny, nx, np.int64), np.full(ny, -1, np.int64)
     r0, r1 = ny, -1
     for r in range(s0, s1):
-        for c in range(slo[r], shi[r]):  # first active cell of the row
-            if dom[r, c] and (h[r, c] > 0.0 or k[r, c] != 1.0):
+        for c in range(slo[r], shi[r]):
+            if dom[r, c] and h[r, c] > 0.0:
                 first[r] = c
                 break
         if first[r] == nx:
             continue
         for c in range(shi[r] - 1, first[r] - 1, -1):
-            if dom[r, c] and (h[r, c] > 0.0 or k[r, c] != 1.0):
+            if dom[r, c] and h[r, c] > 0.0:
                 last[r] = c
                 break
         r0, r1 = min(r0, r), r
     if r1 < 0:
         return 0, 0
-    r0, r1 = max(r0 - margin, 0), min(r1 + margin, ny - 1)
+    b0, b1 = max(r0 - margin, 0), min(r1 + margin, ny - 1)  # the box (wet_box)
+    c0, c1 = nx, -1
     for r in range(r0, r1 + 1):
+        c0, c1 = min(c0, first[r]), max(c1, last[r])
+    c0, c1 = max(c0 - margin, 0), min(c1 + margin, nx - 1)
+    for r in range(b0, b1 + 1):
         lo, hi = nx, -1
         for q in range(max(r - margin, 0), min(r + margin, ny - 1) + 1):
             lo, hi = min(lo, first[q]), max(hi, last[q])
         if hi >= lo:
-            jlo[r], jhi[r] = max(lo - margin, 0), min(hi + margin + 1, nx)
-    return r0, r1 + 1
+            lo, hi = max(lo - margin, 0), min(hi + margin, nx - 1)
+        for c in range(c0, min(lo, c1 + 1)):  # dry cells with k != 1 in the box, west ...
+            if dom[r, c] and k[r, c] != 1.0:
+                lo = c
+                hi = max(hi, c)
+                break
+        for c in range(c1, max(hi, c0 - 1), -1):  # ... and east of the wet span
+            if dom[r, c] and k[r, c] != 1.0:
+                hi = c
+                lo = min(lo, c)
+                break
+        if hi >= lo:
+            jlo[r], jhi[r] = lo, hi + 1
+    return b0, b1 + 1
 
 
 def wet_spans(h: np.ndarray, k: np.ndarray, dom: np.ndarray, margin: int, within=None):
-    """Per-row column spans of the active cells (in ``dom``, with ``h > 0`` or ``k != 1``)
-    grown by ``margin`` cells in every direction (a square of ``2 margin + 1`` around each),
-    clipped to the grid.
+    """Per-row column spans of the wet cells (in ``dom``, ``h > 0``) grown by ``margin``
+    cells in every direction (a square of ``2 margin + 1`` around each), clipped to the grid,
+    plus the dry cells with ``k != 1`` in the wet cells' box (:func:`wet_box`).
 
-    ``k != 1`` counts as active so that a dry cell whose earth-pressure coefficient the flow
-    left away from 1 is swept until the sub-step has set it back to 1, as a sweep of the whole
-    grid does.
+    The spans lie in the box. The dry ``k != 1`` cells in it (a ``k`` the flow left behind)
+    are swept so that the sub-step sets them back to 1, as a sweep of the box does: the
+    region's result equals the box's, bit for bit, ``k`` included (a batch of samples sweeps
+    each sample's box).
 
     Parameters
     ----------
@@ -131,9 +148,9 @@ def wet_spans(h: np.ndarray, k: np.ndarray, dom: np.ndarray, margin: int, within
     (0, 6, [0, 0, 0, 5, 5, 5], [3, 3, 3, 8, 8, 8])
     >>> wet_spans(h, k, dom, 1, within=(0, 3, jlo, jhi))[3].tolist()  # (4, 6) not searched
     [3, 3, 3, 0, 0, 0]
-    >>> k[5, 0] = 1.5  # a dry cell the flow left with k != 1
+    >>> k[3, 2] = k[0, 0] = 1.5  # dry cells the flow left with k != 1, in the box / not
     >>> wet_spans(h, k, dom, 0)[2:]
-    (array([0, 1, 0, 0, 6, 0]), array([0, 2, 0, 0, 7, 1]))
+    (array([0, 1, 0, 2, 6, 0]), array([0, 2, 0, 3, 7, 0]))
     >>> wet_spans(np.zeros((2, 2)), np.ones((2, 2)), np.ones((2, 2)), 1) is None
     True
     """
