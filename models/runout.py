@@ -20,15 +20,20 @@ With the bed gradient ``(z_x, z_y)`` and ``c2 = cos^2(theta) = 1 / (1 + z_x^2 + 
 slope-aligned equations projected onto the horizontal grid (exact for a planar bed) are::
 
     dh/dt + d(h u)/dx + d(h v)/dy = E                                          (4.4)
-    du/dt + u du/dx + v du/dy = -g c2 z_x - k g c2^2 dh/dx - (tau/rho h) u/|u|  (4.5)
-    dv/dt + u dv/dx + v dv/dy = -g c2 z_y - k g c2^2 dh/dy - (tau/rho h) v/|u|  (4.6)
+    du/dt + u du/dx + v du/dy = -g c2 z_x - k g c2 P_x - (tau/rho h) u/|u|     (4.5)
+    dv/dt + u dv/dx + v dv/dy = -g c2 z_y - k g c2 P_y - (tau/rho h) v/|u|     (4.6)
+    P = (I - c2 grad z grad z^T) grad h
 
-Modelling choices (the thesis leaves them open; they are the same for both schemes, and the
-cell laws, resistance, bed shear and strength, bed gradient and Rankine relaxation, are the
-ones of :mod:`maplang.ops.shallow_flow`, written once in map algebra and applied here to Fields):
+Modelling choices (the thesis leaves them open; the cell laws, resistance, bed shear and
+strength, bed gradient and Rankine relaxation, are the ones of :mod:`maplang.ops.shallow_flow`,
+written once in map algebra and applied here to Fields; all but the pressure's projection are
+the same for both schemes):
 
-* frame: horizontal projection as above; the pressure is isotropic with the steepest-descent
-  metric, curvature terms are neglected (at a slope break the slope-normal velocity is lost).
+* frame: horizontal projection as above; curvature terms are neglected (at a slope break the
+  slope-normal velocity is lost). The pressure term is the exact projection for a plane:
+  ``P`` is ``c2 grad h`` along the steepest descent and ``grad h`` across it, so the
+  cross-slope pressure is ``1/c2`` times the along-slope one (the ``fv`` scheme takes both
+  with the along-slope factor, ``k g c2^2 grad h``; docs/runout.md, avaKot).
 * resistance ``tau/rho`` (Table 2.1, ``V`` the along-slope speed
   ``sqrt(|u|^2 + (grad z . u)^2)``, ``hn = h cos`` the slope-normal thickness): Voellmy
   ``mu g c2 h + g V^2 / xi``; Coulomb ``(1 - r_u) mu g c2 h``; Bingham
@@ -73,9 +78,12 @@ a stage takes the momentum its inflow carries instead of starting at rest.
 
 Active region: a sub-step changes cells at most 3 cells beyond the wet cells (1 by the
 corrector's fluxes, 1 by the smoothing, 1 by the k update next to the flow) and reads one more,
-so it runs on the wet cells' bounding box grown by :data:`MARGIN` = 4 cells (the compiled
-sub-step's ``region=``, in place); the result equals a sweep of the whole grid bit for bit
-(tested).
+so it runs on per-row column spans of the wet cells grown by :data:`MARGIN` = 4 cells in every
+direction, plus the dry cells of their box with ``k != 1``
+(:func:`maplang.runout.region.wet_spans`; the compiled sub-step's ``region=(r0, r1, jlo,
+jhi)``, in place); the result equals a sweep of the whole grid bit for bit (tested). The
+sub-step also returns the CFL speed of the state it leaves (every wet cell lies in its region),
+so the next sub-step needs no call of its own for it.
 
 Outputs in ``--out``: ``h_max.tif`` (max thickness, m), ``v_max.tif`` (max along-slope speed,
 m/s), ``h_final.tif``, ``deposit.tif`` (final thickness where at rest), ``erosion.tif`` (bed
@@ -192,7 +200,10 @@ def tendencies(h, u, v, z, slope, k, c):
 
     dhx = (thick(EAST) - thick(WEST)) / (2.0 * dx)
     dhy = (thick(SOUTH) - thick(NORTH)) / (2.0 * dx)
-    kk = k * G * c2 * c2
+    # pressure k g c2 (I - c2 grad z grad z^T) grad h: c2^2 along the slope, c2 across it
+    kk = k * G * c2
+    along = c2 * (zx * dhx + zy * dhy)
+    dhx, dhy = dhx - along * zx, dhy - along * zy
     ue, uw, us, un = (side(u, d, inside) for d in (EAST, WEST, SOUTH, NORTH))
     ve, vw, vs, vn = (side(v, d, inside) for d in (EAST, WEST, SOUTH, NORTH))
     east, south = u > 0.0, v > 0.0  # upwind: west/north neighbour when flowing east/south
@@ -373,11 +384,15 @@ NUMBERS = (
 )
 
 
-@fused
-def courant_speed(h, mx, my, k, dom, h_min):
+def wave_speed(h, mx, my, k, dom, h_min):
     """max over the flow of |u| + |v| + 2 sqrt(k g h): the CFL step is cfl dx / it."""
     wave = 2.0 * sqrt(k * G * h) + ifthenelse(h >= h_min, (abs(mx) + abs(my)) / h, 0.0)
     return mapmaximum(ifthenelse(dom & (h > 0.0), wave, 0.0))
+
+
+#: the CFL speed of a state as a call of its own (the first sub-step; the batch): a sub-step
+#: returns the one of the state it leaves
+courant_speed = fused(wave_speed)
 
 
 def make_advance(rheology: str):
@@ -469,6 +484,7 @@ def make_advance(rheology: str):
             erosion + dz,
             max(hmax, ifthenelse(dom, h, 0.0)),
             max(vmax, vs),
+            wave_speed(h, mx, my, k, dom, h_min),  # the next sub-step's CFL speed
             outflow,
             corr,
             maptotal(dz) * dx * dx,
@@ -509,8 +525,8 @@ def substep_numbers(p) -> dict:
 
 def massmov2d_substep(s, dt_limit: float):
     """One CFL sub-step of the MassMov2D scheme on solver ``s`` (in place), on the active
-    region (the wet cells' box grown by MARGIN). Returns ``(dt, outflow_m3, correction_m3,
-    entrained_bed_m3)``."""
+    region (per-row spans of the wet cells grown by MARGIN). Returns ``(dt, outflow_m3,
+    correction_m3, entrained_bed_m3)``."""
     p = s.p
     if not hasattr(s, "numbers"):
         s.numbers = substep_numbers(p)
@@ -518,23 +534,30 @@ def massmov2d_substep(s, dt_limit: float):
     region = s.active_region(MARGIN)
     if region is None:
         return 0.0, 0.0, 0.0, 0.0
-    s.active_cells = (region[1] - region[0]) * (region[3] - region[2])
+    s.active_cells = int((region[3] - region[2]).sum())
     state = (s.h, s.mx, s.my, s.z, s.e, s.k, s.erosion, s.hmax, s.vmax)
-    amax = courant_speed(s.h, s.mx, s.my, s.k, dom, p.h_min, region=region)
+    # the CFL speed the last sub-step returned, if the state is the one it left (every wet
+    # cell lay in its region, so its maximum is the whole state's); else computed here
+    last = getattr(s, "_next_speed", None)
+    if last is not None and last[0] == s.n_sub:
+        amax = last[1]
+    else:
+        amax = courant_speed(s.h, s.mx, s.my, s.k, dom, p.h_min, region=region)
     if not amax > 0.0:
         return 0.0, 0.0, 0.0, 0.0
     dt = min(p.cfl * s.dx / amax, dt_limit)
-    # in place on the box: cells outside it are dry and stay as they are
-    *_, outflow, corr, ent, n_limited = ADVANCE[p.rheology](
+    # in place on the spans: cells outside them are dry and stay as they are
+    *_, amax_next, outflow, corr, ent, n_limited = ADVANCE[p.rheology](
         *state,
         dom,
         outlet,
         dt,
         s.dx,
         *(s.numbers[n] for n in NUMBERS),
-        out=(*state, None, None, None, None),
+        out=(*state, None, None, None, None, None),
         region=region,
     )
+    s._next_speed = (s.n_sub + 1, amax_next)  # n_sub + 1 once the step is booked
     s.n_limited = getattr(s, "n_limited", 0) + int(n_limited)
     return dt, outflow, corr, ent
 
@@ -569,7 +592,7 @@ def massmov2d_batch_substep(b, dt_limit, active):
         dt,
         b.dx,
         *(numbers[n] for n in NUMBERS),
-        out=(*state, None, None, None, None),
+        out=(*state, None, None, None, None, None),
         region=region,
         active=go,
     )
