@@ -25,7 +25,7 @@ from numba import njit
 from ..field import Field, ValueScale, as_scale
 from ..ops import zonal
 from .codegen import Backend, index
-from .runtime import Executable, _copy_spans, _extent, _spans
+from .runtime import Executable, _Call, _eager_result
 
 __all__ = ["BatchBackend", "BatchExecutable", "FieldBatch", "batched_names"]
 
@@ -404,6 +404,10 @@ def batched_names(plan, batched_inputs: set) -> set:
 class BatchExecutable(Executable):
     """Runs a plan on S samples at once (see the module docstring).
 
+    The step loop is :class:`~maplang.compile.runtime.Executable`'s; this class supplies the
+    sample axis: (S, ...) buffers and outputs, per-sample numbers, the per-sample partials
+    of reductions and eager operators run sample by sample.
+
     Parameters
     ----------
     plan : Plan
@@ -439,19 +443,6 @@ class BatchExecutable(Executable):
     >>> exe.run_batch([xb._data], [np.array([2.0, 3.0])], 2, None)[0].sample(1).values[0, 0]
     np.float64(7.0)
     """
-
-    def _bbuffers(self, S, nr, nc):
-        pool = getattr(self._local, "bpool", None)
-        if pool is None or pool[0] != (S, nr, nc):
-            bufs = {}
-            for n in self.plan.nodes:
-                if n.id in self.plan.scratch and n.id in self.plan.live:
-                    bufs[f"a{n.id}"] = np.empty((S, nr, nc), dtype=n.dtype)
-                if n.kind == "reduce" and n.id in self.plan.live:
-                    bufs[f"pv{n.id}"] = np.zeros((S, nr), dtype=n.dtype)
-                    bufs[f"pn{n.id}"] = np.zeros((S, nr), dtype=np.int64)
-            pool = self._local.bpool = ((S, nr, nc), bufs)
-        return pool[1]
 
     def run_batch(self, arrays, numbers, S, active, out=None, region=None):
         """Perform the plan's steps for S samples (regions and in place as
@@ -506,136 +497,75 @@ class BatchExecutable(Executable):
         >>> out._data[:, 0, 0].tolist()  # a * b + 1 for sample 0; sample 1 left untouched
         [3.0, 0.0]
         """
-        plan, grid = self.plan, self.grid
-        nr, nc = grid.shape
-        r0, r1, jlo, jhi, full = _spans(region, nr, nc)
         active = (
             np.ones(S, np.uint8) if active is None else np.ascontiguousarray(active, dtype=np.uint8)
         )
         if active.shape != (S,):
             raise ValueError(f"fused: active= must have one flag per sample ({S})")
-        on = np.flatnonzero(active)
-        env = dict(self._bbuffers(S, nr, nc))
-        env["active"] = active
-        for name, i in self._inputs:
-            env[name] = arrays[i]
-        vals = dict(self._const_arrays(S))
-        for nid, i in self._params:
-            v = numbers[i]
-            vals[nid] = v if isinstance(v, np.ndarray) else np.full(S, v)
-        field_outs = [(j, o) for j, o in enumerate(plan.outputs) if o.kind == "field"]
-        copy_back = []
-        for j, o in field_outs:
-            if out is not None:
-                dst = out[j]._data
-                buf = dst
-                if any(np.may_share_memory(dst, a) for a in arrays):
-                    buf = self._copy_buffer(j, dst)
-                    copy_back.append((buf, dst))
-                env[f"o{j}"] = buf
-            else:
-                shape, dt = (S, nr, nc), o.node.dtype
-                env[f"o{j}"] = np.empty(shape, dt) if full else np.full(shape, o.scale.mv, dt)
-        base = [nr, nc]
-        for what, n in plan.steps:
-            if what == "number":
-                fn, args = n.attrs["fn"], [vals[d.id] for d in n.args]
-                if fn in _ELEMENTWISE:  # the same IEEE operation on every sample at once
-                    with np.errstate(all="ignore"):
-                        vals[n.id] = _ELEMENTWISE[fn](*args)
-                    continue
-                got = _vectorised(fn, args, on)
-                if got is not None:
-                    vals[n.id] = got
-                    continue
-                args = [a.tuples() if isinstance(a, _Pairs) else a for a in args]
-                res = np.empty(S, dtype=object)
-                for s in on:
-                    res[s] = fn(*[a[s] for a in args])
-                vals[n.id] = _typed(res, on, n.dtype)
-            elif what == "kernel":
-                args, margin, _ = self.meta[n]
-                ext = (
-                    (r0, r1, jlo, jhi)
-                    if margin == (0, 0, 0, 0)
-                    else self._extent(region, margin, r0, r1, jlo, jhi, nr, nc)
-                )
-                env.update(
-                    er0=ext[0],
-                    er1=ext[1],
-                    ejlo=ext[2],
-                    ejhi=ext[3],
-                    rr0=r0,
-                    rr1=r1,
-                    jlo=jlo,
-                    jhi=jhi,
-                )
-                call = base + [env[a] if e else vals[a] for e, a in self._fetch[n]]
-                self.kernels[n](*call)
-            elif what == "reduce":
-                pv, pn = env[f"pv{n.id}"], env[f"pn{n.id}"]
-                op = n.attrs["op"]
-                if op in ("sum", "count"):
-                    pair = _combine_sum_batch(pv.astype(np.float64), pn, r0, r1, active)
-                else:
-                    pair = _combine_extreme_batch(pv, pn, r0, r1, active, op == "max")
-                vals[n.id] = _Pairs(*pair)
-            elif what == "eager":
-                res = env.get(f"a{n.id}")
-                if res is None:
-                    res = env[f"a{n.id}"] = np.empty((S, nr, nc), dtype=n.dtype)
-                for s in on:
-                    call = []
-                    for a in n.attrs["call_args"]:
-                        if isinstance(a, Field) and not isinstance(a._data, np.ndarray):
-                            src = env[f"a{a._data.id}"]
-                            call.append(Field(src[s] if src.ndim == 3 else src, a.grid, a.scale))
-                        elif hasattr(a, "node"):
-                            v = vals[a.node.id]
-                            call.append(v.tuples()[s] if isinstance(v, _Pairs) else v[s])
-                        else:
-                            call.append(a)
-                    res[s] = n.attrs["fn"](*call)._data
-        for buf, dst in copy_back:
-            for s in on:
-                if full:
-                    dst[s] = buf[s]
-                else:
-                    _copy_spans(buf[s], dst[s], r0, r1, jlo, jhi)
-        results = []
-        for j, o in enumerate(plan.outputs):
-            if o.kind == "field":
-                results.append(
-                    out[j] if out is not None else FieldBatch(env[f"o{j}"], grid, o.scale)
-                )
-            elif o.kind == "number":
-                v = vals[o.node.id]
-                results.append(v.tuples() if isinstance(v, _Pairs) else np.array(v))
-            else:
-                results.append(o.value)
-        return results
+        call = _Call(self, region, lead=(S,))
+        call.active = active
+        call.samples = np.flatnonzero(active)  # the copy-back and per-sample steps use these
+        call.env["active"] = active
+        return self._drive(call, arrays, numbers, out)
 
-    def _const_arrays(self, S):
+    def _constants(self, call):
         """The plan's constants as length-S arrays (made once per S; never written)."""
+        S = call.lead[0]
         cache = getattr(self._local, "consts", None)
         if cache is None or cache[0] != S:
             arrays = {nid: np.full(S, v) for nid, v in self._consts.items()}
             cache = self._local.consts = (S, arrays)
         return cache[1]
 
-    def _extent(self, region, margin, r0, r1, jlo, jhi, nr, nc):
-        """:func:`~maplang.compile.runtime._extent`, remembered for box regions (a batch
-        steps many times on the same box)."""
-        if region is None or not all(np.ndim(x) == 0 for x in region):
-            return _extent(r0, r1, jlo, jhi, margin, nr, nc)
-        cache = self._local.__dict__.setdefault("extents", {})
-        key = (tuple(int(x) for x in region), margin)
-        ext = cache.get(key)
-        if ext is None:
-            if len(cache) > 256:
-                cache.clear()
-            ext = cache[key] = _extent(r0, r1, jlo, jhi, margin, nr, nc)
-        return ext
+    def _number_arg(self, call, value):
+        return value if isinstance(value, np.ndarray) else np.full(call.lead[0], value)
+
+    def _number(self, call, n):
+        fn, args = n.attrs["fn"], [call.vals[d.id] for d in n.args]
+        if fn in _ELEMENTWISE:  # the same IEEE operation on every sample at once
+            with np.errstate(all="ignore"):
+                return _ELEMENTWISE[fn](*args)
+        on = call.samples
+        got = _vectorised(fn, args, on)
+        if got is not None:
+            return got
+        args = [a.tuples() if isinstance(a, _Pairs) else a for a in args]
+        res = np.empty(call.lead[0], dtype=object)
+        for s in on:
+            res[s] = fn(*[a[s] for a in args])
+        return _typed(res, on, n.dtype)
+
+    def _reduce(self, call, n):
+        pv, pn = call.env[f"pv{n.id}"], call.env[f"pn{n.id}"]
+        op, r0, r1 = n.attrs["op"], call.r0, call.r1
+        if op in ("sum", "count"):
+            pair = _combine_sum_batch(pv.astype(np.float64), pn, r0, r1, call.active)
+        else:
+            pair = _combine_extreme_batch(pv, pn, r0, r1, call.active, op == "max")
+        return _Pairs(*pair)
+
+    def _eager(self, call, n):
+        env, vals = call.env, call.vals
+        res = env.get(f"a{n.id}")
+        if res is None:
+            res = env[f"a{n.id}"] = np.empty((*call.lead, call.nr, call.nc), dtype=n.dtype)
+
+        def array(i, s):  # a shared Field's array has no sample axis
+            a = env[f"a{i}"]
+            return a[s] if a.ndim == 3 else a
+
+        def number(nid, s):
+            v = vals[nid]
+            return v.tuples()[s] if isinstance(v, _Pairs) else v[s]
+
+        for s in call.samples:
+            res[s] = _eager_result(n, lambda i, s=s: array(i, s), lambda i, s=s: number(i, s))
+
+    def _field(self, array, o):
+        return FieldBatch(array, self.grid, o.scale)
+
+    def _number_result(self, value):
+        return value.tuples() if isinstance(value, _Pairs) else np.array(value)
 
 
 _ELEMENTWISE = {

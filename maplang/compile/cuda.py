@@ -18,10 +18,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ..field import Field
 from .codegen import HASH, Backend, CellCode, _names
 from .node import FusedTraceError
-from .runtime import Executable, _combine_extreme, _combine_sum, _copy_spans, _extent, _spans
+from .runtime import Executable, _combine
 
 __all__ = ["CudaBackend", "CudaExecutable"]
 
@@ -160,6 +159,10 @@ def _row_partials(buf, r0, r1, jlo, jhi, op, pv, pn):
 class CudaExecutable(Executable):
     """Runs a plan's stages as CUDA kernels (see the module docstring).
 
+    The step loop is :class:`~maplang.compile.runtime.Executable`'s; this class launches
+    the kernels (copying their arrays to and from the device), sums reductions from their
+    buffers on the host, and writes ``out=`` results through a buffer copied in at the end.
+
     Parameters
     ----------
     plan : Plan
@@ -222,88 +225,44 @@ class CudaExecutable(Executable):
         >>> fused(device="cuda")(lambda a: a + 1.0)(x).values.tolist()  # doctest: +SKIP
         [[2.0, 2.0, 2.0], [2.0, 2.0, 2.0], [2.0, 2.0, 2.0]]
         """
+        for n in self.plan.nodes:
+            if n.kind == "reduce" and n.id in self.plan.live and n.args[0].dtype.kind != "f":
+                raise FusedTraceError("fused(device='cuda'): reductions need scalar maps")
+        return super().run(arrays, numbers, out, region)
+
+    def _make_buffers(self, call):
+        bufs = super()._make_buffers(call)
+        for n in self.plan.nodes:  # a reduction's argument inside the region, per cell
+            if n.kind == "reduce" and n.id in self.plan.live:
+                bufs[f"rb{n.id}"] = np.empty((call.nr, call.nc), dtype=n.dtype)
+        return bufs
+
+    def _writes_directly(self, dst, arrays):
+        return False  # out= gets the results at the end: arguments stay intact meanwhile
+
+    def _launch(self, call, k, args, ext):
         from numba import cuda
 
-        plan, grid = self.plan, self.grid
-        for n in plan.nodes:
-            if n.kind == "reduce" and n.id in plan.live and n.args[0].dtype.kind != "f":
-                raise FusedTraceError("fused(device='cuda'): reductions need scalar maps")
-        nr, nc = grid.shape
-        r0, r1, jlo, jhi, full = _spans(region, nr, nc)
-        env = dict(self._buffers(nr, nc))
-        for name, i in self._inputs:
-            env[name] = arrays[i]
-        vals = dict(self._consts)
-        for nid, i in self._params:
-            vals[nid] = numbers[i]
-        results_arrays = {}
-        for j, o in enumerate(plan.outputs):
-            if o.kind == "field":
-                dt = o.node.dtype
-                # fresh arrays (copied into out= at the end): arguments stay intact meanwhile
-                arr = np.empty((nr, nc), dt) if full else np.full((nr, nc), o.scale.mv, dt)
-                env[f"o{j}"] = results_arrays[j] = arr
-        for n in plan.nodes:
-            if n.kind == "reduce" and n.id in plan.live:
-                env[f"rb{n.id}"] = np.empty((nr, nc), dtype=n.dtype)
-        for what, n in plan.steps:
-            if what == "number":
-                vals[n.id] = n.attrs["fn"](*[vals[d.id] for d in n.args])
-            elif what == "kernel":
-                args, margin, _ = self.meta[n]
-                ext = (
-                    (r0, r1, jlo, jhi)
-                    if margin == (0, 0, 0, 0)
-                    else _extent(r0, r1, jlo, jhi, margin, nr, nc)
-                )
-                env.update(
-                    er0=ext[0],
-                    er1=ext[1],
-                    ejlo=ext[2],
-                    ejhi=ext[3],
-                    rr0=r0,
-                    rr1=r1,
-                    jlo=jlo,
-                    jhi=jhi,
-                )
-                host = [nr, nc] + [env[a] if e else vals[a] for e, a in self._fetch[n]]
-                dev = [
-                    cuda.to_device(np.ascontiguousarray(a)) if isinstance(a, np.ndarray) else a
-                    for a in host
-                ]
-                blocks = (max(1, -(-(ext[1] - ext[0]) // BLOCK[0])), max(1, -(-nc // BLOCK[1])))
-                self.kernels[n][blocks, BLOCK](*dev)
-                for name, h, d in zip(args[2:], host[2:], dev[2:], strict=True):
-                    if isinstance(h, np.ndarray) and (
-                        name.startswith(("o", "rb"))
-                        or (name[0] == "a" and int(name[1:]) in plan.scratch)
-                    ):
-                        h[...] = d.copy_to_host()
-            elif what == "reduce":
-                pv = np.zeros(nr, dtype=n.dtype)
-                pn = np.zeros(nr, dtype=np.int64)
-                op = n.attrs["op"]
-                code = {"sum": 0, "count": 0, "max": 1, "min": 2}[op]
-                _row_partials(env[f"rb{n.id}"], r0, r1, jlo, jhi, code, pv, pn)
-                if code == 0:
-                    vals[n.id] = _combine_sum(pv.astype(np.float64), pn, r0, r1)
-                else:
-                    vals[n.id] = _combine_extreme(pv, pn, r0, r1, op == "max")
-            elif what == "eager":
-                raise FusedTraceError(
-                    "fused(device='cuda'): operators with no fused form are CPU-only"
-                )
-        if out is not None:
-            for j, arr in results_arrays.items():
-                _copy_spans(arr, out[j]._data, r0, r1, jlo, jhi)
-        results = []
-        for j, o in enumerate(plan.outputs):
-            if o.kind == "field":
-                results.append(
-                    out[j] if out is not None else Field(results_arrays[j], grid, o.scale)
-                )
-            elif o.kind == "number":
-                results.append(vals[o.node.id])
-            else:
-                results.append(o.value)
-        return results
+        dev = [
+            cuda.to_device(np.ascontiguousarray(a)) if isinstance(a, np.ndarray) else a
+            for a in args
+        ]
+        blocks = (max(1, -(-(ext[1] - ext[0]) // BLOCK[0])), max(1, -(-call.nc // BLOCK[1])))
+        self.kernels[k][blocks, BLOCK](*dev)
+        scratch = self.plan.scratch
+        for name, h, d in zip(self.meta[k][0][2:], args[2:], dev[2:], strict=True):
+            if isinstance(h, np.ndarray) and (
+                name.startswith(("o", "rb")) or (name[0] == "a" and int(name[1:]) in scratch)
+            ):
+                h[...] = d.copy_to_host()
+
+    def _reduce(self, call, n):
+        pv = np.zeros(call.nr, dtype=n.dtype)
+        pn = np.zeros(call.nr, dtype=np.int64)
+        op = n.attrs["op"]
+        code = {"sum": 0, "count": 0, "max": 1, "min": 2}[op]
+        _row_partials(call.env[f"rb{n.id}"], call.r0, call.r1, call.jlo, call.jhi, code, pv, pn)
+        return _combine(pv, pn, call.r0, call.r1, op)
+
+    def _eager(self, call, n):
+        raise FusedTraceError("fused(device='cuda'): operators with no fused form are CPU-only")

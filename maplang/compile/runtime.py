@@ -1,15 +1,22 @@
 """Running a compiled plan: buffers, regions, in-place outputs, reductions, eager operators.
 
-``Executable.run`` takes the argument arrays and numbers of one call and performs the plan's
-steps in order: numbers computed in Python (exactly as eager code computes them), operators
-with no fused form, kernels, and the row-order combination of reduction partials (so a sum
-does not depend on the thread count).
+:class:`Executable` holds the one loop over a plan's steps that every backend shares
+(``_drive``): numbers computed in Python (exactly as eager code computes them), kernels with
+the rows and columns they cover, the row-order combination of reduction partials (so a sum
+does not depend on the thread count), operators with no fused form, the copy-back of
+in-place outputs and the results. A backend (:class:`~maplang.compile.batch.BatchExecutable`,
+:class:`~maplang.compile.cuda.CudaExecutable`) overrides only the hooks that differ: how a
+number step is evaluated (``_number``), how a kernel is launched (``_launch``), how partials
+are combined (``_reduce``), how an eager operator runs (``_eager``), and what its arguments,
+constants and results look like.
 
 Regions: ``region=(r0, r1, c0, c1)`` computes rows r0..r1-1 and columns c0..c1-1 only;
 ``region=(r0, r1, jlo, jhi)`` with integer arrays of length nrows (or r1 - r0) computes
 columns ``jlo[r] <= c < jhi[r]`` of each row r. Outputs outside the region are untouched
 (new outputs are MV there); reductions cover the region only. Stages whose scratch buffers
 are read at neighbour offsets compute a halo around the region as far as those reads reach.
+The spans of a box region and of its halos are computed once and remembered (a time loop
+calls the same box many times).
 
 In-place: an output Field in ``out=`` may be an argument (or share memory with one). Such an
 output is written into a reused buffer and copied back (inside the region) at the end: the
@@ -55,6 +62,13 @@ def _combine_extreme(pv, pn, r0, r1, want_max):
     return best, n
 
 
+def _combine(pv, pn, r0, r1, op):
+    """``(value, count)`` of a map reduction ``op`` from its per-row partials, in row order."""
+    if op in ("sum", "count"):
+        return _combine_sum(pv.astype(np.float64, copy=False), pn, r0, r1)
+    return _combine_extreme(pv, pn, r0, r1, op == "max")
+
+
 @njit(cache=True)
 def _copy_spans(src, dst, r0, r1, jlo, jhi):
     for r in range(r0, r1):
@@ -94,30 +108,64 @@ def _spans(region, nr, nc):
     return r0, r1, jlo, jhi, False
 
 
-def _extent(r0, r1, jlo, jhi, margin, nr, nc):
-    """Rows and column spans of the region grown by ``margin`` (top, bottom, left, right)."""
-    top, bot, left, right = (min(m, FULL) for m in margin)
-    if top >= nr or bot >= nr or left >= nc or right >= nc:
-        return 0, nr, np.zeros(nr, np.int64), np.full(nr, nc, np.int64)
-    er0, er1 = max(0, r0 - top), min(nr, r1 + bot)
-    lo = np.full(nr, nc, np.int64)
+@njit(cache=True)
+def _grown(r0, r1, jlo, jhi, top, bot, left, right, nr, nc):
+    # scratch row q serves region rows q - bot .. q + top; rows it serves none of get 0, 0
+    lo = np.zeros(nr, np.int64)
     hi = np.zeros(nr, np.int64)
-    empty = jhi <= jlo
-    big = np.where(empty, nc, jlo)
-    small = np.where(empty, 0, jhi)
-    for d in range(-top, bot + 1):  # scratch row q serves region rows q - d
-        src = np.arange(er0, er1) - d
-        ok = (src >= r0) & (src < r1)
-        q = np.arange(er0, er1)[ok]
-        lo[q] = np.minimum(lo[q], big[src[ok]])
-        hi[q] = np.maximum(hi[q], small[src[ok]])
-    has = hi > lo
-    lo = np.where(has, np.maximum(lo - left, 0), 0)
-    hi = np.where(has, np.minimum(hi + right, nc), 0)
+    er0, er1 = max(0, r0 - top), min(nr, r1 + bot)
+    for q in range(er0, er1):
+        a, b = nc, 0
+        for s in range(max(r0, q - bot), min(r1, q + top + 1)):
+            if jhi[s] > jlo[s]:
+                a, b = min(a, jlo[s]), max(b, jhi[s])
+        if b > a:
+            lo[q], hi[q] = max(a - left, 0), min(b + right, nc)
     return er0, er1, lo, hi
 
 
-_ENV_NAMES = {"er0", "er1", "ejlo", "ejhi", "rr0", "rr1", "jlo", "jhi"}
+def _extent(r0, r1, jlo, jhi, margin, nr, nc):
+    """Rows and column spans of the region grown by ``margin`` (top, bottom, left, right).
+
+    Row q of the result covers the columns of every region row within ``top`` rows below
+    and ``bottom`` rows above it (the rows whose neighbour reads reach row q), widened by
+    ``left`` and ``right`` columns and clipped to the map; a margin of the map's size or
+    more (``FULL``) gives the whole map.
+    """
+    top, bot, left, right = (min(m, FULL) for m in margin)
+    if top >= nr or bot >= nr or left >= nc or right >= nc:
+        return 0, nr, np.zeros(nr, np.int64), np.full(nr, nc, np.int64)
+    return _grown(r0, r1, jlo, jhi, top, bot, left, right, nr, nc)
+
+
+def _box_key(region):
+    """A hashable key of a box region (or None for the whole map); None for span arrays."""
+    if region is None:
+        return ()
+    if len(region) == 4 and all(np.ndim(x) == 0 for x in region):
+        return tuple(int(x) for x in region)
+    return None
+
+
+# generated kernel arguments that describe the cells a stage covers, in _Call.spans order
+_SPAN_ARGS = {"er0": 0, "er1": 1, "ejlo": 2, "ejhi": 3, "rr0": 4, "rr1": 5, "jlo": 6, "jhi": 7}
+
+
+class _Call:
+    """The state of one run: the region, arrays by generated name, numbers by node id."""
+
+    def __init__(self, exe, region, lead=()):
+        self.nr, self.nc = nr, nc = exe.grid.shape
+        self.lead = lead  # (S,) for a sample axis
+        self.box = _box_key(region)
+        spans = None if self.box is None else exe._regions.get((self.box, nr, nc))
+        if spans is None:
+            spans = _spans(region, nr, nc)
+            if self.box is not None:
+                exe._remember(exe._regions, (self.box, nr, nc), spans)
+        self.r0, self.r1, self.jlo, self.jhi, self.full = spans
+        self.env, self.vals, self.copy_back = {}, {}, []
+        self.samples = (Ellipsis,)  # what the copy-back indexes: every sample
 
 
 class Executable:
@@ -174,36 +222,30 @@ class Executable:
         self._consts = {
             n.id: n.attrs["value"] for n in plan.nodes if n.kind in ("const", "runconst")
         }
+        self._field_outs = [(j, o) for j, o in enumerate(plan.outputs) if o.kind == "field"]
+        # per kernel argument after nr, nc: (0, index into the spans), (1, array name) or
+        # (2, number node id)
         self._fetch = {
             k: [
-                (a in _ENV_NAMES or not a.startswith("s"), a if a[0] != "s" else int(a[1:]))
+                (0, _SPAN_ARGS[a])
+                if a in _SPAN_ARGS
+                else (2, int(a[1:]))
+                if a.startswith("s")
+                else (1, a)
                 for a in args[2:]
             ]
             for k, (args, _, _) in meta.items()
         }
+        # spans of box regions and of their halos (read-only once made; shared by threads)
+        self._regions, self._extents = {}, {}
 
-    def _buffers(self, nr, nc):
-        pool = getattr(self._local, "pool", None)
-        if pool is None or pool[0] != (nr, nc):
-            bufs = {}
-            for n in self.plan.nodes:
-                if n.id in self.plan.scratch and n.id in self.plan.live:
-                    bufs[f"a{n.id}"] = np.empty((nr, nc), dtype=n.dtype)
-                if n.kind == "reduce" and n.id in self.plan.live:
-                    bufs[f"pv{n.id}"] = np.zeros(nr, dtype=n.dtype)
-                    bufs[f"pn{n.id}"] = np.zeros(nr, dtype=np.int64)
-            pool = self._local.pool = ((nr, nc), bufs)
-        return pool[1]
+    @staticmethod
+    def _remember(cache, key, value):
+        if len(cache) > 256:  # a model whose box moves every call: keep the cache small
+            cache.clear()
+        cache[key] = value
 
-    def _copy_buffer(self, j, dst):
-        """A reused buffer for output j written out of place (only its region is written and
-        copied back, so old contents elsewhere do not matter; a fresh one each call costs a
-        page fault per page touched, which dominates on large grids)."""
-        bufs = self._local.__dict__.setdefault("copybufs", {})
-        buf = bufs.get(j)
-        if buf is None or buf.shape != dst.shape or buf.dtype != dst.dtype:
-            buf = bufs[j] = np.empty_like(dst)
-        return buf
+    # -- the driver --------------------------------------------------------------------
 
     def run(self, arrays, numbers, out=None, region=None):
         """Perform the plan's steps for one call (module docstring: regions, in place).
@@ -249,85 +291,151 @@ class Executable:
         >>> exe.run([x._data], [2.0], region=(0, 1, 0, 3))[0].values[:2].tolist()
         [[1.0, 3.0, 5.0], [nan, nan, nan]]
         """
-        plan, grid = self.plan, self.grid
-        nr, nc = grid.shape
-        r0, r1, jlo, jhi, full = _spans(region, nr, nc)
-        env = dict(self._buffers(nr, nc))
+        return self._drive(_Call(self, region), arrays, numbers, out)
+
+    def _drive(self, call, arrays, numbers, out):
+        """The plan's steps on ``call`` (a :class:`_Call`), through the backend's hooks."""
+        env, vals = call.env, call.vals
+        env.update(self._buffers(call))
         for name, i in self._inputs:
             env[name] = arrays[i]
-        vals = dict(self._consts)
+        vals.update(self._constants(call))
         for nid, i in self._params:
-            vals[nid] = numbers[i]
-        # outputs
-        field_outs = [(j, o) for j, o in enumerate(plan.outputs) if o.kind == "field"]
-        copy_back = []
-        if out is not None:
-            for j, _ in field_outs:
-                target = out[j]
-                dst = target._data
-                buf = dst
-                if any(np.may_share_memory(dst, a) for a in arrays):
-                    buf = self._copy_buffer(j, dst)
-                    copy_back.append((buf, dst))
-                env[f"o{j}"] = buf
-        else:
-            for j, o in field_outs:
+            vals[nid] = self._number_arg(call, numbers[i])
+        shape = (*call.lead, call.nr, call.nc)
+        for j, o in self._field_outs:
+            if out is None:
                 dt = o.node.dtype
-                env[f"o{j}"] = np.empty((nr, nc), dt) if full else np.full((nr, nc), o.scale.mv, dt)
-        base = [nr, nc]
-        for what, n in plan.steps:
-            if what == "number":
-                vals[n.id] = n.attrs["fn"](*[vals[d.id] for d in n.args])
-            elif what == "kernel":
-                args, margin, _ = self.meta[n]
-                if margin == (0, 0, 0, 0):
-                    ext = (r0, r1, jlo, jhi)
-                else:
-                    ext = _extent(r0, r1, jlo, jhi, margin, nr, nc)
-                env.update(
-                    er0=ext[0],
-                    er1=ext[1],
-                    ejlo=ext[2],
-                    ejhi=ext[3],
-                    rr0=r0,
-                    rr1=r1,
-                    jlo=jlo,
-                    jhi=jhi,
-                )
-                call = base + [env[a] if from_env else vals[a] for from_env, a in self._fetch[n]]
-                self.kernels[n](*call)
-            elif what == "reduce":
-                pv, pn = env[f"pv{n.id}"], env[f"pn{n.id}"]
-                op = n.attrs["op"]
-                if op in ("sum", "count"):
-                    vals[n.id] = _combine_sum(pv.astype(np.float64, copy=False), pn, r0, r1)
-                else:
-                    vals[n.id] = _combine_extreme(pv, pn, r0, r1, op == "max")
-            elif what == "eager":
-                call = []
-                for a in n.attrs["call_args"]:
-                    if isinstance(a, Field) and not isinstance(a._data, np.ndarray):
-                        d = a._data
-                        call.append(Field(env[f"a{d.id}"], a.grid, a.scale))
-                    elif hasattr(a, "node"):
-                        call.append(vals[a.node.id])
-                    else:
-                        call.append(a)
-                env[f"a{n.id}"] = n.attrs["fn"](*call)._data
-        for buf, dst in copy_back:
-            if full:
-                dst[...] = buf
+                env[f"o{j}"] = np.empty(shape, dt) if call.full else np.full(shape, o.scale.mv, dt)
+                continue
+            dst = out[j]._data
+            if self._writes_directly(dst, arrays):
+                env[f"o{j}"] = dst
             else:
-                _copy_spans(buf, dst, r0, r1, jlo, jhi)
-        results = []
-        for j, o in enumerate(plan.outputs):
-            if o.kind == "field":
-                if out is not None:
-                    results.append(out[j])
+                env[f"o{j}"] = buf = self._copy_buffer(j, dst)
+                call.copy_back.append((buf, dst))
+        for what, n in self.plan.steps:
+            if what == "number":
+                vals[n.id] = self._number(call, n)
+            elif what == "kernel":
+                ext = self._extent(call, self.meta[n][1])
+                spans = (*ext, call.r0, call.r1, call.jlo, call.jhi)
+                src = (spans, env, vals)
+                args = [call.nr, call.nc] + [src[w][key] for w, key in self._fetch[n]]
+                self._launch(call, n, args, ext)
+            elif what == "reduce":
+                vals[n.id] = self._reduce(call, n)
+            elif what == "eager":
+                self._eager(call, n)
+        for buf, dst in call.copy_back:
+            for s in call.samples:
+                if call.full:
+                    dst[s] = buf[s]
                 else:
-                    results.append(Field(env[f"o{j}"], grid, o.scale))
+                    _copy_spans(buf[s], dst[s], call.r0, call.r1, call.jlo, call.jhi)
+        results = []
+        for j, o in enumerate(self.plan.outputs):
+            if o.kind == "field":
+                results.append(out[j] if out is not None else self._field(env[f"o{j}"], o))
             elif o.kind == "number":
-                results.append(vals[o.node.id])
+                results.append(self._number_result(vals[o.node.id]))
             else:
                 results.append(o.value)
         return results
+
+    def _extent(self, call, margin):
+        """``(er0, er1, ejlo, ejhi)``: the cells a stage with halo ``margin`` covers."""
+        if margin == (0, 0, 0, 0):
+            return call.r0, call.r1, call.jlo, call.jhi
+        key = (call.box, margin, call.nr, call.nc)
+        ext = None if call.box is None else self._extents.get(key)
+        if ext is None:
+            ext = _extent(call.r0, call.r1, call.jlo, call.jhi, margin, call.nr, call.nc)
+            if call.box is not None:
+                self._remember(self._extents, key, ext)
+        return ext
+
+    # -- buffers -----------------------------------------------------------------------
+
+    def _buffers(self, call):
+        """This thread's scratch arrays and reduction partials for the call's shape."""
+        key = (call.lead, call.nr, call.nc)
+        pool = getattr(self._local, "pool", None)
+        if pool is None or pool[0] != key:
+            pool = self._local.pool = (key, self._make_buffers(call))
+        return pool[1]
+
+    def _make_buffers(self, call):
+        lead, nr, nc = call.lead, call.nr, call.nc
+        bufs = {}
+        for n in self.plan.nodes:
+            if n.id in self.plan.scratch and n.id in self.plan.live:
+                bufs[f"a{n.id}"] = np.empty((*lead, nr, nc), dtype=n.dtype)
+            if n.kind == "reduce" and n.id in self.plan.live:
+                bufs[f"pv{n.id}"] = np.zeros((*lead, nr), dtype=n.dtype)
+                bufs[f"pn{n.id}"] = np.zeros((*lead, nr), dtype=np.int64)
+        return bufs
+
+    def _copy_buffer(self, j, dst):
+        """A reused buffer for output j written out of place (only its region is written and
+        copied back, so old contents elsewhere do not matter; a fresh one each call costs a
+        page fault per page touched, which dominates on large grids)."""
+        bufs = self._local.__dict__.setdefault("copybufs", {})
+        buf = bufs.get(j)
+        if buf is None or buf.shape != dst.shape or buf.dtype != dst.dtype:
+            buf = bufs[j] = np.empty_like(dst)
+        return buf
+
+    # -- backend hooks (the CPU backend's) ---------------------------------------------
+
+    def _writes_directly(self, dst, arrays):
+        """Whether the kernels may write output array ``dst`` itself (it overlaps no
+        argument); otherwise it goes through a reused buffer that is copied back."""
+        return not any(np.may_share_memory(dst, a) for a in arrays)
+
+    def _constants(self, call):
+        """Node id -> value of the plan's constants."""
+        return self._consts
+
+    def _number_arg(self, call, value):
+        """A number argument as the kernels take it."""
+        return value
+
+    def _number(self, call, n):
+        """The value of number node ``n`` (Python arithmetic, as eager code does it)."""
+        return n.attrs["fn"](*[call.vals[d.id] for d in n.args])
+
+    def _launch(self, call, k, args, ext):
+        """Run stage ``k``'s kernel on ``args`` (``ext``: the rows and spans it covers)."""
+        self.kernels[k](*args)
+
+    def _reduce(self, call, n):
+        """The ``(value, count)`` of reduction node ``n`` from its per-row partials."""
+        env = call.env
+        return _combine(env[f"pv{n.id}"], env[f"pn{n.id}"], call.r0, call.r1, n.attrs["op"])
+
+    def _eager(self, call, n):
+        """Run eager node ``n``'s operator on whole maps; its result becomes array a<id>."""
+        call.env[f"a{n.id}"] = _eager_result(n, lambda i: call.env[f"a{i}"], call.vals.__getitem__)
+
+    def _field(self, array, o):
+        """The result Field of output ``o`` (array ``array``)."""
+        return Field(array, self.grid, o.scale)
+
+    def _number_result(self, value):
+        """A number output as the caller gets it."""
+        return value
+
+
+def _eager_result(n, array, number):
+    """The data of eager node ``n``'s operator applied to its call arguments: a traced Field
+    argument becomes a Field on ``array(node id)``, a traced number ``number(node id)``."""
+    call = []
+    for a in n.attrs["call_args"]:
+        if isinstance(a, Field) and not isinstance(a._data, np.ndarray):
+            call.append(Field(array(a._data.id), a.grid, a.scale))
+        elif hasattr(a, "node"):
+            call.append(number(a.node.id))
+        else:
+            call.append(a)
+    return n.attrs["fn"](*call)._data
