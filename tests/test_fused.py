@@ -365,16 +365,14 @@ def test_fused_function_pickles_by_name(maps):
     assert same(f(a, 2.0), shift0(a, 1, 0) * 2.0)
 
 
+def halo(a, b):
+    x = halo_x(a, b)  # expensive: materialised, not recomputed at 3 offsets
+    y = shift(x, 0, 1) + shift(x, 0, -1) + shift(x, -1, 0)
+    return y, slope(a + b), maptotal(shift0(x, 1, 1))
+
+
 def test_region_with_materialised_intermediates(maps, grid):
     a, b = maps
-
-    def halo(a, b):
-        x = a
-        for k in range(12):  # expensive: materialised, not recomputed at 3 offsets
-            x = ml.sqrt(abs(x * 1.01 + b * k) + 0.5)
-        y = shift(x, 0, 1) + shift(x, 0, -1) + shift(x, -1, 0)
-        return y, slope(a + b), maptotal(shift0(x, 1, 1))
-
     f = fused(halo)
     want = halo(a, b)
     got = f(a, b)
@@ -404,3 +402,22 @@ def halo_x(a, b):
     for k in range(12):
         x = ml.sqrt(abs(x * 1.01 + b * k) + 0.5)
     return x
+
+
+def test_remembered_box_regions_follow_the_box(maps, grid):
+    # the spans of a box and of its halos are remembered per box: moving the box back and
+    # forth (edges of the map included) must give each box's own cells
+    a, b = maps
+    f = fused(halo)
+    want = halo(a, b)
+    for region in ((2, 7, 3, 9), (0, 4, 0, 5), (2, 7, 3, 9), (5, 9, 6, 11), (0, 4, 0, 5)):
+        r0, r1, c0, c1 = region
+        inside = np.zeros(grid.shape, bool)
+        inside[r0:r1, c0:c1] = True
+        outs = (Field.full(5.0, grid), Field.full(5.0, grid), None)
+        _, _, tot = f(a, b, out=outs, region=region)
+        for o, w in zip(outs[:2], want[:2], strict=True):
+            assert np.array_equal(o.values[inside], w.values[inside], equal_nan=True)
+            assert (o.values[~inside] == 5.0).all()
+        mask = Field.from_numpy(inside, grid)
+        assert tot == pytest.approx(maptotal(ifthen(mask, shift0(halo_x(a, b), 1, 1))), rel=1e-12)

@@ -5,7 +5,21 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from maplang import Field, Grid, fused, ifthenelse, mapmaximum, maptotal, shift, slope, sqrt
+from maplang import (
+    Field,
+    Grid,
+    areaaverage,
+    fused,
+    ifthen,
+    ifthenelse,
+    mapmaximum,
+    maptotal,
+    nominal,
+    shift,
+    slope,
+    sqrt,
+    windowaverage,
+)
 from maplang.compile.batch import FieldBatch
 from maplang.compile.massmov import massmov_step
 
@@ -70,3 +84,37 @@ def test_massmov_batch_with_stopped_samples(grid):
         for b, one in zip(state, single, strict=True):
             assert np.array_equal(b.sample(s).values, one.values, equal_nan=True)
     assert np.array_equal(state[0]._data[1], h0[1])  # the stopped sample is frozen
+
+
+
+def with_eager(h, zones, k):
+    x = h * k + 1.0
+    w = windowaverage(x, 5 * 5.0)  # a 5-cell window: no fused form, runs eagerly
+    return w + areaaverage(x, zones) + shift(x, 0, 1), maptotal(w)
+
+
+def test_eager_operators_per_sample_with_region_and_inactive(grid):
+    rng = np.random.default_rng(2)
+    hs = [Field.from_numpy(rng.random(grid.shape), grid) for _ in range(3)]
+    hs[1]._data[4, 5] = np.nan
+    zones = nominal(Field.from_numpy(np.add.outer(np.zeros(12), np.arange(15) // 5.0), grid))
+    ks = np.array([0.5, 2.0, -1.0])
+    f = fused(with_eager)
+    box = np.zeros(grid.shape, bool)
+    box[2:9, 3:12] = True
+    mask = Field.from_numpy(box, grid)
+    out = FieldBatch.full(-3.0, grid, 3)
+    got = f(FieldBatch.from_fields(hs), zones, ks, out=(out, None), region=(2, 9, 3, 12),
+            active=[True, False, True])
+    assert got[0] is out
+    for s in (0, 2):
+        one = f(hs[s], zones, float(ks[s]), region=(2, 9, 3, 12))
+        eager = with_eager(hs[s], zones, float(ks[s]))
+        o = out.sample(s).values
+        assert np.array_equal(o[box], one[0].values[box], equal_nan=True)
+        assert np.array_equal(o[box], eager[0].values[box], equal_nan=True)
+        assert (o[~box] == -3.0).all()
+        assert got[1][s] == one[1]
+        w = windowaverage(hs[s] * float(ks[s]) + 1.0, 25.0)
+        assert got[1][s] == pytest.approx(maptotal(ifthen(mask, w)), rel=1e-12)
+    assert (out.sample(1).values == -3.0).all()  # inactive: untouched
