@@ -520,8 +520,8 @@ class BatchExecutable(Executable):
     def _number_arg(self, call, value):
         return value if isinstance(value, np.ndarray) else np.full(call.lead[0], value)
 
-    def _number(self, call, n):
-        fn, args = n.attrs["fn"], [call.vals[d.id] for d in n.args]
+    def _number(self, call, n, fn, ids):
+        args = [call.vals[i] for i in ids]
         if fn in _ELEMENTWISE:  # the same IEEE operation on every sample at once
             with np.errstate(all="ignore"):
                 return _ELEMENTWISE[fn](*args)

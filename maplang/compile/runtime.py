@@ -138,6 +138,22 @@ def _extent(r0, r1, jlo, jhi, margin, nr, nc):
     return _grown(r0, r1, jlo, jhi, top, bot, left, right, nr, nc)
 
 
+def _box_extent(box, margin, nr, nc):
+    """:func:`_extent` of the box ``(r0, r1, c0, c1)``: each grown row spans the grown
+    columns (every row from r0 - top to r1 + bottom serves at least one region row)."""
+    top, bot, left, right = (min(m, FULL) for m in margin)
+    if top >= nr or bot >= nr or left >= nc or right >= nc:
+        return 0, nr, np.zeros(nr, np.int64), np.full(nr, nc, np.int64)
+    r0, r1, c0, c1 = box
+    er0, er1 = max(0, r0 - top), min(nr, r1 + bot)
+    lo = np.zeros(nr, np.int64)
+    hi = np.zeros(nr, np.int64)
+    if r1 > r0 and c1 > c0:
+        lo[er0:er1] = max(c0 - left, 0)
+        hi[er0:er1] = min(c1 + right, nc)
+    return er0, er1, lo, hi
+
+
 def _box_key(region):
     """A hashable key of a box region (or None for the whole map); None for span arrays."""
     if region is None:
@@ -225,7 +241,7 @@ class Executable:
         self._field_outs = [(j, o) for j, o in enumerate(plan.outputs) if o.kind == "field"]
         # per kernel argument after nr, nc: (0, index into the spans), (1, array name) or
         # (2, number node id)
-        self._fetch = {
+        fetch = {
             k: [
                 (0, _SPAN_ARGS[a])
                 if a in _SPAN_ARGS
@@ -236,6 +252,15 @@ class Executable:
             ]
             for k, (args, _, _) in meta.items()
         }
+        # the plan's steps with what each needs looked up once: a call runs 50-100 of them
+        self._steps = []
+        for what, n in plan.steps:
+            if what == "number":
+                self._steps.append((what, n, n.attrs["fn"], [d.id for d in n.args]))
+            elif what == "kernel":
+                self._steps.append((what, n, meta[n][1], fetch[n]))
+            else:
+                self._steps.append((what, n, None, None))
         # spans of box regions and of their halos (read-only once made; shared by threads)
         self._regions, self._extents = {}, {}
 
@@ -244,6 +269,7 @@ class Executable:
         if len(cache) > 256:  # a model whose box moves every call: keep the cache small
             cache.clear()
         cache[key] = value
+        return value
 
     # -- the driver --------------------------------------------------------------------
 
@@ -303,26 +329,24 @@ class Executable:
         for nid, i in self._params:
             vals[nid] = self._number_arg(call, numbers[i])
         shape = (*call.lead, call.nr, call.nc)
+        direct = None if out is None else self._direct_outputs(out, arrays)
         for j, o in self._field_outs:
             if out is None:
                 dt = o.node.dtype
                 env[f"o{j}"] = np.empty(shape, dt) if call.full else np.full(shape, o.scale.mv, dt)
-                continue
-            dst = out[j]._data
-            if self._writes_directly(dst, arrays):
-                env[f"o{j}"] = dst
+            elif direct[j]:
+                env[f"o{j}"] = out[j]._data
             else:
+                dst = out[j]._data
                 env[f"o{j}"] = buf = self._copy_buffer(j, dst)
                 call.copy_back.append((buf, dst))
-        for what, n in self.plan.steps:
+        for what, n, a, b in self._steps:
             if what == "number":
-                vals[n.id] = self._number(call, n)
+                vals[n.id] = self._number(call, n, a, b)
             elif what == "kernel":
-                ext = self._extent(call, self.meta[n][1])
-                spans = (*ext, call.r0, call.r1, call.jlo, call.jhi)
-                src = (spans, env, vals)
-                args = [call.nr, call.nc] + [src[w][key] for w, key in self._fetch[n]]
-                self._launch(call, n, args, ext)
+                ext = self._extent(call, a)
+                src = ((*ext, call.r0, call.r1, call.jlo, call.jhi), env, vals)
+                self._launch(call, n, [call.nr, call.nc] + [src[w][k] for w, k in b], ext)
             elif what == "reduce":
                 vals[n.id] = self._reduce(call, n)
             elif what == "eager":
@@ -343,6 +367,26 @@ class Executable:
                 results.append(o.value)
         return results
 
+    def _direct_outputs(self, out, arrays):
+        """Output index -> may the kernels write ``out[j]`` itself (:meth:`_writes_directly`).
+
+        Remembered for the last call's arrays, compared by identity (a time loop passes the
+        same arrays every step; the references kept here keep their ids from being reused).
+        """
+        dsts = [None if t is None else t._data for t in out]
+        last = getattr(self._local, "direct", None)
+        if (
+            last is not None
+            and len(last[0]) == len(dsts)
+            and len(last[1]) == len(arrays)
+            and all(x is y for x, y in zip(last[0], dsts, strict=True))
+            and all(x is y for x, y in zip(last[1], arrays, strict=True))
+        ):
+            return last[2]
+        direct = {j: self._writes_directly(dsts[j], arrays) for j, _ in self._field_outs}
+        self._local.direct = (dsts, list(arrays), direct)
+        return direct
+
     def _extent(self, call, margin):
         """``(er0, er1, ejlo, ejhi)``: the cells a stage with halo ``margin`` covers."""
         if margin == (0, 0, 0, 0):
@@ -350,9 +394,11 @@ class Executable:
         key = (call.box, margin, call.nr, call.nc)
         ext = None if call.box is None else self._extents.get(key)
         if ext is None:
-            ext = _extent(call.r0, call.r1, call.jlo, call.jhi, margin, call.nr, call.nc)
-            if call.box is not None:
-                self._remember(self._extents, key, ext)
+            if call.box is None:
+                ext = _extent(call.r0, call.r1, call.jlo, call.jhi, margin, call.nr, call.nc)
+            else:
+                box = call.box or (0, call.nr, 0, call.nc)
+                ext = self._remember(self._extents, key, _box_extent(box, margin, *key[2:]))
         return ext
 
     # -- buffers -----------------------------------------------------------------------
@@ -401,9 +447,11 @@ class Executable:
         """A number argument as the kernels take it."""
         return value
 
-    def _number(self, call, n):
-        """The value of number node ``n`` (Python arithmetic, as eager code does it)."""
-        return n.attrs["fn"](*[call.vals[d.id] for d in n.args])
+    def _number(self, call, n, fn, ids):
+        """The value of number node ``n``: ``fn`` of the numbers of nodes ``ids`` (Python
+        arithmetic, as eager code does it)."""
+        vals = call.vals
+        return fn(*[vals[i] for i in ids])
 
     def _launch(self, call, k, args, ext):
         """Run stage ``k``'s kernel on ``args`` (``ext``: the rows and spans it covers)."""
