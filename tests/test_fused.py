@@ -421,3 +421,42 @@ def test_remembered_box_regions_follow_the_box(maps, grid):
             assert (o.values[~inside] == 5.0).all()
         mask = Field.from_numpy(inside, grid)
         assert tot == pytest.approx(maptotal(ifthen(mask, shift0(halo_x(a, b), 1, 1))), rel=1e-12)
+
+
+def quotients(a, b):
+    q = a / b
+    return (
+        q,
+        q * 0.0 + 1.0,  # inf * 0 is NaN: MV either way; x / 0 must be MV before it
+        ifthenelse(b > 0.5, q, 0.0),
+        1.0 / q,  # x / inf = 0 in IEEE: an MV denominator must give MV
+        ifthenelse(q > 1.0, b, 2.0),
+        shift(q, 0, 1) - q,
+        sqrt(abs(q)) + 1.0,
+    )
+
+
+def test_division_by_zero_and_overflow_are_mv():
+    g = Grid.from_origin(0.0, 40.0, 10.0, (4, 5))
+    a = np.array(
+        [
+            [1.0, 0.0, -2.0, np.nan, 1e308],
+            [1e-300, -1e308, 3.0, 0.0, 5.0],
+            [2.0, 2.0, -0.0, 1e300, 7.0],
+            [1.0, 4.0, 0.5, -3.0, 1e-310],
+        ]
+    )
+    b = np.array(
+        [
+            [0.0, 0.0, -0.0, 1.0, 1e-10],
+            [1e300, 1e-10, 0.0, 2.0, -0.0],
+            [np.nan, 4.0, 0.0, 1e-300, 0.75],
+            [-0.0, 2.0, 1e308, 0.0, 1e300],
+        ]
+    )
+    fa, fb = Field.from_numpy(a, g), Field.from_numpy(b, g)
+    want = quotients(fa, fb)
+    got = fused(quotients)(fa, fb)
+    for w, x in zip(want, got, strict=True):
+        assert np.isnan(w.values).any()  # each result has MV cells from x / 0 or overflow
+        assert same(w, x), (w.values, x.values)

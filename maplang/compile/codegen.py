@@ -451,6 +451,8 @@ class CellCode:
         # operand gives a non-finite result of + - * and of the numerator of /, and NaN
         # stays NaN, so the test at the end of the chain maps to MV exactly the cells the
         # eager per-operator tests do; a denominator is always tested first (x / inf = 0).
+        # _k_div's "x / 0 -> MV" needs no test of its own: x / ±0 is ±inf or NaN, which
+        # that deferred test maps to MV.
         k = n.attrs["kernel"]
         t = self.tmp()
         if k in ("_k_neg", "_k_sqr"):
@@ -467,7 +469,7 @@ class CellCode:
         if k == "_k_div":
             b = self.val(y, off)
             a = self._operand(x, y, off)
-            self.emit(f"{t} = np.nan if {b} == 0.0 else {a} / {b}")
+            self.emit(f"{t} = {a} / {b}")
         else:
             # at most one operand without its MV test: the other must make the result MV
             b = self._operand(y, x, off)
