@@ -460,3 +460,28 @@ def test_division_by_zero_and_overflow_are_mv():
     for w, x in zip(want, got, strict=True):
         assert np.isnan(w.values).any()  # each result has MV cells from x / 0 or overflow
         assert same(w, x), (w.values, x.values)
+
+
+def boolean_inputs(p, q, x):
+    both = p & q
+    return (
+        both | ~shift(p, 0, 1),
+        p ^ q,
+        ifthenelse(p, x, 1.0 - x),
+        ifthenelse(both & (x > 0.0), x * 2.0, shift0(x, 1, 0)),
+        ifthenelse(shift(q, -1, 0), p, ~q),
+    )
+
+
+def test_boolean_inputs_with_mv(maps, grid):
+    a, b = maps
+    rng = np.random.default_rng(5)
+    p = rng.integers(0, 2, grid.shape).astype(np.uint8)
+    q = rng.integers(0, 2, grid.shape).astype(np.uint8)
+    p[rng.random(grid.shape) < 0.2] = 255
+    q[rng.random(grid.shape) < 0.2] = 255
+    fp, fq = (Field(v, grid, ml.ValueScale.BOOLEAN) for v in (p, q))
+    want = boolean_inputs(fp, fq, a)
+    got = fused(boolean_inputs)(fp, fq, a)
+    for w, x in zip(want, got, strict=True):
+        assert same(w, x), (w.values, x.values)

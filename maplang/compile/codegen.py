@@ -360,6 +360,13 @@ class CellCode:
             self.reads.add((n.id, off))
             t = self.tmp()
             self.emit(f"{t} = {self.b.read(f'a{n.id}', off, clamp=self.checked)}")
+            if _is_boolean(n):
+                # its 0/1/255 cells as the bools "is MV" and "is true", tested once per
+                # read: & | ^ ~ and ifthenelse then work on bools, as on comparisons
+                m, b = f"m{t}", f"b{t}"
+                self.emit(f"{m} = {t} == np.uint8(255)")
+                self.emit(f"{b} = {t} == np.uint8(1)")
+                self.conds[t] = _Cond(m, b, [_Leaf(n, off, False, m)])
             return t
         kind = n.kind
         kern = n.attrs.get("kernel")
@@ -694,6 +701,16 @@ class _Cond:
     true: str
     leaves: list
     cmp: tuple | None = None
+
+
+def _is_boolean(n) -> bool:
+    """Does array node ``n`` hold a boolean map (0, 1, 255 = MV)? A boolean argument, or a
+    materialised comparison or boolean operator."""
+    if n.dtype != np.uint8:
+        return False
+    if n.kind == "input":
+        return bool(n.attrs.get("boolean"))
+    return n.kind == "call" and (n.attrs.get("kernel") in _CMP or n.attrs.get("kernel") in _BOOL)
 
 
 def _same_dtypes(n) -> bool:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InputError
-from ..field import Field, ValueScaleError
+from ..field import Field, ValueScale, ValueScaleError
 from ..grid import GridMismatchError
 from . import node as nd
 from .node import FusedTraceError, Graph, Node, SymNumber
@@ -87,7 +87,7 @@ def trace(fn, fields: list, numbers: list, names: dict):
     nd._STATE.graph = graph
     try:
         sym_fields = [
-            Field(Node("input", (), f.dtype, index=i), f.grid, f.scale)
+            Field(Node("input", (), f.dtype, index=i, **_boolean(f)), f.grid, f.scale)
             for i, f in enumerate(fields)
         ]
         sym_numbers = []
@@ -138,3 +138,9 @@ def trace(fn, fields: list, numbers: list, names: dict):
                 f"{type(item).__name__} (item {k})"
             )
     return graph, outputs, single
+
+
+def _boolean(f) -> dict:
+    """``{"boolean": True}`` for a boolean Field (the code generator reads its 0/1/255 cells
+    as two bools), else no attribute."""
+    return {"boolean": True} if f.scale is ValueScale.BOOLEAN else {}
