@@ -504,9 +504,13 @@ class BatchExecutable(Executable):
             raise ValueError(f"fused: active= must have one flag per sample ({S})")
         call = _Call(self, region, lead=(S,))
         call.active = active
-        call.samples = np.flatnonzero(active)  # the copy-back and per-sample steps use these
+        call.samples = np.flatnonzero(active)  # what the per-sample steps and copy-back run
         call.env["active"] = active
         return self._drive(call, arrays, numbers, out)
+
+    def _copy_back(self, call):
+        for buf, dst in call.copy_back:  # one call per output for all active samples
+            _copy_sample_spans(buf, dst, call.samples, call.r0, call.r1, call.jlo, call.jhi)
 
     def _constants(self, call):
         """The plan's constants as length-S arrays (made once per S; never written)."""
@@ -590,6 +594,15 @@ class _Pairs:
         for s in range(len(self.count)):
             out[s] = (self.value[s], self.count[s])
         return out
+
+
+@njit(cache=True)
+def _copy_sample_spans(src, dst, samples, r0, r1, jlo, jhi):
+    """``dst[s, r, c] = src[s, r, c]`` for the samples ``samples`` and the region's cells."""
+    for s in samples:
+        for r in range(r0, r1):
+            for c in range(jlo[r], jhi[r]):
+                dst[s, r, c] = src[s, r, c]
 
 
 @njit(cache=True)

@@ -181,7 +181,6 @@ class _Call:
                 exe._remember(exe._regions, (self.box, nr, nc), spans)
         self.r0, self.r1, self.jlo, self.jhi, self.full = spans
         self.env, self.vals, self.copy_back = {}, {}, []
-        self.samples = (Ellipsis,)  # what the copy-back indexes: every sample
 
 
 class Executable:
@@ -351,12 +350,7 @@ class Executable:
                 vals[n.id] = self._reduce(call, n)
             elif what == "eager":
                 self._eager(call, n)
-        for buf, dst in call.copy_back:
-            for s in call.samples:
-                if call.full:
-                    dst[s] = buf[s]
-                else:
-                    _copy_spans(buf[s], dst[s], call.r0, call.r1, call.jlo, call.jhi)
+        self._copy_back(call)
         results = []
         for j, o in enumerate(self.plan.outputs):
             if o.kind == "field":
@@ -433,6 +427,14 @@ class Executable:
         return buf
 
     # -- backend hooks (the CPU backend's) ---------------------------------------------
+
+    def _copy_back(self, call):
+        """Copy the region of each out-of-place output buffer into its ``out=`` array."""
+        for buf, dst in call.copy_back:
+            if call.full:
+                dst[...] = buf
+            else:
+                _copy_spans(buf, dst, call.r0, call.r1, call.jlo, call.jhi)
 
     def _writes_directly(self, dst, arrays):
         """Whether the kernels may write output array ``dst`` itself (it overlaps no
