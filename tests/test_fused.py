@@ -485,3 +485,21 @@ def test_boolean_inputs_with_mv(maps, grid):
     got = fused(boolean_inputs)(fp, fq, a)
     for w, x in zip(want, got, strict=True):
         assert same(w, x), (w.values, x.values)
+
+
+def test_in_place_decision_follows_the_arrays(maps):
+    # whether out= overlaps an argument is remembered per set of arrays: the same out=
+    # Field first apart from the arguments, then one of them, must be read before written
+    a, _ = maps
+
+    def smooth(x):
+        return 0.25 * (shift0(x, 0, 1) + shift0(x, 0, -1) + shift0(x, 1, 0) + x)
+
+    f = fused(smooth)
+    o, p = Field.full(0.0, a.grid), Field.full(0.0, a.grid)
+    want = a
+    for k in range(4):  # o <- a, o <- o (in place), p <- o, o <- p, ...
+        src, dst = [(a, o), (o, o), (o, p), (p, o)][k]
+        want = smooth(want)
+        f(src, out=dst)
+        assert same(dst, want), k

@@ -27,6 +27,7 @@ kernels never write an array they read, which is what lets LLVM vectorise their 
 from __future__ import annotations
 
 import threading
+import weakref
 
 import numpy as np
 from numba import njit
@@ -158,7 +159,7 @@ def _box_key(region):
     """A hashable key of a box region (or None for the whole map); None for span arrays."""
     if region is None:
         return ()
-    if len(region) == 4 and all(np.ndim(x) == 0 for x in region):
+    if len(region) == 4 and all(type(x) is int or np.ndim(x) == 0 for x in region):
         return tuple(int(x) for x in region)
     return None
 
@@ -364,21 +365,22 @@ class Executable:
     def _direct_outputs(self, out, arrays):
         """Output index -> may the kernels write ``out[j]`` itself (:meth:`_writes_directly`).
 
-        Remembered for the last call's arrays, compared by identity (a time loop passes the
-        same arrays every step; the references kept here keep their ids from being reused).
+        Remembered for the arrays of recent calls, keyed by their ids and checked through
+        weak references (a time loop passes the same arrays, or two sets in turn, every
+        step; a dead reference is a miss, so a freed array's id cannot be mistaken).
         """
         dsts = [None if t is None else t._data for t in out]
-        last = getattr(self._local, "direct", None)
-        if (
-            last is not None
-            and len(last[0]) == len(dsts)
-            and len(last[1]) == len(arrays)
-            and all(x is y for x, y in zip(last[0], dsts, strict=True))
-            and all(x is y for x, y in zip(last[1], arrays, strict=True))
-        ):
-            return last[2]
+        key = (tuple(map(id, dsts)), tuple(map(id, arrays)))
+        seen = self._local.__dict__.setdefault("direct", {})
+        hit = seen.get(key)
+        if hit is not None and all(w() is a for w, a in zip(hit[0], arrays, strict=True)):
+            if all(w is None or w() is d for w, d in zip(hit[1], dsts, strict=True)):
+                return hit[2]
         direct = {j: self._writes_directly(dsts[j], arrays) for j, _ in self._field_outs}
-        self._local.direct = (dsts, list(arrays), direct)
+        if len(seen) >= 8:
+            seen.clear()
+        refs = [None if d is None else weakref.ref(d) for d in dsts]
+        seen[key] = ([weakref.ref(a) for a in arrays], refs, direct)
         return direct
 
     def _extent(self, call, margin):
