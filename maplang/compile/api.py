@@ -171,7 +171,7 @@ class FusedFunction:
                     raise TypeError(f"{self.__name__}: argument {name} is a traced Field")
                 if grid is None:
                     grid = v.grid
-                else:
+                elif v.grid is not grid:  # (the message is formatted only for another grid)
                     grid.check_same(v.grid, f"{self.__name__} arguments {name} and others")
                 names[name] = ("F", len(fields))
                 fields.append(v)
@@ -235,7 +235,8 @@ class FusedFunction:
                 raise ValueError(
                     f"{self.__name__}: out[{j}] has {t.samples} samples, not {samples}"
                 )
-            grid.check_same(t.grid, f"{self.__name__} out[{j}] and the arguments")
+            if t.grid is not grid:
+                grid.check_same(t.grid, f"{self.__name__} out[{j}] and the arguments")
             if t.scale is not o.scale or t.dtype != o.node.dtype:
                 raise ValueError(
                     f"{self.__name__}: out[{j}] has value scale {t.scale}; result {j} is {o.scale}"

@@ -164,7 +164,8 @@ def _box_key(region):
     return None
 
 
-# generated kernel arguments that describe the cells a stage covers, in _Call.spans order
+# generated kernel arguments that describe the cells a stage covers: their positions in the
+# (er0, er1, ejlo, ejhi, r0, r1, jlo, jhi) tuple that _drive passes on
 _SPAN_ARGS = {"er0": 0, "er1": 1, "ejlo": 2, "ejhi": 3, "rr0": 4, "rr1": 5, "jlo": 6, "jhi": 7}
 
 
@@ -252,7 +253,9 @@ class Executable:
             ]
             for k, (args, _, _) in meta.items()
         }
-        # the plan's steps with what each needs looked up once: a call runs 50-100 of them
+        # the plan's steps with what each needs looked up once (a call runs 50-100 of
+        # them): (kind, node, a, b) with a, b = the function and its argument node ids for
+        # a number, the halo margin and argument sources for a kernel, else None
         self._steps = []
         for what, n in plan.steps:
             if what == "number":
