@@ -86,7 +86,6 @@ def test_massmov_batch_with_stopped_samples(grid):
     assert np.array_equal(state[0]._data[1], h0[1])  # the stopped sample is frozen
 
 
-
 def with_eager(h, zones, k):
     x = h * k + 1.0
     w = windowaverage(x, 5 * 5.0)  # a 5-cell window: no fused form, runs eagerly
@@ -104,8 +103,14 @@ def test_eager_operators_per_sample_with_region_and_inactive(grid):
     box[2:9, 3:12] = True
     mask = Field.from_numpy(box, grid)
     out = FieldBatch.full(-3.0, grid, 3)
-    got = f(FieldBatch.from_fields(hs), zones, ks, out=(out, None), region=(2, 9, 3, 12),
-            active=[True, False, True])
+    got = f(
+        FieldBatch.from_fields(hs),
+        zones,
+        ks,
+        out=(out, None),
+        region=(2, 9, 3, 12),
+        active=[True, False, True],
+    )
     assert got[0] is out
     for s in (0, 2):
         one = f(hs[s], zones, float(ks[s]), region=(2, 9, 3, 12))
