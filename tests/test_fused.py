@@ -365,16 +365,14 @@ def test_fused_function_pickles_by_name(maps):
     assert same(f(a, 2.0), shift0(a, 1, 0) * 2.0)
 
 
+def halo(a, b):
+    x = halo_x(a, b)  # expensive: materialised, not recomputed at 3 offsets
+    y = shift(x, 0, 1) + shift(x, 0, -1) + shift(x, -1, 0)
+    return y, slope(a + b), maptotal(shift0(x, 1, 1))
+
+
 def test_region_with_materialised_intermediates(maps, grid):
     a, b = maps
-
-    def halo(a, b):
-        x = a
-        for k in range(12):  # expensive: materialised, not recomputed at 3 offsets
-            x = ml.sqrt(abs(x * 1.01 + b * k) + 0.5)
-        y = shift(x, 0, 1) + shift(x, 0, -1) + shift(x, -1, 0)
-        return y, slope(a + b), maptotal(shift0(x, 1, 1))
-
     f = fused(halo)
     want = halo(a, b)
     got = f(a, b)
@@ -404,3 +402,104 @@ def halo_x(a, b):
     for k in range(12):
         x = ml.sqrt(abs(x * 1.01 + b * k) + 0.5)
     return x
+
+
+def test_remembered_box_regions_follow_the_box(maps, grid):
+    # the spans of a box and of its halos are remembered per box: moving the box back and
+    # forth (edges of the map included) must give each box's own cells
+    a, b = maps
+    f = fused(halo)
+    want = halo(a, b)
+    for region in ((2, 7, 3, 9), (0, 4, 0, 5), (2, 7, 3, 9), (5, 9, 6, 11), (0, 4, 0, 5)):
+        r0, r1, c0, c1 = region
+        inside = np.zeros(grid.shape, bool)
+        inside[r0:r1, c0:c1] = True
+        outs = (Field.full(5.0, grid), Field.full(5.0, grid), None)
+        _, _, tot = f(a, b, out=outs, region=region)
+        for o, w in zip(outs[:2], want[:2], strict=True):
+            assert np.array_equal(o.values[inside], w.values[inside], equal_nan=True)
+            assert (o.values[~inside] == 5.0).all()
+        mask = Field.from_numpy(inside, grid)
+        assert tot == pytest.approx(maptotal(ifthen(mask, shift0(halo_x(a, b), 1, 1))), rel=1e-12)
+
+
+def quotients(a, b):
+    q = a / b
+    return (
+        q,
+        q * 0.0 + 1.0,  # inf * 0 is NaN: MV either way; x / 0 must be MV before it
+        ifthenelse(b > 0.5, q, 0.0),
+        1.0 / q,  # x / inf = 0 in IEEE: an MV denominator must give MV
+        ifthenelse(q > 1.0, b, 2.0),
+        shift(q, 0, 1) - q,
+        sqrt(abs(q)) + 1.0,
+    )
+
+
+def test_division_by_zero_and_overflow_are_mv():
+    g = Grid.from_origin(0.0, 40.0, 10.0, (4, 5))
+    a = np.array(
+        [
+            [1.0, 0.0, -2.0, np.nan, 1e308],
+            [1e-300, -1e308, 3.0, 0.0, 5.0],
+            [2.0, 2.0, -0.0, 1e300, 7.0],
+            [1.0, 4.0, 0.5, -3.0, 1e-310],
+        ]
+    )
+    b = np.array(
+        [
+            [0.0, 0.0, -0.0, 1.0, 1e-10],
+            [1e300, 1e-10, 0.0, 2.0, -0.0],
+            [np.nan, 4.0, 0.0, 1e-300, 0.75],
+            [-0.0, 2.0, 1e308, 0.0, 1e300],
+        ]
+    )
+    fa, fb = Field.from_numpy(a, g), Field.from_numpy(b, g)
+    want = quotients(fa, fb)
+    got = fused(quotients)(fa, fb)
+    for w, x in zip(want, got, strict=True):
+        assert np.isnan(w.values).any()  # each result has MV cells from x / 0 or overflow
+        assert same(w, x), (w.values, x.values)
+
+
+def boolean_inputs(p, q, x):
+    both = p & q
+    return (
+        both | ~shift(p, 0, 1),
+        p ^ q,
+        ifthenelse(p, x, 1.0 - x),
+        ifthenelse(both & (x > 0.0), x * 2.0, shift0(x, 1, 0)),
+        ifthenelse(shift(q, -1, 0), p, ~q),
+    )
+
+
+def test_boolean_inputs_with_mv(maps, grid):
+    a, b = maps
+    rng = np.random.default_rng(5)
+    p = rng.integers(0, 2, grid.shape).astype(np.uint8)
+    q = rng.integers(0, 2, grid.shape).astype(np.uint8)
+    p[rng.random(grid.shape) < 0.2] = 255
+    q[rng.random(grid.shape) < 0.2] = 255
+    fp, fq = (Field(v, grid, ml.ValueScale.BOOLEAN) for v in (p, q))
+    want = boolean_inputs(fp, fq, a)
+    got = fused(boolean_inputs)(fp, fq, a)
+    for w, x in zip(want, got, strict=True):
+        assert same(w, x), (w.values, x.values)
+
+
+def test_in_place_decision_follows_the_arrays(maps):
+    # whether out= overlaps an argument is remembered per set of arrays: the same out=
+    # Field first apart from the arguments, then one of them, must be read before written
+    a, _ = maps
+
+    def smooth(x):
+        return 0.25 * (shift0(x, 0, 1) + shift0(x, 0, -1) + shift0(x, 1, 0) + x)
+
+    f = fused(smooth)
+    o, p = Field.full(0.0, a.grid), Field.full(0.0, a.grid)
+    want = a
+    for k in range(4):  # o <- a, o <- o (in place), p <- o, o <- p, ...
+        src, dst = [(a, o), (o, o), (o, p), (p, o)][k]
+        want = smooth(want)
+        f(src, out=dst)
+        assert same(dst, want), k

@@ -360,6 +360,13 @@ class CellCode:
             self.reads.add((n.id, off))
             t = self.tmp()
             self.emit(f"{t} = {self.b.read(f'a{n.id}', off, clamp=self.checked)}")
+            if _is_boolean(n):
+                # its 0/1/255 cells as the bools "is MV" and "is true", tested once per
+                # read: & | ^ ~ and ifthenelse then work on bools, as on comparisons
+                m, b = f"m{t}", f"b{t}"
+                self.emit(f"{m} = {t} == np.uint8(255)")
+                self.emit(f"{b} = {t} == np.uint8(1)")
+                self.conds[t] = _Cond(m, b, [_Leaf(n, off, False, m)])
             return t
         kind = n.kind
         kern = n.attrs.get("kernel")
@@ -451,6 +458,8 @@ class CellCode:
         # operand gives a non-finite result of + - * and of the numerator of /, and NaN
         # stays NaN, so the test at the end of the chain maps to MV exactly the cells the
         # eager per-operator tests do; a denominator is always tested first (x / inf = 0).
+        # _k_div's "x / 0 -> MV" needs no test of its own: x / ±0 is ±inf or NaN, which
+        # that deferred test maps to MV.
         k = n.attrs["kernel"]
         t = self.tmp()
         if k in ("_k_neg", "_k_sqr"):
@@ -467,7 +476,7 @@ class CellCode:
         if k == "_k_div":
             b = self.val(y, off)
             a = self._operand(x, y, off)
-            self.emit(f"{t} = np.nan if {b} == 0.0 else {a} / {b}")
+            self.emit(f"{t} = {a} / {b}")
         else:
             # at most one operand without its MV test: the other must make the result MV
             b = self._operand(y, x, off)
@@ -692,6 +701,16 @@ class _Cond:
     true: str
     leaves: list
     cmp: tuple | None = None
+
+
+def _is_boolean(n) -> bool:
+    """Does array node ``n`` hold a boolean map (0, 1, 255 = MV)? A boolean argument, or a
+    materialised comparison or boolean operator."""
+    if n.dtype != np.uint8:
+        return False
+    if n.kind == "input":
+        return bool(n.attrs.get("boolean"))
+    return n.kind == "call" and (n.attrs.get("kernel") in _CMP or n.attrs.get("kernel") in _BOOL)
 
 
 def _same_dtypes(n) -> bool:
