@@ -180,6 +180,7 @@ def time_avaframe():
             None,
             "no .venv-avaframe (python -m venv .venv-avaframe && "
             ".venv-avaframe/bin/pip install avaframe)",
+            None,
         )
     work = Path(tempfile.mkdtemp(prefix="avakot_"))
     shutil.copytree(AVAKOT, work / "avaKot")
