@@ -216,6 +216,27 @@ def test_another_grid_retraces_without_recompiling(maps):
     assert seen[0] == seen[1] == seen[2]
 
 
+def test_generated_source_is_remembered_by_graph(maps, monkeypatch, tmp_path):
+    # a new FusedFunction (a new process) with the same graph takes the stored source instead
+    # of generating it; in an empty cache directory the same graph is generated again
+    from maplang.compile import api
+
+    a, _ = maps
+    first = fused(terrain)
+    got, _ = first(a, 0.5)
+    calls = []
+    real = api.generate
+    monkeypatch.setattr(api, "generate", lambda *p: calls.append(1) or real(*p))
+    again = fused(terrain)
+    (got2, tot2), (want, wtot) = again(a, 0.5), terrain(a, 0.5)
+    assert calls == [] and again.source == first.source
+    assert same(got2, want) and same(got, want) and tot2 == pytest.approx(wtot, rel=1e-12)
+    monkeypatch.setenv("MAPLANG_CACHE_DIR", str(tmp_path))
+    fresh = fused(terrain)
+    fresh(a, 0.5)
+    assert calls == [1] and list((tmp_path / "fused").glob("gen_*.pkl"))
+
+
 def test_trace_errors_name_the_operator(maps):
     a, b = maps
     ldd = ml.ldd(Field.full(5, a, ml.ldd_scale))

@@ -4,10 +4,10 @@ Modules: :mod:`.node` (symbolic values and nodes recorded while tracing), :mod:`
 (running the user's function on symbolic Fields), :mod:`.plan` (stages, inlining and
 scratch buffers), :mod:`.inline` (kernel source inlining), :mod:`.codegen` (Python/Numba
 source for the CPU backend), :mod:`.cells` (3x3 focal cell functions), :mod:`.cache`
-(the generated-source file cache), :mod:`.runtime` (running a compiled plan),
-:mod:`.batch` (a leading sample axis), :mod:`.cuda` (numba.cuda backend) and :mod:`.api`
-(the decorator); :mod:`.llvm_options` the LLVM settings its kernels need. See
-docs/fused.md.
+(the generated-source file cache), :mod:`.gencache` (generated source by traced graph),
+:mod:`.runtime` (running a compiled plan), :mod:`.batch` (a leading sample axis),
+:mod:`.cuda` (numba.cuda backend) and :mod:`.api` (the decorator); :mod:`.llvm_options`
+the LLVM settings its kernels need. See docs/fused.md.
 
 The package imports its heavy modules lazily so that :mod:`maplang.field` and the operator
 modules can import :mod:`.node` for their tracing hooks. Importing it sets the LLVM options

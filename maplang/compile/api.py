@@ -32,13 +32,21 @@ from ..field import Field
 from ..ops.local import _is_number
 from .batch import BatchBackend, BatchExecutable, FieldBatch, batched_names
 from .cache import load
-from .codegen import generate
+from .codegen import Backend, generate
+from .gencache import generated, graph_key
 from .node import SymNumber
 from .plan import build_plan
 from .runtime import Executable
 from .trace import trace
 
 __all__ = ["FusedFunction", "fused"]
+
+
+def _generated(graph, outputs, plan, backend):
+    """Source and metadata of ``plan`` for ``backend``, remembered on disk by the traced graph
+    (:mod:`.gencache`): a later process with the same graph skips code generation."""
+    key = graph_key(graph.nodes, outputs, backend, (plan.n_inputs, plan.n_params))
+    return generated(key, lambda: generate(plan, backend))
 
 
 class FusedFunction:
@@ -254,16 +262,17 @@ class FusedFunction:
         if self.device == "cuda":
             from .cuda import CudaBackend, CudaExecutable
 
-            source, meta = generate(plan, CudaBackend())
+            source, meta = _generated(graph, outputs, plan, CudaBackend())
             module, path = load(source)
             exe = CudaExecutable(plan, module, meta, grid, [f.scale for f in fields])
         elif samples is None:
-            source, meta = generate(plan)
+            source, meta = _generated(graph, outputs, plan, Backend())
             module, path = load(source)
             exe = Executable(plan, module, meta, grid, [f.scale for f in fields])
         else:
             batched = {i for i, f in enumerate(fields) if isinstance(f, FieldBatch)}
-            source, meta = generate(plan, BatchBackend(batched_names(plan, batched)))
+            backend = BatchBackend(batched_names(plan, batched))
+            source, meta = _generated(graph, outputs, plan, backend)
             module, path = load(source)
             exe = BatchExecutable(plan, module, meta, grid, [f.scale for f in fields])
         exe.single = single

@@ -27,7 +27,7 @@ from .codegen import HASH
 from .inline import SOURCE_HASH
 from .llvm_options import apply as llvm_options
 
-__all__ = ["load"]
+__all__ = ["cache_dir", "load"]
 
 _MODULES: dict[str, object] = {}
 
