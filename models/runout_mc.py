@@ -542,9 +542,11 @@ def off_notes(
                 f" The deposit is about as thick as the flow that arrives: with delta "
                 f"{delta:.0f} deg the flow stops within metres of the slope break and "
                 f"spreads across the valley floor; the terrain back-analysis{where} found "
-                f"no geometry that piles it thicker while still stopping by the rule (with "
-                f"massmov2d only a smoothing weight of 0.05 or less lets runs stop; without "
-                f"smoothing the observed depths are reached but the scheme does not converge)."
+                f"no geometry that piles it thicker while still stopping by the rule. "
+                f"Refining the grid does (backanalysis_resolution.md beside it): the "
+                f"numerical diffusion of the scheme on the case's cells smears the surge in "
+                f"the narrow channel and the deposit's front, and the flow arrives thinner "
+                f"and slower than on a finer grid."
             )
         elif key.startswith("h_"):
             text += (

@@ -45,6 +45,12 @@ copied into ``CASES`` of the builder. Run::
     .venv/bin/python scripts/backanalysis.py --case peringalam --scheme massmov2d --append \
         --grid smoothing=0.05 floor_width=4,8 fan_concavity=20,50 len_floor=10,20
     .venv/bin/python scripts/backanalysis.py --case peringalam --explore
+    .venv/bin/python scripts/backanalysis.py --case peringalam --resolution
+
+``--resolution`` runs the committed case on finer grids (``RESOLUTION``: the smooth terrain,
+``rough_rms`` 0, at 2, 1 and 0.5 m cells, so the same surface is refined, and the committed
+roughness at 1 m) with the case files' scheme, into ``backanalysis_resolution.md``: how much
+of the deposit's depth and the flow's speed the 2 m grid resolves.
 
 The runs go through :func:`run_case`, the one place that calls the solver (the same
 ``simulate`` and moving-volume stopping rule as ``models/runout_mc.py``).
@@ -299,13 +305,26 @@ EXPLORE = {
 }
 
 
-def run_case(g, solver: dict) -> dict:
+#: grid refinement of the committed case (``--resolution``): (family, scheme, changes); the
+#: roughness is synthesised down to 2 cells, so a finer grid would add relief: the refinement
+#: is of the smooth terrain
+RESOLUTION = [
+    ("smooth terrain, 2 m cells", "fv", {"rough_rms": 0.0}),
+    ("smooth terrain, 1 m cells", "fv", {"rough_rms": 0.0, "cellsize": 1.0}),
+    ("smooth terrain, 0.5 m cells", "fv", {"rough_rms": 0.0, "cellsize": 0.5}),
+    ("committed terrain, 2 m cells", "fv", {}),
+    ("seeded roughness, 1 m cells (relief down to 2 m)", "fv", {"cellsize": 1.0}),
+]
+
+
+def run_case(g, solver: dict, keep_final: bool = False) -> dict:
     """Build ``g`` in memory, run the solver once; the outputs the objective compares.
 
     Returns deposit_volume (m^3 in zone 3), h_D (final depth at D, m), h_dep_max (largest final
     depth in zone 3, m), h_max_path (largest flow height outside the release, m), v_max (m/s),
     v_R, v_D, released/entrained volumes, t (s), stop_reason, edge (max h_max on the border),
-    wall (s).
+    wall (s); with ``keep_final`` also ``h_final``, the final thickness array (m).
+    The zone is the builder's geometric valley floor (``B.build``), not the mapped deposit.
     """
     dem, rel, ero, zones, grid, meta = B.build(g)
     params = {**COMMON, **solver}
@@ -354,7 +373,7 @@ def run_case(g, solver: dict) -> dict:
         "cells": int(dem.size),
         "substeps": int(res.n_substeps),
         "wall": wall,
-    }
+    } | ({"h_final": hf} if keep_final else {})
 
 
 def objective(out: dict, targets: dict) -> tuple[float, float]:
@@ -381,8 +400,28 @@ def _explore(args):
     return {"family": family, "scheme": scheme, **row, "changes": changes}
 
 
-def write_explore(case: str, rows: list[dict], folder: Path) -> None:
-    """backanalysis_explore.csv / .md: one row per exploratory run, in EXPLORE's order."""
+_INTRO = {
+    "explore": (
+        "Exploratory runs",
+        "One run each of layouts meant to confine the deposit (`scripts/backanalysis.py "
+        "--explore`, the families in `EXPLORE`; same fixed parameters, stopping rule and "
+        "objective J as backanalysis.md). `changes` are the CaseGeometry fields (and solver "
+        "numerics) changed from the committed case.",
+    ),
+    "resolution": (
+        "Grid refinement",
+        "The committed case on finer grids (`scripts/backanalysis.py --resolution`, "
+        "`RESOLUTION`; same fixed parameters, stopping rule and objective J as "
+        "backanalysis.md, zones and D as the builder draws them at each cell size). The "
+        "roughness is synthesised down to two cells, so the refinement is of the smooth "
+        "terrain (`rough_rms=0`); a row with the seeded roughness synthesised at 1 m is for scale. "
+        "`changes` are the CaseGeometry fields changed from the committed case.",
+    ),
+}
+
+
+def write_explore(case: str, rows: list[dict], folder: Path, kind: str = "explore") -> None:
+    """backanalysis_<kind>.csv / .md: one row per run, in EXPLORE's (RESOLUTION's) order."""
     cols = [
         "family",
         "scheme",
@@ -392,6 +431,7 @@ def write_explore(case: str, rows: list[dict], folder: Path) -> None:
         "h_dep_max",
         "h_max_path",
         "v_max",
+        "v_R",
         "entrained",
         "t",
         "stop_reason",
@@ -400,31 +440,30 @@ def write_explore(case: str, rows: list[dict], folder: Path) -> None:
         "J",
         "penalty",
     ]
-    with open(folder / "backanalysis_explore.csv", "w", newline="") as f:
+    with open(folder / f"backanalysis_{kind}.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=cols, extrasaction="ignore")
         w.writeheader()
         w.writerows([{**r, "changes": json.dumps(r["changes"])} for r in rows])
+    title, intro = _INTRO[kind]
     lines = [
-        f"# Exploratory runs of the SYNTHETIC {case} back-analysis ({len(rows)} runs)",
+        f"# {title} of the SYNTHETIC {case} back-analysis ({len(rows)} runs)",
         "",
-        "One run each of layouts meant to confine the deposit (`scripts/backanalysis.py "
-        "--explore`, the families in `EXPLORE`; same fixed parameters, stopping rule and "
-        "objective J as backanalysis.md). `changes` are the CaseGeometry fields (and solver "
-        "numerics) changed from the committed case.",
+        intro,
         "",
         "| family | scheme | deposit m3 | h_D m | h_dep_max m | h_max_path m | v_max m/s | "
-        "t s | stop | moving at end | edge h m | J | changes |",
-        "|" + "---|" * 13,
+        "v_R m/s | t s | stop | moving at end | edge h m | J | changes |",
+        "|" + "---|" * 14,
     ]
     for r in rows:
         ch = ", ".join(f"{k}={v:g}" for k, v in r["changes"].items()) or "-"
         lines.append(
             f"| {r['family']} | {r['scheme']} | {r['deposit_volume']:.0f} | {r['h_D']:.2f} | "
-            f"{r['h_dep_max']:.2f} | {r['h_max_path']:.2f} | {r['v_max']:.1f} | {r['t']:.0f} | "
+            f"{r['h_dep_max']:.2f} | {r['h_max_path']:.2f} | {r['v_max']:.1f} | "
+            f"{r['v_R']:.1f} | {r['t']:.0f} | "
             f"{r['stop_reason']} | {r['moving_end']:.0%} | {r['edge']:.2f} | {r['J']:.3f} | "
             f"{ch} |"
         )
-    (folder / "backanalysis_explore.md").write_text("\n".join(lines) + "\n")
+    (folder / f"backanalysis_{kind}.md").write_text("\n".join(lines) + "\n")
 
 
 def _default(case: str, name: str) -> float:
@@ -578,19 +617,26 @@ def main(argv=None) -> int:
         "--explore", action="store_true", help="run the EXPLORE families instead of the grid"
     )
     ap.add_argument(
+        "--resolution",
+        action="store_true",
+        help="run the committed case on the finer grids of RESOLUTION instead of the grid",
+    )
+    ap.add_argument(
         "--append",
         action="store_true",
         help="add this grid's runs to the existing table (a second search stage)",
     )
     args = ap.parse_args(argv)
     folder = Path(args.out) if args.out else ROOT / "data" / args.case
-    if args.explore:
-        jobs = [(args.case, *e) for e in EXPLORE.get(args.case, [])]
+    if args.explore or args.resolution:
+        kind = "explore" if args.explore else "resolution"
+        runs = EXPLORE.get(args.case, []) if args.explore else RESOLUTION
+        jobs = [(args.case, *e) for e in runs]
         with ProcessPoolExecutor(max_workers=max(1, args.workers)) as ex:
             rows = list(ex.map(_explore, jobs))
         folder.mkdir(parents=True, exist_ok=True)
-        write_explore(args.case, rows, folder)
-        print(f"{len(rows)} exploratory runs -> {folder / 'backanalysis_explore.md'}")
+        write_explore(args.case, rows, folder, kind)
+        print(f"{len(rows)} {kind} runs -> {folder / f'backanalysis_{kind}.md'}")
         return 0
     grid = _parse_grid(args.grid) or SEARCH[args.case]
     names = list(grid)

@@ -43,8 +43,10 @@ origin is a nominal one and does **not** locate the real sites.
 Files written to ``data/<case>/`` (GeoTIFF, float64 unless told): ``dem.tif`` (bed surface
 under the release, m), ``release.tif`` (release thickness, m, vertical), ``erodible.tif``
 (erodible-layer depth, m), ``zones.tif`` (nominal: 1 initiation, 2 scour, 3 deposition, 0
-elsewhere), and ``case.json`` (geometry, volumes, points D and R in map coordinates, the
-thesis's reference values). Run::
+elsewhere; the deposition zone is a *mapped deposit*, as the thesis's are: the valley-floor
+cells where the back-analysed run leaves at least 0.1 m, :func:`mapped_deposit`), and
+``case.json`` (geometry, volumes, points D and R in map coordinates, the thesis's reference
+values). Run::
 
     .venv/bin/python scripts/build_synthetic_cases.py [--case peringalam kaipalli] [--out data]
 
@@ -492,9 +494,62 @@ def build(g: CaseGeometry):
     return dem, release, erodible, zones, grid, meta
 
 
-def write_case(g: CaseGeometry, out: Path) -> Path:
-    """Write the case's rasters and case.json into ``out/<name>/``; returns that folder."""
+#: final thickness (m) that counts as deposit when the deposition zone is mapped (the case
+#: files' reach threshold ``h_reach``)
+MAPPED_DEPTH = 0.1
+
+
+def mapped_deposit(g: CaseGeometry, zones: np.ndarray) -> np.ndarray:
+    """Zones with the deposition zone (3) redrawn as a mapped deposit.
+
+    The thesis's deposition zones are surveyed deposits. The synthetic stand-in of the survey
+    is the back-analysed run (``scripts/backanalysis.py``: thesis Table 4.2 mean parameters,
+    the case files' scheme and stopping rule): zone 3 keeps the valley-floor cells where that
+    run leaves a final thickness of at least :data:`MAPPED_DEPTH`; the other valley-floor cells
+    become 0 (outside). Deterministic (the solver is bit-identical on any thread count).
+
+    Parameters
+    ----------
+    g : CaseGeometry
+        A case of :data:`CASES` (its name picks the back-analysis's fixed parameters).
+    zones : numpy.ndarray
+        The geometric zones of :func:`build` (int32: 1 initiation, 2 scour, 3 valley floor).
+
+    Returns
+    -------
+    numpy.ndarray
+        The zones with zone 3 the deposit footprint.
+    """
+    import importlib.util
+    import sys
+
+    name = "backanalysis"
+    if name not in sys.modules:  # the back-analysis script, found beside this one
+        spec = importlib.util.spec_from_file_location(name, Path(__file__).with_name(f"{name}.py"))
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+    ba = sys.modules[name]
+    hf = ba.run_case(g, ba.SOLVER[g.name], keep_final=True)["h_final"]
+    floor = zones == ZONE_CODES["deposition"]
+    out = zones.copy()
+    out[floor & ~(hf >= MAPPED_DEPTH)] = ZONE_CODES["outside"]
+    return out
+
+
+def write_case(g: CaseGeometry, out: Path, map_deposit: bool = False) -> Path:
+    """Write the case's rasters and case.json into ``out/<name>/``; returns that folder.
+
+    With ``map_deposit`` the deposition zone is the back-analysed run's deposit
+    (:func:`mapped_deposit`), as for the committed cases; else the geometric valley floor.
+    """
     dem, release, erodible, zones, grid, meta = build(g)
+    if map_deposit:
+        zones = mapped_deposit(g, zones)
+        meta["zone_cells"] = {k: int((zones == v).sum()) for k, v in ZONE_CODES.items()}
+        meta["deposition_zone"] = (
+            f"mapped: valley-floor cells where the back-analysed run leaves >= {MAPPED_DEPTH} m"
+        )
     folder = Path(out) / g.name
     folder.mkdir(parents=True, exist_ok=True)
     tags = {
@@ -518,7 +573,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=str(ROOT / "data"), help="parent folder (default data/)")
     args = ap.parse_args(argv)
     for name in args.case:
-        folder = write_case(CASES[name], Path(args.out))
+        folder = write_case(CASES[name], Path(args.out), map_deposit=True)
         meta = json.loads((folder / "case.json").read_text())
         print(
             f"{folder}: SYNTHETIC {name}, grid {meta['shape']} @ {meta['cellsize_m']} m, "

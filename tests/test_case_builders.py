@@ -101,7 +101,7 @@ def test_builder_is_deterministic_and_matches_committed_data(name, tmp_path):
     second = B.build(B.CASES[name])
     for a, b in zip(first[:4], second[:4], strict=True):
         assert np.array_equal(a, b)
-    folder = B.write_case(B.CASES[name], tmp_path)
+    folder = B.write_case(B.CASES[name], tmp_path, map_deposit=True)
     committed = ROOT / "data" / name
     for f in ("dem", "release", "erodible", "zones"):
         a = readmap(folder / f"{f}.tif")
@@ -111,6 +111,28 @@ def test_builder_is_deterministic_and_matches_committed_data(name, tmp_path):
     assert json.loads((folder / "case.json").read_text()) == json.loads(
         (committed / "case.json").read_text()
     )
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_deposition_zone_is_the_back_analysed_deposit(name):
+    # the committed zone 3 is the mapped deposit: the valley-floor cells where the
+    # back-analysed run (thesis mean parameters, the case's scheme) leaves >= 0.1 m, and only
+    # those; zones 1 and 2 are the geometric ones
+    BA = load_script("scripts/backanalysis.py")
+    g = B.CASES[name]
+    geometric = B.build(g)[3]
+    committed = readmap(ROOT / "data" / name / "zones.tif").values
+    hf = BA.run_case(g, BA.SOLVER[name], keep_final=True)["h_final"]
+    floor = geometric == 3
+    dep = committed == 3
+    assert np.array_equal(committed[~floor], geometric[~floor])
+    assert dep.sum() > 50 and not (dep & ~floor).any()
+    assert hf[dep].min() >= B.MAPPED_DEPTH
+    assert not (hf[floor & ~dep] >= B.MAPPED_DEPTH).any()
+    meta = json.loads((ROOT / "data" / name / "case.json").read_text())
+    assert meta["zone_cells"]["deposition"] == dep.sum()
+    d = meta["points"]["D"]
+    assert dep[d["row"], d["col"]]
 
 
 @pytest.mark.parametrize("name", CASES)

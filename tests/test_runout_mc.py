@@ -323,3 +323,42 @@ def test_batch_that_does_not_fit_is_refused(tiny_case, tmp_path, monkeypatch):
     monkeypatch.setattr(montecarlo, "_available_memory", lambda: 2**16)
     with pytest.raises(FrameworkError, match=r"--batch 100000000 needs .* x 4 samples x .* KiB"):
         run_model(MODEL, opts)
+
+
+def test_off_notes_explain_only_the_rows_that_stay_off():
+    # a 1:1 plane (45 deg) under a 1 m flow: the steady Voellmy speed on the path is
+    # sqrt(xi h (sin t - tan d cos t)); a row within 25 % of the thesis gets no note
+    from maplang import Grid
+
+    mc = runout_mc
+    g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))
+    dem = Field.from_numpy(np.array([[20.0, 10, 0]] * 3), like=g)
+    maps = {
+        "p_reach": Field.from_numpy(np.ones((3, 3)), like=g),
+        "h_max_mean": Field.from_numpy(np.ones((3, 3)), like=g),
+    }
+    row = dict(unit="m/s", thesis_sd=None)
+    summary = {
+        "table": [
+            {**row, "output": "v_max", "description": "v_max", "mean": 4.0, "thesis_mean": 20.0},
+            {**row, "output": "v_max_D", "description": "v at D", "mean": 5.0, "thesis_mean": 5.5},
+            {
+                **row,
+                "output": "h_max_D",
+                "description": "h at D",
+                "unit": "m",
+                "mean": 1.0,
+                "thesis_mean": 5.0,
+            },
+        ],
+        "sampled_xi": {"mean": 250.0},
+        "sampled_delta": {"mean": 30.0},
+    }
+    notes = mc.off_notes(summary, {}, dem, maps)
+    assert len(notes) == 2 and not any(n.startswith("v at D") for n in notes)
+    t, d = np.radians(45.0), np.radians(30.0)
+    u = np.sqrt(250.0 * 1.0 * (np.sin(t) - np.tan(d) * np.cos(t)))
+    assert f"is {u:.1f} m/s" in notes[0] and "median slope 45 deg" in notes[0]
+    need = 20.0**2 / (250.0 * (np.sin(t) - np.tan(d) * np.cos(t)))
+    assert f"a {need:.1f} m thick flow" in notes[0]
+    assert notes[1].startswith("h at D") and "Refining the grid" in notes[1]
