@@ -33,9 +33,10 @@ from ..ops.local import _is_number
 from .batch import BatchBackend, BatchExecutable, FieldBatch, batched_names
 from .cache import load
 from .codegen import Backend, generate
+from .finite import check_inputs
 from .gencache import generated, graph_key
 from .node import SymNumber
-from .plan import build_plan
+from .plan import FULL, build_plan
 from .runtime import Executable
 from .trace import trace
 
@@ -62,6 +63,12 @@ class FusedFunction:
         tuple of them.
     device : {"cpu", "cuda"}, optional
         Where the kernels run (default ``"cpu"``).
+    finite : bool, optional
+        The finite mode (default False): the function promises that its Field arguments
+        and numbers hold no MV (and no infinity), and its kernels do plain IEEE-754
+        arithmetic with no MV test (``x / 0`` is ±inf or NaN, a comparison with NaN is
+        false, booleans are 0/1). Each call checks the promise where the kernels read
+        (:mod:`.finite`) and raises :class:`~maplang.compile.finite.MissingValueError`.
 
     Returns
     -------
@@ -84,11 +91,12 @@ class FusedFunction:
     ('scale_by', 0)
     """
 
-    def __init__(self, fn, device: str = "cpu"):
+    def __init__(self, fn, device: str = "cpu", finite: bool = False):
         if device not in ("cpu", "cuda"):
             raise ValueError(f"fused: device must be 'cpu' or 'cuda', got {device!r}")
         self.fn = fn
         self.device = device
+        self.finite = bool(finite)
         self._sig = inspect.signature(fn)
         plain = inspect.Parameter.POSITIONAL_OR_KEYWORD
         params = list(self._sig.parameters.values())
@@ -133,6 +141,8 @@ class FusedFunction:
             An argument is neither a Field nor a number, or no argument is a Field.
         ValueError
             ``out=`` does not match the results, or batch arguments disagree on S.
+        MissingValueError
+            Finite mode only: an argument holds MV or an infinity where the kernels read.
 
         Examples
         --------
@@ -205,6 +215,8 @@ class FusedFunction:
             exe = self._exes[key] = self._build(fields, numbers, names, grid, samples)
         self._last = exe
         single = exe.single
+        if self.finite:
+            check_inputs(self.__name__, names, fields, numbers, region, exe.reach, grid.shape)
         if out is not None:
             out = (out,) if isinstance(out, Field | FieldBatch) else tuple(out)
             self._check_out(exe, out, grid, samples)
@@ -262,24 +274,37 @@ class FusedFunction:
         if self.device == "cuda":
             from .cuda import CudaBackend, CudaExecutable
 
-            source, meta = _generated(graph, outputs, plan, CudaBackend())
+            source, meta = _generated(graph, outputs, plan, self._backend(CudaBackend()))
             module, path = load(source)
             exe = CudaExecutable(plan, module, meta, grid, [f.scale for f in fields])
         elif samples is None:
-            source, meta = _generated(graph, outputs, plan, Backend())
+            source, meta = _generated(graph, outputs, plan, self._backend(Backend()))
             module, path = load(source)
             exe = Executable(plan, module, meta, grid, [f.scale for f in fields])
         else:
             batched = {i for i, f in enumerate(fields) if isinstance(f, FieldBatch)}
-            backend = BatchBackend(batched_names(plan, batched))
+            backend = self._backend(BatchBackend(batched_names(plan, batched)))
             source, meta = _generated(graph, outputs, plan, backend)
             module, path = load(source)
             exe = BatchExecutable(plan, module, meta, grid, [f.scale for f in fields])
         exe.single = single
         exe.source_path = path
+        # how far beyond the region the kernels read (the finite mode's input check)
+        exe.reach = max(
+            [0]
+            + [
+                min(max(margin), FULL) + max([0] + [max(abs(o[0]), abs(o[1])) for _, o in reads])
+                for _, margin, reads in meta.values()
+            ]
+        )
         if os.environ.get("MAPLANG_FUSED_DEBUG"):
             print(f"fused {self.__name__}: generated {path}", file=sys.stderr)
         return exe
+
+    def _backend(self, backend):
+        if self.finite:  # an instance attribute: part of the generated-source key
+            backend.finite = True
+        return backend
 
     def __reduce__(self):
         # pickled by name (process pools): the worker imports the module and gets its own
@@ -368,10 +393,11 @@ def _by_name(module: str, qualname: str):
     return obj
 
 
-def fused(fn=None, *, device: str = "cpu"):
+def fused(fn=None, *, device: str = "cpu", finite: bool = False):
     """Decorator: compile ``fn`` (maplang operators on Fields and numbers) into fused kernels.
 
-    ``@fused`` or ``@fused(device="cuda")`` (numba.cuda, see :mod:`maplang.compile.cuda`).
+    ``@fused``, ``@fused(device="cuda")`` (numba.cuda, see :mod:`maplang.compile.cuda`) or
+    ``@fused(finite=True)`` (the finite mode: no MV tests in the kernels; docs/fused.md).
     Tracing and compilation happen on the first call of each signature; later calls run the
     kernels. See :mod:`maplang.compile.api` and docs/fused.md.
 
@@ -382,6 +408,8 @@ def fused(fn=None, *, device: str = "cpu"):
         (``@fused(device=...)``).
     device : {"cpu", "cuda"}, optional
         Where the kernels run (default ``"cpu"``).
+    finite : bool, optional
+        The finite mode (see :class:`FusedFunction`; default False).
 
     Returns
     -------
@@ -407,5 +435,5 @@ def fused(fn=None, *, device: str = "cpu"):
     ('BOOLEAN', [[0, 1], [255, 1]])
     """
     if fn is None:
-        return lambda f: FusedFunction(f, device)
-    return FusedFunction(fn, device)
+        return lambda f: FusedFunction(f, device, finite)
+    return FusedFunction(fn, device, finite)

@@ -150,6 +150,9 @@ class CellCode:
         self.conds: dict = {}  # uint8 temporaries of comparisons and boolean ops -> _Cond
         self.finite_vals: set = set()  # results of "non-finite -> MV" tests: finite or NaN
         self._implied: dict = {}
+        # the finite mode (docs/fused.md): no MV anywhere, plain IEEE-754 arithmetic, 0/1
+        # booleans; no value is tested for MV
+        self.assume_finite = bool(getattr(backend, "finite", False))
 
     def emit(self, line: str) -> None:
         """Append ``line`` at the current nesting depth.
@@ -270,7 +273,7 @@ class CellCode:
         ('t4', 't4 = t1 if ft5 else np.nan')
         """
         v = self.raw(n, off)
-        if v not in self.deferred:
+        if v not in self.deferred or self.assume_finite:
             return v
         key = ("finite", v)
         t = self._lookup(key)
@@ -344,7 +347,7 @@ class CellCode:
         >>> cc.mv_of("t3", "float64"), cc.mv_of("t3", "uint8"), cc.mv_of("2.0", "float64")
         ('(t3 != t3)', '(t3 == np.uint8(255))', '')
         """
-        if _never_mv(v):
+        if _never_mv(v) or self.assume_finite:
             return ""
         if v in self.deferred:
             return f"(not {self.finite(v)})"
@@ -360,7 +363,7 @@ class CellCode:
             self.reads.add((n.id, off))
             t = self.tmp()
             self.emit(f"{t} = {self.b.read(f'a{n.id}', off, clamp=self.checked)}")
-            if _is_boolean(n):
+            if _is_boolean(n) and not self.assume_finite:
                 # its 0/1/255 cells as the bools "is MV" and "is true", tested once per
                 # read: & | ^ ~ and ifthenelse then work on bools, as on comparisons
                 m, b = f"m{t}", f"b{t}"
@@ -398,9 +401,10 @@ class CellCode:
                 v = self.val(d, off)
                 args.append(v if d.dtype == want else f"{_NP[want.name]}({v})")
             t = self.tmp()
-            for line in inline_lines(n.attrs["kernel"], args, n.attrs["in_dtypes"], t, t):
+            fin = self.assume_finite
+            for line in inline_lines(n.attrs["kernel"], args, n.attrs["in_dtypes"], t, t, fin):
                 self.emit(line)
-            if n.attrs["kernel"] == "_k_ifthenelse":  # the wrapper's rule: MV condition -> MV
+            if n.attrs["kernel"] == "_k_ifthenelse" and not fin:  # MV condition -> MV
                 mv = literal(np.nan if n.dtype.kind == "f" else _int_mv(n.dtype), n.dtype)
                 self.emit(f"{t} = {mv} if {args[0]} == np.uint8(255) else {t}")
             return t
@@ -496,7 +500,7 @@ class CellCode:
         v = self._lookup(key) or self._lookup((b.id, off))  # computed already: no gain
         if v is not None:
             return v
-        cond = self.conds.get(self.raw(b.args[0], off))
+        cond = self.cond(b.args[0], off)
         if cond is None or not _same_dtypes(b):
             return self.raw(b, off)
         if not all(self.implies(lf, (a, off)) for lf in cond.leaves):
@@ -513,9 +517,27 @@ class CellCode:
             self.emit(f"{m} = {mv}")
         b = f"b{t}"
         self.emit(f"{b} = {true}")
-        self.emit(f"{t} = np.uint8(255) if {m} else np.uint8({b})")
+        if mv:
+            self.emit(f"{t} = np.uint8(255) if {m} else np.uint8({b})")
+        else:
+            self.emit(f"{t} = np.uint8({b})")
         self.conds[t] = _Cond(m, b, leaves, cmp)
         return t
+
+    def cond(self, d, off):
+        """The bools of boolean operand ``d`` at ``off`` (:class:`_Cond`), or None where it is
+        not a comparison or boolean op. In the finite mode every boolean (0 or 1) has them:
+        a read, a shift or a conversion gets ``v == 1`` on first use."""
+        v = self.raw(d, off)
+        c = self.conds.get(v)
+        if c is None and self.assume_finite and d.dtype == np.uint8:
+            key = ("cond", v)  # memoised in the current scope, like the value itself
+            c = self._lookup(key)
+            if c is None:
+                b = f"b{self.tmp()}"
+                self.emit(f"{b} = {v} == np.uint8(1)")
+                c = self.memo[-1][key] = _Cond("False", b, [])
+        return c
 
     def _compare(self, n, off) -> str:
         # _k_lt & co. as two bools: MV (an operand is MV) and the comparison; a deferred
@@ -536,7 +558,7 @@ class CellCode:
 
     def _boolop(self, n, off) -> str | None:
         # & | ^ ~ of booleans that are themselves comparisons or boolean ops: on the bools
-        conds = [self.conds.get(self.raw(d, off)) for d in n.args]
+        conds = [self.cond(d, off) for d in n.args]
         if any(c is None for c in conds):
             return None
         kern = n.attrs["kernel"]
@@ -556,7 +578,7 @@ class CellCode:
         ``nomv`` no MV test at all (see :meth:`_operand`). Deferred branches stay deferred
         when the other branch is deferred or finite/NaN. None: not this form."""
         c, x, y = n.args
-        cond = self.conds.get(self.raw(c, off))
+        cond = self.cond(c, off)
         if cond is None or not _same_dtypes(n):
             return None
         fl = n.dtype.kind == "f"
@@ -661,7 +683,7 @@ class CellCode:
         return found
 
     def _shifted(self, t, v, fill, mv_to_fill, dtype):
-        if mv_to_fill:
+        if mv_to_fill and not self.assume_finite:
             self.emit(f"{t} = {fill} if {mv_test(v, dtype)} else {v}")
         else:
             self.emit(f"{t} = {v}")
@@ -765,6 +787,7 @@ class Backend:
     row_index = "r"  # the row function's leading parameters
     branch_free = True  # cell functions through maplang.compile.branchless
     extra_args: list = []  # kernel arguments the backend adds
+    finite = False  # the finite mode (no MV tests); set on an instance by ``@fused(finite=True)``
 
     def scalar(self, name: str) -> str:
         """Source of the scalar argument ``name`` at the current cell (the name itself here).
@@ -934,7 +957,7 @@ class Backend:
             for red in st.reductions:
                 v = cc.val(red.args[0])
                 if checked:
-                    red_lines += _reduce_lines(red, v)
+                    red_lines += _reduce_lines(red, v, cc.assume_finite)
                 else:  # a row buffer: an in-order sum in the loop would keep it scalar
                     red_lines.append(f"rb{red.id}[np.uint64(c - ca)] = {v}")
             scratch = [f"{self.read(f'a{n.id}', (0, 0))} = {cc.val(n)}" for n in st.scratch]
@@ -1019,7 +1042,8 @@ class Backend:
         body += ["for c in range(ca, cb):  # interior columns", *["    " + s for s in unchecked]]
         for red in st.reductions:  # in column order, after the edge columns
             v = f"rb{red.id}[np.uint64(c - ca)]"
-            body += ["for c in range(ca, cb):", *["    " + s for s in _reduce_lines(red, v)]]
+            fin = cu.assume_finite
+            body += ["for c in range(ca, cb):", *["    " + s for s in _reduce_lines(red, v, fin)]]
             body += [f"pv{red.id}[{ri}] = b{red.id}", f"pn{red.id}[{ri}] = n{red.id}"]
         src += [self.row_decorator, f"def row_{HASH}_{k}({ri}, {', '.join(args)}):"]
         src += ["    " + s for s in body]
@@ -1063,20 +1087,20 @@ def mv_test(v: str, dtype) -> str:
     return f"{v} == {literal(_int_mv(dtype), dtype)}"
 
 
-def _reduce_lines(red, v):
+def _reduce_lines(red, v, assume_finite=False):
     op, i = red.attrs["op"], red.id
-    defined = f"not ({mv_test(v, red.args[0].dtype)})"
+    # the finite mode counts every cell (a NaN from arithmetic joins a sum; a max or min
+    # keeps the first value of the row, then only values that compare greater or smaller)
     if op == "count":
-        return [f"if {defined}:", f"    n{i} += 1"]
-    if op == "sum":
-        return [f"if {defined}:", f"    b{i} += {v}", f"    n{i} += 1"]
-    cmp = ">" if op == "max" else "<"
-    return [
-        f"if {defined}:",
-        f"    if n{i} == 0 or {v} {cmp} b{i}:",
-        f"        b{i} = {v}",
-        f"    n{i} += 1",
-    ]
+        lines = [f"n{i} += 1"]
+    elif op == "sum":
+        lines = [f"b{i} += {v}", f"n{i} += 1"]
+    else:
+        cmp = ">" if op == "max" else "<"
+        lines = [f"if n{i} == 0 or {v} {cmp} b{i}:", f"    b{i} = {v}", f"n{i} += 1"]
+    if assume_finite:
+        return lines
+    return [f"if not ({mv_test(v, red.args[0].dtype)}):", *["    " + s for s in lines]]
 
 
 def margins(plan: Plan, stage_reads: dict) -> dict:
@@ -1177,6 +1201,8 @@ def generate(plan: Plan, backend: Backend | None = None):
         info[k] = backend.stage_source(plan, k, guarded=False)
     marg = margins(plan, {k: info[k][2] for k in ks})
     parts = [backend.header]
+    if backend.finite:  # (the source, so its hash and Numba's cache, differ in any case)
+        parts.append("# finite mode: no missing-value tests (docs/fused.md)\n")
     meta = {}
     for k in ks:
         guarded = marg[k] != (0, 0, 0, 0)

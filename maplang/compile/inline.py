@@ -59,8 +59,8 @@ def _parsed(name: str):
 
 
 class _Rewrite(ast.NodeTransformer):
-    def __init__(self, subst, dtypes):
-        self.subst, self.dtypes = subst, dtypes
+    def __init__(self, subst, dtypes, assume_finite=False):
+        self.subst, self.dtypes, self.assume_finite = subst, dtypes, assume_finite
 
     def visit_Name(self, node):
         if node.id in self.subst:
@@ -69,6 +69,12 @@ class _Rewrite(ast.NodeTransformer):
 
     def visit_Call(self, node):
         f = node.func
+        if self.assume_finite and len(node.args) == 1:
+            # the finite mode: no value is MV, and arithmetic is plain IEEE-754
+            if isinstance(f, ast.Name) and f.id == "is_mv":
+                return ast.Constant(False)
+            if ast.unparse(f) == "math.isfinite":
+                return ast.Constant(True)
         if isinstance(f, ast.Name) and f.id in ("is_mv", "mv_of") and len(node.args) == 1:
             arg = node.args[0]
             if isinstance(arg, ast.Name) and arg.id in self.dtypes:
@@ -79,12 +85,20 @@ class _Rewrite(ast.NodeTransformer):
         self.generic_visit(node)
         return node
 
+    def visit_IfExp(self, node):
+        self.generic_visit(node)
+        if isinstance(node.test, ast.Constant):  # decided by the finite mode
+            return node.body if node.test.value else node.orelse
+        return node
+
 
 def _returns(stmts) -> bool:
     return bool(stmts) and isinstance(stmts[-1], ast.Return)
 
 
-def inline_lines(name: str, args: list[str], dtypes: list, result: str, suffix: str):
+def inline_lines(
+    name: str, args: list[str], dtypes: list, result: str, suffix: str, assume_finite=False
+):
     """Source lines computing ``result = name(*args)`` from the kernel's own source.
 
     Parameters
@@ -99,6 +113,9 @@ def inline_lines(name: str, args: list[str], dtypes: list, result: str, suffix: 
         Name assigned the kernel's return value.
     suffix : str
         Appended to the kernel's local names so that two inlined calls do not clash.
+    assume_finite : bool, optional
+        The finite mode: ``is_mv(x)`` is ``False`` and ``math.isfinite(x)`` is ``True``
+        (no value is MV; arithmetic is plain IEEE-754).
 
     Returns
     -------
@@ -116,7 +133,7 @@ def inline_lines(name: str, args: list[str], dtypes: list, result: str, suffix: 
     params, assigned, body = _parsed(name)
     subst = dict(zip(params, args, strict=True))
     subst.update({v: f"{v}_{suffix}" for v in assigned if v not in params})
-    rw = _Rewrite(subst, dict(zip(params, dtypes, strict=True)))
+    rw = _Rewrite(subst, dict(zip(params, dtypes, strict=True)), assume_finite)
 
     def block(stmts, depth):
         out = []
@@ -126,7 +143,11 @@ def inline_lines(name: str, args: list[str], dtypes: list, result: str, suffix: 
                 out.append(f"{pad}{result} = {ast.unparse(rw.visit(st.value))}")
                 return out
             if isinstance(st, ast.If) and _returns(st.body):
-                out.append(f"{pad}if {ast.unparse(rw.visit(st.test))}:")
+                test = rw.visit(st.test)
+                if isinstance(test, ast.Constant):  # a test the finite mode decided
+                    return out + block((st.body if test.value else st.orelse) + stmts[i + 1 :],
+                                       depth)
+                out.append(f"{pad}if {ast.unparse(test)}:")
                 out += block(st.body, depth + 1)
                 out.append(f"{pad}else:")
                 out += block(st.orelse + stmts[i + 1 :], depth + 1)
