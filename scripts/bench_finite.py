@@ -37,7 +37,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _bench_runout():
-    spec = importlib.util.spec_from_file_location("bench_runout", ROOT / "scripts" / "bench_runout.py")
+    path = ROOT / "scripts" / "bench_runout.py"
+    spec = importlib.util.spec_from_file_location("bench_runout", path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod

@@ -104,8 +104,10 @@ def test_region_and_in_place_equal_a_full_call(grid):
     region = (2, 7, 3, 9)
     far = h.values.copy()
     far[8, 0] = np.nan  # beyond the region and the cells its shifts read: not checked
-    out = [Field.full(-1.0, grid), Field.full(-1.0, grid), Field.from_numpy(np.zeros(grid.shape, bool), grid)]
-    FINITE(Field.from_numpy(far, grid), u, dom, 0.3, 2.0, out=(*out, None, None), region=region)
+    flags = Field.from_numpy(np.zeros(grid.shape, bool), grid)
+    out = [Field.full(-1.0, grid), Field.full(-1.0, grid), flags]
+    far = Field.from_numpy(far, grid)
+    FINITE(far, u, dom, 0.3, 2.0, out=(*out, None, None), region=region)
     inside = (slice(2, 7), slice(3, 9))
     for o, f in zip(out, full[:3], strict=True):
         assert np.array_equal(o.values[inside], f.values[inside])
