@@ -392,7 +392,7 @@ def wave_speed(h, mx, my, k, dom, h_min):
 
 #: the CFL speed of a state as a call of its own (the first sub-step; the batch): a sub-step
 #: returns the one of the state it leaves
-courant_speed = fused(wave_speed)
+courant_speed = fused(wave_speed, finite=True)
 
 
 def make_advance(rheology: str):
@@ -496,8 +496,12 @@ def make_advance(rheology: str):
 
 
 #: the compiled sub-step of each rheology: @fused traces the map algebra above once per
-#: rheology into a few Numba kernels (its numbers stay runtime arguments)
-ADVANCE = {name: fused(make_advance(name)) for name in ("voellmy", "coulomb", "bingham")}
+#: rheology into a few Numba kernels (its numbers stay runtime arguments). Finite mode: the
+#: state holds no MV (the domain mask decides where values matter; z is 0 off the domain),
+#: so the kernels test nothing for MV and each call checks that promise (docs/fused.md)
+ADVANCE = {
+    name: fused(make_advance(name), finite=True) for name in ("voellmy", "coulomb", "bingham")
+}
 
 
 def substep_numbers(p) -> dict:

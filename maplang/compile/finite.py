@@ -6,7 +6,8 @@ promise where the kernels read: every Field argument over the rows and columns o
 region grown by how far the kernels reach beyond it (the whole map without ``region=``), and
 every number. A cell that breaks it raises :class:`MissingValueError` naming the argument
 and the first such cell. The scan is one compiled pass per array (``|x| < inf`` for floats,
-the sentinel for integers and booleans), a few percent of a heavy sub-step.
+the sentinel for integers and booleans; rows in parallel), a few percent of a heavy
+sub-step.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from ..errors import InputError
 
@@ -33,34 +34,24 @@ class MissingValueError(InputError):
     """
 
 
-@njit(cache=True, nogil=True)
-def _first_nonfinite(a, r0, r1, c0, c1):  # pragma: no cover - compiled
-    """(sample, row, col) of the first non-finite cell of ``a[:, r0:r1, c0:c1]``, or -1s."""
-    for s in range(a.shape[0]):
-        for r in range(r0, r1):
-            bad = False
-            for c in range(c0, c1):  # an or-reduction: vectorises
-                bad |= not (math.fabs(a[np.uint64(s), np.uint64(r), np.uint64(c)]) < np.inf)
-            if bad:
-                for c in range(c0, c1):
-                    if not (math.fabs(a[s, r, c]) < np.inf):
-                        return s, r, c
-    return -1, -1, -1
-
-
-@njit(cache=True, nogil=True)
-def _first_equal(a, sentinel, r0, r1, c0, c1):  # pragma: no cover - compiled
-    """(sample, row, col) of the first cell of ``a[:, r0:r1, c0:c1]`` equal to ``sentinel``."""
-    for s in range(a.shape[0]):
-        for r in range(r0, r1):
-            bad = False
+@njit(parallel=True, cache=True, nogil=True)
+def _bad_rows(a, sentinel, r0, r1, c0, c1):  # pragma: no cover - compiled
+    """Per (sample, row) of ``a[:, r0:r1, c0:c1]``: 1 where a cell is non-finite (floats) or
+    equals ``sentinel`` (integers), else 0. Rows in parallel; each row an or-reduction
+    that vectorises."""
+    n = r1 - r0
+    bad = np.zeros(a.shape[0] * n, np.uint8)
+    for i in prange(a.shape[0] * n):
+        s, r = np.uint64(i // n), np.uint64(r0 + i % n)
+        b = False
+        if a.dtype.kind == "f":  # (a compile-time choice)
             for c in range(c0, c1):
-                bad |= a[np.uint64(s), np.uint64(r), np.uint64(c)] == sentinel
-            if bad:
-                for c in range(c0, c1):
-                    if a[s, r, c] == sentinel:
-                        return s, r, c
-    return -1, -1, -1
+                b |= not (math.fabs(a[s, r, np.uint64(c)]) < np.inf)
+        else:
+            for c in range(c0, c1):
+                b |= a[s, r, np.uint64(c)] == sentinel
+        bad[i] = b
+    return bad
 
 
 _SENTINEL = {np.dtype(np.uint8): 255, np.dtype(np.int32): -(2**31)}
@@ -97,15 +88,22 @@ def check_box(name: str, arg: str, a: np.ndarray, box) -> None:
     """
     v = a if a.ndim == 3 else a.reshape((1, *a.shape))
     r0, r1, c0, c1 = box
-    if v.dtype.kind == "f":
-        s, r, c = _first_nonfinite(v, r0, r1, c0, c1)
-    else:
-        sentinel = _SENTINEL.get(v.dtype)
-        if sentinel is None:
-            return
-        s, r, c = _first_equal(v, v.dtype.type(sentinel), r0, r1, c0, c1)
-    if r < 0:
+    if r1 <= r0 or c1 <= c0:
         return
+    if v.dtype.kind == "f":
+        sentinel = v.dtype.type(0)
+    elif v.dtype in _SENTINEL:
+        sentinel = v.dtype.type(_SENTINEL[v.dtype])
+    else:
+        return
+    bad = _bad_rows(v, sentinel, r0, r1, c0, c1)
+    if not bad.any():
+        return
+    i = int(np.argmax(bad))
+    s, r = divmod(i, r1 - r0)
+    r += r0
+    row = v[s, r, c0:c1]
+    c = c0 + int(np.argmax(~np.isfinite(row) if v.dtype.kind == "f" else row == sentinel))
     where = f"sample {s}, row {r}, col {c}" if a.ndim == 3 else f"row {r}, col {c}"
     x = v[s, r, c]
     what = "NaN" if x != x else repr(float(x)) if v.dtype.kind == "f" else "the missing value"
