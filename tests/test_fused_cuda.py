@@ -1,4 +1,5 @@
-"""@fused(device="cuda") under Numba's CUDA simulator matches the CPU path (tiny grids)."""
+"""@fused(device="cuda") under Numba's CUDA simulator matches the CPU path (tiny grids), in the
+default and the finite mode."""
 
 from __future__ import annotations
 
@@ -29,6 +30,16 @@ out = [Field.full(-1.0, g) for _ in range(3)]
 fused(device="cuda")(f)(A, B, 2.0, out=(out[0], None, None), region=(1, 5, 2, 7))
 assert np.array_equal(out[0].values[1:5, 2:7], cpu[0].values[1:5, 2:7], equal_nan=True)
 assert (out[0].values[0] == -1.0).all()
+
+# the finite mode: the same kernels with no MV tests, on data without MV; sqrt of a
+# negative b is NaN there, which reductions then include (as on the CPU)
+F = Field.from_numpy(np.where(np.isnan(a), 0.25, a), g)
+cpu, gpu = fused(finite=True)(f)(F, B, 2.0), fused(device="cuda", finite=True)(f)(F, B, 2.0)
+assert np.array_equal(cpu[0].values, gpu[0].values, equal_nan=True)
+assert np.isnan(cpu[1]) and np.isnan(gpu[1]) and cpu[2] == gpu[2]
+pos = Field.from_numpy(rng.random(g.shape), g)  # (shift's off-map MV is a NaN there too)
+cpu, gpu = fused(finite=True)(f)(F, pos, 2.0), fused(device="cuda", finite=True)(f)(F, pos, 2.0)
+assert np.array_equal(cpu[0].values, gpu[0].values, equal_nan=True) and cpu[2] == gpu[2]
 
 h = np.zeros(g.shape)
 h[1:-1, 1:-1] = 0.5 + rng.random((4, 6))

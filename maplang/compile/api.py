@@ -288,6 +288,7 @@ class FusedFunction:
             module, path = load(source)
             exe = BatchExecutable(plan, module, meta, grid, [f.scale for f in fields])
         exe.single = single
+        exe.finite = self.finite
         exe.source_path = path
         # how far beyond the region the kernels read (the finite mode's input check)
         exe.reach = max(

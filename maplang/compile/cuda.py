@@ -137,15 +137,16 @@ class CudaBackend(Backend):
 
 
 @njit(cache=True)
-def _row_partials(buf, r0, r1, jlo, jhi, op, pv, pn):
+def _row_partials(buf, r0, r1, jlo, jhi, op, pv, pn, skip_mv=True):
     """Per-row (value, count) of the non-MV cells of ``buf`` in the region, in column order;
-    op 0 sum/count, 1 max, 2 min."""
+    op 0 sum/count, 1 max, 2 min; ``skip_mv`` False (the finite mode): of every cell, as the
+    CPU kernels do there."""
     for r in range(r0, r1):
         b = 0.0
         n = 0
         for c in range(jlo[r], jhi[r]):
             v = buf[r, c]
-            if v != v:
+            if skip_mv and v != v:
                 continue
             if op == 0:
                 b += v
@@ -261,7 +262,9 @@ class CudaExecutable(Executable):
         pn = np.zeros(call.nr, dtype=np.int64)
         op = n.attrs["op"]
         code = {"sum": 0, "count": 0, "max": 1, "min": 2}[op]
-        _row_partials(call.env[f"rb{n.id}"], call.r0, call.r1, call.jlo, call.jhi, code, pv, pn)
+        skip = not getattr(self, "finite", False)
+        rb = call.env[f"rb{n.id}"]
+        _row_partials(rb, call.r0, call.r1, call.jlo, call.jhi, code, pv, pn, skip)
         return _combine(pv, pn, call.r0, call.r1, op)
 
     def _eager(self, call, n):
