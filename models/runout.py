@@ -392,7 +392,7 @@ def wave_speed(h, mx, my, k, dom, h_min):
 
 #: the CFL speed of a state as a call of its own (the first sub-step; the batch): a sub-step
 #: returns the one of the state it leaves
-courant_speed = fused(wave_speed, finite=True)
+courant_speed = fused(wave_speed, finite=True, check=False)
 
 
 def make_advance(rheology: str):
@@ -496,11 +496,14 @@ def make_advance(rheology: str):
 
 
 #: the compiled sub-step of each rheology: @fused traces the map algebra above once per
-#: rheology into a few Numba kernels (its numbers stay runtime arguments). Finite mode: the
-#: state holds no MV (the domain mask decides where values matter; z is 0 off the domain),
-#: so the kernels test nothing for MV and each call checks that promise (docs/fused.md)
+#: rheology into a few Numba kernels (its numbers stay runtime arguments). Finite mode
+#: (docs/fused.md): the state holds no MV (the domain mask decides where values matter;
+#: maplang.runout.prepare_inputs gives z = 0 and h = e = 0 off the domain, and every later
+#: state is the sub-step's own output), so the kernels test nothing for MV; the per-call
+#: input check would cost 5-9 % of a sub-step, so the solver keeps that promise instead
 ADVANCE = {
-    name: fused(make_advance(name), finite=True) for name in ("voellmy", "coulomb", "bingham")
+    name: fused(make_advance(name), finite=True, check=False)
+    for name in ("voellmy", "coulomb", "bingham")
 }
 
 

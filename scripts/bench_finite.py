@@ -6,14 +6,20 @@ undulating plane of ``scripts/bench_runout.py`` (2 m of flow, Voellmy, 1 m erodi
 
 * default - ``@fused`` (every value tested for MV, eager semantics);
 * finite  - ``@fused(finite=True)`` (no MV tests; each call checks its inputs);
-* nocheck - the finite kernels with the per-call input check switched off (its cost).
+* nocheck - ``@fused(finite=True, check=False)``: the same kernels, no input check (what
+            ``models/runout.py`` uses; the difference is the check's cost).
 
 Reports Mcell-updates/s (cells x sub-steps / s; best of ``--repeat`` rounds of ``--steps``
 sub-steps, the three alternating within each round) on 1 and 2 threads, with the hand-fused
 reference kernel of ``../shared/perf/massmov_reference.py`` in the same run, and the largest
 difference between the default and finite states after the same sub-steps.
 
+With ``--mc``, also the Monte Carlo throughput of one worker (1 thread) on the default case
+``peringalam_v1`` (``scripts/bench_runout_mc.py``'s part 2: every sample to its stop over
+``--sim-time`` s, sample-substeps/s) at B = 1 and B = 64, default and finite mode alternating.
+
     NUMBA_THREADING_LAYER=omp python scripts/bench_finite.py [--sizes 300 1000] [--threads 1 2]
+        [--mc] [--sim-time 40]
 """
 
 from __future__ import annotations
@@ -29,7 +35,6 @@ import numba
 import numpy as np
 
 from maplang import Field, Grid, fused
-from maplang.compile import api
 from maplang.framework.runner import load_model_class
 from maplang.runout import RunoutSolver
 
@@ -45,12 +50,11 @@ def _bench_runout():
 
 
 def variants(model):
-    """name -> (ADVANCE["voellmy"], courant_speed, check inputs?)."""
+    """name -> (ADVANCE["voellmy"], courant_speed)."""
     out = {}
-    for name, finite in (("default", False), ("finite", True)):
-        adv = fused(model.make_advance("voellmy"), finite=finite)
-        out[name] = (adv, fused(model.wave_speed, finite=finite), True)
-    out["nocheck"] = (*out["finite"][:2], False)
+    for name, finite, check in (("default", 0, 1), ("finite", 1, 1), ("nocheck", 1, 0)):
+        opts = dict(finite=bool(finite), check=bool(check))
+        out[name] = (fused(model.make_advance("voellmy"), **opts), fused(model.wave_speed, **opts))
     return out
 
 
@@ -72,12 +76,7 @@ def solver(br, model, n):
 
 
 def use(model, variant):
-    adv, speed, check = variant
-    model.ADVANCE["voellmy"], model.courant_speed = adv, speed
-    api.check_inputs = _check if check else (lambda *a, **k: None)
-
-
-_check = api.check_inputs
+    model.ADVANCE["voellmy"], model.courant_speed = variant
 
 
 def bench(br, model, vs, n, threads, steps, repeat):
@@ -106,17 +105,41 @@ def bench(br, model, vs, n, threads, steps, repeat):
     return rates, diff, a.n_sub == b.n_sub
 
 
+def bench_mc(model, vs, sim_time, repeat):
+    """Sample-substeps/s (and sub-steps) per variant at B = 1 and 64 on the default case."""
+    spec = importlib.util.spec_from_file_location(
+        "bench_runout_mc", ROOT / "scripts" / "bench_runout_mc.py"
+    )
+    mc = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mc)
+    mc.runout_script = lambda: model  # (it reloads the file): the module the variants go in
+    numba.set_num_threads(1)
+    dem, rel, ero, outlet, m = mc.default_case_inputs(t_end=sim_time)
+    params = mc.sample_params(m, 64)
+    best = {}
+    for _ in range(repeat):
+        for B in (1, 64):
+            for name in vs:
+                use(model, vs[name])
+                rate, n = mc.throughput((dem, rel, ero, outlet), params, B)
+                key = (B, name)
+                best[key] = (max(best.get(key, (0.0, n))[0], rate), n)
+    return best
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[300, 1000])
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--steps", type=int, default=4)
     ap.add_argument("--repeat", type=int, default=4)
+    ap.add_argument("--mc", action="store_true", help="also the Monte Carlo throughput")
+    ap.add_argument("--sim-time", type=float, default=40.0, help="s simulated per MC sample")
     args = ap.parse_args(argv)
     br = _bench_runout()
     model = inspect.getmodule(load_model_class(ROOT / "models" / "runout.py"))
     vs = variants(model)
-    kept = (model.ADVANCE["voellmy"], model.courant_speed, True)
+    kept = (model.ADVANCE["voellmy"], model.courant_speed)
     print("massmov2d sub-step, fully wet, Mcell-updates/s (best of rounds, one run)")
     print("| n | threads | reference | default | finite | finite, no check | finite/default "
           "| check cost | finite/reference | max state diff |")
@@ -130,6 +153,17 @@ def main(argv=None):
                 f"{r['nocheck']:.2f} | {r['finite'] / r['default']:.2f} | "
                 f"{100 * (r['nocheck'] / r['finite'] - 1):.1f} % | {r['finite'] / ref:.3f} | "
                 f"{diff:.2g}{'' if same else ' (sub-step counts differ)'} |",
+                flush=True,
+            )
+    if args.mc:
+        best = bench_mc(model, vs, args.sim_time, max(2, args.repeat // 2))
+        print(f"Monte Carlo, peringalam_v1, one worker, 1 thread, {args.sim_time:g} s simulated")
+        for B in (1, 64):
+            d, f, u = (best[(B, name)] for name in ("default", "finite", "nocheck"))
+            print(
+                f"  B={B:3d}: default {d[0]:.0f}, finite {f[0]:.0f}, finite no check {u[0]:.0f} "
+                f"sample-substeps/s (x{f[0] / d[0]:.2f}, x{u[0] / d[0]:.2f}; sub-steps "
+                f"{d[1]} / {f[1]} / {u[1]})",
                 flush=True,
             )
     use(model, kept)

@@ -96,6 +96,8 @@ def test_mv_input_is_refused(grid):
     with pytest.raises(MissingValueError, match="number dt is nan"):
         FINITE(h, u, dom, float("nan"), 2.0)
     assert DEFAULT(Field.from_numpy(bad, grid), u, dom, 0.3, 2.0)[0] is not None  # MV is fine
+    unchecked = fused(finite=True, check=False)(graph)  # the promise is the caller's
+    assert np.isnan(unchecked(Field.from_numpy(bad, grid), u, dom, 0.3, 2.0)[1].values[3, 7])
 
 
 def test_region_and_in_place_equal_a_full_call(grid):

@@ -69,6 +69,10 @@ class FusedFunction:
         arithmetic with no MV test (``x / 0`` is ±inf or NaN, a comparison with NaN is
         false, booleans are 0/1). Each call checks the promise where the kernels read
         (:mod:`.finite`) and raises :class:`~maplang.compile.finite.MissingValueError`.
+    check : bool, optional
+        Finite mode only: check the inputs on every call (default True). False leaves the
+        promise to the caller (a time loop whose state is the function's own output, where
+        the scan of every input would cost more than a few percent of the call).
 
     Returns
     -------
@@ -91,12 +95,13 @@ class FusedFunction:
     ('scale_by', 0)
     """
 
-    def __init__(self, fn, device: str = "cpu", finite: bool = False):
+    def __init__(self, fn, device: str = "cpu", finite: bool = False, check: bool = True):
         if device not in ("cpu", "cuda"):
             raise ValueError(f"fused: device must be 'cpu' or 'cuda', got {device!r}")
         self.fn = fn
         self.device = device
         self.finite = bool(finite)
+        self.check = self.finite and bool(check)
         self._sig = inspect.signature(fn)
         plain = inspect.Parameter.POSITIONAL_OR_KEYWORD
         params = list(self._sig.parameters.values())
@@ -215,7 +220,7 @@ class FusedFunction:
             exe = self._exes[key] = self._build(fields, numbers, names, grid, samples)
         self._last = exe
         single = exe.single
-        if self.finite:
+        if self.check:
             check_inputs(self.__name__, names, fields, numbers, region, exe.reach, grid.shape)
         if out is not None:
             out = (out,) if isinstance(out, Field | FieldBatch) else tuple(out)
@@ -394,7 +399,7 @@ def _by_name(module: str, qualname: str):
     return obj
 
 
-def fused(fn=None, *, device: str = "cpu", finite: bool = False):
+def fused(fn=None, *, device: str = "cpu", finite: bool = False, check: bool = True):
     """Decorator: compile ``fn`` (maplang operators on Fields and numbers) into fused kernels.
 
     ``@fused``, ``@fused(device="cuda")`` (numba.cuda, see :mod:`maplang.compile.cuda`) or
@@ -411,6 +416,9 @@ def fused(fn=None, *, device: str = "cpu", finite: bool = False):
         Where the kernels run (default ``"cpu"``).
     finite : bool, optional
         The finite mode (see :class:`FusedFunction`; default False).
+    check : bool, optional
+        Finite mode: check the inputs on every call (default True; see
+        :class:`FusedFunction`).
 
     Returns
     -------
@@ -436,5 +444,5 @@ def fused(fn=None, *, device: str = "cpu", finite: bool = False):
     ('BOOLEAN', [[0, 1], [255, 1]])
     """
     if fn is None:
-        return lambda f: FusedFunction(f, device, finite)
-    return FusedFunction(fn, device, finite)
+        return lambda f: FusedFunction(f, device, finite, check)
+    return FusedFunction(fn, device, finite, check)
