@@ -141,17 +141,19 @@ def main(argv=None):
     vs = variants(model)
     kept = (model.ADVANCE["voellmy"], model.courant_speed)
     print("massmov2d sub-step, fully wet, Mcell-updates/s (best of rounds, one run)")
-    print("| n | threads | reference | default | finite | finite, no check | finite/default "
-          "| check cost | finite/reference | max state diff |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print(
+        "| n | threads | reference | default | finite | finite, no check | no check/default "
+        "| finite/default | check cost | default/reference | no check/reference | state diff |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for n in args.sizes:
         for t in args.threads:
             ref = br.reference_rate(n, max(args.steps, 5), t)
             r, diff, same = bench(br, model, vs, n, t, args.steps, args.repeat)
+            d, f, u = r["default"], r["finite"], r["nocheck"]
             print(
-                f"| {n} | {t} | {ref:.1f} | {r['default']:.2f} | {r['finite']:.2f} | "
-                f"{r['nocheck']:.2f} | {r['finite'] / r['default']:.2f} | "
-                f"{100 * (r['nocheck'] / r['finite'] - 1):.1f} % | {r['finite'] / ref:.3f} | "
+                f"| {n} | {t} | {ref:.1f} | {d:.2f} | {f:.2f} | {u:.2f} | {u / d:.2f} | "
+                f"{f / d:.2f} | {100 * (u / f - 1):.1f} % | {d / ref:.3f} | {u / ref:.3f} | "
                 f"{diff:.2g}{'' if same else ' (sub-step counts differ)'} |",
                 flush=True,
             )
