@@ -163,3 +163,4 @@ def test_finite_mode_is_part_of_the_keys(grid):
     assert graph_key(g.nodes, outs, Backend()) != graph_key(g.nodes, outs, fin)
     DEFAULT(h, u, dom, 0.3, 2.0), FINITE(h, u, dom, 0.3, 2.0)
     assert DEFAULT.source_path != FINITE.source_path  # a module (and Numba cache) of its own
+    assert "FINITE_MODE = True" in FINITE.source and "FINITE_MODE" not in DEFAULT.source

@@ -1201,8 +1201,8 @@ def generate(plan: Plan, backend: Backend | None = None):
         info[k] = backend.stage_source(plan, k, guarded=False)
     marg = margins(plan, {k: info[k][2] for k in ks})
     parts = [backend.header]
-    if backend.finite:  # (the source, so its hash and Numba's cache, differ in any case)
-        parts.append("# finite mode: no missing-value tests (docs/fused.md)\n")
+    if backend.finite:  # a statement (the branch-free pass drops comments): its own hash
+        parts.append("FINITE_MODE = True  # no missing-value tests (docs/fused.md)\n")
     meta = {}
     for k in ks:
         guarded = marg[k] != (0, 0, 0, 0)
