@@ -5,14 +5,16 @@ four ways on n x n grids, on 1 and 2 threads:
 
 * fused   - :func:`maplang.compile.massmov.massmov_step` under ``@fused`` (ping-pong
             ``out=`` buffers, ``region`` = interior, as the reference holds the ring at 0);
+* finite  - the same under ``@fused(finite=True, check=False)`` (no MV tests; docs/fused.md);
 * ref     - the reference's hand-fused ``njit(parallel=True, fastmath=True)`` kernel;
 * eager   - the same maplang function without ``@fused`` (operator by operator);
 * numpy   - the reference's NumPy whole-array version.
 
-Reports Mcell-updates/s (best of ``--repeat`` rounds of ``steps`` steps, fused and
-reference alternating within each round), the ratios
-fused/ref and fused/eager, and, in fresh subprocesses, the cold compile time (empty cache:
-trace, generate, Numba compile) and the warm cache load time (second process, same cache).
+Reports Mcell-updates/s (best of ``--repeat`` rounds of ``steps`` steps, fused, finite and
+reference alternating within each round; "(differs)" where the finite mode's first step is
+not bit-identical to the default's), the ratios fused/ref, finite/ref and fused/eager,
+and, in fresh subprocesses, the cold compile time (empty cache: trace, generate, Numba
+compile) and the warm cache load time (second process, same cache).
 
     python scripts/bench_fused.py                 # 300, 1000, 4000 on 1 and 2 threads
     python scripts/bench_fused.py --sizes 1000 --threads 1
@@ -74,15 +76,22 @@ def bench_size(ref, n: int, threads: int, steps: int, repeat: int, eager_steps: 
     g = Grid.from_origin(0.0, n * ref.DX, ref.DX, (n, n))
     h, hu, hv, z = (Field.from_numpy(a, g) for a in state)
     step = fused(massmov_step)
+    finite = fused(finite=True, check=False)(massmov_step)
     region = (1, n - 1, 1, n - 1)
     bufs = [Field.from_numpy(np.zeros((n, n)), g) for _ in range(3)]
+    fbufs = [Field.from_numpy(np.zeros((n, n)), g) for _ in range(3)]
     step(h, hu, hv, z, *p, out=bufs, region=region)  # trace + compile (or cache load)
+    finite(h, hu, hv, z, *p, out=fbufs, region=region)
+    same = all(np.array_equal(a.values, b.values) for a, b in zip(bufs, fbufs, strict=True))
 
-    def run_fused():
+    def run_fused(step=step, bufs=bufs):
         cur, nxt = [h, hu, hv], bufs
         for _ in range(steps):
             step(*cur, z, *p, out=nxt, region=region)
             cur, nxt = nxt, cur
+
+    def run_finite():
+        run_fused(finite, fbufs)
 
     rbufs = [np.zeros((n, n)) for _ in range(3)]
     ref.step_fused(*state, *rbufs, p)
@@ -100,9 +109,11 @@ def bench_size(ref, n: int, threads: int, steps: int, repeat: int, eager_steps: 
 
     massmov_step(h, hu, hv, z, *p)  # warm the eager kernels
     cells = (n - 2) ** 2
-    t_fused, t_ref = best_times([run_fused, run_ref], repeat)
+    t_fused, t_finite, t_ref = best_times([run_fused, run_finite, run_ref], repeat)
     rate = {
         "fused": cells * steps / t_fused / 1e6,
+        "finite": cells * steps / t_finite / 1e6,
+        "finite_same": same,
         "ref": cells * steps / t_ref / 1e6,
         "numpy": cells * steps / best_time(run_numpy, 1) / 1e6,
         "eager": cells * eager_steps / best_time(run_eager, 1) / 1e6,
@@ -154,8 +165,11 @@ def main(argv=None):
         f"cold compile (trace + codegen + Numba, empty cache): {ct['cold_compile_s']:.1f} s; "
         f"warm cache load (new process): {ct['warm_load_s']:.2f} s"
     )
-    print("\n| n | threads | fused | ref | eager | numpy | fused/ref | fused/eager |")
-    print("|---|---|---|---|---|---|---|---|")
+    print(
+        "\n| n | threads | fused | finite | ref | eager | numpy | fused/ref | finite/ref "
+        "| fused/eager |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|")
     rows = []
     for n in args.sizes:
         steps = max(2, int(4e7 / n**2))
@@ -167,9 +181,10 @@ def main(argv=None):
             r = bench_size(ref, n, t, steps, repeat, eager_steps)
             rows.append({"n": n, "threads": t, **r})
             print(
-                f"| {n} | {t} | {r['fused']:.1f} | {r['ref']:.1f} | {r['eager']:.1f} | "
-                f"{r['numpy']:.1f} | {r['fused'] / r['ref']:.2f} | "
-                f"{r['fused'] / r['eager']:.1f} |",
+                f"| {n} | {t} | {r['fused']:.1f} | {r['finite']:.1f}"
+                f"{'' if r['finite_same'] else ' (differs)'} | {r['ref']:.1f} | "
+                f"{r['eager']:.1f} | {r['numpy']:.1f} | {r['fused'] / r['ref']:.2f} | "
+                f"{r['finite'] / r['ref']:.2f} | {r['fused'] / r['eager']:.1f} |",
                 flush=True,
             )
     print("\nMcell-updates/s (interior cells x steps / best wall time).")
