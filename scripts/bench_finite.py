@@ -10,7 +10,9 @@ undulating plane of ``scripts/bench_runout.py`` (2 m of flow, Voellmy, 1 m erodi
             ``models/runout.py`` uses; the difference is the check's cost).
 
 Reports Mcell-updates/s (cells x sub-steps / s; best of ``--repeat`` rounds of ``--steps``
-sub-steps, the three alternating within each round) on 1 and 2 threads, with the hand-fused
+sub-steps, the three alternating within each round; wall time, or the process's CPU time
+with ``--clock cpu``, which on a shared machine keeps descheduling out of 1-thread
+figures) on 1 and 2 threads, with the hand-fused
 reference kernel of ``../shared/perf/massmov_reference.py`` in the same run, and the largest
 difference between the default and finite states after the same sub-steps.
 
@@ -79,7 +81,7 @@ def use(model, variant):
     model.ADVANCE["voellmy"], model.courant_speed = variant
 
 
-def bench(br, model, vs, n, threads, steps, repeat):
+def bench(br, model, vs, n, threads, steps, repeat, clock=time.perf_counter):
     numba.set_num_threads(threads)
     solvers = {}
     for name, v in vs.items():
@@ -92,10 +94,10 @@ def bench(br, model, vs, n, threads, steps, repeat):
         for name, v in vs.items():
             use(model, v)
             s = solvers[name]
-            t0 = time.perf_counter()
+            t0 = clock()
             for _ in range(steps):
                 s.substep(1e9)
-            best[name] = min(best[name], time.perf_counter() - t0)
+            best[name] = min(best[name], clock() - t0)
     a, b = solvers["default"], solvers["finite"]
     diff = max(
         float(np.max(np.abs(getattr(a, f).values - getattr(b, f).values)))
@@ -133,6 +135,12 @@ def main(argv=None):
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--steps", type=int, default=4)
     ap.add_argument("--repeat", type=int, default=4)
+    ap.add_argument(
+        "--clock",
+        choices=("wall", "cpu"),
+        default="wall",
+        help="cpu: process CPU time (1 thread on a shared machine: descheduling does not count)",
+    )
     ap.add_argument("--mc", action="store_true", help="also the Monte Carlo throughput")
     ap.add_argument("--sim-time", type=float, default=40.0, help="s simulated per MC sample")
     args = ap.parse_args(argv)
@@ -140,7 +148,11 @@ def main(argv=None):
     model = inspect.getmodule(load_model_class(ROOT / "models" / "runout.py"))
     vs = variants(model)
     kept = (model.ADVANCE["voellmy"], model.courant_speed)
-    print("massmov2d sub-step, fully wet, Mcell-updates/s (best of rounds, one run)")
+    clock = time.process_time if args.clock == "cpu" else time.perf_counter
+    print(
+        f"massmov2d sub-step, fully wet, Mcell-updates/s (best of rounds, {args.clock} time; "
+        "the reference: wall time)"
+    )
     print(
         "| n | threads | reference | default | finite | finite, no check | no check/default "
         "| finite/default | check cost | default/reference | no check/reference | state diff |"
@@ -149,7 +161,7 @@ def main(argv=None):
     for n in args.sizes:
         for t in args.threads:
             ref = br.reference_rate(n, max(args.steps, 5), t)
-            r, diff, same = bench(br, model, vs, n, t, args.steps, args.repeat)
+            r, diff, same = bench(br, model, vs, n, t, args.steps, args.repeat, clock)
             d, f, u = r["default"], r["finite"], r["nocheck"]
             print(
                 f"| {n} | {t} | {ref:.1f} | {d:.2f} | {f:.2f} | {u:.2f} | {u / d:.2f} | "

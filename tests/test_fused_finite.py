@@ -118,6 +118,11 @@ def test_region_and_in_place_equal_a_full_call(grid):
     near[4, 9] = np.nan  # read by shift0(h, 0, 1) of column 8: refused
     with pytest.raises(MissingValueError, match="row 4, col 9"):
         FINITE(Field.from_numpy(near, grid), u, dom, 0.3, 2.0, region=region)
+    # per-row spans: checked over their bounding columns grown by the reach
+    jlo, jhi = np.full(grid.shape[0], 3), np.full(grid.shape[0], 9)
+    FINITE(far, u, dom, 0.3, 2.0, region=(2, 7, jlo, jhi))
+    with pytest.raises(MissingValueError, match="row 4, col 9"):
+        FINITE(Field.from_numpy(near, grid), u, dom, 0.3, 2.0, region=(2, 7, jlo, jhi))
     # in place: h is an argument and an output
     hh = Field.from_numpy(h.values.copy(), grid)
     FINITE(hh, u, dom, 0.3, 2.0, out=(hh, *out[1:], None, None))
