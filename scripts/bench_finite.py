@@ -29,6 +29,7 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import inspect
+import os
 import sys
 import time
 from pathlib import Path
@@ -49,6 +50,23 @@ def _bench_runout():
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
+
+
+def reference_rate(br, n, steps, threads, clock, repeat):
+    """Mcell-updates/s of the hand-fused reference (``bench_runout.reference_rate`` on the
+    given clock, best of ``repeat``)."""
+    os.environ["MM_CACHE"] = "0"  # its disk cache cannot be loaded under a module by path
+    ref = br._module(br.SHARED / "perf" / "massmov_reference.py", "massmov_reference")
+    numba.set_num_threads(threads)
+    state = ref.init_state(n)
+    p = ref.params()
+    state, bufs = ref.run_fused(state, 1, p)  # compile / load outside the timing
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = clock()
+        ref.run_fused(state, steps, p, bufs)
+        best = min(best, clock() - t0)
+    return n * n * steps / best / 1e6
 
 
 def variants(model):
@@ -150,8 +168,7 @@ def main(argv=None):
     kept = (model.ADVANCE["voellmy"], model.courant_speed)
     clock = time.process_time if args.clock == "cpu" else time.perf_counter
     print(
-        f"massmov2d sub-step, fully wet, Mcell-updates/s (best of rounds, {args.clock} time; "
-        "the reference: wall time)"
+        f"massmov2d sub-step, fully wet, Mcell-updates/s (best of rounds, {args.clock} time)"
     )
     print(
         "| n | threads | reference | default | finite | finite, no check | no check/default "
@@ -160,7 +177,7 @@ def main(argv=None):
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for n in args.sizes:
         for t in args.threads:
-            ref = br.reference_rate(n, max(args.steps, 5), t)
+            ref = reference_rate(br, n, max(args.steps, 5), t, clock, args.repeat)
             r, diff, same = bench(br, model, vs, n, t, args.steps, args.repeat, clock)
             d, f, u = r["default"], r["finite"], r["nocheck"]
             print(
