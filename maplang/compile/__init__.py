@@ -6,8 +6,9 @@ scratch buffers), :mod:`.inline` (kernel source inlining), :mod:`.codegen` (Pyth
 source for the CPU backend), :mod:`.cells` (3x3 focal cell functions), :mod:`.cache`
 (the generated-source file cache), :mod:`.gencache` (generated source by traced graph),
 :mod:`.runtime` (running a compiled plan), :mod:`.batch` (a leading sample axis),
-:mod:`.cuda` (numba.cuda backend) and :mod:`.api` (the decorator); :mod:`.llvm_options`
-the LLVM settings its kernels need. See docs/fused.md.
+:mod:`.cuda` (numba.cuda backend), :mod:`.finite` (the input check of the finite mode,
+``@fused(finite=True)``) and :mod:`.api` (the decorator); :mod:`.llvm_options` the LLVM
+settings its kernels need. See docs/fused.md.
 
 The package imports its heavy modules lazily so that :mod:`maplang.field` and the operator
 modules can import :mod:`.node` for their tracing hooks. Importing it sets the LLVM options
