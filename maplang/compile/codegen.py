@@ -500,7 +500,7 @@ class CellCode:
         v = self._lookup(key) or self._lookup((b.id, off))  # computed already: no gain
         if v is not None:
             return v
-        cond = self.cond(b.args[0], off)
+        cond = self._bools(b.args[0], off)
         if cond is None or not _same_dtypes(b):
             return self.raw(b, off)
         if not all(self.implies(lf, (a, off)) for lf in cond.leaves):
@@ -524,7 +524,7 @@ class CellCode:
         self.conds[t] = _Cond(m, b, leaves, cmp)
         return t
 
-    def cond(self, d, off):
+    def _bools(self, d, off):
         """The bools of boolean operand ``d`` at ``off`` (:class:`_Cond`), or None where it is
         not a comparison or boolean op. In the finite mode every boolean (0 or 1) has them:
         a read, a shift or a conversion gets ``v == 1`` on first use."""
@@ -558,7 +558,7 @@ class CellCode:
 
     def _boolop(self, n, off) -> str | None:
         # & | ^ ~ of booleans that are themselves comparisons or boolean ops: on the bools
-        conds = [self.cond(d, off) for d in n.args]
+        conds = [self._bools(d, off) for d in n.args]
         if any(c is None for c in conds):
             return None
         kern = n.attrs["kernel"]
@@ -578,7 +578,7 @@ class CellCode:
         ``nomv`` no MV test at all (see :meth:`_operand`). Deferred branches stay deferred
         when the other branch is deferred or finite/NaN. None: not this form."""
         c, x, y = n.args
-        cond = self.cond(c, off)
+        cond = self._bools(c, off)
         if cond is None or not _same_dtypes(n):
             return None
         fl = n.dtype.kind == "f"
