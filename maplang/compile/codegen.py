@@ -517,10 +517,10 @@ class CellCode:
             self.emit(f"{m} = {mv}")
         b = f"b{t}"
         self.emit(f"{b} = {true}")
-        if mv:
-            self.emit(f"{t} = np.uint8(255) if {m} else np.uint8({b})")
-        else:
+        if self.assume_finite:
             self.emit(f"{t} = np.uint8({b})")
+        else:
+            self.emit(f"{t} = np.uint8(255) if {m} else np.uint8({b})")
         self.conds[t] = _Cond(m, b, leaves, cmp)
         return t
 
