@@ -167,9 +167,7 @@ def main(argv=None):
     vs = variants(model)
     kept = (model.ADVANCE["voellmy"], model.courant_speed)
     clock = time.process_time if args.clock == "cpu" else time.perf_counter
-    print(
-        f"massmov2d sub-step, fully wet, Mcell-updates/s (best of rounds, {args.clock} time)"
-    )
+    print(f"massmov2d sub-step, fully wet, Mcell-updates/s (best of rounds, {args.clock} time)")
     print(
         "| n | threads | reference | default | finite | finite, no check | no check/default "
         "| finite/default | check cost | default/reference | no check/reference | state diff |"

@@ -160,9 +160,12 @@ def test_eager_operator_in_finite_mode(grid):
 
 def test_finite_mode_is_part_of_the_keys(grid):
     h, u, dom = inputs(grid)
-    g, outs, _ = trace(graph, [h, u, dom], [0.3, 2.0], {
-        "h": ("F", 0), "u": ("F", 1), "dom": ("F", 2), "dt": ("N", 0), "k": ("N", 1)
-    })
+    g, outs, _ = trace(
+        graph,
+        [h, u, dom],
+        [0.3, 2.0],
+        {"h": ("F", 0), "u": ("F", 1), "dom": ("F", 2), "dt": ("N", 0), "k": ("N", 1)},
+    )
     fin = Backend()
     fin.finite = True
     assert graph_key(g.nodes, outs, Backend()) != graph_key(g.nodes, outs, fin)

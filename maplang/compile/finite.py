@@ -107,9 +107,7 @@ def check_box(name: str, arg: str, a: np.ndarray, box) -> None:
     where = f"sample {s}, row {r}, col {c}" if a.ndim == 3 else f"row {r}, col {c}"
     x = v[s, r, c]
     what = "NaN" if x != x else repr(float(x)) if v.dtype.kind == "f" else "the missing value"
-    raise MissingValueError(
-        f"{name}: argument {arg} holds {what} at {where} (finite=True)"
-    )
+    raise MissingValueError(f"{name}: argument {arg} holds {what} at {where} (finite=True)")
 
 
 def _box(region, reach: int, nr: int, nc: int):

@@ -145,8 +145,9 @@ def inline_lines(
             if isinstance(st, ast.If) and _returns(st.body):
                 test = rw.visit(st.test)
                 if isinstance(test, ast.Constant):  # a test the finite mode decided
-                    return out + block((st.body if test.value else st.orelse) + stmts[i + 1 :],
-                                       depth)
+                    return out + block(
+                        (st.body if test.value else st.orelse) + stmts[i + 1 :], depth
+                    )
                 out.append(f"{pad}if {ast.unparse(test)}:")
                 out += block(st.body, depth + 1)
                 out.append(f"{pad}else:")
