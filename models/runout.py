@@ -119,6 +119,7 @@ from maplang import (
 )
 from maplang import report as write_map
 from maplang.atomic import atomic_write_csv
+from maplang.compile.finite import check_box
 from maplang.ops import shallow_flow as laws
 from maplang.runout import (
     RunoutParameters,
@@ -127,6 +128,7 @@ from maplang.runout import (
     solver_params,
 )
 from maplang.runout import simulate as _simulate
+from maplang.runout.batch_solver import STATE
 from maplang.runout.batch_solver import simulate_batch as _simulate_batch
 from maplang.runout.inputs import edge_outlet
 
@@ -500,7 +502,8 @@ def make_advance(rheology: str):
 #: (docs/fused.md): the state holds no MV (the domain mask decides where values matter;
 #: maplang.runout.prepare_inputs gives z = 0 and h = e = 0 off the domain, and every later
 #: state is the sub-step's own output), so the kernels test nothing for MV; the per-call
-#: input check would cost 5-9 % of a sub-step, so the solver keeps that promise instead
+#: input check would cost 5-9 % of a sub-step, so it runs once per solver instead
+#: (:func:`keep_finite_promise` at the first sub-step)
 ADVANCE = {
     name: fused(make_advance(name), finite=True, check=False)
     for name in ("voellmy", "coulomb", "bingham")
@@ -530,19 +533,32 @@ def substep_numbers(p) -> dict:
     )
 
 
+def keep_finite_promise(name: str, fields) -> None:
+    """The finite mode's promise (:data:`ADVANCE`): no MV or infinity in the arrays a
+    sub-step reads. Checked once per solver over the whole grid (every later state is the
+    sub-step's own output); raises :class:`maplang.compile.finite.MissingValueError` naming
+    the first offending argument and cell."""
+    for arg, f in fields.items():
+        a = f._data
+        check_box(name, arg, a, (0, a.shape[-2], 0, a.shape[-1]))
+
+
 def massmov2d_substep(s, dt_limit: float):
     """One CFL sub-step of the MassMov2D scheme on solver ``s`` (in place), on the active
     region (per-row spans of the wet cells grown by MARGIN). Returns ``(dt, outflow_m3,
     correction_m3, entrained_bed_m3)``."""
     p = s.p
+    dom, outlet = s.masks()
     if not hasattr(s, "numbers"):
         s.numbers = substep_numbers(p)
-    dom, outlet = s.masks()
+        keep_finite_promise(
+            ADVANCE[p.rheology].__name__, {**{n: getattr(s, n) for n in STATE}, "dom": dom}
+        )
     region = s.active_region(MARGIN)
     if region is None:
         return 0.0, 0.0, 0.0, 0.0
     s.active_cells = int((region[3] - region[2]).sum())
-    state = (s.h, s.mx, s.my, s.z, s.e, s.k, s.erosion, s.hmax, s.vmax)
+    state = tuple(getattr(s, n) for n in STATE)
     # the CFL speed the last sub-step returned, if the state is the one it left (every wet
     # cell lay in its region, so its maximum is the whole state's); else computed here
     last = getattr(s, "_next_speed", None)
@@ -583,6 +599,11 @@ def massmov2d_batch_substep(b, dt_limit, active):
     """
     numbers = b.per_sample(substep_numbers, NUMBERS)
     dom, outlet = b.masks()
+    if not getattr(b, "finite_checked", False):
+        keep_finite_promise(
+            ADVANCE[b.rheology].__name__, {**dict(zip(STATE, b.state(), strict=True)), "dom": dom}
+        )
+        b.finite_checked = True
     region, boxes, act = b.active_region(active, MARGIN)
     if region is None:
         return (0.0 * b.values("cfl"),) * 4  # (S,) zeros: nothing flows

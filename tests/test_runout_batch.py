@@ -149,3 +149,23 @@ def test_batch_refuses_mixed_rheologies_and_fv():
         )
     with pytest.raises(RunoutInputError, match="release: 1 values for a batch of 2"):
         BatchRunoutSolver(dem, [rel], ero, None, [BASE, BASE], runout.SCHEMES)
+
+
+def test_finite_promise_is_checked_once_per_solver():
+    """The sub-step runs in the finite mode (no MV tests in its kernels): a NaN or an
+    infinity in a state array (here a dry cell's bed and a sample's erodible depth) is refused
+    at a solver's first sub-step with the argument and the cell named, not computed with."""
+    from maplang.compile.finite import MissingValueError
+
+    dem, rel, ero = slope_case()
+    p = dict(BASE, xi=250.0, delta=30.0)
+    alone = RunoutSolver(dem, rel, ero, None, schemes=runout.SCHEMES, **p)
+    alone.z._data[1, 2] = np.nan
+    with pytest.raises(MissingValueError, match=r"argument z holds NaN at row 1, col 2"):
+        runout.massmov2d_substep(alone, 0.5)
+    b = BatchRunoutSolver(dem, [rel, rel], ero, None, [p, p], runout.SCHEMES, runout.BATCH_SCHEMES)
+    b.e._data[1, 3, 4] = np.inf
+    with pytest.raises(MissingValueError, match=r"argument e holds inf at sample 1, row 3, col 4"):
+        runout.massmov2d_batch_substep(b, np.array([0.5, 0.5]), np.array([True, True]))
+    ok = RunoutSolver(dem, rel, ero, None, schemes=runout.SCHEMES, **p)
+    assert runout.massmov2d_substep(ok, 0.5)[0] > 0.0
