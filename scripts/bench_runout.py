@@ -18,8 +18,10 @@ All figures come from one run, on the machine it runs on:
 * **start-up**: ``import`` of the model plus its first sub-step in a fresh process with warm
   caches.
 
-Run: ``NUMBA_THREADING_LAYER=omp nice -n 19 .venv/bin/python scripts/bench_runout.py
-[--size 1000] [--steps 3] [--no-avaframe] [--no-cli]``
+Every solver and reference rate is the best of ``--repeat`` rounds (1 and 2 threads
+interleaved, so both see the same background load). Run:
+``NUMBA_THREADING_LAYER=omp nice -n 19 .venv/bin/python scripts/bench_runout.py
+[--size 1000] [--steps 3] [--repeat 3] [--no-avaframe] [--no-cli]``
 """
 
 from __future__ import annotations
@@ -260,19 +262,23 @@ def main(argv=None):
     ap.add_argument("--steps", type=int, default=3)
     ap.add_argument("--no-avaframe", action="store_true")
     ap.add_argument("--no-cli", action="store_true")
+    ap.add_argument(
+        "--repeat", type=int, default=3, help="rounds per rate; the best is kept (default 3)"
+    )
     args = ap.parse_args(argv)
     schemes = inspect.getmodule(load_model_class(MODEL)).SCHEMES
-    n, k = args.size, args.steps
-    ref1 = reference_rate(n, max(k, 5), 1)
+    n, k, rounds = args.size, args.steps, max(1, args.repeat)
+    ref1 = max(reference_rate(n, max(k, 5), 1) for _ in range(rounds))
     print(
         f"fully wet {n}x{n}, Mcell-updates/s; hand-fused reference kernel (1 thread) {ref1:.1f}",
         flush=True,
     )
     for scheme in ("massmov2d", "fv"):
-        rates = {}
-        for t in (1, 2):
-            numba.set_num_threads(t)
-            rates[t] = solver_rate(scheme, n, k, schemes)
+        rates = {1: 0.0, 2: 0.0}
+        for _ in range(rounds):  # 1 and 2 threads interleaved: they share the background load
+            for t in (1, 2):
+                numba.set_num_threads(t)
+                rates[t] = max(rates[t], solver_rate(scheme, n, k, schemes))
         line = (
             f"  {scheme:9s} solver 1 thread {rates[1]:.2f} ({rates[1] / ref1:.3f}x the "
             f"reference), 2 threads {rates[2]:.2f} ({rates[2] / rates[1]:.2f}x of 1)"
