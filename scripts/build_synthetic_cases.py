@@ -506,7 +506,9 @@ def mapped_deposit(g: CaseGeometry, zones: np.ndarray) -> np.ndarray:
     is the back-analysed run (``scripts/backanalysis.py``: thesis Table 4.2 mean parameters,
     the case files' scheme and stopping rule): zone 3 keeps the valley-floor cells where that
     run leaves a final thickness of at least :data:`MAPPED_DEPTH`; the other valley-floor cells
-    become 0 (outside). Deterministic (the solver is bit-identical on any thread count).
+    become 0 (outside). Deterministic (the solver is bit-identical on any thread count); a
+    change of the solver's numerics changes the zone, and
+    ``tests/test_case_builders.py`` then asks for the cases to be rebuilt.
 
     Parameters
     ----------
