@@ -107,7 +107,12 @@ def test_builder_is_deterministic_and_matches_committed_data(name, tmp_path):
         a = readmap(folder / f"{f}.tif")
         b = readmap(committed / f"{f}.tif")
         assert a.grid.crs == b.grid.crs
-        np.testing.assert_array_equal(a.values, b.values, err_msg=f"{name}/{f}.tif")
+        np.testing.assert_array_equal(
+            a.values,
+            b.values,
+            err_msg=f"data/{name}/{f}.tif is not what the builder makes: rebuild it with "
+            "scripts/build_synthetic_cases.py (the mapped zone follows the solver's numerics)",
+        )
     assert json.loads((folder / "case.json").read_text()) == json.loads(
         (committed / "case.json").read_text()
     )
