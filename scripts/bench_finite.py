@@ -29,7 +29,6 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import inspect
-import os
 import sys
 import time
 from pathlib import Path
@@ -37,9 +36,8 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from maplang import Field, Grid, fused
+from maplang import fused
 from maplang.framework.runner import load_model_class
-from maplang.runout import RunoutSolver
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -52,23 +50,6 @@ def _bench_runout():
     return mod
 
 
-def reference_rate(br, n, steps, threads, clock, repeat):
-    """Mcell-updates/s of the hand-fused reference (``bench_runout.reference_rate`` on the
-    given clock, best of ``repeat``)."""
-    os.environ["MM_CACHE"] = "0"  # its disk cache cannot be loaded under a module by path
-    ref = br._module(br.SHARED / "perf" / "massmov_reference.py", "massmov_reference")
-    numba.set_num_threads(threads)
-    state = ref.init_state(n)
-    p = ref.params()
-    state, bufs = ref.run_fused(state, 1, p)  # compile / load outside the timing
-    best = float("inf")
-    for _ in range(repeat):
-        t0 = clock()
-        ref.run_fused(state, steps, p, bufs)
-        best = min(best, clock() - t0)
-    return n * n * steps / best / 1e6
-
-
 def variants(model):
     """name -> (ADVANCE["voellmy"], courant_speed)."""
     out = {}
@@ -76,23 +57,6 @@ def variants(model):
         opts = dict(finite=bool(finite), check=bool(check))
         out[name] = (fused(model.make_advance("voellmy"), **opts), fused(model.wave_speed, **opts))
     return out
-
-
-def solver(br, model, n):
-    z, h, dx = br.synthetic(n)
-    dem = Field.from_numpy(z, like=Grid.from_origin(0.0, 0.0, dx, (n, n), crs="EPSG:32633"))
-    return RunoutSolver(
-        dem,
-        h,
-        erodible=1.0,
-        scheme="massmov2d",
-        delta=25.0,
-        xi=500.0,
-        phi_int=0.0,
-        stop_speed=0.0,
-        t_end=1e9,
-        schemes=model.SCHEMES,
-    )
 
 
 def use(model, variant):
@@ -104,7 +68,7 @@ def bench(br, model, vs, n, threads, steps, repeat, clock=time.perf_counter):
     solvers = {}
     for name, v in vs.items():
         use(model, v)
-        s = solver(br, model, n)
+        s = br.wet_solver("massmov2d", n, model.SCHEMES)
         s.substep(1e9)  # compile or load outside the timing
         solvers[name] = s
     best = dict.fromkeys(vs, float("inf"))
@@ -175,7 +139,7 @@ def main(argv=None):
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for n in args.sizes:
         for t in args.threads:
-            ref = reference_rate(br, n, max(args.steps, 5), t, clock, args.repeat)
+            ref = br.reference_rate(n, max(args.steps, 5), t, clock, args.repeat)
             r, diff, same = bench(br, model, vs, n, t, args.steps, args.repeat, clock)
             d, f, u = r["default"], r["finite"], r["nocheck"]
             print(

@@ -68,11 +68,12 @@ def synthetic(n, dx=5.0):
     return z, np.full((n, n), 2.0), dx
 
 
-def solver_rate(scheme, n, steps, schemes) -> float:
-    """Mcell-updates/s of ``steps`` sub-steps (after one untimed sub-step)."""
+def wet_solver(scheme, n, schemes):
+    """A RunoutSolver on the fully wet grid of :func:`synthetic` (Voellmy, k = 1, 1 m
+    erodible, no stopping)."""
     z, h, dx = synthetic(n)
     dem = Field.from_numpy(z, like=Grid.from_origin(0.0, 0.0, dx, (n, n), crs="EPSG:32633"))
-    s = RunoutSolver(
+    return RunoutSolver(
         dem,
         h,
         erodible=1.0,
@@ -84,6 +85,11 @@ def solver_rate(scheme, n, steps, schemes) -> float:
         t_end=1e9,
         schemes=schemes,
     )
+
+
+def solver_rate(scheme, n, steps, schemes) -> float:
+    """Mcell-updates/s of ``steps`` sub-steps (after one untimed sub-step)."""
+    s = wet_solver(scheme, n, schemes)
     s.substep(1e9)
     t0 = time.perf_counter()
     for _ in range(steps):
@@ -91,16 +97,21 @@ def solver_rate(scheme, n, steps, schemes) -> float:
     return n * n * steps / (time.perf_counter() - t0) / 1e6
 
 
-def reference_rate(n, steps, threads) -> float:
+def reference_rate(n, steps, threads, clock=time.perf_counter, repeat=1) -> float:
+    """Mcell-updates/s of the hand-fused reference step (best of ``repeat`` timings of
+    ``steps`` steps on ``clock``, after one untimed step)."""
     os.environ["MM_CACHE"] = "0"  # its disk cache cannot be loaded under a module by path
     ref = _module(SHARED / "perf" / "massmov_reference.py", "massmov_reference")
     numba.set_num_threads(threads)
     state = ref.init_state(n)
     p = ref.params()
     state, bufs = ref.run_fused(state, 1, p)  # compile / load outside the timing
-    t0 = time.perf_counter()
-    ref.run_fused(state, steps, p, bufs)
-    return n * n * steps / (time.perf_counter() - t0) / 1e6
+    best = float("inf")
+    for _ in range(max(1, repeat)):
+        t0 = clock()
+        ref.run_fused(state, steps, p, bufs)
+        best = min(best, clock() - t0)
+    return n * n * steps / best / 1e6
 
 
 def cli_rate(scheme, n, steps, tmp: Path) -> float:
