@@ -7,11 +7,13 @@ Run::
         --set release_thickness=1.0 --set erodible=1.2 --set scheme=fv --out DIR
 
 Each framework time step is one master step of ``dt_report`` s, split into CFL sub-steps. The
-sub-step of the default ``massmov2d`` scheme is written below in map algebra (``shift0``,
-``ifthenelse``, ``sqrt``, arithmetic, ``mapmaximum`` for the CFL step, ``maptotal`` for the
-balance); ``fv`` (HLL finite volumes, the scheme meeting the tighter analytic tolerances) is
-the library's :mod:`maplang.runout.fv`. Bookkeeping (inputs, balance, stopping, results) is
-:mod:`maplang.runout`; docs/runout.md documents the model as a whole.
+sub-steps of both schemes are written below in map algebra (``shift0``, ``ifthenelse``,
+``sqrt``, arithmetic, ``mapmaximum`` for the CFL step, ``maptotal`` for the balance): the
+default ``massmov2d`` and ``fv`` (HLL finite volumes, the scheme meeting the tighter analytic
+tolerances; its face flux is the law :func:`maplang.ops.shallow_flow.hll_flux`, whose module
+documents the scheme). ``@fused`` compiles each into a few Numba kernels, and each has a batch
+form that advances many Monte Carlo samples in one call. Bookkeeping (inputs, balance,
+stopping, results) is :mod:`maplang.runout`; docs/runout.md documents the model as a whole.
 
 State per unit horizontal area: vertical thickness ``h`` (m), horizontal momentum per unit
 density ``mx = h u``, ``my = h v`` (m^2/s), bed ``z`` (m), erodible depth ``e`` (m), Rankine
@@ -285,7 +287,12 @@ def resistance_factor(h, u, v, slope, dt, P):
     zx, zy, c2 = slope
     sp = sqrt(u * u + v * v)
     proj = zx * u + zy * v
-    vs2 = sp * sp + proj * proj  # along-slope speed squared
+    return speed_factor(h, sp, sp * sp + proj * proj, c2, dt, P)
+
+
+def speed_factor(h, sp, vs2, c2, dt, P):
+    """s_new / sp of the semi-implicit resistance (Table 2.1) from the horizontal speed ``sp``
+    and the along-slope speed squared ``vs2``; 0 where sp = 0."""
     if P.rheology == "voellmy":  # beta = g V^2 / (xi h s_new): a quadratic in s_new
         snew = laws.voellmy_speed(sp, vs2, c2, h, dt, P.mu, P.xi, G)
     elif P.rheology == "coulomb":
@@ -629,10 +636,367 @@ def massmov2d_batch_substep(b, dt_limit, active):
     return dt, outflow, corr, ent
 
 
-SCHEMES = {"massmov2d": massmov2d_substep}
-#: the schemes with a batch form (maplang.runout.batch_solver): massmov2d only; fv's hand
-#: operators run one sample at a time
-BATCH_SCHEMES = {"massmov2d": massmov2d_batch_substep}
+# ------------------------------------------------------------------------------------------
+# the fv sub-step in map algebra (HLL finite volumes; maplang.ops.shallow_flow documents it)
+# ------------------------------------------------------------------------------------------
+FV_MARGIN = 1  # fv moves mass one face per sub-step: it sweeps the wet cells grown by 1
+HEPS = 1e-12  # thickness below which an HLL side counts as dry (m)
+
+
+def fv_wave(h, mx, my, k, dom, h_min):
+    """Per wet cell 2 sqrt(k g h) + |u| + |v| (u, v only where h >= h_min), else 0: the CFL
+    step is cfl dx / its maximum."""
+    sq = sqrt(k * G * h)
+    inv = 1.0 / h
+    uv = ifthenelse(h >= h_min, abs(mx * inv) + abs(my * inv), 0.0)
+    return ifthenelse(dom & (h > 0.0), 2.0 * sq + uv, 0.0)
+
+
+#: the fv CFL speed of a state as a call of its own (the first sub-step; the batch)
+fv_courant_speed = fused(
+    lambda h, mx, my, k, dom, h_min: mapmaximum(fv_wave(h, mx, my, k, dom, h_min)),
+    finite=True,
+    check=False,
+)
+
+
+def static_slope(h, c2f, P):
+    """The free-surface slope static friction holds at a face (``mu_static``): (1 - r_u)
+    tan(delta), Bingham 1.5 tau_y / (rho g c2 h)."""
+    if P.rheology == "bingham":
+        return ifthenelse(h <= 0.0, 1e300, 1.5 * P.tau_y / (P.rho * G * c2f * h))
+    return (1.0 - P.r_u) * P.mu
+
+
+def face_lock(left, right, dx, P):
+    """A face between two cells at rest (no momentum, not both dry) is locked when both are
+    thinner than h_min or static friction holds its free-surface step ``|c2 dh + dz| / dx``:
+    a pile below its friction angle stays exactly still (HLL would make it creep)."""
+    hl, mxl, myl, zl, c2l = left
+    hr, mxr, myr, zr, c2r = right
+    still = (mxl == 0.0) & (myl == 0.0) & (mxr == 0.0) & (myr == 0.0) & ((hl > 0.0) | (hr > 0.0))
+    c2f = 0.5 * (c2l + c2r)
+    step = abs(c2f * (hr - hl) + zr - zl) / dx
+    thin = (hl < P.h_min) & (hr < P.h_min)
+    return still & (thin | (step <= static_slope(max(hl, hr), c2f, P)))
+
+
+def fv_face(d, cell, c, kvar):
+    """HLL fluxes through each cell's face towards d (EAST or SOUTH): (mass, normal momentum,
+    tangential momentum, the pressure parts the two cells take off, no-transport flag). At the
+    domain's edge the face is a wall (the cell against its mirror: no mass, pressure only) or,
+    at an outlet with outflow, transmissive (the cell against itself)."""
+    h, u, v, a, k, mx, my, z, c2 = cell
+    un, ut = (u, v) if d == EAST else (v, u)
+    inner = c.inside[d]
+    out = c.outl & (un > 0.0)
+    hn, unn, utn, an = nb(h, d), nb(un, d), nb(ut, d), nb(a, d)
+    f0, f1, f2, wl, wr = laws.hll_flux(
+        h,
+        un,
+        ut,
+        a,
+        ifthenelse(inner, hn, h),
+        ifthenelse(inner, unn, ifthenelse(out, un, -un)),
+        ifthenelse(inner, utn, ut),
+        ifthenelse(inner, an, a),
+        HEPS,
+    )
+    neighbour = (hn, nb(mx, d), nb(my, d), nb(z, d), nb(c2, d))
+    lock = inner & face_lock((h, mx, my, z, c2), neighbour, c.dx, c.P)
+    mass = ifthenelse(lock | (~inner & ~out), 0.0, f0)
+    normal = ifthenelse(lock, 0.25 * (a * a * h + an * an * hn), f1)
+    tangential = ifthenelse(lock, 0.0, f2)
+    parts = (0.0, 0.0)
+    if kvar:
+        half = ifthenelse(lock, 0.5, wl), ifthenelse(lock, 0.5, wr)
+        dl, dr = laws.pressure_parts(*half, h, a, k, hn, an, nb(k, d))
+        parts = (ifthenelse(inner, dl, 0.0), ifthenelse(inner, dr, 0.0))
+    return [mass, normal, tangential, *parts, ifthenelse(inner, lock, ~out)]
+
+
+def fv_boundary_face(d, cell, c):
+    """Each cell's own face against d (WEST or NORTH), where that neighbour is outside the
+    domain: a wall, or transmissive at an outlet with outflow (mass, normal, tangential,
+    flag)."""
+    h, u, v, a = cell[:4]
+    un, ut = (u, v) if d == WEST else (v, u)
+    out = c.outl & (un < 0.0)
+    f0, f1, f2, _, _ = laws.hll_flux(h, ifthenelse(out, un, -un), ut, a, h, un, ut, a, HEPS)
+    return [ifthenelse(out, f0, 0.0), f1, f2, 0.0, 0.0, ~out]
+
+
+def back_faces(face, boundary, d, c):
+    """The faces on each cell's west (d = WEST) or north side: the neighbour's east / south
+    face inside the domain, the cell's own boundary face at its edge."""
+    return [
+        f if isinstance(f, float) else ifthenelse(c.inside[d], nb(f, d), b)  # (no k parts)
+        for f, b in zip(face, boundary, strict=True)
+    ]
+
+
+def fv_limit(h, fe, fw, fs, fn, r, c):
+    """Positivity limiter of the mass fluxes (as :func:`limit`): a cell whose outgoing mass
+    over the step (r = dt/dx) exceeds h scales its outgoing fluxes by h / outgoing, each face
+    by its upwind cell. Returns the east, west, south, north mass fluxes and the number of
+    cells limited."""
+    out = (max(fe, 0.0) + max(-fw, 0.0) + max(fs, 0.0) + max(-fn, 0.0)) * r
+    lim = c.dom & (out > h)
+    lam = ifthenelse(lim, ifthenelse(out > 0.0, h / out, 0.0), 1.0)
+
+    def forward(f, d):  # an east / south face, the cell upwind or its neighbour
+        return ifthenelse(f > 0.0, f * lam, ifthenelse((f < 0.0) & c.inside[d], f * nb(lam, d), f))
+
+    def own(f):  # a west / north boundary face: only outflow is scaled
+        return ifthenelse(f < 0.0, f * lam, f)
+
+    fe, fs = forward(fe, EAST), forward(fs, SOUTH)
+    return fe, fs, own(fw), own(fn), maptotal(scalar(lim))
+
+
+def fv_resist(h, mx, my, z, e, erosion, hmax, vmax, slope, dt, c):
+    """Entrainment (eqs 4.2-4.3, from the stresses of the transported state) then the
+    semi-implicit basal resistance, and the running maxima; cells thinner than h_min lose
+    their momentum. Returns (h, mx, my, z, e, erosion, hmax, vmax, dz)."""
+    P = c.P
+    zx, zy, c2 = slope
+    cs = sqrt(c2)
+    flowing = c.dom & (h >= P.h_min)
+    inv = 1.0 / h
+    uu, vv = mx * inv, my * inv
+    proj = zx * uu + zy * vv
+    sp2 = uu * uu + vv * vv
+    vs2 = sp2 + proj * proj
+    vs = sqrt(vs2)
+    if P.rheology == "voellmy":
+        tau_b = laws.voellmy_shear(h, vs, c2, P.mu, P.xi, P.rho, G)
+    elif P.rheology == "coulomb":
+        tau_b = laws.coulomb_shear(h, c2, P.mu, P.r_u, P.rho, G)
+    else:
+        tau_b = laws.bingham_shear(h, vs, cs, P.tau_y, P.eta)
+    tau_res = laws.bed_strength(h, c2, P.c_bed, P.mu_bed, P.rho, G)
+    ok = flowing & (e > 0.0) & (vs > P.v_min) & (tau_b > tau_res)  # V -> 0 guard
+    rate = (tau_b - tau_res) / (vs * cs)  # kg/(m2 s) per horizontal area (4.2)
+    dz = ifthenelse(ok, min(dt * rate * (1.0 / P.rho_bed), e), 0.0)
+    h_new = h + dz * (P.rho_bed / P.rho)  # (4.3)
+    f = h / h_new  # entrained mass enters at rest: the velocity scales by h / h_new
+    hh = ifthenelse(ok, h_new, h)
+    uu, vv = ifthenelse(ok, uu * f, uu), ifthenelse(ok, vv * f, vv)
+    sp2 = ifthenelse(ok, sp2 * (f * f), sp2)
+    vs2 = ifthenelse(ok, vs2 * (f * f), vs2)
+    vs = ifthenelse(ok, vs * f, vs)
+    fac = speed_factor(hh, sqrt(sp2), vs2, c2, dt, P)
+    return (
+        hh,
+        ifthenelse(flowing, uu * fac * hh, ifthenelse(c.dom, 0.0, mx)),
+        ifthenelse(flowing, vv * fac * hh, ifthenelse(c.dom, 0.0, my)),
+        ifthenelse(ok, z - dz, z),
+        ifthenelse(ok, e - dz, e),
+        ifthenelse(ok, erosion + dz, erosion),
+        ifthenelse(c.dom, max(hmax, hh), hmax),
+        ifthenelse(flowing, max(vmax, vs * fac), vmax),
+        dz,
+    )
+
+
+def make_fv_advance(rheology: str, kvar: bool):
+    """The fv sub-step of one rheology; ``kvar``: the Rankine k varies (phi_int > 0)."""
+
+    def advance(
+        h,
+        mx,
+        my,
+        z,
+        e,
+        k,
+        erosion,
+        hmax,
+        vmax,
+        dom,
+        outl,
+        dt,
+        dx,
+        alpha,
+        h_min,
+        mu,
+        xi,
+        r_u,
+        tau_y,
+        eta,
+        rho,
+        rho_bed,
+        mu_bed,
+        c_bed,
+        v_min,
+        k_a,
+        k_p,
+        k_relax,
+        smoothing,
+    ):
+        numbers = locals()
+        P = SimpleNamespace(rheology=rheology, **{n: numbers[n] for n in NUMBERS})
+        c = Ctx(dom, outl, dx, P)
+        slope = bed_slope(z, c)
+        zx, zy, c2 = slope
+        wet = dom & (h > 0.0)
+        moving = wet & (h >= P.h_min)
+        inv = 1.0 / h
+        u, v = ifthenelse(moving, mx * inv, 0.0), ifthenelse(moving, my * inv, 0.0)
+        a = ifthenelse(wet, c2 * sqrt(k * G * h), 0.0)
+        cell = (h, u, v, a, k, mx, my, z, c2)
+        fe, fs = fv_face(EAST, cell, c, kvar), fv_face(SOUTH, cell, c, kvar)
+        fw = back_faces(fe, fv_boundary_face(WEST, cell, c), WEST, c)
+        fn = back_faces(fs, fv_boundary_face(NORTH, cell, c), NORTH, c)
+        r = dt / dx
+        me, ms, mw, mn, n_limited = fv_limit(h, fe[0], fw[0], fs[0], fn[0], r, c)
+        # open faces: the domain's east / south edge counts outward, its west / north inward
+        outflow = (
+            (
+                maptotal(ifthenelse(dom & ~c.inside[EAST], me, 0.0))
+                + maptotal(ifthenelse(dom & ~c.inside[SOUTH], ms, 0.0))
+                - maptotal(ifthenelse(dom & ~c.inside[WEST], mw, 0.0))
+                - maptotal(ifthenelse(dom & ~c.inside[NORTH], mn, 0.0))
+            )
+            * dt
+            * dx
+        )
+        # (4.4)-(4.6): conservative update plus the slope's gravity; a cell at rest with every
+        # face locked or walled is in static equilibrium and keeps its state
+        rest = (mx == 0.0) & (my == 0.0) & fe[5] & fw[5] & fs[5] & fn[5]
+        upd = dom & ~rest
+        h1 = h - r * (me - mw + ms - mn)
+        ax = mx - r * (fe[1] - fw[1] + fs[2] - fn[2])
+        ay = my - r * (fe[2] - fw[2] + fs[1] - fn[1])
+        gc = dt * G * c2 * h
+        ax = ifthenelse(h >= P.h_min, ax - gc * zx, ax)
+        ay = ifthenelse(h >= P.h_min, ay - gc * zy, ay)
+        k1 = k
+        if kvar:  # the fluxes carry the pressure that cancels the k gradient: add it back
+            ax = ax + r * (fe[3] - fw[4])
+            ay = ay + r * (fs[3] - fn[4])
+            ue, uw = side(u, EAST, c.inside), side(u, WEST, c.inside)
+            vs, vn = side(v, SOUTH, c.inside), side(v, NORTH, c.inside)
+            relaxed = laws.rankine_relax(ue, uw, vs, vn, k, P.k_a, P.k_p, P.k_relax)
+            k1 = ifthenelse(upd, relaxed, k)
+        neg = upd & (h1 < 0.0)
+        corr = maptotal(ifthenelse(neg, -h1, 0.0)) * dx * dx
+        h1 = ifthenelse(upd, ifthenelse(neg, 0.0, h1), h)
+        mx1, my1 = ifthenelse(upd, ax, mx), ifthenelse(upd, ay, my)
+        h2, mx2, my2, z2, e2, ero2, hmax2, vmax2, dz = fv_resist(
+            h1, mx1, my1, z, e, erosion, hmax, vmax, slope, dt, c
+        )
+        return (
+            h2,
+            mx2,
+            my2,
+            z2,
+            e2,
+            k1,
+            ero2,
+            hmax2,
+            vmax2,
+            mapmaximum(fv_wave(h2, mx2, my2, k1, dom, P.h_min)),  # the next sub-step's
+            outflow,
+            corr,
+            maptotal(dz) * dx * dx,
+            n_limited,
+        )
+
+    advance.__name__ = advance.__qualname__ = f"fv_{rheology}{'_k' if kvar else ''}"
+    return advance
+
+
+#: the compiled fv sub-step per (rheology, k varies): finite mode as :data:`ADVANCE`
+FV_ADVANCE = {
+    (name, kvar): fused(make_fv_advance(name, kvar), finite=True, check=False)
+    for name in ("voellmy", "coulomb", "bingham")
+    for kvar in (False, True)
+}
+
+
+def fv_substep(s, dt_limit: float):
+    """One CFL sub-step of the fv scheme on solver ``s`` (in place), on the wet cells' row
+    spans grown by FV_MARGIN. Returns ``(dt, outflow_m3, correction_m3, entrained_bed_m3)``."""
+    p = s.p
+    dom, outlet = s.masks()
+    kernel = FV_ADVANCE[(p.rheology, p.k_active != 1.0)]
+    if not hasattr(s, "numbers"):
+        s.numbers = substep_numbers(p)
+        keep_finite_promise(kernel.__name__, {**{n: getattr(s, n) for n in STATE}, "dom": dom})
+    region = s.active_region(FV_MARGIN, dry_k=False)
+    if region is None:
+        return 0.0, 0.0, 0.0, 0.0
+    s.active_cells = int((region[3] - region[2]).sum())
+    state = tuple(getattr(s, n) for n in STATE)
+    last = getattr(s, "_next_speed", None)
+    if last is not None and last[0] == s.n_sub:
+        amax = last[1]
+    else:
+        amax = fv_courant_speed(s.h, s.mx, s.my, s.k, dom, p.h_min, region=region)
+    if not amax > 0.0:
+        return 0.0, 0.0, 0.0, 0.0
+    dt = min(p.cfl * s.dx / amax, dt_limit)
+    *_, amax_next, outflow, corr, ent, n_limited = kernel(
+        *state,
+        dom,
+        outlet,
+        dt,
+        s.dx,
+        *(s.numbers[n] for n in NUMBERS),
+        out=(*state, None, None, None, None, None),
+        region=region,
+    )
+    s._next_speed = (s.n_sub + 1, amax_next)
+    s.n_limited = getattr(s, "n_limited", 0) + int(n_limited)
+    return dt, outflow, corr, ent
+
+
+def fv_batch_substep(b, dt_limit, active):
+    """:func:`fv_substep` of every ``active`` sample of the batch ``b`` in one call of the
+    compiled sub-step (as :func:`massmov2d_batch_substep`, on the union of the samples' wet
+    boxes). The k-varying kernel runs when any sample has ``phi_int > 0``. A one-sample fv
+    sub-step sweeps the wet cells' spans only, and what a sweep of the union changes beyond
+    a sample's spans is ``k`` (relaxed in dry cells): it is put back there, so every sample's
+    state is what its one-sample run gives, bit for bit (a ``phi_int = 0`` sample in a
+    k-varying batch: up to the sign of zero momenta)."""
+    numbers = b.per_sample(substep_numbers, NUMBERS)
+    dom, outlet = b.masks()
+    kvar = bool((b.values("k_active") != 1.0).any())
+    kernel = FV_ADVANCE[(b.rheology, kvar)]
+    if not getattr(b, "finite_checked", False):
+        keep_finite_promise(
+            kernel.__name__, {**dict(zip(STATE, b.state(), strict=True)), "dom": dom}
+        )
+        b.finite_checked = True
+    region, boxes, act = b.active_region(active, FV_MARGIN)
+    if region is None:
+        return (0.0 * b.values("cfl"),) * 4
+    state = b.state()
+    amax = fv_courant_speed(b.h, b.mx, b.my, b.k, dom, numbers["h_min"], region=region, active=act)
+    dt, go = b.cfl_steps(amax, dt_limit, act)
+    if not go.any():
+        return (dt,) * 4
+    restore_k = b.keep_outside_spans(b.k, region, FV_MARGIN, go) if kvar else None
+    *_, outflow, corr, ent, n_limited = kernel(
+        *state,
+        dom,
+        outlet,
+        dt,
+        b.dx,
+        *(numbers[n] for n in NUMBERS),
+        out=(*state, None, None, None, None, None),
+        region=region,
+        active=go,
+    )
+    if restore_k:
+        restore_k()
+    b.count_substep(go, boxes, n_limited)
+    return dt, outflow, corr, ent
+
+
+SCHEMES = {"massmov2d": massmov2d_substep, "fv": fv_substep}
+#: the schemes' batch forms (maplang.runout.batch_solver)
+BATCH_SCHEMES = {"massmov2d": massmov2d_batch_substep, "fv": fv_batch_substep}
 
 
 def simulate(dem, release, erodible=0.0, params=None, outlet=None, points=None, callback=None):

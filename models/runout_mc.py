@@ -39,11 +39,11 @@ Definitions (documented choices):
   cells where ``observed_dod >= h_reach``; the deposited volume is the final thickness summed
   over it times the cell area (m^3).
 
-Batches: with ``scheme = "massmov2d"`` the model is batch-capable: a worker advances each
-``--batch`` of samples (default chosen by the framework, up to 64) together in one
+Batches: with either scheme the model is batch-capable: a worker advances each ``--batch`` of
+samples (default chosen by the framework, up to 64) together in one
 :class:`~maplang.runout.batch_solver.BatchRunoutSolver`, each sample with its own parameter
 values, CFL steps, stopping rule and stop time, its results equal to its one-sample run bit
-for bit (``batched = false`` runs them one at a time). ``fv`` runs one sample at a time.
+for bit (``batched = false`` runs them one at a time).
 
 Outputs in ``--out`` (GeoTIFF, CRS and nodata -9999 kept): ``p_reach``, ``p_depth_0_2``,
 ``p_depth_2_4``, ``p_depth_4_6``, ``p_depth_gt_6``, ``h_max_mean``, ``h_max_sd``,
@@ -181,16 +181,15 @@ class RunoutMC(RunoutParameters, StaticModel, MonteCarloModel):
     figures = Parameter(True, help="write the PNG figures after the samples")
     batched = Parameter(
         True,
-        help="massmov2d: advance each --batch of samples together (false: one sample at a "
+        help="advance each --batch of samples together (false: one sample at a "
         "time, the same results bit for bit)",
     )
 
     # -- batches of samples (--batch) -------------------------------------------------------------
     @property
     def batch_capable(self) -> bool:
-        """massmov2d advances a batch of samples in one pass (maplang.runout.batch_solver);
-        fv's hand-written operators run one sample at a time (the framework then runs a
-        batch's samples one after the other)."""
+        """Both schemes advance a batch of samples in one pass (maplang.runout.batch_solver);
+        ``batched = false`` runs a batch's samples one after the other."""
         return bool(self.batched) and self.scheme in runout.BATCH_SCHEMES
 
     def batch_bytes_per_sample(self) -> int | None:

@@ -36,7 +36,7 @@ from conftest import load_script
 
 from maplang import Field, Grid
 from maplang.errors import InputError
-from maplang.ops.shallow_flow import FlowParams, basal_resistance
+from maplang.ops.shallow_flow import FlowParams
 from maplang.runout import RunoutInputError, RunoutSolver
 from maplang.vector import rasterize_polygons
 
@@ -343,49 +343,48 @@ def test_coulomb_block_energy_line():
 # --------------------------------------------------------------------------------------------
 # entrainment and mass balance
 # --------------------------------------------------------------------------------------------
+def _uniform_flow(n, dx, z, h, u, e, **params):
+    """An fv solver holding a uniform flow (thickness h, east velocity u) everywhere."""
+    s = _solver(z, np.full((n, n), h), dx, erodible=e, scheme="fv", phi_int=0.0, **params)
+    s.mx._data[:] = h * u
+    return s
+
+
 @pytest.mark.parametrize("phi_bed", [None, 15.0])
 def test_entrainment_rate_matches_formula(phi_bed):
-    """Uniform flow over an erodible bed: one step of the operator against eqs 4.2-4.3."""
+    """Uniform flow over an erodible bed: one fv sub-step at the centre against eqs 4.2-4.3
+    (the transport leaves a uniform interior unchanged but for the slope's gravity)."""
     th, dx, dt = math.radians(25.0), 5.0, 0.01
     n = 7
     xh = (np.arange(n) + 0.5) * dx
     z = np.tile(-xh * math.tan(th), (n, 1))
-    grid = _grid((n, n), dx)
     h, u = 2.0, 8.0  # vertical thickness, horizontal velocity (along x)
-    par = FlowParams(
-        rheology="voellmy", xi=300.0, delta=20.0, rho=1900.0, rho_bed=2100.0, phi_bed=phi_bed
-    )
-    f = lambda v: Field.from_numpy(np.full((n, n), v) if np.isscalar(v) else v, like=grid)
-    H, MX, MY, Z, E = f(h), f(h * u), f(0.0), f(z), f(1.0)
-    ero, hmax, vmax = f(0.0), f(0.0), f(0.0)
-    ent = basal_resistance(H, MX, MY, Z, E, ero, hmax, vmax, dt, par)
+    par = dict(rheology="voellmy", xi=300.0, delta=20.0, rho=1900.0, rho_bed=2100.0)
+    s = _uniform_flow(n, dx, z, h, u, 1.0, phi_bed=phi_bed, **par)
+    assert s.substep(dt) == dt
     c = math.cos(th)
-    V = u / c  # along-slope speed
+    u1 = u + dt * G * c * c * math.tan(th)  # the slope's gravity of the transport stage
+    V = u1 / c  # along-slope speed
     hn = h * c
-    tau_b = par.rho * (math.tan(math.radians(20.0)) * G * c * hn + G * V * V / par.xi)
-    tau_res = par.rho * G * c * hn * math.tan(math.radians(phi_bed if phi_bed else 20.0))
-    dz = dt * (tau_b - tau_res) / (V * c) / par.rho_bed
+    tau_b = par["rho"] * (math.tan(math.radians(20.0)) * G * c * hn + G * V * V / par["xi"])
+    tau_res = par["rho"] * G * c * hn * math.tan(math.radians(phi_bed if phi_bed else 20.0))
+    dz = dt * (tau_b - tau_res) / (V * c) / par["rho_bed"]
     centre = (n // 2, n // 2)
-    assert ero.values[centre] == pytest.approx(dz, rel=1e-12)
-    assert H.values[centre] == pytest.approx(h + dz * par.rho_bed / par.rho, rel=1e-12)
-    assert Z.values[centre] == pytest.approx(z[centre] - dz, rel=1e-12)
-    assert ent == pytest.approx(ero.values.sum() * dx * dx, rel=1e-12)
+    assert s.erosion.values[centre] == pytest.approx(dz, rel=1e-12)
+    assert s.h.values[centre] == pytest.approx(h + dz * par["rho_bed"] / par["rho"], rel=1e-12)
+    assert s.z.values[centre] == pytest.approx(z[centre] - dz, rel=1e-12)
+    assert s.entrained == pytest.approx(s.erosion.values.sum() * dx * dx, rel=1e-12)
     # entrained mass enters at rest: momentum before friction is kept, so the velocity drops
-    assert MX.values[centre] < h * u
+    assert s.mx.values[centre] < h * u1
 
 
 def test_entrainment_bounded_by_erodible_depth_and_speed_guard():
     n, dx = 5, 5.0
-    grid = _grid((n, n), dx)
-    par = FlowParams(rheology="voellmy", xi=100.0, delta=10.0, v_min=0.5)
-    f = lambda v: Field.from_numpy(np.full((n, n), float(v)), like=grid)
-    u = np.full((n, n), 20.0)
-    u[0, :] = 0.2  # row below the speed guard
-    H, MX, MY, Z, E = f(1.0), Field.from_numpy(u, like=grid), f(0.0), f(0.0), f(0.001)
-    ero, hmax, vmax = f(0.0), f(0.0), f(0.0)
-    basal_resistance(H, MX, MY, Z, E, ero, hmax, vmax, 1.0, par)
-    assert np.allclose(ero.values[1:], 0.001) and (E.values[1:] == 0).all()
-    assert (ero.values[0] == 0).all()
+    s = _uniform_flow(n, dx, np.zeros((n, n)), 1.0, 20.0, 0.001, xi=100.0, delta=10.0, v_min=2.0)
+    s.mx._data[0, :] = 0.2  # row below the speed guard (after the sub-step's transport too)
+    assert s.substep(1.0) > 0.0
+    assert np.allclose(s.erosion.values[1:], 0.001) and (s.e.values[1:] == 0).all()
+    assert (s.erosion.values[0] == 0).all()
 
 
 @pytest.mark.parametrize("scheme", SCHEMES)

@@ -1,8 +1,9 @@
-"""Batched runout (maplang.runout.batch_solver + models/runout.py's massmov2d batch sub-step):
-every sample of a batch equals its one-sample simulate() bit for bit -- maps, time, sub-steps,
-mass-balance records, stop reason, point series -- with per-sample xi, delta, rho and erodible
-depth, samples stopping at different times (frozen afterwards), and the Rankine k that a
-sample's own active box leaves behind kept when the batch's union box is larger."""
+"""Batched runout (maplang.runout.batch_solver + models/runout.py's batch sub-steps of both
+schemes): every sample of a batch equals its one-sample simulate() bit for bit -- maps, time,
+sub-steps, mass-balance records, stop reason, point series -- with per-sample xi, delta, rho
+and erodible depth, samples stopping at different times (frozen afterwards), and the Rankine
+k that a sample's own active region leaves behind kept when the batch's union box is
+larger."""
 
 from __future__ import annotations
 
@@ -58,9 +59,10 @@ def assert_same_result(a, b):
     assert a.points == b.points
 
 
-def test_each_sample_equals_its_single_run():
+@pytest.mark.parametrize("scheme", ["massmov2d", "fv"])
+def test_each_sample_equals_its_single_run(scheme):
     dem, rel, ero = slope_case()
-    params = [dict(BASE, xi=xi, delta=d, rho=rho) for xi, d, rho, _ in SAMPLES]
+    params = [dict(BASE, scheme=scheme, xi=xi, delta=d, rho=rho) for xi, d, rho, _ in SAMPLES]
     eros = [ero * f for *_, f in SAMPLES]
     points = {"P": (5, 10), "Q": (4, 20)}
     singles = [
@@ -75,9 +77,10 @@ def test_each_sample_equals_its_single_run():
     assert max(r.erosion[np.isfinite(r.erosion)].max() for r in singles) > 0.0  # entrainment
 
 
-def test_callback_stops_one_sample_and_it_stays_frozen():
+@pytest.mark.parametrize("scheme", ["massmov2d", "fv"])
+def test_callback_stops_one_sample_and_it_stays_frozen(scheme):
     dem, rel, ero = slope_case()
-    params = [dict(BASE, xi=xi, delta=d, rho=rho) for xi, d, rho, _ in SAMPLES[:2]]
+    params = [dict(BASE, scheme=scheme, xi=xi, delta=d, rho=rho) for xi, d, rho, _ in SAMPLES[:2]]
 
     def stop_at_5s(solver, rec):
         if solver.t >= 5.0:
@@ -117,6 +120,28 @@ def test_union_box_keeps_the_k_a_samples_own_box_leaves():
     assert np.all(b.k.sample(0).values[stale] == 1.25)
 
 
+def test_union_box_keeps_the_k_outside_an_fv_samples_spans():
+    """fv sweeps a sample's wet spans only and leaves k in dry cells beyond them (a k != 1
+    the flow left there): a batched sub-step over the union box must leave them too."""
+    dem, rel, ero = slope_case(ny=10, nx=30)
+    east = np.zeros_like(rel)
+    east[3:7, 20:24] = 2.0
+    p = dict(BASE, scheme="fv", xi=250.0, delta=30.0)
+    b = BatchRunoutSolver(dem, [rel, east], ero, None, [p, p], runout.SCHEMES, runout.BATCH_SCHEMES)
+    alone = RunoutSolver(dem, rel, ero, None, schemes=runout.SCHEMES, **p)
+    stale = np.zeros(rel.shape, bool)
+    stale[0:10, 8:28] = True  # beyond sample 0's spans (columns 1..6), partly in sample 1's
+    for k in (b.k._data[0], alone.k._data):
+        k[stale] = 1.25
+    dt, *_ = runout.fv_batch_substep(b, np.array([0.5, 0.5]), np.array([True, True]))
+    dt0, *_ = runout.fv_substep(alone, 0.5)
+    assert dt[0] == dt0 > 0.0 and dt[1] > 0.0
+    for name in ("h", "mx", "my", "z", "e", "k", "erosion", "hmax", "vmax"):
+        assert np.array_equal(getattr(b, name).sample(0).values, getattr(alone, name).values), name
+    assert np.all(b.k.sample(0).values[stale] == 1.25)
+    assert not np.all(b.k.sample(1).values[stale] == 1.25)  # sample 1's own sweep moved them
+
+
 def test_wet_boxes_match_wet_box():
     rng = np.random.default_rng(3)
     h = np.where(rng.random((5, 9, 11)) < 0.05, 1.0, 0.0)
@@ -131,7 +156,7 @@ def test_wet_boxes_match_wet_box():
             assert tuple(boxes[s]) == want
 
 
-def test_batch_refuses_mixed_rheologies_and_fv():
+def test_batch_refuses_mixed_rheologies_and_schemes():
     dem, rel, ero = slope_case()
     with pytest.raises(RunoutInputError, match="one scheme and one rheology"):
         BatchRunoutSolver(
@@ -143,9 +168,15 @@ def test_batch_refuses_mixed_rheologies_and_fv():
             runout.SCHEMES,
             runout.BATCH_SCHEMES,
         )
-    with pytest.raises(RunoutInputError, match="'fv' has no batch form"):
+    with pytest.raises(RunoutInputError, match="one scheme and one rheology"):
         BatchRunoutSolver(
-            dem, rel, ero, None, [dict(BASE, scheme="fv")], runout.SCHEMES, runout.BATCH_SCHEMES
+            dem,
+            rel,
+            ero,
+            None,
+            [dict(BASE), dict(BASE, scheme="fv")],
+            runout.SCHEMES,
+            runout.BATCH_SCHEMES,
         )
     with pytest.raises(RunoutInputError, match="release: 1 values for a batch of 2"):
         BatchRunoutSolver(dem, [rel], ero, None, [BASE, BASE], runout.SCHEMES)

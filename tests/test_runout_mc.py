@@ -271,13 +271,14 @@ def test_zone_share_counts_cells_exactly_at_the_level():
     assert rows[0]["share"] == 4 / 6  # 0.8, 0.8, 0.9, 1.0 of 0.8, 0.8, 0.7, 0.9, 1.0, 0.0
 
 
-def test_massmov2d_batches_equal_per_sample_runs(tiny_case, tmp_path):
-    """massmov2d runs batched (BatchRunoutSolver): aggregates and samples.csv are the same
+@pytest.mark.parametrize("scheme", ["massmov2d", "fv"])
+def test_batches_equal_per_sample_runs(tiny_case, tmp_path, scheme):
+    """Both schemes run batched (BatchRunoutSolver): aggregates and samples.csv are the same
     for any batch size and executor, and every sample's numbers are its one-sample run's."""
     toml, folder, meta = tiny_case
-    mm = ["scheme=massmov2d"]
+    mm = [f"scheme={scheme}"]
     b4 = outputs(run(toml, tmp_path / "b4", samples=6, seed=5, batch=4, set=mm))  # 4 + 2
-    one = ["scheme=massmov2d", "batched=false"]  # the per-sample path: simulate() per sample
+    one = [f"scheme={scheme}", "batched=false"]  # the per-sample path: simulate() per sample
     assert_same(b4, outputs(run(toml, tmp_path / "one", samples=6, seed=5, batch=4, set=one)))
     procs = run(toml, tmp_path / "p", samples=6, seed=5, executor="processes", workers=2, set=mm)
     assert_same(b4, outputs(procs))  # default --batch (2 here: two jobs per worker)
@@ -288,7 +289,7 @@ def test_massmov2d_batches_equal_per_sample_runs(tiny_case, tmp_path):
         "erodible": folder / "erodible.tif",
         "zones": folder / "zones.tif",
         "t_end": 15.0,
-        "scheme": "massmov2d",
+        "scheme": scheme,
     }.items():
         setattr(model, k, str(v) if isinstance(v, Path) else v)
     model.points = ""
@@ -303,7 +304,7 @@ def test_massmov2d_batches_equal_per_sample_runs(tiny_case, tmp_path):
         assert float(r["v_max"]) == np.nanmax(res.v_max)
         assert float(r["mass_error"]) == res.max_rel_mass_error
     assert len({r["substeps"] for r in rows}) > 1
-    model.scheme = "fv"  # fv's hand operators: one sample at a time
+    model.batched = False
     assert not model.batch_capable and model.batch_bytes_per_sample() is None
 
 

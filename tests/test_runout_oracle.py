@@ -1,10 +1,10 @@
 """The fv scheme against a hand-fused single-kernel oracle of the same sub-step.
 
-The oracle is one ``@njit`` pass per sub-step written independently of the library's kernels
-(one formula for the HLL face flux, the library's ``_face``): HLL fluxes, slope gravity,
-Voellmy resistance with its Coulomb threshold, entrainment with ``phi_bed = delta``, k = 1,
-closed walls, on a fully wet slope steep enough that no face locks. The library's fv sub-step
-must follow it to round-off over many sub-steps.
+The oracle is one ``@njit`` pass per sub-step written independently of the script's map
+algebra (one formula for the HLL face flux: the law ``hll_flux`` compiled for numbers): HLL
+fluxes, slope gravity, Voellmy resistance with its Coulomb threshold, entrainment with
+``phi_bed = delta``, k = 1, closed walls, on a fully wet slope steep enough that no face
+locks. The script's fv sub-step must follow it to round-off over many sub-steps.
 """
 
 from __future__ import annotations
@@ -12,11 +12,15 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from conftest import load_script
 from numba import njit
 
 from maplang import Field, Grid
-from maplang.ops.shallow_flow import _face
+from maplang.ops.shallow_flow import hll_flux
 from maplang.runout import RunoutSolver
+
+runout = load_script("models/runout.py")
+_hll = njit(cache=True, error_model="numpy")(hll_flux)
 
 G = 9.81
 MU = math.tan(math.radians(25.0))
@@ -27,7 +31,7 @@ HMIN = 1e-3
 @njit(cache=True, error_model="numpy")
 def _hll_fused(hl, ul, vl, al, hr, ur, vr, ar):
     """The library's HLL face flux (one formula for both), dry threshold 1e-12 m."""
-    return _face(hl, ul, vl, al, hr, ur, vr, ar, 1e-12)[:3]
+    return _hll(hl, ul, vl, al, hr, ur, vr, ar, 1e-12)[:3]
 
 
 @njit(cache=True, error_model="numpy")
@@ -138,6 +142,7 @@ def test_fv_substeps_follow_the_hand_fused_oracle():
         phi_int=0.0,
         stop_speed=0.0,
         t_end=1e9,
+        schemes=runout.SCHEMES,
     )
     # oracle state; slope by central differences, one-sided at the edges (as the library)
     zo, e = z.copy(), np.full(z.shape, 1.0)

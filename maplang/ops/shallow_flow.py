@@ -1,9 +1,18 @@
-"""Operators of the ``fv`` runout scheme (eqs 4.2-4.6): HLL transport, resistance, entrainment.
+"""The cell laws of the runout model (eqs 4.2-4.6) and the runout state's slope, speed and volume.
 
-The runout model ``models/runout.py`` writes its default ``massmov2d`` scheme in map algebra;
-its ``fv`` scheme (the one meeting the tighter analytic tolerances) calls these operators
-through :mod:`maplang.runout.fv`. Each is a coarse Numba kernel (one or two passes over the
-active region) so a sub-step costs a handful of memory sweeps, not fifty. All work on the
+``models/runout.py`` writes both of its schemes, ``massmov2d`` and ``fv`` (HLL finite volumes,
+the one meeting the tighter analytic tolerances), in map algebra over Fields; the laws they
+share are written once here, in map algebra too: the bed gradient (:func:`bed_gradient`), the
+HLL face flux and its pressure parts (:func:`hll_flux`, :func:`pressure_parts`), the
+resistance (:func:`voellmy_speed`, :func:`coulomb_speed`, :func:`bingham_speed`), the bed shear
+and strength of the entrainment law (:func:`voellmy_shear`, :func:`coulomb_shear`,
+:func:`bingham_shear`, :func:`bed_strength`) and the Rankine relaxation
+(:func:`rankine_relax`). Each takes Fields or numbers (the overloads below give maplang's
+``sqrt``, ``max``, ``min``, ``abs`` and ``ifthenelse`` their scalar meaning in Numba), so a
+test oracle can call its compiled twin. The rest of the module is the solver's bookkeeping:
+:func:`bed_slope`, :func:`flow_speed`, :func:`kinetic_energy`, :func:`flow_volume` and the
+run's constants :class:`FlowParams`. What follows documents the physics and the ``fv`` scheme
+these laws make up (the ``massmov2d`` scheme: the script's docstring). All work on the
 horizontal raster, in index space: ``x`` runs along columns (east), ``y`` along rows (row 0
 is north, so ``y`` points south); cells are square, side ``dx``.
 
@@ -93,20 +102,11 @@ speeds ``u +- 2a``), bed-slope gravity as a cell-centred source with ``z_x`` by 
 differences (the thesis's ``s_x``). Hydrostatic reconstruction is *not* used: a lake at rest is
 not a state of a frictional flow and the rest state is handled by the face lock above.
 
-Cell laws shared with ``massmov2d``: the bed gradient (:func:`bed_gradient`), the resistance
-(:func:`voellmy_speed`, :func:`coulomb_speed`, :func:`bingham_speed`), the bed shear and
-strength of the entrainment law (:func:`voellmy_shear`, :func:`coulomb_shear`,
-:func:`bingham_shear`, :func:`bed_strength`) and the Rankine relaxation
-(:func:`rankine_relax`) are written once, in map algebra; ``models/runout.py`` applies them to
-Fields and the kernels here call their compiled twins on numbers.
-
-Cost (fv): each sub-step touches only the *active region* -- per row, the columns of the wet
-cells (h > 0) of the 3 nearest rows grown by 1 cell -- so the cost scales with the flow, not
-the grid; the region follows the flow each sub-step. The kernels ``prange`` over rows
-(``NUMBA_THREADING_LAYER=omp``; threads from ``NUMBA_NUM_THREADS`` / ``numba.set_num_threads``);
-every cell and face is written by one row and sums are added per row in row order, so results
-are bit-identical for any thread count. The bed slope is cached in :class:`FlowWork` and
-recomputed only where erosion moved the bed.
+Cost (fv): each sub-step sweeps only the *active region* -- per row, the columns of the wet
+cells (h > 0) of the 3 nearest rows grown by 1 cell (:func:`maplang.runout.region.wet_spans`)
+-- so the cost scales with the flow, not the grid; the compiled kernels ``prange`` over rows,
+and every sum is added per row in row order, so results are bit-identical for any thread
+count.
 
 Time step: ``dt = cfl * dx / max(|u| + |v| + 2 a)``, ``a = sqrt(k g h cos(theta))`` (an upper
 bound of the horizontal wave speed ``c2 sqrt(k g h)``), which keeps HLL positive for
@@ -129,16 +129,14 @@ from . import local as ml
 __all__ = [
     "RHEOLOGIES",
     "FlowParams",
-    "flow_step",
-    "basal_resistance",
     "bed_slope",
     "flow_speed",
     "flow_volume",
     "kinetic_energy",
     "speed_and_energy",
-    "FlowWork",
-    "step_arrays",
     "bed_gradient",
+    "hll_flux",
+    "pressure_parts",
     "voellmy_speed",
     "coulomb_speed",
     "bingham_speed",
@@ -151,7 +149,6 @@ __all__ = [
 
 G = 9.81
 RHEOLOGIES = ("voellmy", "coulomb", "bingham")
-_RHEO_CODE = {"voellmy": 0, "coulomb": 1, "bingham": 2}
 
 
 class FlowParams:
@@ -306,76 +303,6 @@ class FlowParams:
         """
         return 1.0 / self.k_active
 
-    def rheo_array(self) -> np.ndarray:
-        """The constants packed into one float64 array for the kernels, built once.
-
-        The order is fixed by the module's ``_P_*`` indices: the rheology code (0 Voellmy,
-        1 Coulomb, 2 Bingham), ``g``, ``tan(delta)``, ``xi``, ``rho``, ``rho_bed``, ``tau_y``,
-        ``eta``, ``r_u``, ``tan(phi_bed)``, ``c_bed``, ``v_min``, ``h_min``, ``k_active``,
-        ``k_passive``, ``k_relax``, ``smoothing``, ``alpha``.
-
-        Returns
-        -------
-        numpy.ndarray
-            18 float64 values; the same array on every call.
-
-        Examples
-        --------
-        >>> p = FlowParams(rheology="coulomb", delta=45.0)
-        >>> a = p.rheo_array()
-        >>> a.round(9).tolist()[:3], len(a), p.rheo_array() is a
-        ([1.0, 9.81, 1.0], 18, True)
-        """
-        cached = self.__dict__.get("_packed")
-        if cached is not None:
-            return cached
-        self._packed = np.array(
-            [
-                _RHEO_CODE[self.rheology],
-                self.g,
-                math.tan(math.radians(self.delta)),
-                self.xi,
-                self.rho,
-                self.rho_bed,
-                self.tau_y,
-                self.eta,
-                self.r_u,
-                math.tan(math.radians(self.phi_bed)),
-                self.c_bed,
-                self.v_min,
-                self.h_min,
-                self.k_active,
-                self.k_passive,
-                self.k_relax,
-                self.smoothing,
-                self.alpha,
-            ],
-            dtype=np.float64,
-        )
-        return self._packed
-
-
-(
-    _P_RHEO,
-    _P_G,
-    _P_MU,
-    _P_XI,
-    _P_RHO,
-    _P_RHOB,
-    _P_TAUY,
-    _P_ETA,
-    _P_RU,
-    _P_MUBED,
-    _P_CBED,
-    _P_VMIN,
-    _P_HMIN,
-    _P_KA,
-    _P_KP,
-    _P_KRELAX,
-    _P_SMOOTH,
-    _P_ALPHA,
-) = range(18)
-
 
 # ---------------------------------------------------------------------------------------------
 # the cell laws of both schemes, written once in map algebra
@@ -402,6 +329,12 @@ def _ov_abs(a):
 def _ov_max(a, b):
     if isinstance(a, types.Number) and isinstance(b, types.Number):
         return lambda a, b: a if a > b else b
+
+
+@overload(ml.min)
+def _ov_min(a, b):
+    if isinstance(a, types.Number) and isinstance(b, types.Number):
+        return lambda a, b: a if a < b else b
 
 
 @overload(ml.ifthenelse)
@@ -449,6 +382,108 @@ def bed_gradient(z, z_plus, z_minus, in_plus, in_minus, dx):
         in_plus, (z_plus - z) / dx, ml.ifthenelse(in_minus, (z - z_minus) / dx, 0.0)
     )
     return ml.ifthenelse(both, (z_plus - z_minus) * 0.5 / dx, one)
+
+
+def hll_flux(hl, ul, vl, al, hr, ur, vr, ar, heps):
+    """HLL flux through a face, normal to it, with the weights of the two cells' pressures.
+
+    Left state ``(hl, ul, vl, al)``, right state ``(hr, ur, vr, ar)``: thickness (m), the
+    velocity normal to the face (m/s, positive from left to right), the tangential velocity
+    (m/s) and the wave speed ``a`` (m/s; the pressure is ``a^2 h / 2``). Wave speeds (Davis /
+    Einfeldt) ``s_l = min(u_l - a_l, u_r - a_r)``, ``s_r = max(u_l + a_l, u_r + a_r)``, dry-bed
+    speeds ``u -+ 2 a`` against a dry side (``h <= heps``)::
+
+        F = F_l                         if s_l >= 0
+        F = F_r                         if s_r <= 0
+        F = (s_r F_l - s_l F_r + s_l s_r (U_r - U_l)) / (s_r - s_l)   otherwise
+
+    with ``U = (h, h u, h v)`` and ``F(U) = (h u, h u^2 + a^2 h / 2, h u v)``.
+
+    Parameters
+    ----------
+    hl, ul, vl, al, hr, ur, vr, ar : Field
+        The two states (m, m/s).
+    heps : float
+        Thickness below which a side counts as dry (m).
+
+    Returns
+    -------
+    tuple of Field
+        ``(mass, normal momentum, tangential momentum)`` fluxes (m^2/s, m^3/s^2, m^3/s^2) and
+        ``(wl, wr)``, the weights of ``P_l`` and ``P_r`` in the normal momentum flux; all 0
+        when both sides are dry.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> g = Grid.from_origin(0.0, 10.0, 10.0, (1, 2))
+    >>> f = lambda *v: Field.from_numpy(np.array([v]), like=g)
+    >>> one, zero = f(1.0, 1.0), f(0.0, 0.0)
+    >>> m, p, t, wl, wr = hll_flux(one, f(0.0, 5.0), zero, f(2.0, 2.0), one, f(0.0, 5.0),
+    ...                            zero, f(2.0, 2.0), 1e-12)
+    >>> m.values.tolist(), p.values.tolist(), wl.values.tolist()  # still; supersonic
+    ([[0.0, 5.0]], [[2.0, 27.0]], [[0.5, 1.0]])
+    """
+    dry_l, dry_r = hl <= heps, hr <= heps
+    sl = ml.ifthenelse(
+        dry_l, ur - 2.0 * ar, ml.ifthenelse(dry_r, ul - al, ml.min(ul - al, ur - ar))
+    )
+    sr = ml.ifthenelse(
+        dry_l, ur + ar, ml.ifthenelse(dry_r, ul + 2.0 * al, ml.max(ul + al, ur + ar))
+    )
+    ql, qr = hl * ul, hr * ur
+    pl = ql * ul + 0.5 * al * al * hl
+    pr = qr * ur + 0.5 * ar * ar * hr
+    inv = 1.0 / (sr - sl)
+    dry, up_l, up_r = dry_l & dry_r, sl >= 0.0, sr <= 0.0
+
+    def pick(left, right, star):
+        return ml.ifthenelse(dry, 0.0, ml.ifthenelse(up_l, left, ml.ifthenelse(up_r, right, star)))
+
+    return (
+        pick(ql, qr, (sr * ql - sl * qr + sl * sr * (hr - hl)) * inv),
+        pick(pl, pr, (sr * pl - sl * pr + sl * sr * (qr - ql)) * inv),
+        pick(ql * vl, qr * vr, (sr * ql * vl - sl * qr * vr + sl * sr * (hr * vr - hl * vl)) * inv),
+        pick(1.0, 0.0, sr * inv),
+        pick(0.0, 1.0, -sl * inv),
+    )
+
+
+def pressure_parts(wl, wr, hl, al, kl, hr, ar, kr):
+    """What each side of a face takes off the face's normal momentum flux so that it sees its
+    own earth-pressure coefficient times the pressures of ``k = 1`` (module doc).
+
+    The flux carries ``wl P_l + wr P_r`` with ``P = a^2 h / 2`` of each cell's own ``k``; the
+    left cell takes off ``wr (P_r - k_l P_r / k_r)``, the right one ``wl (P_l - k_r P_l /
+    k_l)`` (0 where that pressure is 0).
+
+    Parameters
+    ----------
+    wl, wr : Field
+        The pressure weights of :func:`hll_flux`.
+    hl, al, kl, hr, ar, kr : Field
+        Thickness (m), wave speed (m/s) and earth-pressure coefficient of the two cells.
+
+    Returns
+    -------
+    tuple of Field
+        ``(d_left, d_right)`` (m^3/s^2).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from maplang import Field, Grid
+    >>> f = lambda v: Field.from_numpy(np.array([[v]]), like=Grid.from_origin(0, 1, 1, (1, 1)))
+    >>> dl, dr = pressure_parts(f(0.5), f(0.5), f(1.0), f(2.0), f(0.5), f(1.0), f(2.0), f(2.0))
+    >>> dl.values.tolist(), dr.values.tolist()  # 0.5 (2 - 0.5 * 2 / 2), 0.5 (2 - 2 * 2 / 0.5)
+    ([[0.75]], [[-3.0]])
+    """
+    pl, pr = 0.5 * al * al * hl, 0.5 * ar * ar * hr
+    return (
+        ml.ifthenelse(pr > 0.0, wr * (pr - kl * (pr / kr)), 0.0),
+        ml.ifthenelse(pl > 0.0, wl * (pl - kr * (pl / kl)), 0.0),
+    )
 
 
 def voellmy_speed(sp, vs2, c2, h, dt, mu, xi, g):
@@ -776,699 +811,12 @@ def _nb(law):
     return njit(cache=True, error_model="numpy")(law)
 
 
-_bed_gradient, _voellmy_speed, _coulomb_speed, _bingham_speed = map(
-    _nb, (bed_gradient, voellmy_speed, coulomb_speed, bingham_speed)
-)
-_voellmy_shear, _coulomb_shear, _bingham_shear, _bed_strength, _rankine_relax = map(
-    _nb, (voellmy_shear, coulomb_shear, bingham_shear, bed_strength, rankine_relax)
-)
+_bed_gradient = _nb(bed_gradient)  # the slope kernels' compiled twin
 
 
 # ---------------------------------------------------------------------------------------------
-# small inlined helpers
+# bed slope, speed and volume of a state (the solver's bookkeeping and results)
 # ---------------------------------------------------------------------------------------------
-@njit(cache=True, error_model="numpy")
-def _mu_static(code, mu, ru, tauy, rho, g, h, c2):
-    """Static friction slope a locked face can hold (see module doc)."""
-    if code == 2:
-        if h <= 0.0:
-            return 1e300
-        return 1.5 * tauy / (rho * g * c2 * h)
-    return (1.0 - ru) * mu
-
-
-@njit(cache=True, error_model="numpy")
-def _vel(h, m, hmin):
-    return m / h if h >= hmin else 0.0
-
-
-# ---------------------------------------------------------------------------------------------
-# FV (HLL) transport step on the active region
-#
-# The active region is stored per row: rows ``rows[0]..rows[1]``, and in row i the columns
-# ``lo[i]..hi[i]`` (empty when lo > hi). It covers every cell with h > 0 grown by ``_MARGIN``
-# (1) cell in both directions (a 3 x 3 dilation), so the outermost cells of the region and
-# their outer neighbours are dry at the start of a sub-step and the faces on its rim carry no
-# flux; mass crosses one face per sub-step, so the cells it can reach are inside the region.
-# It is recomputed by every ``_k_prim`` from the cells it scans (the previous region), so it
-# follows the flow and shrinks again if the flow drains.
-# Row loops are ``prange``d (OpenMP via NUMBA_THREADING_LAYER=omp); every cell and face is
-# written by exactly one row and sums are reduced per row, then added in row order, so the
-# result is bit-identical for any number of threads.
-# ---------------------------------------------------------------------------------------------
-_MARGIN = 1  # cells added around the wet cells to form the active region
-
-
-@njit(cache=True, error_model="numpy")
-def _row_prim(i, h, mx, my, k, c2a, dom, g, hmin, u, v, a, lo, hi, ext):
-    """u, v, a of the cells of row i in the active region; wet extent into ext[i]; returns
-    the row's CFL speed max(|u| + |v| + 2 sqrt(k g h))."""
-    amax = 0.0
-    c0, c1 = h.shape[1], -1
-    for j in range(lo[i], hi[i] + 1):
-        hh = h[i, j]
-        if dom[i, j] == 0 or hh <= 0.0:
-            u[i, j] = 0.0
-            v[i, j] = 0.0
-            a[i, j] = 0.0
-            continue
-        if j < c0:
-            c0 = j
-        c1 = j
-        sq = math.sqrt(k[i, j] * g * hh)
-        a[i, j] = c2a[i, j] * sq
-        s = 2.0 * sq
-        if hh >= hmin:
-            inv = 1.0 / hh
-            uu = mx[i, j] * inv
-            vv = my[i, j] * inv
-            u[i, j] = uu
-            v[i, j] = vv
-            s += abs(uu) + abs(vv)
-        else:
-            u[i, j] = 0.0
-            v[i, j] = 0.0
-        if s > amax:
-            amax = s
-    ext[i, 0] = c0
-    ext[i, 1] = c1
-    return amax
-
-
-@njit(cache=True, error_model="numpy", parallel=True)
-def _k_prim(h, mx, my, k, c2a, dom, p, u, v, a, rows, lo, hi, ext, part):
-    """Primitive variables u, v and wave speed a = c2 sqrt(k g h) of the active region;
-    returns the CFL speed max(|u| + |v| + 2 sqrt(k g h)) and replaces the region (rows, lo,
-    hi) by the wet cells (h > 0) grown by ``_MARGIN`` cells."""
-    ny, nx = h.shape
-    g, hmin = p[_P_G], p[_P_HMIN]
-    i0, i1 = rows[0], rows[1]
-    for i in prange(i0, i1 + 1):
-        part[i, 0] = _row_prim(i, h, mx, my, k, c2a, dom, g, hmin, u, v, a, lo, hi, ext)
-    amax = 0.0
-    r0, r1 = ny, -1
-    for i in range(i0, i1 + 1):
-        if part[i, 0] > amax:
-            amax = part[i, 0]
-        if ext[i, 1] >= 0:
-            if i < r0:
-                r0 = i
-            r1 = i
-    for i in range(i0, i1 + 1):
-        lo[i] = nx
-        hi[i] = -1
-    if r1 < 0:
-        rows[0], rows[1] = 0, -1
-        return amax
-    m = _MARGIN
-    n0, n1 = max(r0 - m, 0), min(r1 + m, ny - 1)
-    for i in range(n0, n1 + 1):
-        c0, c1 = nx, -1
-        for ii in range(max(i - m, r0), min(i + m, r1) + 1):
-            if ii >= i0 and ii <= i1 and ext[ii, 1] >= 0:
-                c0 = min(c0, ext[ii, 0])
-                c1 = max(c1, ext[ii, 1])
-        if c1 >= 0:
-            lo[i] = max(c0 - m, 0)
-            hi[i] = min(c1 + m, nx - 1)
-        else:
-            lo[i] = nx
-            hi[i] = -1
-    rows[0], rows[1] = n0, n1
-    return amax
-
-
-@njit(cache=True, error_model="numpy")
-def _face_lock(hl, hr, zl, zr, c2l, c2r, ml1, ml2, mr1, mr2, dx, code, mu, ru, tauy, rho, g, hmin):
-    """True when both cells are at rest and static friction holds the surface step, or both
-    are thinner than ``hmin`` (films that carry no momentum exchange no mass either)."""
-    if ml1 != 0.0 or ml2 != 0.0 or mr1 != 0.0 or mr2 != 0.0 or (hl <= 0.0 and hr <= 0.0):
-        return False
-    if hl < hmin and hr < hmin:
-        return True
-    c2f = 0.5 * (c2l + c2r)
-    step = abs(c2f * (hr - hl) + zr - zl) / dx
-    return step <= _mu_static(code, mu, ru, tauy, rho, g, max(hl, hr), c2f)
-
-
-@njit(cache=True, error_model="numpy")
-def _row_faces(
-    i,
-    h,
-    u,
-    v,
-    a,
-    k,
-    kvar,
-    mx,
-    my,
-    z,
-    c2a,
-    dom,
-    outl,
-    dx,
-    fx,
-    fy,
-    lx,
-    ly,
-    lo,
-    hi,
-    code,
-    mu,
-    ru,
-    tauy,
-    rho,
-    g,
-    hmin,
-):
-    """HLL fluxes of the west faces of row i's active cells (+ the east rim face) and of the
-    north faces of row i over the active columns of rows i-1 and i."""
-    ny, nx = h.shape
-    heps = 1e-12
-    if i < ny and lo[i] <= hi[i]:
-        for j in range(lo[i], hi[i] + 2):
-            lin = j > 0 and dom[i, j - 1] != 0
-            rin = j < nx and dom[i, j] != 0
-            f0 = f1 = f2 = d3 = d4 = 0.0
-            lx[i, j] = 1
-            if lin and rin:
-                hl, hr = h[i, j - 1], h[i, j]
-                if _face_lock(
-                    hl,
-                    hr,
-                    z[i, j - 1],
-                    z[i, j],
-                    c2a[i, j - 1],
-                    c2a[i, j],
-                    mx[i, j - 1],
-                    my[i, j - 1],
-                    mx[i, j],
-                    my[i, j],
-                    dx,
-                    code,
-                    mu,
-                    ru,
-                    tauy,
-                    rho,
-                    g,
-                    hmin,
-                ):
-                    al, ar = a[i, j - 1], a[i, j]
-                    fx[i, j, 0] = 0.0
-                    fx[i, j, 1] = 0.25 * (al * al * hl + ar * ar * hr)
-                    fx[i, j, 2] = 0.0
-                    if kvar:
-                        fx[i, j, 3], fx[i, j, 4] = _k_parts(
-                            0.5, 0.5, hl, al, k[i, j - 1], hr, ar, k[i, j]
-                        )
-                    continue
-                lx[i, j] = 0
-                al, ar = a[i, j - 1], a[i, j]
-                f0, f1, f2, wl, wr = _face(
-                    hl, u[i, j - 1], v[i, j - 1], al, hr, u[i, j], v[i, j], ar, heps
-                )
-                if kvar:
-                    d3, d4 = _k_parts(wl, wr, hl, al, k[i, j - 1], hr, ar, k[i, j])
-            elif lin:  # east edge of the domain
-                hl, ul, vl, al = h[i, j - 1], u[i, j - 1], v[i, j - 1], a[i, j - 1]
-                if outl[i, j - 1] != 0 and ul > 0.0:
-                    lx[i, j] = 0
-                    f0, f1, f2 = _face(hl, ul, vl, al, hl, ul, vl, al, heps)[:3]
-                else:
-                    f0, f1, f2 = _face(hl, ul, vl, al, hl, -ul, vl, al, heps)[:3]
-                    f0 = 0.0
-            elif rin:  # west edge
-                hr, ur, vr, ar = h[i, j], u[i, j], v[i, j], a[i, j]
-                if outl[i, j] != 0 and ur < 0.0:
-                    lx[i, j] = 0
-                    f0, f1, f2 = _face(hr, ur, vr, ar, hr, ur, vr, ar, heps)[:3]
-                else:
-                    f0, f1, f2 = _face(hr, -ur, vr, ar, hr, ur, vr, ar, heps)[:3]
-                    f0 = 0.0
-            fx[i, j, 0] = f0
-            fx[i, j, 1] = f1
-            fx[i, j, 2] = f2
-            if kvar:
-                fx[i, j, 3] = d3
-                fx[i, j, 4] = d4
-    ja, jb = nx, -1
-    if i < ny:
-        ja, jb = lo[i], hi[i]
-    if i > 0 and lo[i - 1] <= hi[i - 1]:
-        ja = min(ja, lo[i - 1])
-        jb = max(jb, hi[i - 1])
-    for j in range(ja, jb + 1):
-        lin = i > 0 and dom[i - 1, j] != 0
-        rin = i < ny and dom[i, j] != 0
-        f0 = f1 = f2 = d3 = d4 = 0.0
-        ly[i, j] = 1
-        if lin and rin:
-            hl, hr = h[i - 1, j], h[i, j]
-            if _face_lock(
-                hl,
-                hr,
-                z[i - 1, j],
-                z[i, j],
-                c2a[i - 1, j],
-                c2a[i, j],
-                mx[i - 1, j],
-                my[i - 1, j],
-                mx[i, j],
-                my[i, j],
-                dx,
-                code,
-                mu,
-                ru,
-                tauy,
-                rho,
-                g,
-                hmin,
-            ):
-                al, ar = a[i - 1, j], a[i, j]
-                fy[i, j, 0] = 0.0
-                fy[i, j, 1] = 0.25 * (al * al * hl + ar * ar * hr)
-                fy[i, j, 2] = 0.0
-                if kvar:
-                    fy[i, j, 3], fy[i, j, 4] = _k_parts(
-                        0.5, 0.5, hl, al, k[i - 1, j], hr, ar, k[i, j]
-                    )
-                continue
-            ly[i, j] = 0
-            al, ar = a[i - 1, j], a[i, j]
-            f0, f1, f2, wl, wr = _face(
-                hl, v[i - 1, j], u[i - 1, j], al, hr, v[i, j], u[i, j], ar, heps
-            )
-            if kvar:
-                d3, d4 = _k_parts(wl, wr, hl, al, k[i - 1, j], hr, ar, k[i, j])
-        elif lin:  # south edge
-            hl, ul, vl, al = h[i - 1, j], v[i - 1, j], u[i - 1, j], a[i - 1, j]
-            if outl[i - 1, j] != 0 and ul > 0.0:
-                ly[i, j] = 0
-                f0, f1, f2 = _face(hl, ul, vl, al, hl, ul, vl, al, heps)[:3]
-            else:
-                f0, f1, f2 = _face(hl, ul, vl, al, hl, -ul, vl, al, heps)[:3]
-                f0 = 0.0
-        elif rin:  # north edge
-            hr, ur, vr, ar = h[i, j], v[i, j], u[i, j], a[i, j]
-            if outl[i, j] != 0 and ur < 0.0:
-                ly[i, j] = 0
-                f0, f1, f2 = _face(hr, ur, vr, ar, hr, ur, vr, ar, heps)[:3]
-            else:
-                f0, f1, f2 = _face(hr, -ur, vr, ar, hr, ur, vr, ar, heps)[:3]
-                f0 = 0.0
-        fy[i, j, 0] = f0
-        fy[i, j, 1] = f1
-        fy[i, j, 2] = f2
-        if kvar:
-            fy[i, j, 3] = d3
-            fy[i, j, 4] = d4
-    return 0
-
-
-@njit(cache=True, error_model="numpy", parallel=True)
-def _k_fv_faces(h, u, v, a, k, mx, my, z, c2a, dom, outl, p, dx, fx, fy, lx, ly, rows, lo, hi):
-    """HLL fluxes on the faces of the active region: fx[i, j] is the face west of cell
-    (i, j) (ny x nx+1 x 5: mass, x momentum, y momentum, then the k-gradient parts of the x
-    momentum flux of the west and the east cell, :func:`_k_parts`), fy[i, j] the face north
-    of it (ny+1 x nx x 5: mass, y momentum, x momentum, the parts of the north and south
-    cell). Walls reflect; outlets are transmissive for outflow; locked faces (module doc)
-    carry pressure only."""
-    g, hmin = p[_P_G], p[_P_HMIN]
-    kvar = p[_P_KA] != 1.0
-    code, mu, ru, tauy, rho = int(p[_P_RHEO]), p[_P_MU], p[_P_RU], p[_P_TAUY], p[_P_RHO]
-    for i in prange(rows[0], rows[1] + 2):
-        _row_faces(
-            i,
-            h,
-            u,
-            v,
-            a,
-            k,
-            kvar,
-            mx,
-            my,
-            z,
-            c2a,
-            dom,
-            outl,
-            dx,
-            fx,
-            fy,
-            lx,
-            ly,
-            lo,
-            hi,
-            code,
-            mu,
-            ru,
-            tauy,
-            rho,
-            g,
-            hmin,
-        )
-    return 0
-
-
-@njit(cache=True, error_model="numpy")
-def _row_limit(i, h, dom, fx, fy, r, lam, lo, hi):
-    """lam = h / (outgoing mass over dt) where a cell of row i would go below zero, else 1."""
-    n = 0
-    for j in range(lo[i], hi[i] + 1):
-        lam[i, j] = 1.0
-        if dom[i, j] == 0:
-            continue
-        out = (
-            max(fx[i, j + 1, 0], 0.0)
-            + max(-fx[i, j, 0], 0.0)
-            + max(fy[i + 1, j, 0], 0.0)
-            + max(-fy[i, j, 0], 0.0)
-        ) * r
-        if out > h[i, j]:
-            lam[i, j] = h[i, j] / out if out > 0.0 else 0.0
-            n += 1
-    return n
-
-
-@njit(cache=True, error_model="numpy")
-def _row_scale(i, dom, fx, fy, lam, lo, hi):
-    """Scale the mass flux of row i's faces by lam of their upwind cell; returns the row's
-    outflow through open domain faces (mass flux, m^2/s)."""
-    ny, nx = dom.shape
-    out = 0.0
-    if i < ny and lo[i] <= hi[i]:
-        for j in range(lo[i], hi[i] + 2):
-            lin = j > 0 and dom[i, j - 1] != 0
-            rin = j < nx and dom[i, j] != 0
-            f = fx[i, j, 0]
-            if f > 0.0 and lin:
-                f *= lam[i, j - 1]
-            elif f < 0.0 and rin:
-                f *= lam[i, j]
-            fx[i, j, 0] = f
-            if lin and not rin:
-                out += f
-            elif rin and not lin:
-                out -= f
-    ja, jb = nx, -1
-    if i < ny:
-        ja, jb = lo[i], hi[i]
-    if i > 0 and lo[i - 1] <= hi[i - 1]:
-        ja = min(ja, lo[i - 1])
-        jb = max(jb, hi[i - 1])
-    for j in range(ja, jb + 1):
-        lin = i > 0 and dom[i - 1, j] != 0
-        rin = i < ny and dom[i, j] != 0
-        f = fy[i, j, 0]
-        if f > 0.0 and lin:
-            f *= lam[i - 1, j]
-        elif f < 0.0 and rin:
-            f *= lam[i, j]
-        fy[i, j, 0] = f
-        if lin and not rin:
-            out += f
-        elif rin and not lin:
-            out -= f
-    return out
-
-
-@njit(cache=True, error_model="numpy", parallel=True)
-def _k_fv_limit(h, dom, fx, fy, dt, dx, lam, rows, lo, hi, part, has_outlet):
-    """Positivity limiter (conservative: each face is scaled once, by its upwind cell's
-    factor, so both neighbours see the same flux) and the outflow through open faces
-    (``has_outlet``: any open face in the domain; else there is none to add up).
-    Returns ``(n_limited_cells, outflow_m3)``."""
-    r = dt / dx
-    i0, i1 = rows[0], rows[1]
-    for i in prange(i0, i1 + 1):
-        part[i, 1] = _row_limit(i, h, dom, fx, fy, r, lam, lo, hi)
-    n = 0
-    for i in range(i0, i1 + 1):
-        n += int(part[i, 1])
-    if n == 0 and not has_outlet:
-        return 0, 0.0
-    for i in prange(i0, i1 + 2):
-        part[i, 2] = _row_scale(i, dom, fx, fy, lam, lo, hi)
-    out = 0.0
-    for i in range(i0, i1 + 2):
-        out += part[i, 2]
-    return n, out * dt * dx
-
-
-@njit(cache=True, error_model="numpy")
-def _row_update(
-    i,
-    h,
-    mx,
-    my,
-    u,
-    v,
-    zxa,
-    zya,
-    c2a,
-    k,
-    dom,
-    g,
-    hmin,
-    ka,
-    kp,
-    krelax,
-    r,
-    dt,
-    fx,
-    fy,
-    lx,
-    ly,
-    lo,
-    hi,
-):
-    ny, nx = h.shape
-    corr = 0.0
-    for j in range(lo[i], hi[i] + 1):
-        if dom[i, j] == 0:
-            continue
-        if (
-            mx[i, j] == 0.0
-            and my[i, j] == 0.0
-            and lx[i, j]
-            and lx[i, j + 1]
-            and ly[i, j]
-            and ly[i + 1, j]
-        ):
-            continue  # at rest with every face locked: static equilibrium holds
-        hh = h[i, j]
-        hn = hh - r * (fx[i, j + 1, 0] - fx[i, j, 0] + fy[i + 1, j, 0] - fy[i, j, 0])
-        ax = mx[i, j] - r * (fx[i, j + 1, 1] - fx[i, j, 1] + fy[i + 1, j, 2] - fy[i, j, 2])
-        ay = my[i, j] - r * (fx[i, j + 1, 2] - fx[i, j, 2] + fy[i + 1, j, 1] - fy[i, j, 1])
-        if hh >= hmin:
-            gc = dt * g * c2a[i, j] * hh
-            ax -= gc * zxa[i, j]
-            ay -= gc * zya[i, j]
-        if ka != 1.0:
-            # the fluxes carry the pressure that cancels the k gradient (module doc): add it
-            ax += r * (fx[i, j + 1, 3] - fx[i, j, 4])
-            ay += r * (fy[i + 1, j, 3] - fy[i, j, 4])
-            # sign of div(u) from the neighbours' velocities (walls mirror the cell)
-            uc, vc = u[i, j], v[i, j]
-            ue = u[i, j + 1] if (j + 1 < nx and dom[i, j + 1] != 0) else uc
-            uw = u[i, j - 1] if (j > 0 and dom[i, j - 1] != 0) else uc
-            vs_ = v[i + 1, j] if (i + 1 < ny and dom[i + 1, j] != 0) else vc
-            vn = v[i - 1, j] if (i > 0 and dom[i - 1, j] != 0) else vc
-            k[i, j] = _rankine_relax(ue, uw, vs_, vn, k[i, j], ka, kp, krelax)
-        if hn < 0.0:
-            corr -= hn
-            hn = 0.0
-        h[i, j] = hn
-        mx[i, j] = ax
-        my[i, j] = ay
-    return corr
-
-
-@njit(cache=True, error_model="numpy", parallel=True)
-def _k_fv_update(
-    h, mx, my, u, v, zxa, zya, c2a, k, dom, p, dx, dt, fx, fy, lx, ly, rows, lo, hi, part
-):
-    """In-place conservative update from the face fluxes + slope gravity (eqs 4.4-4.6);
-    k relaxed to its Rankine target. Returns the volume of round-off negatives zeroed."""
-    g, hmin = p[_P_G], p[_P_HMIN]
-    ka, kp, krelax = p[_P_KA], p[_P_KP], p[_P_KRELAX]
-    r = dt / dx
-    i0, i1 = rows[0], rows[1]
-    for i in prange(i0, i1 + 1):
-        part[i, 3] = _row_update(
-            i,
-            h,
-            mx,
-            my,
-            u,
-            v,
-            zxa,
-            zya,
-            c2a,
-            k,
-            dom,
-            g,
-            hmin,
-            ka,
-            kp,
-            krelax,
-            r,
-            dt,
-            fx,
-            fy,
-            lx,
-            ly,
-            lo,
-            hi,
-        )
-    corr = 0.0
-    for i in range(i0, i1 + 1):
-        corr += part[i, 3]
-    return corr * dx * dx
-
-
-@njit(cache=True, error_model="numpy")
-def _face(hl, ul, vl, al, hr, ur, vr, ar, heps):
-    """HLL flux normal to a face from precomputed wave speeds a (pressure = a^2 h / 2), and the
-    weights ``(wl, wr)`` of the two cells' pressures in its normal momentum flux."""
-    if hl <= heps and hr <= heps:
-        return 0.0, 0.0, 0.0, 0.0, 0.0
-    if hl <= heps:
-        sl = ur - 2.0 * ar
-        sr = ur + ar
-    elif hr <= heps:
-        sl = ul - al
-        sr = ul + 2.0 * al
-    else:
-        sl = min(ul - al, ur - ar)
-        sr = max(ul + al, ur + ar)
-    ml, mr = hl * ul, hr * ur
-    fl1 = ml * ul + 0.5 * al * al * hl
-    fr1 = mr * ur + 0.5 * ar * ar * hr
-    if sl >= 0.0:
-        return ml, fl1, ml * vl, 1.0, 0.0
-    if sr <= 0.0:
-        return mr, fr1, mr * vr, 0.0, 1.0
-    inv = 1.0 / (sr - sl)
-    f0 = (sr * ml - sl * mr + sl * sr * (hr - hl)) * inv
-    f1 = (sr * fl1 - sl * fr1 + sl * sr * (mr - ml)) * inv
-    f2 = (sr * ml * vl - sl * mr * vr + sl * sr * (hr * vr - hl * vl)) * inv
-    return f0, f1, f2, sr * inv, -sl * inv
-
-
-@njit(cache=True, error_model="numpy")
-def _k_parts(wl, wr, hl, al, kl, hr, ar, kr):
-    """What each side of a face takes off its normal momentum flux ``wl P_l + wr P_r``
-    (``P = a^2 h / 2`` with each cell's own k) so that it sees its own k times the pressures
-    of k = 1: ``(wr (P_r - k_l P_r / k_r), wl (P_l - k_r P_l / k_l))`` (module doc)."""
-    pl, pr = 0.5 * al * al * hl, 0.5 * ar * ar * hr
-    dl = wr * (pr - kl * (pr / kr)) if pr > 0.0 else 0.0
-    dr = wl * (pl - kr * (pl / kl)) if pl > 0.0 else 0.0
-    return dl, dr
-
-
-# ---------------------------------------------------------------------------------------------
-# resistance + entrainment (cellwise), maxima
-# ---------------------------------------------------------------------------------------------
-@njit(cache=True, error_model="numpy")
-def _resist_fac_sp(code, g, mu, xi, ru, tauy, eta, rho, h, sp, vs2, c2, dt):
-    """Factor in [0, 1] scaling the velocity for the semi-implicit basal resistance (the
-    laws :func:`voellmy_speed`, :func:`coulomb_speed`, :func:`bingham_speed`) from the
-    horizontal speed ``sp`` and the along-slope speed squared ``vs2``."""
-    if sp <= 0.0:
-        return 0.0
-    if code == 0:
-        snew = _voellmy_speed(sp, vs2, c2, h, dt, mu, xi, g)
-    elif code == 1:
-        snew = _coulomb_speed(sp, c2, dt, mu, ru, g)
-    else:
-        snew = _bingham_speed(sp, vs2, c2, h, dt, tauy, eta, rho)
-    return snew / sp
-
-
-@njit(cache=True, error_model="numpy")
-def _row_resist(i, h, mx, my, z, zxa, zya, c2a, csa, e, dom, p, dt, fric, hmax, vmax, ero, lo, hi):
-    g, hmin, vmin = p[_P_G], p[_P_HMIN], p[_P_VMIN]
-    rho, rhob = p[_P_RHO], p[_P_RHOB]
-    code, mu, xi, ru = int(p[_P_RHEO]), p[_P_MU], p[_P_XI], p[_P_RU]
-    tauy, eta, cbed, mubed = p[_P_TAUY], p[_P_ETA], p[_P_CBED], p[_P_MUBED]
-    inv_rhob, rbr = 1.0 / rhob, rhob / rho
-    ent = 0.0
-    for j in range(lo[i], hi[i] + 1):
-        if dom[i, j] == 0:
-            continue
-        hh = h[i, j]
-        if hh < hmin:
-            mx[i, j] = 0.0
-            my[i, j] = 0.0
-            if hh > hmax[i, j]:
-                hmax[i, j] = hh
-            continue
-        inv = 1.0 / hh
-        uu, vv = mx[i, j] * inv, my[i, j] * inv
-        zx, zy, c2, cs = zxa[i, j], zya[i, j], c2a[i, j], csa[i, j]
-        proj = zx * uu + zy * vv
-        sp2 = uu * uu + vv * vv
-        vs2 = sp2 + proj * proj
-        vs = math.sqrt(vs2)
-        # entrainment from the stresses of the state entering the step (explicit)
-        if e[i, j] > 0.0 and vs > vmin:
-            if code == 0:
-                taub = _voellmy_shear(hh, vs, c2, mu, xi, rho, g)
-            elif code == 1:
-                taub = _coulomb_shear(hh, c2, mu, ru, rho, g)
-            else:
-                taub = _bingham_shear(hh, vs, cs, tauy, eta)
-            taures = _bed_strength(hh, c2, cbed, mubed, rho, g)
-            if taub > taures:
-                rate = (taub - taures) / (vs * cs)  # kg m^-2 s^-1 per horizontal area
-                dz = dt * rate * inv_rhob
-                if dz > e[i, j]:
-                    dz = e[i, j]
-                e[i, j] -= dz
-                z[i, j] -= dz
-                ero[i, j] += dz
-                hnew = hh + dz * rbr
-                f = hh / hnew  # entrained mass enters at rest: velocity scales by h/h_new
-                hh = hnew
-                h[i, j] = hh
-                ent += dz
-                uu *= f
-                vv *= f
-                sp2 *= f * f
-                vs2 *= f * f
-                vs *= f
-        fac = 1.0
-        if fric:
-            sp = math.sqrt(sp2)
-            fac = _resist_fac_sp(code, g, mu, xi, ru, tauy, eta, rho, hh, sp, vs2, c2, dt)
-            mx[i, j] = uu * fac * hh
-            my[i, j] = vv * fac * hh
-        if hh > hmax[i, j]:
-            hmax[i, j] = hh
-        vsn = vs * fac
-        if vsn > vmax[i, j]:
-            vmax[i, j] = vsn
-    return ent
-
-
-@njit(cache=True, error_model="numpy", parallel=True)
-def _k_resist_entrain(
-    h, mx, my, z, zxa, zya, c2a, csa, e, dom, p, dx, dt, fric, hmax, vmax, ero, rows, lo, hi, part
-):
-    """In place over the active region: entrainment on (h, z, e, ero), basal resistance on
-    (mx, my) if ``fric``, running maxima of h and of the along-slope speed. Returns the
-    entrained bed volume (m^3)."""
-    i0, i1 = rows[0], rows[1]
-    for i in prange(i0, i1 + 1):
-        part[i, 0] = _row_resist(
-            i, h, mx, my, z, zxa, zya, c2a, csa, e, dom, p, dt, fric, hmax, vmax, ero, lo, hi
-        )
-    ent = 0.0
-    for i in range(i0, i1 + 1):
-        ent += part[i, 0]
-    return ent * dx * dx
-
-
 @njit(cache=True, error_model="numpy")
 def _row_slope(i, z, dom, dx, zx, zy, c2, cs, j0, j1):
     ny, nx = z.shape
@@ -1555,263 +903,6 @@ def _k_sum(a, dom):
 
 
 # ---------------------------------------------------------------------------------------------
-# array-level driver pieces (used by the Field operators and by models.runout.simulate)
-# ---------------------------------------------------------------------------------------------
-class FlowWork:
-    """Reusable work buffers for one grid shape (face fluxes, slopes, primitives, active region).
-
-    It also caches the bed slope of ``z`` (``zx, zy, c2 = cos^2, cs = cos``): computed over the
-    whole grid at the first sub-step and recomputed over the active region after a sub-step
-    whose :func:`basal_resistance` (given this ``work``) lowered the bed. A caller that changes
-    ``z`` in any other way must call :meth:`invalidate_slope` (or use a new ``FlowWork``).
-
-    The active region is kept per row: rows ``rows[0]..rows[1]``, and in row ``i`` the
-    columns ``lo[i]..hi[i]``; it starts as the whole grid and each :func:`step_arrays` sets
-    it to the wet cells grown by one cell. ``track = False`` makes every sub-step sweep the
-    whole grid (for checks).
-
-    Parameters
-    ----------
-    shape : tuple of int
-        ``(rows, columns)`` of the grid.
-
-    Examples
-    --------
-    >>> w = FlowWork((4, 5))
-    >>> w.active_cells(), w.fx.shape, w.slope_ok
-    (20, (4, 6, 5), False)
-    """
-
-    def __init__(self, shape):
-        ny, nx = shape
-        self.shape = (ny, nx)
-        self.fx = np.zeros((ny, nx + 1, 5))
-        self.fy = np.zeros((ny + 1, nx, 5))
-        self.lx = np.ones((ny, nx + 1), np.uint8)  # 1 = face locked / wall (no transport)
-        self.ly = np.ones((ny + 1, nx), np.uint8)
-        self.zx, self.zy, self.c2 = np.zeros(shape), np.zeros(shape), np.ones(shape)
-        self.cs = np.ones(shape)
-        self.u, self.v, self.wave = np.zeros(shape), np.zeros(shape), np.zeros(shape)
-        self.lam = np.ones(shape)
-        # active region (rows[0]..rows[1]; row i: columns lo[i]..hi[i]); starts as everything
-        self.rows = np.array([0, ny - 1], dtype=np.int64)
-        self.lo = np.zeros(ny, dtype=np.int64)
-        self.hi = np.full(ny, nx - 1, dtype=np.int64)
-        self.ext = np.zeros((ny, 2), dtype=np.int64)
-        self.part = np.zeros((ny + 1, 4))  # per-row partial sums (deterministic reductions)
-        self.slope_ok = False
-        self.track = True  # False: every fv sub-step sweeps the whole grid (for checks)
-
-    def invalidate_slope(self):
-        """Mark the cached bed slope stale (recomputed over the whole grid next sub-step).
-
-        Examples
-        --------
-        >>> w = FlowWork((2, 2))
-        >>> w.slope_ok = True
-        >>> w.invalidate_slope()
-        >>> w.slope_ok
-        False
-        """
-        self.slope_ok = False
-
-    def set_full(self):
-        """Make the active region the whole grid.
-
-        Examples
-        --------
-        >>> w = FlowWork((3, 4))
-        >>> w.lo[:] = 2
-        >>> w.active_cells()
-        6
-        >>> w.set_full()
-        >>> w.active_cells()
-        12
-        """
-        ny, nx = self.shape
-        self.rows[:] = (0, ny - 1)
-        self.lo[:] = 0
-        self.hi[:] = nx - 1
-
-    def active_cells(self) -> int:
-        """Number of cells in the active region (what one sub-step updates).
-
-        Returns
-        -------
-        int
-            Cells in rows ``rows[0]..rows[1]``, columns ``lo[i]..hi[i]``; 0 when empty.
-
-        Examples
-        --------
-        >>> w = FlowWork((3, 4))
-        >>> w.active_cells()
-        12
-        >>> w.rows[:] = (1, 0)  # no rows
-        >>> w.active_cells()
-        0
-        """
-        i0, i1 = int(self.rows[0]), int(self.rows[1])
-        if i1 < i0:
-            return 0
-        return int(np.maximum(self.hi[i0 : i1 + 1] - self.lo[i0 : i1 + 1] + 1, 0).sum())
-
-
-def _slope(z, dom, dx, work):
-    if not work.slope_ok:
-        ny = z.shape[0]
-        _k_slope_rows(
-            z,
-            dom,
-            dx,
-            work.zx,
-            work.zy,
-            work.c2,
-            work.cs,
-            np.array([0, ny - 1], dtype=np.int64),
-            work.lo,
-            work.hi,
-            True,
-        )
-        work.slope_ok = True
-
-
-def step_arrays(h, mx, my, z, k, dom, outl, p, dx, dt_limit, cfl, work):
-    """Advance fv transport by one CFL sub-step of at most ``dt_limit``, IN PLACE (arrays).
-
-    The array-level core of :func:`flow_step` (eqs 4.4-4.6: HLL fluxes, slope gravity, earth
-    pressure), with ``dt = min(cfl dx / max(|u| + |v| + 2 sqrt(k g h cos)), dt_limit)``. Uses
-    the cached bed slope of ``z`` in ``work`` (see :class:`FlowWork`); the resistance step of
-    the same sub-step (:func:`basal_resistance`) reuses it on the active region.
-
-    Parameters
-    ----------
-    h, mx, my : numpy.ndarray
-        Flow thickness (m) and momenta ``h u``, ``h v`` (m^2/s), float64, updated in place.
-    z : numpy.ndarray
-        Bed elevation (m), float64.
-    k : numpy.ndarray
-        Earth-pressure coefficient per cell, float64, relaxed in place.
-    dom, outl : numpy.ndarray
-        Flow domain and outlet cells (uint8, 1 inside / open), the grid's shape.
-    p : numpy.ndarray
-        The packed constants, :meth:`FlowParams.rheo_array`.
-    dx : float
-        Cell size (m).
-    dt_limit : float
-        Longest admissible step (s).
-    cfl : float
-        Courant number, (0, 0.5].
-    work : FlowWork
-        Buffers for this grid shape, kept between calls.
-
-    Returns
-    -------
-    dt : float
-        The step taken (s); 0 when nothing can flow.
-    outflow_m3 : float
-        Volume that left through the outlet cells' open faces (m^3).
-    correction_m3 : float
-        Volume of the round-off negatives set to zero (m^3).
-    n_limited : int
-        Number of cells whose outgoing fluxes were scaled down to keep ``h >= 0``.
-
-    Examples
-    --------
-    A 20 m column on a flat bed spreads to its four neighbours, conserving mass:
-
-    >>> import math
-    >>> import numpy as np
-    >>> h = np.zeros((5, 5))
-    >>> h[2, 2] = 20.0
-    >>> mx, my, z, k = np.zeros_like(h), np.zeros_like(h), np.zeros_like(h), np.ones_like(h)
-    >>> dom, outl = np.ones(h.shape, np.uint8), np.zeros(h.shape, np.uint8)
-    >>> p = FlowParams()
-    >>> dt, out, corr, nlim = step_arrays(h, mx, my, z, k, dom, outl, p.rheo_array(), 10.0,
-    ...                                   1.0, p.cfl, FlowWork(h.shape))
-    >>> round(dt, 9) == round(0.45 * 10.0 / (2 * math.sqrt(9.81 * 20.0)), 9)
-    True
-    >>> float(h.sum()), int((h > 0).sum()), out, corr
-    (20.0, 5, 0.0, 0.0)
-    """
-    fx, fy = work.fx, work.fy
-    zx, zy, c2 = work.zx, work.zy, work.c2
-    _slope(z, dom, dx, work)
-    part = work.part
-    amax = _k_prim(
-        h,
-        mx,
-        my,
-        k,
-        c2,
-        dom,
-        p,
-        work.u,
-        work.v,
-        work.wave,
-        work.rows,
-        work.lo,
-        work.hi,
-        work.ext,
-        part,
-    )
-    if amax <= 0.0 or work.rows[1] < work.rows[0]:
-        return 0.0, 0.0, 0.0, 0
-    if not work.track:
-        work.set_full()
-    dt = min(cfl * dx / amax, dt_limit)
-    rows, lo, hi = work.rows, work.lo, work.hi
-    _k_fv_faces(
-        h,
-        work.u,
-        work.v,
-        work.wave,
-        k,
-        mx,
-        my,
-        z,
-        c2,
-        dom,
-        outl,
-        p,
-        dx,
-        fx,
-        fy,
-        work.lx,
-        work.ly,
-        rows,
-        lo,
-        hi,
-    )
-    nlim, outflow = _k_fv_limit(
-        h, dom, fx, fy, dt, dx, work.lam, rows, lo, hi, part, bool(outl.any())
-    )
-    corr = _k_fv_update(
-        h,
-        mx,
-        my,
-        work.u,
-        work.v,
-        zx,
-        zy,
-        c2,
-        k,
-        dom,
-        p,
-        dx,
-        dt,
-        fx,
-        fy,
-        work.lx,
-        work.ly,
-        rows,
-        lo,
-        hi,
-        part,
-    )
-    return dt, outflow, corr, nlim
-
-
-# ---------------------------------------------------------------------------------------------
 # Field-level DSL operators
 # ---------------------------------------------------------------------------------------------
 def _arr(f, name):
@@ -1832,207 +923,6 @@ def _dom(dom, like):
 
 def _wrap(a, like):
     return Field(a, like.grid, ValueScale.SCALAR)
-
-
-def _check_grids(*fields):
-    g = fields[0][1].grid
-    for name, f in fields[1:]:
-        g.check_same(f.grid, f"{fields[0][0]} and {name}")
-
-
-def flow_step(h, mx, my, z, k, dt_limit, params: FlowParams, domain=None, outlet=None, work=None):
-    """One CFL-limited fv transport sub-step of eqs 4.4-4.6, IN PLACE on ``h, mx, my, k``.
-
-    HLL mass and momentum fluxes, slope gravity and earth pressure; the resistance and
-    entrainment follow in :func:`basal_resistance`. The step is
-    ``dt = min(cfl dx / max(|u| + |v| + 2 sqrt(k g h cos)), dt_limit)``. Returns
-    ``(dt, outflow_m3, correction_m3)``; ``dt = 0`` when no cell holds flow. In place (unlike
-    PCRaster's value semantics) because this is the solver's inner loop; ``work`` is a
-    :class:`FlowWork` kept between calls (it tracks the active region and caches the bed
-    slope).
-
-    Parameters
-    ----------
-    h, mx, my : Field
-        Flow thickness (m) and momenta ``h u``, ``h v`` (m^2/s), updated in place.
-    z : Field
-        Bed elevation (m).
-    k : Field
-        Earth-pressure coefficient per cell, relaxed in place.
-    dt_limit : float
-        Longest admissible step (s), e.g. the time to the next report.
-    params : FlowParams
-        The run's constants.
-    domain : Field or array_like, optional
-        Flow domain, nonzero inside (default the whole grid).
-    outlet : Field or array_like, optional
-        Cells where flow leaves the map (nonzero), counted in ``outflow_m3``.
-    work : FlowWork, optional
-        State kept between calls (active region, cached bed slope).
-
-    Returns
-    -------
-    dt : float
-        The step taken (s); 0 when no cell holds flow.
-    outflow_m3 : float
-        Volume that left through the outlet (m^3).
-    correction_m3 : float
-        Volume added or removed by the positivity correction (m^3).
-
-    Examples
-    --------
-    No flow, no step:
-
-    >>> import numpy as np
-    >>> from maplang import Field, Grid
-    >>> g = Grid.from_origin(0.0, 30.0, 10.0, (3, 3))
-    >>> zero = Field.full(0.0, g)
-    >>> h, mx, my, k = zero.copy(), zero.copy(), zero.copy(), Field.full(1.0, g)
-    >>> flow_step(h, mx, my, zero, k, 1.0, FlowParams())
-    (0.0, 0.0, 0.0)
-    """
-    _check_grids(("h", h), ("mx", mx), ("my", my), ("z", z), ("k", k))
-    dom = _dom(domain, h)
-    outl = np.zeros_like(dom) if outlet is None else _dom(outlet, h)
-    work = work or FlowWork(h.shape)
-    dt, out, corr, _ = step_arrays(
-        _arr(h, "h"),
-        _arr(mx, "mx"),
-        _arr(my, "my"),
-        _arr(z, "z"),
-        _arr(k, "k"),
-        dom,
-        outl,
-        params.rheo_array(),
-        h.grid.cellsize,
-        float(dt_limit),
-        params.cfl,
-        work,
-    )
-    return dt, out, corr
-
-
-def basal_resistance(
-    h,
-    mx,
-    my,
-    z,
-    erodible,
-    erosion,
-    hmax,
-    vmax,
-    dt,
-    params: FlowParams,
-    domain=None,
-    friction=True,
-    work=None,
-) -> float:
-    """Basal resistance (Table 2.1) and entrainment (eqs 4.2-4.3) over ``dt``, IN PLACE.
-
-    Updates ``h`` (entrained mass), ``mx, my`` (resistance), ``z`` and ``erodible`` (bed
-    lowered), ``erosion`` (cumulative bed lowering), ``hmax``/``vmax`` (running maxima) and
-    returns the entrained bed volume (m^3). In place for the same reason as
-    :func:`flow_step`. ``friction=False`` skips the resistance (entrainment and maxima
-    only). ``work``: the :class:`FlowWork` of the preceding
-    :func:`flow_step`, whose bed slope and active region are reused (the bed lowered by
-    this sub-step's erosion enters the slope at the next sub-step); without it the slope is
-    computed and the whole grid is treated.
-
-    Parameters
-    ----------
-    h, mx, my : Field
-        Flow thickness (m) and momenta (m^2/s), updated in place.
-    z, erodible : Field
-        Bed elevation (m) and erodible depth left (m), lowered in place.
-    erosion : Field
-        Cumulative bed lowering (m), updated in place.
-    hmax, vmax : Field
-        Running maxima of thickness (m) and along-slope speed (m/s), updated in place.
-    dt : float
-        The sub-step (s), as returned by :func:`flow_step`.
-    params : FlowParams
-        The run's constants.
-    domain : Field or array_like, optional
-        Flow domain, nonzero inside (default the whole grid).
-    friction : bool, optional
-        Apply the resistance (default True); False: entrainment and maxima only.
-    work : FlowWork, optional
-        State of the preceding :func:`flow_step`.
-
-    Returns
-    -------
-    float
-        Bed volume entrained over ``dt`` (m^3).
-
-    Examples
-    --------
-    Flow at rest entrains nothing, and the maxima record the thickness:
-
-    >>> import numpy as np
-    >>> from maplang import Field, Grid
-    >>> g = Grid.from_origin(0.0, 20.0, 10.0, (2, 2))
-    >>> h = Field.from_numpy(np.array([[1.0, 0.0], [0.0, 0.0]]), like=g)
-    >>> zero = Field.full(0.0, g)
-    >>> mx, my, z, erosion = zero.copy(), zero.copy(), zero.copy(), zero.copy()
-    >>> hmax, vmax, erodible = zero.copy(), zero.copy(), Field.full(5.0, g)
-    >>> basal_resistance(h, mx, my, z, erodible, erosion, hmax, vmax, 0.1, FlowParams())
-    0.0
-    >>> hmax.values.tolist()
-    [[1.0, 0.0], [0.0, 0.0]]
-    """
-    _check_grids(
-        ("h", h),
-        ("mx", mx),
-        ("my", my),
-        ("z", z),
-        ("erodible", erodible),
-        ("erosion", erosion),
-        ("hmax", hmax),
-        ("vmax", vmax),
-    )
-    dom = _dom(domain, h)
-    za = _arr(z, "z")
-    if work is None:
-        work = FlowWork(h.shape)
-    _slope(za, dom, h.grid.cellsize, work)
-    ent = _k_resist_entrain(
-        _arr(h, "h"),
-        _arr(mx, "mx"),
-        _arr(my, "my"),
-        za,
-        work.zx,
-        work.zy,
-        work.c2,
-        work.cs,
-        _arr(erodible, "erodible"),
-        dom,
-        params.rheo_array(),
-        h.grid.cellsize,
-        float(dt),
-        bool(friction),
-        _arr(hmax, "hmax"),
-        _arr(vmax, "vmax"),
-        _arr(erosion, "erosion"),
-        work.rows,
-        work.lo,
-        work.hi,
-        work.part,
-    )
-    if ent > 0.0:  # the bed moved: refresh its slope where it can have changed
-        _k_slope_rows(
-            za,
-            dom,
-            h.grid.cellsize,
-            work.zx,
-            work.zy,
-            work.c2,
-            work.cs,
-            work.rows,
-            work.lo,
-            work.hi,
-            False,
-        )
-    return ent
 
 
 def bed_slope(z, domain=None):
@@ -2086,10 +976,8 @@ def _slope_arrays(z, dom, dx):
     return zx, zy, c2, cs
 
 
-def flow_speed(h, mx, my, z, params: FlowParams, domain=None, work=None):
+def flow_speed(h, mx, my, z, params: FlowParams, domain=None):
     """Along-slope flow speed ``|v|`` (m/s) as a Field, and its maximum.
-
-    ``work``: a :class:`FlowWork` whose cached bed slope is reused (else it is computed).
 
     Parameters
     ----------
@@ -2103,8 +991,6 @@ def flow_speed(h, mx, my, z, params: FlowParams, domain=None, work=None):
         The run's constants (``h_min``: thinner cells count as dry).
     domain : Field or array_like, optional
         Flow domain, nonzero inside (default the whole grid; MV counts as outside).
-    work : FlowWork, optional
-        State of the preceding :func:`flow_step`, whose cached bed slope is reused.
 
     Returns
     -------
@@ -2131,11 +1017,11 @@ def flow_speed(h, mx, my, z, params: FlowParams, domain=None, work=None):
     [0.0, 1.004988, 0.0]
     """
     out = np.empty(h.shape)
-    vm, _ = _speed_energy(h, mx, my, z, params, domain, work, out)
+    vm, _ = _speed_energy(h, mx, my, z, params, domain, out)
     return _wrap(out, h), vm
 
 
-def kinetic_energy(h, mx, my, z, params: FlowParams, domain=None, work=None) -> float:
+def kinetic_energy(h, mx, my, z, params: FlowParams, domain=None) -> float:
     """Kinetic energy of the flow (J): ``rho dx^2 sum(h |v|^2 / 2)`` with ``|v|`` the
     along-slope speed of cells at least ``h_min`` thick (``rho h dx^2`` is the cell's mass).
 
@@ -2151,8 +1037,6 @@ def kinetic_energy(h, mx, my, z, params: FlowParams, domain=None, work=None) -> 
         The run's constants (``h_min``: thinner cells count as dry).
     domain : Field or array_like, optional
         Flow domain, nonzero inside (default the whole grid; MV counts as outside).
-    work : FlowWork, optional
-        State of the preceding :func:`flow_step`, whose cached bed slope is reused.
 
     Returns
     -------
@@ -2174,11 +1058,11 @@ def kinetic_energy(h, mx, my, z, params: FlowParams, domain=None, work=None) -> 
     101000.0
     """
     out = np.empty(h.shape)
-    _, ke = _speed_energy(h, mx, my, z, params, domain, work, out)
+    _, ke = _speed_energy(h, mx, my, z, params, domain, out)
     return ke * params.rho * h.grid.cellarea
 
 
-def speed_and_energy(h, mx, my, z, params: FlowParams, domain=None, work=None):
+def speed_and_energy(h, mx, my, z, params: FlowParams, domain=None):
     """``(speed Field, max speed, kinetic energy J)`` in one pass (see :func:`flow_speed` and
     :func:`kinetic_energy`).
 
@@ -2194,8 +1078,6 @@ def speed_and_energy(h, mx, my, z, params: FlowParams, domain=None, work=None):
         The run's constants (``h_min``: thinner cells count as dry).
     domain : Field or array_like, optional
         Flow domain, nonzero inside (default the whole grid; MV counts as outside).
-    work : FlowWork, optional
-        State of the preceding :func:`flow_step`, whose cached bed slope is reused.
 
     Returns
     -------
@@ -2222,16 +1104,13 @@ def speed_and_energy(h, mx, my, z, params: FlowParams, domain=None, work=None):
     (1.004988, 101000.0)
     """
     out = np.empty(h.shape)
-    vm, ke = _speed_energy(h, mx, my, z, params, domain, work, out)
+    vm, ke = _speed_energy(h, mx, my, z, params, domain, out)
     return _wrap(out, h), vm, ke * params.rho * h.grid.cellarea
 
 
-def _speed_energy(h, mx, my, z, params, domain, work, out):
+def _speed_energy(h, mx, my, z, params, domain, out):
     dom = _dom(domain, h)
-    if work is not None and work.slope_ok:
-        zx, zy = work.zx, work.zy
-    else:
-        zx, zy = _slope_arrays(_arr(z, "z"), dom, h.grid.cellsize)[:2]
+    zx, zy = _slope_arrays(_arr(z, "z"), dom, h.grid.cellsize)[:2]
     return _k_speed(_arr(h, "h"), _arr(mx, "mx"), _arr(my, "my"), zx, zy, dom, params.h_min, out)
 
 

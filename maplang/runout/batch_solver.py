@@ -33,6 +33,7 @@ import numpy as np
 from ..compile.batch import FieldBatch
 from ..field import Field, ValueScale
 from .inputs import RunoutInputError
+from .region import span_mask
 from .solver import RunoutResult, RunoutSolver
 
 __all__ = ["STATE", "BatchRunoutSolver", "simulate_batch", "wet_boxes"]
@@ -499,6 +500,53 @@ class BatchRunoutSolver:
         own = ((rows >= boxes[:, :1]) & (rows <= boxes[:, 1:2]))[:, :, None] & (
             (cols >= boxes[:, 2:3]) & (cols <= boxes[:, 3:4])
         )[:, None, :]
+        window = batch._data[:, r0:r1, c0:c1]
+        before = window.copy()
+
+        def restore():
+            np.copyto(window, before, where=~own)
+
+        return restore
+
+    def keep_outside_spans(self, batch, region, margin, active):
+        """As :meth:`keep_outside_boxes`, outside each sample's own wet spans
+        (:func:`~maplang.runout.region.span_mask` of the state now): for a scheme whose
+        one-sample sub-step sweeps those spans only (``fv``).
+
+        Parameters
+        ----------
+        batch : FieldBatch
+            A state array of this batch (e.g. ``k``).
+        region : tuple of int
+            Half-open ``(r0, r1, c0, c1)``.
+        margin : int
+            The scheme's margin around the wet cells.
+        active : array_like of bool
+            (S,) the samples the sub-step advances (the others are not touched).
+
+        Returns
+        -------
+        callable
+            ``restore()``, in place.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from maplang import Field, Grid
+        >>> g = Grid.from_origin(0.0, 40.0, 10.0, (4, 4))
+        >>> dem = Field.from_numpy(np.repeat([[15.0], [10.0], [5.0], [0.0]], 4, axis=1), like=g)
+        >>> release = np.zeros((4, 4)); release[1, 1] = 2.0
+        >>> b = BatchRunoutSolver(dem, release, 0.0, None, [{"scheme": "fv"}] * 2,
+        ...                       batch_schemes={"fv": None})
+        >>> restore = b.keep_outside_spans(b.k, (0, 4, 0, 4), 1, [True, True])
+        >>> b.k._data[:] = 7.0
+        >>> restore()
+        >>> b.k._data[0].tolist()
+        [[7.0, 7.0, 7.0, 1.0], [7.0, 7.0, 7.0, 1.0], [7.0, 7.0, 7.0, 1.0], [1.0, 1.0, 1.0, 1.0]]
+        """
+        r0, r1, c0, c1 = region
+        own = span_mask(self.h._data, self.dom, margin, region, active)
+        own |= ~np.asarray(active, bool)[:, None, None]  # untouched samples: nothing to put back
         window = batch._data[:, r0:r1, c0:c1]
         before = window.copy()
 

@@ -17,7 +17,7 @@ from numba import njit
 from ..field import Field, ValueScale
 from ..grid import Grid
 
-__all__ = ["Window", "wet_box", "wet_spans"]
+__all__ = ["Window", "span_mask", "wet_box", "wet_spans"]
 
 
 def wet_box(h: np.ndarray, margin: int):
@@ -61,7 +61,7 @@ def wet_box(h: np.ndarray, margin: int):
 
 
 @njit(cache=True)
-def _spans(h, k, dom, margin, s0, s1, slo, shi, jlo, jhi):
+def _spans(h, k, dom, margin, dry_k, s0, s1, slo, shi, jlo, jhi):
     # wet cells searched in rows s0..s1-1, row r between columns slo[r] and shi[r] (half-open)
     ny, nx = h.shape
     first, last = np.full(ny, nx, np.int64), np.full(ny, -1, np.int64)
@@ -91,6 +91,10 @@ def _spans(h, k, dom, margin, s0, s1, slo, shi, jlo, jhi):
             lo, hi = min(lo, first[q]), max(hi, last[q])
         if hi >= lo:
             lo, hi = max(lo - margin, 0), min(hi + margin, nx - 1)
+        if not dry_k:
+            if hi >= lo:
+                jlo[r], jhi[r] = lo, hi + 1
+            continue
         for c in range(c0, min(lo, c1 + 1)):  # dry cells with k != 1 in the box, west ...
             if dom[r, c] and k[r, c] != 1.0:
                 lo = c
@@ -106,10 +110,10 @@ def _spans(h, k, dom, margin, s0, s1, slo, shi, jlo, jhi):
     return b0, b1 + 1
 
 
-def wet_spans(h: np.ndarray, k: np.ndarray, dom: np.ndarray, margin: int, within=None):
+def wet_spans(h: np.ndarray, k: np.ndarray, dom: np.ndarray, margin: int, within=None, dry_k=True):
     """Per-row column spans of the wet cells (in ``dom``, ``h > 0``) grown by ``margin``
     cells in every direction (a square of ``2 margin + 1`` around each), clipped to the grid,
-    plus the dry cells with ``k != 1`` in the wet cells' box (:func:`wet_box`).
+    plus (``dry_k``) the dry cells with ``k != 1`` in the wet cells' box (:func:`wet_box`).
 
     The spans lie in the box. The dry ``k != 1`` cells in it (a ``k`` the flow left behind)
     are swept so that the sub-step sets them back to 1, as a sweep of the box does: the
@@ -129,6 +133,9 @@ def wet_spans(h: np.ndarray, k: np.ndarray, dom: np.ndarray, margin: int, within
     within : tuple or None
         A region of this form known to hold every active cell (the last sub-step's region,
         when its margin covers the scheme's reach): only it is searched. Default the grid.
+    dry_k : bool, optional
+        Add the dry ``k != 1`` cells of the box (default True; the ``fv`` scheme, which
+        leaves ``k`` where the flow left it, sweeps the wet cells' spans only).
 
     Returns
     -------
@@ -151,6 +158,8 @@ def wet_spans(h: np.ndarray, k: np.ndarray, dom: np.ndarray, margin: int, within
     >>> k[3, 2] = k[0, 0] = 1.5  # dry cells the flow left with k != 1, in the box / not
     >>> wet_spans(h, k, dom, 0)[2:]
     (array([0, 1, 0, 2, 6, 0]), array([0, 2, 0, 3, 7, 0]))
+    >>> wet_spans(h, k, dom, 0, dry_k=False)[2:]
+    (array([0, 1, 0, 0, 6, 0]), array([0, 2, 0, 0, 7, 0]))
     >>> wet_spans(np.zeros((2, 2)), np.ones((2, 2)), np.ones((2, 2)), 1) is None
     True
     """
@@ -158,10 +167,70 @@ def wet_spans(h: np.ndarray, k: np.ndarray, dom: np.ndarray, margin: int, within
     if within is None:
         within = (0, ny, np.zeros(ny, np.int64), np.full(ny, nx, np.int64))
     jlo, jhi = np.zeros(ny, np.int64), np.zeros(ny, np.int64)
-    r0, r1 = _spans(h, k, dom, int(margin), *within, jlo, jhi)
+    r0, r1 = _spans(h, k, dom, int(margin), bool(dry_k), *within, jlo, jhi)
     if r1 == 0:
         return None
     return r0, r1, jlo, jhi
+
+
+@njit(cache=True)
+def _span_mask(h, dom, margin, r0, r1, c0, c1, act, own):
+    ns, ny, nx = h.shape
+    first, last = np.empty(ny, np.int64), np.empty(ny, np.int64)
+    for s in range(ns):
+        if not act[s]:
+            continue
+        lo_r, hi_r = max(r0 - margin, 0), min(r1 + margin, ny)  # wet rows that reach the box
+        for r in range(lo_r, hi_r):
+            first[r], last[r] = nx, -1
+            for c in range(nx):
+                if dom[r, c] and h[s, r, c] > 0.0:
+                    first[r] = min(first[r], c)
+                    last[r] = c
+        for r in range(r0, r1):
+            lo, hi = nx, -1
+            for q in range(max(r - margin, lo_r), min(r + margin + 1, hi_r)):
+                lo, hi = min(lo, first[q]), max(hi, last[q])
+            if hi >= lo:
+                for c in range(max(lo - margin, c0), min(hi + margin + 1, c1)):
+                    own[s, r - r0, c - c0] = True
+
+
+def span_mask(h: np.ndarray, dom: np.ndarray, margin: int, box, active) -> np.ndarray:
+    """Which cells of ``box`` lie in each sample's :func:`wet_spans` (without the dry ``k``
+    cells): the region a one-sample sub-step of that sample sweeps.
+
+    Parameters
+    ----------
+    h : numpy.ndarray
+        Flow thickness (m), (S, rows, cols).
+    dom : numpy.ndarray
+        Flow domain (non-zero inside), (rows, cols).
+    margin : int
+        Cells added around the wet cells.
+    box : tuple of int
+        Half-open ``(r0, r1, c0, c1)``.
+    active : array_like of bool
+        (S,) samples to look at (the others' rows stay all False).
+
+    Returns
+    -------
+    numpy.ndarray
+        (S, r1 - r0, c1 - c0) bool.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> h = np.zeros((2, 6, 8)); h[0, 1, 1] = h[0, 4, 6] = 1.0
+    >>> own = span_mask(h, np.ones((6, 8), np.uint8), 1, (0, 6, 0, 8), [True, True])
+    >>> r0, r1, jlo, jhi = wet_spans(h[0], np.ones((6, 8)), np.ones((6, 8)), 1, dry_k=False)
+    >>> bool((own[0].sum(axis=1) == jhi - jlo).all()), int(own[1].sum())
+    (True, 0)
+    """
+    r0, r1, c0, c1 = box
+    own = np.zeros((h.shape[0], r1 - r0, c1 - c0), bool)
+    _span_mask(h, dom, int(margin), r0, r1, c0, c1, np.asarray(active, np.bool_), own)
+    return own
 
 
 class Window:

@@ -6,9 +6,9 @@ coefficient ``k``, running maxima, erosion) and does the bookkeeping a scheme do
 master steps of ``dt_report`` s split into CFL sub-steps, the mass balance
 (:mod:`~maplang.runout.balance`), the stopping rules (:mod:`~maplang.runout.stopping`) and the
 results. The physics of a sub-step is a *scheme*: a function ``substep(solver, dt_limit) ->
-(dt, outflow_m3, correction_m3, entrained_bed_m3)`` updating the state in place. ``fv`` is
-:func:`maplang.runout.fv.fv_substep`; ``massmov2d`` is the map-algebra script
-``models/runout.py``, which passes its sub-step in ``schemes``.
+(dt, outflow_m3, correction_m3, entrained_bed_m3)`` updating the state in place. Both schemes,
+``massmov2d`` and ``fv``, are map algebra in the model script ``models/runout.py``, which
+passes its sub-steps in ``schemes``.
 
 :func:`simulate` runs one simulation without file I/O (the Monte Carlo entry point).
 """
@@ -22,9 +22,8 @@ import numpy as np
 
 from ..field import Field, ValueScale
 from ..grid import Grid
-from ..ops.shallow_flow import FlowParams, FlowWork, flow_speed, flow_volume, speed_and_energy
+from ..ops.shallow_flow import FlowParams, flow_speed, flow_volume, speed_and_energy
 from .balance import MassBalance
-from .fv import fv_substep
 from .inputs import RunoutInputError, prepare_inputs
 from .region import wet_spans
 from .stopping import StopRule
@@ -141,7 +140,9 @@ class RunoutSolver:
 
     ``release_in_dem``: the DEM is a pre-event surface that already holds the release mass
     (a landslide scar), so the bed under the release is ``dem - release``; the DoD is always
-    taken against the DEM as given. ``schemes``: ``{name: substep}`` adding schemes to ``fv``.
+    taken against the DEM as given. ``schemes``: ``{name: substep}``, the sub-steps of the model
+    script (``models/runout.py``'s ``SCHEMES``); a solver without its scheme's sub-step can be
+    built and inspected but not stepped.
 
     Parameters
     ----------
@@ -154,7 +155,7 @@ class RunoutSolver:
     outlet : Field, numpy.ndarray or None
         Open-boundary mask (non-zero = open); ``None`` = closed.
     scheme : str
-        ``"fv"``, or ``"massmov2d"`` when given in ``schemes``.
+        ``"massmov2d"`` or ``"fv"``.
     t_end, dt_report : float
         Simulated time limit and master step (s), > 0.
     stop_speed : float
@@ -169,7 +170,7 @@ class RunoutSolver:
     stop_energy : float
         Energy stopping fraction in [0, 1) (0 disables).
     schemes : dict or None
-        Extra ``{name: substep(solver, dt_limit)}`` functions.
+        ``{name: substep(solver, dt_limit)}`` functions (the model script's).
     **params
         :class:`~maplang.ops.shallow_flow.FlowParams` names (``rheology``, ``xi``, ...).
 
@@ -211,15 +212,9 @@ class RunoutSolver:
         release_normal=False,
         **params,
     ):
-        available = {"fv": fv_substep, **(schemes or {})}
         if scheme not in SCHEMES:
             raise RunoutInputError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
-        if scheme not in available:
-            raise RunoutInputError(
-                f"scheme {scheme!r} is the map-algebra script "
-                "models/runout.py: run it or call its simulate()"
-            )
-        self.substep_fn = available[scheme]
+        self.substep_fn = (schemes or {}).get(scheme)
         _check_number("t_end", t_end, t_end > 0, "> 0")
         _check_number("stop_speed", stop_speed, stop_speed >= 0, ">= 0")
         _check_number("dt_report", dt_report, dt_report > 0, "> 0")
@@ -244,7 +239,6 @@ class RunoutSolver:
         self.k = f(np.ones_like(h0))
         self.erosion, self.vmax = f(np.zeros_like(h0)), f(np.zeros_like(h0))
         self.hmax = f(h0.copy())
-        self._work = None  # fv's FlowWork, made on first use (a batch's samples never need one)
         self.track = True  # False: every sub-step sweeps the whole grid (for checks)
         self.active_cells = h0.size  # cells the last sub-step updated
         self.t, self.n_sub = 0.0, 0
@@ -253,31 +247,6 @@ class RunoutSolver:
         self.records: list[dict] = []
         self.stopped = False
         self.stop_reason = ""
-
-    @property
-    def work(self) -> FlowWork:
-        """The ``fv`` scheme's work buffers (:class:`~maplang.ops.shallow_flow.FlowWork`),
-        allocated on first use.
-
-        Returns
-        -------
-        FlowWork
-            The same object on every access.
-
-        Examples
-        --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 40.0, 10.0, (4, 4))
-        >>> dem = Field.from_numpy(np.repeat([[15.0], [10.0], [5.0], [0.0]], 4, axis=1), like=g)
-        >>> release = np.zeros((4, 4)); release[1, 1] = 2.0
-        >>> s = RunoutSolver(dem, release, scheme="fv", t_end=10.0)
-        >>> s.work.shape, s.work is s.work
-        ((4, 4), True)
-        """
-        if self._work is None:
-            self._work = FlowWork(self.h.shape)
-        return self._work
 
     # totals of the balance, for callers and tests
     @property
@@ -393,6 +362,11 @@ class RunoutSolver:
         >>> # skipped: compiles the flow kernels, too slow for a doctest
         >>> dt = s.substep(0.5)  # doctest: +SKIP
         """
+        if self.substep_fn is None:
+            raise RunoutInputError(
+                f"scheme {self.scheme!r}: its sub-step is the map-algebra script "
+                "models/runout.py: run it or call its simulate()"
+            )
         dt, out, corr, ent = self.substep_fn(self, min(dt_limit, self.dt_max))
         if dt == 0.0:
             return 0.0
@@ -610,7 +584,7 @@ class RunoutSolver:
             )
         return self._masks
 
-    def active_region(self, margin: int):
+    def active_region(self, margin: int, dry_k: bool = True):
         """The cells a sub-step sweeps: per-row column spans of the active cells (wet, or dry
         with ``k != 1``) grown by ``margin`` cells (:func:`~maplang.runout.region.wet_spans`;
         the whole grid when ``track`` is off), in the form of the fused kernels' ``region=``.
@@ -619,6 +593,9 @@ class RunoutSolver:
         ----------
         margin : int
             Cells added around the active cells.
+        dry_k : bool, optional
+            Count dry cells with ``k != 1`` as active (default True; False: the wet cells
+            only, as the ``fv`` scheme sweeps them).
 
         Returns
         -------
@@ -647,7 +624,7 @@ class RunoutSolver:
         # (n_sub advanced by one), only the last region can hold active cells
         last = getattr(self, "_last_region", None)
         within = last[1] if last is not None and last[0] + 1 == self.n_sub else None
-        region = wet_spans(self.h._data, self.k._data, self.dom, margin, within)
+        region = wet_spans(self.h._data, self.k._data, self.dom, margin, within, dry_k)
         self._last_region = (self.n_sub, region) if region is not None else None
         return region
 
