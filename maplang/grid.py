@@ -10,7 +10,7 @@ Row 0 is the northern edge (GDAL/rasterio convention, as in PCRaster): the trans
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from affine import Affine
@@ -66,6 +66,9 @@ class Grid:
     shape: tuple[int, int]
     transform: Affine
     crs: CRS | None = None
+    # same_as of other grid objects, by id (the grid kept, so the id stays its own); a grid
+    # is immutable, and comparing CRSs costs pyproj tens of microseconds
+    _same: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self):
         shape = tuple(int(s) for s in self.shape)
@@ -357,6 +360,15 @@ class Grid:
         """
         if self is other:
             return True
+        known = self._same.get(id(other))
+        if known is not None and known[0] is other:
+            return known[1]
+        same = self._compare(other)
+        if len(self._same) < 64:
+            self._same[id(other)] = (other, same)
+        return same
+
+    def _compare(self, other: Grid) -> bool:
         if self.shape != other.shape:
             return False
         tol = 1e-9 * max(self.cellsize_x, self.cellsize_y, 1e-300)

@@ -597,8 +597,9 @@ def massmov2d_batch_substep(b, dt_limit, active):
     (:class:`maplang.runout.batch_solver.BatchRunoutSolver`) in one call of the compiled
     sub-step: each sample with its own numbers and its own CFL step
     ``min(cfl dx / courant_speed, dt_limit)`` (per-sample ``mapmaximum``), on the union of the
-    samples' active boxes. Returns ``(dt, outflow_m3, correction_m3, entrained_bed_m3)`` as
-    (S,) arrays (``dt = 0``: the sample did not move).
+    samples' active regions (``BatchRunoutSolver.active_region``). Returns ``(dt,
+    outflow_m3, correction_m3, entrained_bed_m3)`` as (S,) arrays (``dt = 0``: the sample did
+    not move).
 
     The one thing a sub-step changes in dry cells beyond a sample's own box is ``k`` (1 away
     from the flow, where the sample alone leaves the value the flow left behind): it is put
@@ -954,7 +955,7 @@ def fv_substep(s, dt_limit: float):
 def fv_batch_substep(b, dt_limit, active):
     """:func:`fv_substep` of every ``active`` sample of the batch ``b`` in one call of the
     compiled sub-step (as :func:`massmov2d_batch_substep`, on the union of the samples' wet
-    boxes). The k-varying kernel runs when any sample has ``phi_int > 0``. A one-sample fv
+    spans). The k-varying kernel runs when any sample has ``phi_int > 0``. A one-sample fv
     sub-step sweeps the wet cells' spans only, and what a sweep of the union changes beyond
     a sample's spans is ``k`` (relaxed in dry cells): it is put back there, so every sample's
     state is what its one-sample run gives, bit for bit (a ``phi_int = 0`` sample in a
@@ -968,7 +969,7 @@ def fv_batch_substep(b, dt_limit, active):
             kernel.__name__, {**dict(zip(STATE, b.state(), strict=True)), "dom": dom}
         )
         b.finite_checked = True
-    region, boxes, act = b.active_region(active, FV_MARGIN)
+    region, boxes, act = b.active_region(active, FV_MARGIN, dry_k=False)
     if region is None:
         return (0.0 * b.values("cfl"),) * 4
     state = b.state()

@@ -108,6 +108,8 @@ class FusedFunction:
         self._simple = [p.name for p in params] if all(p.kind is plain for p in params) else []
         self._exes: dict = {}
         self._last = None
+        self._last_args = None  # what the last positional call passed (_fast_args)
+        self._checked_out = None  # the executable and out= objects last checked
         self.n_traces = 0
         functools.update_wrapper(self, fn)
 
@@ -165,6 +167,10 @@ class FusedFunction:
         >>> a.values.tolist(), scale_by.n_traces
         ([[3.0, 6.0], [nan, 12.0]], 1)
         """
+        fast = self._fast_args(args) if not kwargs else None
+        if fast is not None:  # the objects of the last call again: checked then
+            exe, names, fields, numbers, grid, samples = fast
+            return self._run(exe, names, fields, numbers, grid, samples, out, region, active)
         if not kwargs and len(args) == len(self._simple):  # positional call: no bind()
             items = zip(self._simple, args, strict=True)
         else:
@@ -219,12 +225,59 @@ class FusedFunction:
         if exe is None:
             exe = self._exes[key] = self._build(fields, numbers, names, grid, samples)
         self._last = exe
+        if not kwargs and len(args) == len(self._simple):
+            self._remember_args(args, exe, names, fields, grid, samples)
+        return self._run(exe, names, fields, numbers, grid, samples, out, region, active)
+
+    def _fast_args(self, args):
+        """``(exe, names, fields, numbers, grid, samples)`` when ``args`` are the last
+        positional call's Fields (the same objects, holding the same arrays) and numbers of
+        the same types, else None: a time loop calls with the same state every step, and
+        the argument checks and the signature key then hold as they did."""
+        last = self._last_args
+        if last is None or len(args) != len(last[0]):
+            return None
+        kinds, exe, names, fields, grid, samples = last
+        numbers = []
+        for v, k in zip(args, kinds, strict=True):
+            if type(k) is tuple:  # (Field, its array)
+                if v is not k[0] or v._data is not k[1]:
+                    return None
+            elif type(v) is not k:
+                return None
+            else:
+                numbers.append(v)
+        return exe, names, fields, numbers, grid, samples
+
+    def _remember_args(self, args, exe, names, fields, grid, samples):
+        kinds = []
+        for v in args:
+            if isinstance(v, Field | FieldBatch):
+                kinds.append((v, v._data))
+            elif type(v) in (float, int):
+                kinds.append(type(v))
+            else:  # per-sample arrays and numpy numbers: the full path every call
+                self._last_args = None
+                return
+        self._last_args = (kinds, exe, names, fields, grid, samples)
+
+    def _run(self, exe, names, fields, numbers, grid, samples, out, region, active):
         single = exe.single
         if self.check:
             check_inputs(self.__name__, names, fields, numbers, region, exe.reach, grid.shape)
         if out is not None:
             out = (out,) if isinstance(out, Field | FieldBatch) else tuple(out)
-            self._check_out(exe, out, grid, samples)
+            seen = self._checked_out  # (exe, out, arrays) of the last check: the same again?
+            arrays = tuple(None if t is None else t._data for t in out)
+            if not (
+                seen is not None
+                and seen[0] is exe
+                and len(seen[1]) == len(out)
+                and all(a is b for a, b in zip(seen[1], out, strict=True))
+                and all(a is b for a, b in zip(seen[2], arrays, strict=True))
+            ):
+                self._check_out(exe, out, grid, samples)
+                self._checked_out = (exe, out, arrays)
         if samples is None:
             if active is not None:
                 raise ValueError(f"{self.__name__}: active= needs FieldBatch arguments")

@@ -17,13 +17,15 @@ step ``dt_s = min(cfl dx / max(|u| + |v| + 2 sqrt(k g h)), t_target_s - t_s, dt_
 stopping rule and stop time. A sample that stopped is frozen: ``active`` is false for it, so
 the kernels skip its rows (one flag test per row) and its state is not touched again.
 
-Active region: one region for the whole batch, the union of the active samples' wet boxes
-(:func:`wet_boxes`: each sample's wet cells' bounding box grown by the scheme's margin), so
-one kernel call serves all samples. A sample whose own box is smaller gets, in the cells
-between its box and the union, what a sweep of the whole grid gives there (dry cells
-stay dry); the scheme restores what its one-sample run would have left there (``massmov2d``:
-the Rankine ``k`` of cells the flow has left), which makes every sample's results equal to
-running it alone, bit for bit (tests/test_runout_batch.py).
+Active region: one region for the whole batch, per row the hull of the active samples' own
+regions (:func:`~maplang.runout.region.union_spans` of their
+:func:`~maplang.runout.region.wet_spans`: the wet cells grown by the scheme's margin), so one
+kernel call serves all samples and a flow that follows a channel sweeps about the channel,
+not its bounding box. A sample gets, in the cells between its own region and the union, what
+a sweep of the whole grid gives there (dry cells stay dry); the scheme restores what its
+one-sample run would have left there (the Rankine ``k`` of cells the flow has left: outside
+the sample's box for ``massmov2d``, outside its spans for ``fv``), which makes every sample's
+results equal to running it alone, bit for bit (tests/test_runout_batch.py).
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ import numpy as np
 from ..compile.batch import FieldBatch
 from ..field import Field, ValueScale
 from .inputs import RunoutInputError
-from .region import span_mask
+from .region import span_mask, spans_box, union_spans
 from .solver import RunoutResult, RunoutSolver
 
 __all__ = ["STATE", "BatchRunoutSolver", "simulate_batch", "wet_boxes"]
@@ -366,9 +368,10 @@ class BatchRunoutSolver:
             self._numbers = {n: np.array([q[n] for q in per], dtype=np.float64) for n in names}
         return self._numbers
 
-    def active_region(self, active, margin: int):
-        """The samples to advance and the box to sweep: the union of the wet boxes of the
-        ``active`` samples that hold flow, each grown by ``margin`` cells.
+    def active_region(self, active, margin: int, dry_k: bool = True):
+        """The samples to advance and the cells to sweep: per row, the hull of the active
+        samples' own regions (:func:`~maplang.runout.region.union_spans`: each sample's
+        :func:`~maplang.runout.region.wet_spans`), and each sample's wet box.
 
         Parameters
         ----------
@@ -376,14 +379,18 @@ class BatchRunoutSolver:
             (S,) the samples not yet stopped.
         margin : int
             Cells added around each sample's wet cells.
+        dry_k : bool, optional
+            A sample's region includes the dry cells of its box with ``k != 1`` (default
+            True; the ``fv`` scheme: False).
 
         Returns
         -------
-        region : tuple of int or None
-            Half-open ``(r0, r1, c0, c1)`` of the fused kernels; None when no active sample
-            holds flow.
+        region : tuple or None
+            ``(r0, r1, jlo, jhi)`` spans, the fused kernels' ``region=``; None when no active
+            sample holds flow.
         boxes : numpy.ndarray
-            (S, 4) inclusive ``(r0, r1, c0, c1)`` of each sample.
+            (S, 4) inclusive ``(r0, r1, c0, c1)`` wet box of each sample (grown by
+            ``margin``).
         act : numpy.ndarray
             (S,) bool: active samples that hold flow.
 
@@ -397,28 +404,29 @@ class BatchRunoutSolver:
         >>> r2 = np.zeros((8, 8)); r2[5, 6] = 1.0
         >>> b = BatchRunoutSolver(dem, [r1, r2], 0.0, None, [{"scheme": "fv"}] * 2,
         ...                       batch_schemes={"fv": None})
-        >>> region, boxes, act = b.active_region([True, True], 1)
-        >>> region, boxes.tolist(), act.tolist()
-        ((0, 7, 0, 8), [[0, 2, 0, 2], [4, 6, 5, 7]], [True, True])
-        >>> b.active_region([True, False], 1)[0]
+        >>> (r0, r1, jlo, jhi), boxes, act = b.active_region([True, True], 1)
+        >>> (r0, r1), jlo[r0:r1].tolist(), jhi[r0:r1].tolist()
+        ((0, 7), [0, 0, 0, 0, 5, 5, 5], [3, 3, 3, 0, 8, 8, 8])
+        >>> boxes.tolist(), act.tolist()
+        ([[0, 2, 0, 2], [4, 6, 5, 7]], [True, True])
+        >>> spans_box(b.active_region([True, False], 1)[0])
         (0, 3, 0, 3)
         """
         S = self.samples
         ny, nx = self.grid.shape
-        if self.track:  # no cell outside the last region can have become wet (margin > reach)
-            boxes, wet = wet_boxes(
-                self.h._data, self.dom, margin, getattr(self, "last_region", None)
-            )
-        else:
+        if not self.track:
             boxes = np.tile(np.array([0, ny - 1, 0, nx - 1], np.int64), (S, 1))
-            wet = np.ones(S, bool)
+            act = np.asarray(active, bool)
+            full = (0, ny, np.zeros(ny, np.int64), np.full(ny, nx, np.int64))
+            return (full if act.any() else None), boxes, act
+        # no cell outside the last region can have become wet (margin > reach)
+        last = getattr(self, "last_spans", None)
+        boxes, wet = wet_boxes(self.h._data, self.dom, margin, spans_box(last) if last else None)
         act = np.asarray(active, bool) & wet
-        if not act.any():
-            return None, boxes, act
-        on = boxes[act]
-        lo, hi = on.min(axis=0), on.max(axis=0)
-        region = (int(lo[0]), int(hi[1]) + 1, int(lo[2]), int(hi[3]) + 1)
-        self.last_region = region
+        region = None
+        if act.any():
+            region = union_spans(self.h._data, self.k._data, self.dom, margin, act, last, dry_k)
+        self.last_spans = region
         return region, boxes, act
 
     def cfl_steps(self, amax, dt_limit, act):
@@ -463,14 +471,14 @@ class BatchRunoutSolver:
     def keep_outside_boxes(self, batch, region, boxes):
         """Snapshot ``batch`` on ``region`` and return a function that puts the snapshot back
         in every sample's cells outside its own box (inclusive ``boxes``), so a sweep of the
-        union box leaves each sample as its one-sample run would.
+        union leaves each sample as its one-sample run would.
 
         Parameters
         ----------
         batch : FieldBatch
             A state array of this batch (e.g. ``k``).
-        region : tuple of int
-            Half-open ``(r0, r1, c0, c1)``.
+        region : tuple
+            Half-open ``(r0, r1, c0, c1)``, or ``(r0, r1, jlo, jhi)`` spans (their box).
         boxes : numpy.ndarray
             (S, 4) inclusive boxes.
 
@@ -495,7 +503,7 @@ class BatchRunoutSolver:
         >>> b.k._data[0].tolist()[0], b.k._data[0].tolist()[3], float(b.k._data[1].min())
         ([7.0, 7.0, 1.0, 1.0], [1.0, 1.0, 1.0, 1.0], 7.0)
         """
-        r0, r1, c0, c1 = region
+        r0, r1, c0, c1 = region = spans_box(region)
         rows, cols = np.arange(r0, r1), np.arange(c0, c1)
         own = ((rows >= boxes[:, :1]) & (rows <= boxes[:, 1:2]))[:, :, None] & (
             (cols >= boxes[:, 2:3]) & (cols <= boxes[:, 3:4])
@@ -517,8 +525,8 @@ class BatchRunoutSolver:
         ----------
         batch : FieldBatch
             A state array of this batch (e.g. ``k``).
-        region : tuple of int
-            Half-open ``(r0, r1, c0, c1)``.
+        region : tuple
+            Half-open ``(r0, r1, c0, c1)``, or ``(r0, r1, jlo, jhi)`` spans (their box).
         margin : int
             The scheme's margin around the wet cells.
         active : array_like of bool
@@ -544,7 +552,7 @@ class BatchRunoutSolver:
         >>> b.k._data[0].tolist()
         [[7.0, 7.0, 7.0, 1.0], [7.0, 7.0, 7.0, 1.0], [7.0, 7.0, 7.0, 1.0], [1.0, 1.0, 1.0, 1.0]]
         """
-        r0, r1, c0, c1 = region
+        r0, r1, c0, c1 = region = spans_box(region)
         own = span_mask(self.h._data, self.dom, margin, region, active)
         own |= ~np.asarray(active, bool)[:, None, None]  # untouched samples: nothing to put back
         window = batch._data[:, r0:r1, c0:c1]

@@ -17,7 +17,7 @@ from numba import njit
 from ..field import Field, ValueScale
 from ..grid import Grid
 
-__all__ = ["Window", "span_mask", "wet_box", "wet_spans"]
+__all__ = ["Window", "span_mask", "spans_box", "union_spans", "wet_box", "wet_spans"]
 
 
 def wet_box(h: np.ndarray, margin: int):
@@ -171,6 +171,107 @@ def wet_spans(h: np.ndarray, k: np.ndarray, dom: np.ndarray, margin: int, within
     if r1 == 0:
         return None
     return r0, r1, jlo, jhi
+
+
+@njit(cache=True)
+def _union_spans(h, k, dom, margin, dry_k, act, s0, s1, slo, shi, jlo, jhi):
+    ns, ny, nx = h.shape
+    a, b = np.zeros(ny, np.int64), np.zeros(ny, np.int64)
+    u0, u1 = ny, 0
+    for s in range(ns):
+        if not act[s]:
+            continue
+        a[:] = 0
+        b[:] = 0
+        q0, q1 = _spans(h[s], k[s], dom, margin, dry_k, s0, s1, slo, shi, a, b)
+        for r in range(q0, q1):
+            if b[r] > a[r]:
+                if jhi[r] > jlo[r]:
+                    jlo[r], jhi[r] = min(jlo[r], a[r]), max(jhi[r], b[r])
+                else:
+                    jlo[r], jhi[r] = a[r], b[r]
+        if q1 > q0:
+            u0, u1 = min(u0, q0), max(u1, q1)
+    if u1 <= u0:
+        return 0, 0
+    return u0, u1
+
+
+def union_spans(h, k, dom, margin: int, active, within=None, dry_k=True):
+    """Per row, the hull of the :func:`wet_spans` of the ``active`` samples of a batch: the
+    cells a batched sub-step sweeps so that it covers every sample's own region.
+
+    Parameters
+    ----------
+    h, k : numpy.ndarray
+        Flow thickness (m) and earth-pressure coefficient, (S, rows, cols).
+    dom : numpy.ndarray
+        Flow domain (non-zero inside), (rows, cols).
+    margin : int
+        Cells added around the wet cells.
+    active : array_like of bool
+        (S,) the samples to cover.
+    within : tuple or None
+        A region known to hold every active sample's wet cells (the last call's), as
+        :func:`wet_spans` takes it.
+    dry_k : bool, optional
+        As :func:`wet_spans`.
+
+    Returns
+    -------
+    tuple or None
+        ``(r0, r1, jlo, jhi)`` as :func:`wet_spans`; None when no active sample is wet.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> h = np.zeros((2, 6, 8)); h[0, 1, 1] = h[1, 1, 4] = 1.0
+    >>> r0, r1, jlo, jhi = union_spans(h, np.ones_like(h), np.ones((6, 8)), 1, [True, True])
+    >>> r0, r1, jlo[:r1].tolist(), jhi[:r1].tolist()
+    (0, 3, [0, 0, 0], [6, 6, 6])
+    >>> union_spans(h, np.ones_like(h), np.ones((6, 8)), 1, [False, False]) is None
+    True
+    """
+    ny, nx = h.shape[1:]
+    if within is None:
+        within = (0, ny, np.zeros(ny, np.int64), np.full(ny, nx, np.int64))
+    jlo, jhi = np.zeros(ny, np.int64), np.zeros(ny, np.int64)
+    act = np.ascontiguousarray(active, dtype=np.bool_)
+    r0, r1 = _union_spans(h, k, dom, int(margin), bool(dry_k), act, *within, jlo, jhi)
+    if r1 == 0:
+        return None
+    return r0, r1, jlo, jhi
+
+
+def spans_box(region):
+    """The half-open bounding box ``(r0, r1, c0, c1)`` of a region given as a box or as
+    ``(r0, r1, jlo, jhi)`` spans.
+
+    Parameters
+    ----------
+    region : tuple
+        ``(r0, r1, c0, c1)`` or ``(r0, r1, jlo, jhi)`` with per-row column spans (at least
+        one non-empty row).
+
+    Returns
+    -------
+    tuple of int
+        ``(r0, r1, c0, c1)``, half-open.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> spans_box((1, 3, np.array([0, 2, 4, 0]), np.array([0, 5, 6, 0])))
+    (1, 3, 2, 6)
+    >>> spans_box((0, 2, 1, 4))
+    (0, 2, 1, 4)
+    """
+    r0, r1, lo, hi = region
+    if np.ndim(lo) == 0:
+        return region
+    rows = slice(r0, r1)
+    full = hi[rows] > lo[rows]
+    return r0, r1, int(lo[rows][full].min()), int(hi[rows][full].max())
 
 
 @njit(cache=True)
