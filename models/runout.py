@@ -404,9 +404,11 @@ def wave_speed(h, mx, my, k, dom, h_min):
 courant_speed = fused(wave_speed, finite=True, check=False)
 
 
-def make_advance(rheology: str):
-    """The sub-step of one rheology (the law is a trace-time choice, every number a runtime
-    argument: a new xi or delta reuses the compiled kernels)."""
+def sub_step(body, name: str, **choices):
+    """A sub-step with the explicit arguments ``@fused`` traces (the state, the masks, ``dt``
+    and ``dx`` (s, m), then :data:`NUMBERS`): ``body(h, mx, my, z, e, k, erosion, hmax, vmax,
+    dom, outl, dt, dx, P)`` with ``P`` the numbers by name plus the trace-time ``choices``
+    (``rheology``, ...)."""
 
     def advance(
         h,
@@ -439,69 +441,65 @@ def make_advance(rheology: str):
         k_relax,
         smoothing,
     ):
-        P = SimpleNamespace(
-            rheology=rheology,
-            alpha=alpha,
-            h_min=h_min,
-            mu=mu,
-            xi=xi,
-            r_u=r_u,
-            tau_y=tau_y,
-            eta=eta,
-            rho=rho,
-            rho_bed=rho_bed,
-            mu_bed=mu_bed,
-            c_bed=c_bed,
-            v_min=v_min,
-            k_a=k_a,
-            k_p=k_p,
-            k_relax=k_relax,
-            smoothing=smoothing,
-        )
-        c = Ctx(dom, outl, dx, P)
-        slope = bed_slope(z, c)
-        u0, v0 = velocity(h, mx, h_min), velocity(h, my, h_min)
-        # predictor over alpha dt, corrector over dt from the predicted tendencies (4.4-4.6)
-        du, dv, flux = tendencies(h, u0, v0, z, slope, k, c)
-        flux, _ = limit(h, flux, alpha * dt / dx, c)
-        hp, up, vp, _ = stage(h, u0, v0, du, dv, flux, alpha * dt, slope, c)
-        du, dv, flux = tendencies(hp, up, vp, z, slope, k, c)
-        flux, n_limited = limit(h, flux, dt / dx, c)
-        fe, fs, fwb, fnb = flux
-        outflow = (
-            (
-                maptotal(ifthenelse(~c.inside[EAST], fe, 0.0))
-                - maptotal(fwb)
-                + maptotal(ifthenelse(~c.inside[SOUTH], fs, 0.0))
-                - maptotal(fnb)
-            )
-            * dt
-            * dx
-        )
-        h1, u1, v1, corr = stage(h, u0, v0, du, dv, flux, dt, slope, c)
-        h, u, v = smooth(h1, u1, v1, c)
-        k = rankine_k(h, u, v, k, c)
-        mx, my = u * h, v * h
-        h, z, e, dz, vs = entrain(h, mx, my, z, e, slope, dt, c)
-        return (
-            h,
-            mx,
-            my,
-            z,
-            e,
-            k,
-            erosion + dz,
-            max(hmax, ifthenelse(dom, h, 0.0)),
-            max(vmax, vs),
-            wave_speed(h, mx, my, k, dom, h_min),  # the next sub-step's CFL speed
-            outflow,
-            corr,
-            maptotal(dz) * dx * dx,
-            n_limited,
-        )
+        given = locals()
+        P = SimpleNamespace(**{n: given[n] for n in NUMBERS}, **choices)
+        return body(h, mx, my, z, e, k, erosion, hmax, vmax, dom, outl, dt, dx, P)
 
-    advance.__name__ = advance.__qualname__ = f"massmov2d_{rheology}"
+    advance.__name__ = advance.__qualname__ = name
     return advance
+
+
+def make_advance(rheology: str):
+    """The sub-step of one rheology (the law is a trace-time choice, every number a runtime
+    argument: a new xi or delta reuses the compiled kernels)."""
+    return sub_step(massmov2d_step, f"massmov2d_{rheology}", rheology=rheology)
+
+
+def massmov2d_step(h, mx, my, z, e, k, erosion, hmax, vmax, dom, outl, dt, dx, P):
+    """One massmov2d sub-step of ``dt`` s (module doc): the new state, the next CFL speed,
+    and the outflow, correction and entrained volumes (m^3) and limited cells."""
+    h_min, alpha = P.h_min, P.alpha
+    c = Ctx(dom, outl, dx, P)
+    slope = bed_slope(z, c)
+    u0, v0 = velocity(h, mx, h_min), velocity(h, my, h_min)
+    # predictor over alpha dt, corrector over dt from the predicted tendencies (4.4-4.6)
+    du, dv, flux = tendencies(h, u0, v0, z, slope, k, c)
+    flux, _ = limit(h, flux, alpha * dt / dx, c)
+    hp, up, vp, _ = stage(h, u0, v0, du, dv, flux, alpha * dt, slope, c)
+    du, dv, flux = tendencies(hp, up, vp, z, slope, k, c)
+    flux, n_limited = limit(h, flux, dt / dx, c)
+    fe, fs, fwb, fnb = flux
+    outflow = (
+        (
+            maptotal(ifthenelse(~c.inside[EAST], fe, 0.0))
+            - maptotal(fwb)
+            + maptotal(ifthenelse(~c.inside[SOUTH], fs, 0.0))
+            - maptotal(fnb)
+        )
+        * dt
+        * dx
+    )
+    h1, u1, v1, corr = stage(h, u0, v0, du, dv, flux, dt, slope, c)
+    h, u, v = smooth(h1, u1, v1, c)
+    k = rankine_k(h, u, v, k, c)
+    mx, my = u * h, v * h
+    h, z, e, dz, vs = entrain(h, mx, my, z, e, slope, dt, c)
+    return (
+        h,
+        mx,
+        my,
+        z,
+        e,
+        k,
+        erosion + dz,
+        max(hmax, ifthenelse(dom, h, 0.0)),
+        max(vmax, vs),
+        wave_speed(h, mx, my, k, dom, h_min),  # the next sub-step's CFL speed
+        outflow,
+        corr,
+        maptotal(dz) * dx * dx,
+        n_limited,
+    )
 
 
 #: the compiled sub-step of each rheology: @fused traces the map algebra above once per
@@ -802,109 +800,81 @@ def fv_resist(h, mx, my, z, e, erosion, hmax, vmax, slope, dt, c):
 
 def make_fv_advance(rheology: str, kvar: bool):
     """The fv sub-step of one rheology; ``kvar``: the Rankine k varies (phi_int > 0)."""
+    name = f"fv_{rheology}{'_k' if kvar else ''}"
+    return sub_step(fv_step, name, rheology=rheology, kvar=kvar)
 
-    def advance(
-        h,
-        mx,
-        my,
-        z,
-        e,
-        k,
-        erosion,
-        hmax,
-        vmax,
-        dom,
-        outl,
-        dt,
-        dx,
-        alpha,
-        h_min,
-        mu,
-        xi,
-        r_u,
-        tau_y,
-        eta,
-        rho,
-        rho_bed,
-        mu_bed,
-        c_bed,
-        v_min,
-        k_a,
-        k_p,
-        k_relax,
-        smoothing,
-    ):
-        numbers = locals()
-        P = SimpleNamespace(rheology=rheology, **{n: numbers[n] for n in NUMBERS})
-        c = Ctx(dom, outl, dx, P)
-        slope = bed_slope(z, c)
-        zx, zy, c2 = slope
-        wet = dom & (h > 0.0)
-        moving = wet & (h >= P.h_min)
-        inv = 1.0 / h
-        u, v = ifthenelse(moving, mx * inv, 0.0), ifthenelse(moving, my * inv, 0.0)
-        a = ifthenelse(wet, c2 * sqrt(k * G * h), 0.0)
-        cell = (h, u, v, a, k, mx, my, z, c2)
-        fe, fs = fv_face(EAST, cell, c, kvar), fv_face(SOUTH, cell, c, kvar)
-        fw = back_faces(fe, fv_boundary_face(WEST, cell, c), WEST, c)
-        fn = back_faces(fs, fv_boundary_face(NORTH, cell, c), NORTH, c)
-        r = dt / dx
-        me, ms, mw, mn, n_limited = fv_limit(h, fe[0], fw[0], fs[0], fn[0], r, c)
-        # open faces: the domain's east / south edge counts outward, its west / north inward
-        outflow = (
-            (
-                maptotal(ifthenelse(dom & ~c.inside[EAST], me, 0.0))
-                + maptotal(ifthenelse(dom & ~c.inside[SOUTH], ms, 0.0))
-                - maptotal(ifthenelse(dom & ~c.inside[WEST], mw, 0.0))
-                - maptotal(ifthenelse(dom & ~c.inside[NORTH], mn, 0.0))
-            )
-            * dt
-            * dx
-        )
-        # (4.4)-(4.6): conservative update plus the slope's gravity; a cell at rest with every
-        # face locked or walled is in static equilibrium and keeps its state
-        rest = (mx == 0.0) & (my == 0.0) & fe[5] & fw[5] & fs[5] & fn[5]
-        upd = dom & ~rest
-        h1 = h - r * (me - mw + ms - mn)
-        ax = mx - r * (fe[1] - fw[1] + fs[2] - fn[2])
-        ay = my - r * (fe[2] - fw[2] + fs[1] - fn[1])
-        gc = dt * G * c2 * h
-        ax = ifthenelse(h >= P.h_min, ax - gc * zx, ax)
-        ay = ifthenelse(h >= P.h_min, ay - gc * zy, ay)
-        k1 = k
-        if kvar:  # the fluxes carry the pressure that cancels the k gradient: add it back
-            ax = ax + r * (fe[3] - fw[4])
-            ay = ay + r * (fs[3] - fn[4])
-            ue, uw = side(u, EAST, c.inside), side(u, WEST, c.inside)
-            vs, vn = side(v, SOUTH, c.inside), side(v, NORTH, c.inside)
-            relaxed = laws.rankine_relax(ue, uw, vs, vn, k, P.k_a, P.k_p, P.k_relax)
-            k1 = ifthenelse(upd, relaxed, k)
-        neg = upd & (h1 < 0.0)
-        corr = maptotal(ifthenelse(neg, -h1, 0.0)) * dx * dx
-        h1 = ifthenelse(upd, ifthenelse(neg, 0.0, h1), h)
-        mx1, my1 = ifthenelse(upd, ax, mx), ifthenelse(upd, ay, my)
-        h2, mx2, my2, z2, e2, ero2, hmax2, vmax2, dz = fv_resist(
-            h1, mx1, my1, z, e, erosion, hmax, vmax, slope, dt, c
-        )
-        return (
-            h2,
-            mx2,
-            my2,
-            z2,
-            e2,
-            k1,
-            ero2,
-            hmax2,
-            vmax2,
-            mapmaximum(fv_wave(h2, mx2, my2, k1, dom, P.h_min)),  # the next sub-step's
-            outflow,
-            corr,
-            maptotal(dz) * dx * dx,
-            n_limited,
-        )
 
-    advance.__name__ = advance.__qualname__ = f"fv_{rheology}{'_k' if kvar else ''}"
-    return advance
+def fv_step(h, mx, my, z, e, k, erosion, hmax, vmax, dom, outl, dt, dx, P):
+    """One fv sub-step of ``dt`` s (:mod:`maplang.ops.shallow_flow` documents the scheme):
+    the new state, the next CFL speed, and the outflow, correction and entrained volumes
+    (m^3) and limited cells."""
+    kvar = P.kvar
+    c = Ctx(dom, outl, dx, P)
+    slope = bed_slope(z, c)
+    zx, zy, c2 = slope
+    wet = dom & (h > 0.0)
+    moving = wet & (h >= P.h_min)
+    inv = 1.0 / h
+    u, v = ifthenelse(moving, mx * inv, 0.0), ifthenelse(moving, my * inv, 0.0)
+    a = ifthenelse(wet, c2 * sqrt(k * G * h), 0.0)
+    cell = (h, u, v, a, k, mx, my, z, c2)
+    fe, fs = fv_face(EAST, cell, c, kvar), fv_face(SOUTH, cell, c, kvar)
+    fw = back_faces(fe, fv_boundary_face(WEST, cell, c), WEST, c)
+    fn = back_faces(fs, fv_boundary_face(NORTH, cell, c), NORTH, c)
+    r = dt / dx
+    me, ms, mw, mn, n_limited = fv_limit(h, fe[0], fw[0], fs[0], fn[0], r, c)
+    # open faces: the domain's east / south edge counts outward, its west / north inward
+    outflow = (
+        (
+            maptotal(ifthenelse(dom & ~c.inside[EAST], me, 0.0))
+            + maptotal(ifthenelse(dom & ~c.inside[SOUTH], ms, 0.0))
+            - maptotal(ifthenelse(dom & ~c.inside[WEST], mw, 0.0))
+            - maptotal(ifthenelse(dom & ~c.inside[NORTH], mn, 0.0))
+        )
+        * dt
+        * dx
+    )
+    # (4.4)-(4.6): conservative update plus the slope's gravity; a cell at rest with every
+    # face locked or walled is in static equilibrium and keeps its state
+    rest = (mx == 0.0) & (my == 0.0) & fe[5] & fw[5] & fs[5] & fn[5]
+    upd = dom & ~rest
+    h1 = h - r * (me - mw + ms - mn)
+    ax = mx - r * (fe[1] - fw[1] + fs[2] - fn[2])
+    ay = my - r * (fe[2] - fw[2] + fs[1] - fn[1])
+    gc = dt * G * c2 * h
+    ax = ifthenelse(h >= P.h_min, ax - gc * zx, ax)
+    ay = ifthenelse(h >= P.h_min, ay - gc * zy, ay)
+    k1 = k
+    if kvar:  # the fluxes carry the pressure that cancels the k gradient: add it back
+        ax = ax + r * (fe[3] - fw[4])
+        ay = ay + r * (fs[3] - fn[4])
+        ue, uw = side(u, EAST, c.inside), side(u, WEST, c.inside)
+        vs, vn = side(v, SOUTH, c.inside), side(v, NORTH, c.inside)
+        relaxed = laws.rankine_relax(ue, uw, vs, vn, k, P.k_a, P.k_p, P.k_relax)
+        k1 = ifthenelse(upd, relaxed, k)
+    neg = upd & (h1 < 0.0)
+    corr = maptotal(ifthenelse(neg, -h1, 0.0)) * dx * dx
+    h1 = ifthenelse(upd, ifthenelse(neg, 0.0, h1), h)
+    mx1, my1 = ifthenelse(upd, ax, mx), ifthenelse(upd, ay, my)
+    h2, mx2, my2, z2, e2, ero2, hmax2, vmax2, dz = fv_resist(
+        h1, mx1, my1, z, e, erosion, hmax, vmax, slope, dt, c
+    )
+    return (
+        h2,
+        mx2,
+        my2,
+        z2,
+        e2,
+        k1,
+        ero2,
+        hmax2,
+        vmax2,
+        mapmaximum(fv_wave(h2, mx2, my2, k1, dom, P.h_min)),  # the next sub-step's
+        outflow,
+        corr,
+        maptotal(dz) * dx * dx,
+        n_limited,
+    )
 
 
 #: the compiled fv sub-step per (rheology, k varies): finite mode as :data:`ADVANCE`
