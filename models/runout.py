@@ -85,7 +85,9 @@ direction, plus the dry cells of their box with ``k != 1``
 (:func:`maplang.runout.region.wet_spans`; the compiled sub-step's ``region=(r0, r1, jlo,
 jhi)``, in place); the result equals a sweep of the whole grid bit for bit (tested). The
 sub-step also returns the CFL speed of the state it leaves (every wet cell lies in its region),
-so the next sub-step needs no call of its own for it.
+so the next sub-step needs no call of its own for it. The ``fv`` sub-step moves mass one face
+per sub-step and sweeps the wet cells' spans grown by :data:`FV_MARGIN` = 1 cell, without the
+dry ``k != 1`` cells (it leaves ``k`` where the flow left it).
 
 Outputs in ``--out``: ``h_max.tif`` (max thickness, m), ``v_max.tif`` (max along-slope speed,
 m/s), ``h_final.tif``, ``deposit.tif`` (final thickness where at rest), ``erosion.tif`` (bed
