@@ -620,7 +620,7 @@ def massmov2d_batch_substep(b, dt_limit, active):
     dt, go = b.cfl_steps(amax, dt_limit, act)
     if not go.any():
         return (dt,) * 4
-    restore_k = b.keep_outside_boxes(b.k, region, boxes)
+    restore_k = b.keep_outside(b.k, region, boxes)
     *_, outflow, corr, ent, n_limited = ADVANCE[b.rheology](
         *state,
         dom,
@@ -949,7 +949,7 @@ def fv_batch_substep(b, dt_limit, active):
     dt, go = b.cfl_steps(amax, dt_limit, act)
     if not go.any():
         return (dt,) * 4
-    restore_k = b.keep_outside_spans(b.k, region, FV_MARGIN, go) if kvar else None
+    restore_k = b.keep_outside(b.k, region, margin=FV_MARGIN, active=go) if kvar else None
     *_, outflow, corr, ent, n_limited = kernel(
         *state,
         dom,

@@ -468,10 +468,13 @@ class BatchRunoutSolver:
         dt[go] = np.minimum(cfl[go] * self.dx / amax[go], np.asarray(dt_limit)[go])
         return dt, go
 
-    def keep_outside_boxes(self, batch, region, boxes):
+    def keep_outside(self, batch, region, boxes=None, margin=None, active=None):
         """Snapshot ``batch`` on ``region`` and return a function that puts the snapshot back
-        in every sample's cells outside its own box (inclusive ``boxes``), so a sweep of the
-        union leaves each sample as its one-sample run would.
+        in every sample's cells outside its own region, so a sweep of the union leaves each
+        sample as its one-sample run would: outside its box (``boxes``; ``massmov2d``, whose
+        one-sample sweep equals its box's), or outside its wet spans grown by ``margin``
+        (:func:`~maplang.runout.region.span_mask` of the state now; ``fv``, which sweeps
+        those spans only).
 
         Parameters
         ----------
@@ -479,8 +482,13 @@ class BatchRunoutSolver:
             A state array of this batch (e.g. ``k``).
         region : tuple
             Half-open ``(r0, r1, c0, c1)``, or ``(r0, r1, jlo, jhi)`` spans (their box).
-        boxes : numpy.ndarray
+        boxes : numpy.ndarray, optional
             (S, 4) inclusive boxes.
+        margin : int, optional
+            Without ``boxes``: the scheme's margin around the wet cells.
+        active : array_like of bool, optional
+            Without ``boxes``: (S,) the samples the sub-step advances (the others are not
+            touched).
 
         Returns
         -------
@@ -497,64 +505,26 @@ class BatchRunoutSolver:
         >>> b = BatchRunoutSolver(dem, release, 0.0, None, [{"scheme": "fv"}] * 2,
         ...                       batch_schemes={"fv": None})
         >>> boxes = np.array([[0, 1, 0, 1], [0, 3, 0, 3]])
-        >>> restore = b.keep_outside_boxes(b.k, (0, 4, 0, 4), boxes)
+        >>> restore = b.keep_outside(b.k, (0, 4, 0, 4), boxes)
         >>> b.k._data[:] = 7.0
         >>> restore()
         >>> b.k._data[0].tolist()[0], b.k._data[0].tolist()[3], float(b.k._data[1].min())
         ([7.0, 7.0, 1.0, 1.0], [1.0, 1.0, 1.0, 1.0], 7.0)
-        """
-        r0, r1, c0, c1 = region = spans_box(region)
-        rows, cols = np.arange(r0, r1), np.arange(c0, c1)
-        own = ((rows >= boxes[:, :1]) & (rows <= boxes[:, 1:2]))[:, :, None] & (
-            (cols >= boxes[:, 2:3]) & (cols <= boxes[:, 3:4])
-        )[:, None, :]
-        window = batch._data[:, r0:r1, c0:c1]
-        before = window.copy()
-
-        def restore():
-            np.copyto(window, before, where=~own)
-
-        return restore
-
-    def keep_outside_spans(self, batch, region, margin, active):
-        """As :meth:`keep_outside_boxes`, outside each sample's own wet spans
-        (:func:`~maplang.runout.region.span_mask` of the state now): for a scheme whose
-        one-sample sub-step sweeps those spans only (``fv``).
-
-        Parameters
-        ----------
-        batch : FieldBatch
-            A state array of this batch (e.g. ``k``).
-        region : tuple
-            Half-open ``(r0, r1, c0, c1)``, or ``(r0, r1, jlo, jhi)`` spans (their box).
-        margin : int
-            The scheme's margin around the wet cells.
-        active : array_like of bool
-            (S,) the samples the sub-step advances (the others are not touched).
-
-        Returns
-        -------
-        callable
-            ``restore()``, in place.
-
-        Examples
-        --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 40.0, 10.0, (4, 4))
-        >>> dem = Field.from_numpy(np.repeat([[15.0], [10.0], [5.0], [0.0]], 4, axis=1), like=g)
-        >>> release = np.zeros((4, 4)); release[1, 1] = 2.0
-        >>> b = BatchRunoutSolver(dem, release, 0.0, None, [{"scheme": "fv"}] * 2,
-        ...                       batch_schemes={"fv": None})
-        >>> restore = b.keep_outside_spans(b.k, (0, 4, 0, 4), 1, [True, True])
+        >>> restore = b.keep_outside(b.k, (0, 4, 0, 4), margin=1, active=[True, True])
         >>> b.k._data[:] = 7.0
         >>> restore()
-        >>> b.k._data[0].tolist()
+        >>> b.k._data[0].tolist()  # the wet cell (1, 1) grown by one cell
         [[7.0, 7.0, 7.0, 1.0], [7.0, 7.0, 7.0, 1.0], [7.0, 7.0, 7.0, 1.0], [1.0, 1.0, 1.0, 1.0]]
         """
         r0, r1, c0, c1 = region = spans_box(region)
-        own = span_mask(self.h._data, self.dom, margin, region, active)
-        own |= ~np.asarray(active, bool)[:, None, None]  # untouched samples: nothing to put back
+        if boxes is not None:
+            rows, cols = np.arange(r0, r1), np.arange(c0, c1)
+            own = ((rows >= boxes[:, :1]) & (rows <= boxes[:, 1:2]))[:, :, None] & (
+                (cols >= boxes[:, 2:3]) & (cols <= boxes[:, 3:4])
+            )[:, None, :]
+        else:
+            own = span_mask(self.h._data, self.dom, margin, region, active)
+            own |= ~np.asarray(active, bool)[:, None, None]  # untouched: nothing to put back
         window = batch._data[:, r0:r1, c0:c1]
         before = window.copy()
 
