@@ -550,18 +550,17 @@ def keep_finite_promise(name: str, fields) -> None:
         check_box(name, arg, a, (0, a.shape[-2], 0, a.shape[-1]))
 
 
-def massmov2d_substep(s, dt_limit: float):
-    """One CFL sub-step of the MassMov2D scheme on solver ``s`` (in place), on the active
-    region (per-row spans of the wet cells grown by MARGIN). Returns ``(dt, outflow_m3,
-    correction_m3, entrained_bed_m3)``."""
+def run_substep(s, dt_limit: float, kernel, speed, margin: int, dry_k: bool = True):
+    """One CFL sub-step of solver ``s`` (in place) with the compiled sub-step ``kernel`` and
+    CFL speed ``speed``, on the active region (per-row spans of the wet cells grown by
+    ``margin``; ``dry_k``: and the cells whose k still differs from 1). Returns ``(dt,
+    outflow_m3, correction_m3, entrained_bed_m3)``."""
     p = s.p
     dom, outlet = s.masks()
     if not hasattr(s, "numbers"):
         s.numbers = substep_numbers(p)
-        keep_finite_promise(
-            ADVANCE[p.rheology].__name__, {**{n: getattr(s, n) for n in STATE}, "dom": dom}
-        )
-    region = s.active_region(MARGIN)
+        keep_finite_promise(kernel.__name__, {**{n: getattr(s, n) for n in STATE}, "dom": dom})
+    region = s.active_region(margin, dry_k=dry_k)
     if region is None:
         return 0.0, 0.0, 0.0, 0.0
     s.active_cells = int((region[3] - region[2]).sum())
@@ -572,12 +571,12 @@ def massmov2d_substep(s, dt_limit: float):
     if last is not None and last[0] == s.n_sub:
         amax = last[1]
     else:
-        amax = courant_speed(s.h, s.mx, s.my, s.k, dom, p.h_min, region=region)
+        amax = speed(s.h, s.mx, s.my, s.k, dom, p.h_min, region=region)
     if not amax > 0.0:
         return 0.0, 0.0, 0.0, 0.0
     dt = min(p.cfl * s.dx / amax, dt_limit)
     # in place on the spans: cells outside them are dry and stay as they are
-    *_, amax_next, outflow, corr, ent, n_limited = ADVANCE[p.rheology](
+    *_, amax_next, outflow, corr, ent, n_limited = kernel(
         *state,
         dom,
         outlet,
@@ -592,36 +591,32 @@ def massmov2d_substep(s, dt_limit: float):
     return dt, outflow, corr, ent
 
 
-def massmov2d_batch_substep(b, dt_limit, active):
-    """:func:`massmov2d_substep` of every ``active`` sample of the batch ``b``
-    (:class:`maplang.runout.batch_solver.BatchRunoutSolver`) in one call of the compiled
-    sub-step: each sample with its own numbers and its own CFL step
-    ``min(cfl dx / courant_speed, dt_limit)`` (per-sample ``mapmaximum``), on the union of the
-    samples' active regions (``BatchRunoutSolver.active_region``). Returns ``(dt,
-    outflow_m3, correction_m3, entrained_bed_m3)`` as (S,) arrays (``dt = 0``: the sample did
-    not move).
-
-    The one thing a sub-step changes in dry cells beyond a sample's own box is ``k`` (1 away
-    from the flow, where the sample alone leaves the value the flow left behind): it is put
-    back there, so every sample's state is what its one-sample run gives, bit for bit.
-    """
+def run_batch_substep(b, dt_limit, active, kernel, speed, margin: int, dry_k: bool, k_back):
+    """:func:`run_substep` of every ``active`` sample of the batch ``b``
+    (:class:`maplang.runout.batch_solver.BatchRunoutSolver`) in one call of ``kernel``: each
+    sample with its own numbers and its own CFL step ``min(cfl dx / speed, dt_limit)``
+    (per-sample ``mapmaximum``), on the union of the samples' active regions
+    (``BatchRunoutSolver.active_region``). ``k_back(b, region, boxes, go)`` returns the
+    function that puts ``k`` back outside each sample's own region after the call, or None.
+    Returns ``(dt, outflow_m3, correction_m3, entrained_bed_m3)`` as (S,) arrays (``dt = 0``:
+    the sample did not move)."""
     numbers = b.per_sample(substep_numbers, NUMBERS)
     dom, outlet = b.masks()
     if not getattr(b, "finite_checked", False):
         keep_finite_promise(
-            ADVANCE[b.rheology].__name__, {**dict(zip(STATE, b.state(), strict=True)), "dom": dom}
+            kernel.__name__, {**dict(zip(STATE, b.state(), strict=True)), "dom": dom}
         )
         b.finite_checked = True
-    region, boxes, act = b.active_region(active, MARGIN)
+    region, boxes, act = b.active_region(active, margin, dry_k=dry_k)
     if region is None:
         return (0.0 * b.values("cfl"),) * 4  # (S,) zeros: nothing flows
     state = b.state()
-    amax = courant_speed(b.h, b.mx, b.my, b.k, dom, numbers["h_min"], region=region, active=act)
+    amax = speed(b.h, b.mx, b.my, b.k, dom, numbers["h_min"], region=region, active=act)
     dt, go = b.cfl_steps(amax, dt_limit, act)
     if not go.any():
         return (dt,) * 4
-    restore_k = b.keep_outside(b.k, region, boxes)
-    *_, outflow, corr, ent, n_limited = ADVANCE[b.rheology](
+    restore_k = k_back(b, region, boxes, go)
+    *_, outflow, corr, ent, n_limited = kernel(
         *state,
         dom,
         outlet,
@@ -632,9 +627,36 @@ def massmov2d_batch_substep(b, dt_limit, active):
         region=region,
         active=go,
     )
-    restore_k()
+    if restore_k:
+        restore_k()
     b.count_substep(go, boxes, n_limited)
     return dt, outflow, corr, ent
+
+
+def massmov2d_substep(s, dt_limit: float):
+    """One CFL sub-step of the MassMov2D scheme on solver ``s`` (:func:`run_substep`, the
+    wet cells grown by MARGIN)."""
+    return run_substep(s, dt_limit, ADVANCE[s.p.rheology], courant_speed, MARGIN)
+
+
+def massmov2d_batch_substep(b, dt_limit, active):
+    """:func:`massmov2d_substep` of every ``active`` sample of the batch ``b`` in one call
+    (:func:`run_batch_substep`).
+
+    The one thing a sub-step changes in dry cells beyond a sample's own box is ``k`` (1 away
+    from the flow, where the sample alone leaves the value the flow left behind): it is put
+    back there, so every sample's state is what its one-sample run gives, bit for bit.
+    """
+    return run_batch_substep(
+        b,
+        dt_limit,
+        active,
+        ADVANCE[b.rheology],
+        courant_speed,
+        MARGIN,
+        True,
+        lambda b, region, boxes, go: b.keep_outside(b.k, region, boxes),
+    )
 
 
 # ------------------------------------------------------------------------------------------
@@ -888,83 +910,31 @@ FV_ADVANCE = {
 
 
 def fv_substep(s, dt_limit: float):
-    """One CFL sub-step of the fv scheme on solver ``s`` (in place), on the wet cells' row
-    spans grown by FV_MARGIN. Returns ``(dt, outflow_m3, correction_m3, entrained_bed_m3)``."""
-    p = s.p
-    dom, outlet = s.masks()
-    kernel = FV_ADVANCE[(p.rheology, p.k_active != 1.0)]
-    if not hasattr(s, "numbers"):
-        s.numbers = substep_numbers(p)
-        keep_finite_promise(kernel.__name__, {**{n: getattr(s, n) for n in STATE}, "dom": dom})
-    region = s.active_region(FV_MARGIN, dry_k=False)
-    if region is None:
-        return 0.0, 0.0, 0.0, 0.0
-    s.active_cells = int((region[3] - region[2]).sum())
-    state = tuple(getattr(s, n) for n in STATE)
-    last = getattr(s, "_next_speed", None)
-    if last is not None and last[0] == s.n_sub:
-        amax = last[1]
-    else:
-        amax = fv_courant_speed(s.h, s.mx, s.my, s.k, dom, p.h_min, region=region)
-    if not amax > 0.0:
-        return 0.0, 0.0, 0.0, 0.0
-    dt = min(p.cfl * s.dx / amax, dt_limit)
-    *_, amax_next, outflow, corr, ent, n_limited = kernel(
-        *state,
-        dom,
-        outlet,
-        dt,
-        s.dx,
-        *(s.numbers[n] for n in NUMBERS),
-        out=(*state, None, None, None, None, None),
-        region=region,
-    )
-    s._next_speed = (s.n_sub + 1, amax_next)
-    s.n_limited = getattr(s, "n_limited", 0) + int(n_limited)
-    return dt, outflow, corr, ent
+    """One CFL sub-step of the fv scheme on solver ``s`` (:func:`run_substep`, the wet
+    cells' row spans grown by FV_MARGIN)."""
+    kernel = FV_ADVANCE[(s.p.rheology, s.p.k_active != 1.0)]
+    return run_substep(s, dt_limit, kernel, fv_courant_speed, FV_MARGIN, dry_k=False)
 
 
 def fv_batch_substep(b, dt_limit, active):
-    """:func:`fv_substep` of every ``active`` sample of the batch ``b`` in one call of the
-    compiled sub-step (as :func:`massmov2d_batch_substep`, on the union of the samples' wet
-    spans). The k-varying kernel runs when any sample has ``phi_int > 0``. A one-sample fv
-    sub-step sweeps the wet cells' spans only, and what a sweep of the union changes beyond
-    a sample's spans is ``k`` (relaxed in dry cells): it is put back there, so every sample's
-    state is what its one-sample run gives, bit for bit (a ``phi_int = 0`` sample in a
-    k-varying batch: up to the sign of zero momenta)."""
-    numbers = b.per_sample(substep_numbers, NUMBERS)
-    dom, outlet = b.masks()
+    """:func:`fv_substep` of every ``active`` sample of the batch ``b`` in one call
+    (:func:`run_batch_substep`, on the union of the samples' wet spans). The k-varying kernel
+    runs when any sample has ``phi_int > 0``. A one-sample fv sub-step sweeps the wet cells'
+    spans only, and what a sweep of the union changes beyond a sample's spans is ``k``
+    (relaxed in dry cells): it is put back there, so every sample's state is what its
+    one-sample run gives, bit for bit (a ``phi_int = 0`` sample in a k-varying batch: up to
+    the sign of zero momenta)."""
     kvar = bool((b.values("k_active") != 1.0).any())
+
+    def k_back(b, region, boxes, go):
+        if kvar:
+            return b.keep_outside(b.k, region, margin=FV_MARGIN, active=go)
+        return None
+
     kernel = FV_ADVANCE[(b.rheology, kvar)]
-    if not getattr(b, "finite_checked", False):
-        keep_finite_promise(
-            kernel.__name__, {**dict(zip(STATE, b.state(), strict=True)), "dom": dom}
-        )
-        b.finite_checked = True
-    region, boxes, act = b.active_region(active, FV_MARGIN, dry_k=False)
-    if region is None:
-        return (0.0 * b.values("cfl"),) * 4
-    state = b.state()
-    amax = fv_courant_speed(b.h, b.mx, b.my, b.k, dom, numbers["h_min"], region=region, active=act)
-    dt, go = b.cfl_steps(amax, dt_limit, act)
-    if not go.any():
-        return (dt,) * 4
-    restore_k = b.keep_outside(b.k, region, margin=FV_MARGIN, active=go) if kvar else None
-    *_, outflow, corr, ent, n_limited = kernel(
-        *state,
-        dom,
-        outlet,
-        dt,
-        b.dx,
-        *(numbers[n] for n in NUMBERS),
-        out=(*state, None, None, None, None, None),
-        region=region,
-        active=go,
+    return run_batch_substep(
+        b, dt_limit, active, kernel, fv_courant_speed, FV_MARGIN, False, k_back
     )
-    if restore_k:
-        restore_k()
-    b.count_substep(go, boxes, n_limited)
-    return dt, outflow, corr, ent
 
 
 SCHEMES = {"massmov2d": massmov2d_substep, "fv": fv_substep}
