@@ -591,15 +591,14 @@ def run_substep(s, dt_limit: float, kernel, speed, margin: int, dry_k: bool = Tr
     return dt, outflow, corr, ent
 
 
-def run_batch_substep(b, dt_limit, active, kernel, speed, margin: int, dry_k: bool, k_back):
+def run_batch_substep(b, dt_limit, active, kernel, speed, margin: int, dry_k: bool = True):
     """:func:`run_substep` of every ``active`` sample of the batch ``b``
     (:class:`maplang.runout.batch_solver.BatchRunoutSolver`) in one call of ``kernel``: each
-    sample with its own numbers and its own CFL step ``min(cfl dx / speed, dt_limit)``
-    (per-sample ``mapmaximum``), on the union of the samples' active regions
-    (``BatchRunoutSolver.active_region``). ``k_back(b, region, boxes, go)`` returns the
-    function that puts ``k`` back outside each sample's own region after the call, or None.
-    Returns ``(dt, outflow_m3, correction_m3, entrained_bed_m3)`` as (S,) arrays (``dt = 0``:
-    the sample did not move)."""
+    sample with its own numbers, its own CFL step ``min(cfl dx / speed, dt_limit)``
+    (per-sample ``mapmaximum``) and its own region (``BatchRunoutSolver.active_region``:
+    the cells its one-sample run sweeps, so it gets that run's results bit for bit).
+    Returns ``(dt, outflow_m3, correction_m3, entrained_bed_m3)`` as (S,) arrays (``dt =
+    0``: the sample did not move)."""
     numbers = b.per_sample(substep_numbers, NUMBERS)
     dom, outlet = b.masks()
     if not getattr(b, "finite_checked", False):
@@ -607,7 +606,7 @@ def run_batch_substep(b, dt_limit, active, kernel, speed, margin: int, dry_k: bo
             kernel.__name__, {**dict(zip(STATE, b.state(), strict=True)), "dom": dom}
         )
         b.finite_checked = True
-    region, boxes, act = b.active_region(active, margin, dry_k=dry_k)
+    region, act = b.active_region(active, margin, dry_k=dry_k)
     if region is None:
         return (0.0 * b.values("cfl"),) * 4  # (S,) zeros: nothing flows
     state = b.state()
@@ -615,7 +614,6 @@ def run_batch_substep(b, dt_limit, active, kernel, speed, margin: int, dry_k: bo
     dt, go = b.cfl_steps(amax, dt_limit, act)
     if not go.any():
         return (dt,) * 4
-    restore_k = k_back(b, region, boxes, go)
     *_, outflow, corr, ent, n_limited = kernel(
         *state,
         dom,
@@ -627,9 +625,7 @@ def run_batch_substep(b, dt_limit, active, kernel, speed, margin: int, dry_k: bo
         region=region,
         active=go,
     )
-    if restore_k:
-        restore_k()
-    b.count_substep(go, boxes, n_limited)
+    b.count_substep(go, region, n_limited)
     return dt, outflow, corr, ent
 
 
@@ -641,22 +637,8 @@ def massmov2d_substep(s, dt_limit: float):
 
 def massmov2d_batch_substep(b, dt_limit, active):
     """:func:`massmov2d_substep` of every ``active`` sample of the batch ``b`` in one call
-    (:func:`run_batch_substep`).
-
-    The one thing a sub-step changes in dry cells beyond a sample's own box is ``k`` (1 away
-    from the flow, where the sample alone leaves the value the flow left behind): it is put
-    back there, so every sample's state is what its one-sample run gives, bit for bit.
-    """
-    return run_batch_substep(
-        b,
-        dt_limit,
-        active,
-        ADVANCE[b.rheology],
-        courant_speed,
-        MARGIN,
-        True,
-        lambda b, region, boxes, go: b.keep_outside(b.k, region, boxes),
-    )
+    (:func:`run_batch_substep`)."""
+    return run_batch_substep(b, dt_limit, active, ADVANCE[b.rheology], courant_speed, MARGIN)
 
 
 # ------------------------------------------------------------------------------------------
@@ -918,23 +900,11 @@ def fv_substep(s, dt_limit: float):
 
 def fv_batch_substep(b, dt_limit, active):
     """:func:`fv_substep` of every ``active`` sample of the batch ``b`` in one call
-    (:func:`run_batch_substep`, on the union of the samples' wet spans). The k-varying kernel
-    runs when any sample has ``phi_int > 0``. A one-sample fv sub-step sweeps the wet cells'
-    spans only, and what a sweep of the union changes beyond a sample's spans is ``k``
-    (relaxed in dry cells): it is put back there, so every sample's state is what its
-    one-sample run gives, bit for bit (a ``phi_int = 0`` sample in a k-varying batch: up to
-    the sign of zero momenta)."""
-    kvar = bool((b.values("k_active") != 1.0).any())
-
-    def k_back(b, region, boxes, go):
-        if kvar:
-            return b.keep_outside(b.k, region, margin=FV_MARGIN, active=go)
-        return None
-
-    kernel = FV_ADVANCE[(b.rheology, kvar)]
-    return run_batch_substep(
-        b, dt_limit, active, kernel, fv_courant_speed, FV_MARGIN, False, k_back
-    )
+    (:func:`run_batch_substep`). The k-varying kernel runs when any sample has ``phi_int >
+    0`` (a ``phi_int = 0`` sample in it: its one-sample results up to the sign of zero
+    momenta)."""
+    kernel = FV_ADVANCE[(b.rheology, bool((b.values("k_active") != 1.0).any()))]
+    return run_batch_substep(b, dt_limit, active, kernel, fv_courant_speed, FV_MARGIN, False)
 
 
 SCHEMES = {"massmov2d": massmov2d_substep, "fv": fv_substep}

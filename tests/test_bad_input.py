@@ -757,6 +757,25 @@ def test_debug_shows_the_traceback_and_keeps_exit_2(inputs, tmp_path):
     assert "Traceback" in proc.stderr and "GeoreferenceError" in proc.stderr
 
 
+@pytest.mark.parametrize("model", [RUNOUT, MC])
+def test_a_run_that_fails_on_its_inputs_leaves_nothing(inputs, tmp_path, model):
+    """A DEM that is not a raster: exit 2 before anything is written, so no run.json and
+    none of the --out folders the run created; an --out folder that was there stays,
+    empty."""
+    d, files = inputs
+    args = fill(_runout(dem="{garbage}") if model == RUNOUT else _mc(dem="{garbage}"), files, d)
+    out = tmp_path / "fresh" / "out"
+    proc = run_cli(model, args, out)
+    assert proc.returncode == 2, proc.stderr
+    assert "garbage.tif" in proc.stderr
+    assert not (tmp_path / "fresh").exists()
+    kept = tmp_path / "kept"
+    kept.mkdir()
+    proc = run_cli(model, args, kept)
+    assert proc.returncode == 2, proc.stderr
+    assert kept.is_dir() and list(kept.iterdir()) == []
+
+
 def test_a_failed_run_removes_what_it_wrote_and_marks_run_json(inputs, tmp_path):
     """postanalysis writes observed_footprint.tif before it reads the bad
     probability map; the failed run must not leave them, and run.json says why."""

@@ -123,3 +123,57 @@ def test_eager_operators_per_sample_with_region_and_inactive(grid):
         w = windowaverage(hs[s] * float(ks[s]) + 1.0, 25.0)
         assert got[1][s] == pytest.approx(maptotal(ifthen(mask, w)), rel=1e-12)
     assert (out.sample(1).values == -3.0).all()  # inactive: untouched
+
+
+def random_spans(rng, ny, nx, rows):
+    """Irregular column spans (1-D, length ny) on ``rows``, empty elsewhere."""
+    jlo, jhi = np.zeros(ny, np.int64), np.zeros(ny, np.int64)
+    for r in range(*rows):
+        a, b = sorted(rng.integers(0, nx + 1, 2))
+        jlo[r], jhi[r] = a, b
+    return jlo, jhi
+
+
+def test_per_sample_spans_equal_each_samples_own_region(grid):
+    """(S, rows) spans: each sample computes its own cells (halos of shifted scratch
+    arrays and reductions included), as a one-sample call with its spans does; a sample
+    with empty spans is left as it is."""
+    ny, nx = grid.shape
+    rng = np.random.default_rng(11)
+    rows = [(2, 8), (5, 11), (0, 0)]
+    spans = [random_spans(rng, ny, nx, r) for r in rows]
+    jlo = np.stack([s[0] for s in spans])
+    jhi = np.stack([s[1] for s in spans])
+    region = (2, 11, jlo, jhi)
+    z = Field.from_numpy(np.add.outer(np.zeros(ny), np.linspace(30.0, 0.0, nx)), grid)
+    h0 = 0.2 + rng.random((3, ny, nx))
+    state = [FieldBatch(h0.copy(), grid, "scalar")]
+    state += [FieldBatch.full(0.0, grid, 3), FieldBatch.full(0.0, grid, 3)]
+    dts = np.array([0.02, 0.01, 0.03])
+    params = (5.0, 9.81, 1.0, 0.27, 500.0, 1e-4)
+    step, mix = fused(massmov_step), fused(mixed)
+    for _ in range(3):
+        step(*state, z, dts, *params, out=state, region=region)
+    got = mix(state[0], z, dts, region=region)
+    for s in range(2):
+        own = (*rows[s], jlo[s], jhi[s])
+        single = [
+            Field.from_numpy(h0[s].copy(), grid),
+            Field.full(0.0, grid),
+            Field.full(0.0, grid),
+        ]
+        for _ in range(3):
+            step(*single, z, float(dts[s]), *params, out=single, region=own)
+        for b, one in zip(state, single, strict=True):
+            assert np.array_equal(b.sample(s).values, one.values, equal_nan=True)
+        one = mix(single[0], z, float(dts[s]), region=own)
+        assert np.array_equal(got[0].sample(s).values, one[0].values, equal_nan=True)
+        assert got[1][s] == one[1] and got[2][s] == one[2]
+    assert np.array_equal(state[0]._data[2], h0[2])  # no cells: untouched
+    changed = state[0]._data[0] != h0[0]
+    inside = np.zeros(grid.shape, bool)
+    for r in range(ny):
+        inside[r, jlo[0, r] : jhi[0, r]] = True
+    assert changed.any() and not (changed & ~inside).any()  # sample 0: its cells only
+    with pytest.raises(ValueError, match=r"per-sample region spans must be \(3, 12\)"):
+        step(*state, z, dts, *params, out=state, region=(2, 11, jlo[:2], jhi[:2]))

@@ -1,9 +1,9 @@
 """Batched runout (maplang.runout.batch_solver + models/runout.py's batch sub-steps of both
 schemes): every sample of a batch equals its one-sample simulate() bit for bit -- maps, time,
 sub-steps, mass-balance records, stop reason, point series -- with per-sample xi, delta, rho
-and erodible depth, samples stopping at different times (frozen afterwards), and the Rankine
-k that a sample's own active region leaves behind kept when the batch's union box is
-larger."""
+and erodible depth, samples stopping at different times (frozen afterwards), and each sample
+swept on its own region: the Rankine k it left beyond that region stays where another
+sample's flow is."""
 
 from __future__ import annotations
 
@@ -13,8 +13,8 @@ from conftest import load_script
 
 from maplang import Field, Grid
 from maplang.runout import RunoutInputError, RunoutSolver
-from maplang.runout.batch_solver import BatchRunoutSolver, wet_boxes
-from maplang.runout.region import wet_box
+from maplang.runout.batch_solver import BatchRunoutSolver
+from maplang.runout.region import sample_spans, wet_box, wet_spans
 
 runout = load_script("models/runout.py")
 
@@ -95,11 +95,11 @@ def test_callback_stops_one_sample_and_it_stays_frozen(scheme):
     assert_same_result(runout.simulate(dem, rel, ero, params[1]), res[1])  # ... as if alone
 
 
-def test_union_box_keeps_the_k_a_samples_own_box_leaves():
-    """Sample 0 is wet in the west, sample 1 in the east: the union box covers both. Cells
-    of sample 0 beyond its own box hold a k the flow left there (not 1): one batched sub-step
-    must leave them as sample 0's own sub-step does (a sweep of the union would reset them
-    to 1)."""
+def test_a_massmov2d_sample_keeps_the_k_beyond_its_own_region():
+    """Sample 0 is wet in the west, sample 1 in the east. Cells of sample 0 beyond its own
+    region hold a k the flow left there (not 1): one batched sub-step must leave them as
+    sample 0's own sub-step does (a sweep of the union of the regions would reset them to
+    1)."""
     dem, rel, ero = slope_case(ny=10, nx=30)
     east = np.zeros_like(rel)
     east[3:7, 20:24] = 2.0
@@ -120,9 +120,9 @@ def test_union_box_keeps_the_k_a_samples_own_box_leaves():
     assert np.all(b.k.sample(0).values[stale] == 1.25)
 
 
-def test_union_box_keeps_the_k_outside_an_fv_samples_spans():
+def test_an_fv_sample_keeps_the_k_beyond_its_own_spans():
     """fv sweeps a sample's wet spans only and leaves k in dry cells beyond them (a k != 1
-    the flow left there): a batched sub-step over the union box must leave them too."""
+    the flow left there): a batched sub-step, sample 1 wet there, must leave them too."""
     dem, rel, ero = slope_case(ny=10, nx=30)
     east = np.zeros_like(rel)
     east[3:7, 20:24] = 2.0
@@ -142,18 +142,27 @@ def test_union_box_keeps_the_k_outside_an_fv_samples_spans():
     assert not np.all(b.k.sample(1).values[stale] == 1.25)  # sample 1's own sweep moved them
 
 
-def test_wet_boxes_match_wet_box():
+@pytest.mark.parametrize("dry_k", [True, False])
+def test_sample_spans_are_each_samples_wet_spans(dry_k):
+    """Each sample's spans are its one-sample wet_spans, also when searched within the last
+    call's spans; a sample that is not active, or dry, gets none."""
     rng = np.random.default_rng(3)
     h = np.where(rng.random((5, 9, 11)) < 0.05, 1.0, 0.0)
     h[2] = 0.0
+    k = np.where(rng.random(h.shape) < 0.1, 1.3, 1.0)
     dom = np.ones((9, 11), np.uint8)
     dom[0, :] = 0
-    boxes, wet = wet_boxes(h, dom, 2)
-    for s in range(5):
-        want = wet_box(np.where(dom != 0, h[s], 0.0), 2)
-        assert wet[s] == (want is not None)
-        if want is not None:
-            assert tuple(boxes[s]) == want
+    active = np.array([True, True, True, False, True])
+    got = sample_spans(h, k, dom, 2, active, dry_k=dry_k)
+    again = sample_spans(h, k, dom, 2, active, within=got, dry_k=dry_k)
+    for r0, r1, jlo, jhi in (got, again):
+        for s in range(5):
+            want = wet_spans(h[s], k[s], dom, 2, dry_k=dry_k)
+            if want is None or not active[s]:
+                assert not (jhi[s] > jlo[s]).any()
+                continue
+            assert r0 <= want[0] and want[1] <= r1
+            assert np.array_equal(jlo[s], want[2]) and np.array_equal(jhi[s], want[3])
 
 
 def test_batch_refuses_mixed_rheologies_and_schemes():

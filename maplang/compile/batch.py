@@ -8,6 +8,11 @@ FieldBatch, number results as length-S arrays (map reductions are per sample). `
 (boolean, length S) skips samples: their outputs are left untouched (in ``out=``) and cost
 only the test of the flag.
 
+Regions are per sample: ``region=(r0, r1, jlo, jhi)`` with (S, rows) span arrays gives each
+sample its own columns in each row (rows r0..r1-1 being the union of the samples' rows), so a
+batch sweeps what each sample alone would, not the union of their regions. A box region or
+1-D spans are the same for every sample.
+
 Kernels loop over (sample, row) pairs in ``prange`` and over columns inside, so the work is
 parallelised over samples and rows and vectorised along rows; each sample's arithmetic is
 exactly that of a one-sample call (the tests require bit-identical results). Numbers
@@ -25,6 +30,7 @@ from numba import njit
 from ..field import Field, ValueScale, as_scale
 from ..ops import zonal
 from .codegen import Backend, index
+from .plan import FULL
 from .runtime import Executable, _Call, _eager_result
 
 __all__ = ["BatchBackend", "BatchExecutable", "FieldBatch", "batched_names"]
@@ -243,6 +249,7 @@ class BatchBackend(Backend):
     """
 
     row_index = "smp, r"
+    span_index = "smp, r"  # (S, rows) spans: each sample its own columns
     extra_args = ["active"]
 
     def __init__(self, batched: set):
@@ -463,7 +470,9 @@ class BatchExecutable(Executable):
         out : list of FieldBatch, optional
             Batches the field outputs are written into.
         region : tuple, optional
-            ``(r0, r1, c0, c1)`` or ``(r0, r1, jlo, jhi)`` (default all cells).
+            ``(r0, r1, c0, c1)`` or ``(r0, r1, jlo, jhi)`` (default all cells), the same for
+            every sample; or ``(r0, r1, jlo, jhi)`` with (S, rows) arrays: sample s computes
+            columns ``jlo[s, r] <= c < jhi[s, r]`` of row r (an empty span outside its rows).
 
         Returns
         -------
@@ -502,11 +511,36 @@ class BatchExecutable(Executable):
         )
         if active.shape != (S,):
             raise ValueError(f"fused: active= must have one flag per sample ({S})")
-        call = _Call(self, region, lead=(S,))
+        call = _Call(self, _one_region(region), lead=(S,))
+        if _per_sample(region):  # rows checked by _Call; the spans are not one box
+            call.box, call.full = None, False
+        tiles = self.__dict__.setdefault("_tiles", {})
+        call.jlo, call.jhi = _sample_spans(region, call, S, tiles)
         call.active = active
         call.samples = np.flatnonzero(active)  # what the per-sample steps and copy-back run
         call.env["active"] = active
         return self._drive(call, arrays, numbers, out)
+
+    def _extent(self, call, margin):
+        """``(er0, er1, ejlo, ejhi)`` of a stage with halo ``margin``: each sample's spans
+        grown (:func:`~maplang.compile.runtime._extent` per sample), rows their union."""
+        if margin == (0, 0, 0, 0):
+            return call.r0, call.r1, call.jlo, call.jhi
+        key = (call.box, margin, call.lead, call.nr, call.nc)
+        ext = None if call.box is None else self._extents.get(key)
+        if ext is None:
+            top, bot, left, right = (min(m, FULL) for m in margin)
+            nr, nc = call.nr, call.nc
+            if top >= nr or bot >= nr or left >= nc or right >= nc:
+                S = call.lead[0]
+                ext = 0, nr, np.zeros((S, nr), np.int64), np.full((S, nr), nc, np.int64)
+            else:
+                ext = _grown_samples(
+                    call.r0, call.r1, call.jlo, call.jhi, top, bot, left, right, nr, nc
+                )
+            if call.box is not None:
+                self._remember(self._extents, key, ext)
+        return ext
 
     def _copy_back(self, call):
         for buf, dst in call.copy_back:  # one call per output for all active samples
@@ -596,12 +630,70 @@ class _Pairs:
         return out
 
 
+def _per_sample(region) -> bool:
+    """Whether ``region`` gives each sample its own (S, rows) spans."""
+    return region is not None and len(region) == 4 and np.ndim(region[2]) == 2
+
+
+def _one_region(region):
+    """The region as one-sample code checks it: (S, rows) spans by their row range only."""
+    return (region[0], region[1], 0, 0) if _per_sample(region) else region
+
+
+def _sample_spans(region, call, S, tiles):
+    """(S, rows) column spans of each sample: the region's own, or the shared ones tiled.
+    ValueError naming ``region`` when (S, rows) spans have the wrong shape or lie off the
+    map."""
+    nr, nc = call.nr, call.nc
+    if not _per_sample(region):
+        key = (call.box, S, nr, nc)
+        tiled = None if call.box is None else tiles.get(key)
+        if tiled is None:
+            tiled = (
+                np.ascontiguousarray(np.broadcast_to(call.jlo, (S, nr))),
+                np.ascontiguousarray(np.broadcast_to(call.jhi, (S, nr))),
+            )
+            if call.box is not None:
+                if len(tiles) > 256:
+                    tiles.clear()
+                tiles[key] = tiled
+        return tiled
+    jlo = np.ascontiguousarray(region[2], dtype=np.int64)
+    jhi = np.ascontiguousarray(region[3], dtype=np.int64)
+    if jlo.shape != (S, nr) or jhi.shape != (S, nr):
+        raise ValueError(f"fused: per-sample region spans must be ({S}, {nr}) arrays")
+    if (jlo < 0).any() or (jhi > nc).any():
+        raise ValueError(f"fused: region spans outside the map's columns 0..{nc}")
+    rows = np.zeros(nr, bool)
+    rows[call.r0 : call.r1] = True
+    return np.where(rows, jlo, 0), np.where(rows, np.maximum(jhi, jlo), 0)
+
+
+@njit(cache=True)
+def _grown_samples(r0, r1, jlo, jhi, top, bot, left, right, nr, nc):
+    """Each sample's spans grown by the halo margin (runtime._grown per sample); the rows
+    of the union."""
+    S = jlo.shape[0]
+    lo = np.zeros((S, nr), np.int64)
+    hi = np.zeros((S, nr), np.int64)
+    er0, er1 = max(0, r0 - top), min(nr, r1 + bot)
+    for s in range(S):
+        for q in range(er0, er1):
+            a, b = nc, 0
+            for t in range(max(r0, q - bot), min(r1, q + top + 1)):
+                if jhi[s, t] > jlo[s, t]:
+                    a, b = min(a, jlo[s, t]), max(b, jhi[s, t])
+            if b > a:
+                lo[s, q], hi[s, q] = max(a - left, 0), min(b + right, nc)
+    return er0, er1, lo, hi
+
+
 @njit(cache=True)
 def _copy_sample_spans(src, dst, samples, r0, r1, jlo, jhi):
-    """``dst[s, r, c] = src[s, r, c]`` for the samples ``samples`` and the region's cells."""
+    """``dst[s, r, c] = src[s, r, c]`` for the samples ``samples`` and their spans' cells."""
     for s in samples:
         for r in range(r0, r1):
-            for c in range(jlo[r], jhi[r]):
+            for c in range(jlo[s, r], jhi[s, r]):
                 dst[s, r, c] = src[s, r, c]
 
 

@@ -785,6 +785,7 @@ class Backend:
     )
 
     row_index = "r"  # the row function's leading parameters
+    span_index = "r"  # how a row function indexes the column spans (ejlo, jlo, ...)
     branch_free = True  # cell functions through maplang.compile.branchless
     extra_args: list = []  # kernel arguments the backend adds
     finite = False  # the finite mode (no MV tests); set on an instance by ``@fused(finite=True)``
@@ -990,9 +991,10 @@ class Backend:
         # over rows (Numba's parfor passes on a large loop body cost minutes of compile
         # time), and the bounds-checked edge columns have their own function (in the same
         # function as the interior loop they slow it down by a third)
-        row_head = ["c0 = ejlo[r]", "c1 = ejhi[r]"]
+        si = self.span_index
+        row_head = [f"c0 = ejlo[{si}]", f"c1 = ejhi[{si}]"]
         if guarded:
-            row_head += ["g0 = jlo[r]", "g1 = jhi[r]", "rowin = rr0 <= r < rr1"]
+            row_head += [f"g0 = jlo[{si}]", f"g1 = jhi[{si}]", "rowin = rr0 <= r < rr1"]
         init = []
         for red in st.reductions:
             init += [f"b{red.id} = {literal(0, red.dtype)}", f"n{red.id} = 0"]

@@ -27,7 +27,8 @@ samples are CPU-bound), except for a Dask cluster given by ``--scheduler``.
 When a run fails (any error but Ctrl-C) the output files it wrote are removed (those the
 atomic writer installed, and files new in ``OUT`` since the start), except the Monte Carlo run
 state (``OUT/.maplang``) and sample folders that ``--resume`` needs, and ``OUT/run.json`` is
-marked ``"status": "failed"`` with the error.
+marked ``"status": "failed"`` with the error. A run that fails on its inputs (exit status 2)
+before it wrote anything leaves nothing: no ``run.json``, and no ``OUT`` folder it created.
 
 Precedence: class default < case file < ``--set``; command-line options < ... > ``[run]``:
 an option given on the command line wins over ``[run]``. A parameter given a value (in
@@ -671,12 +672,27 @@ def remove_outputs(out: Path, before: dict, written: set, started_ns: int, is_mc
     return removed
 
 
+def _left_nothing(exc: Exception, out: Path, before: dict) -> bool:
+    """Whether a run that failed with ``exc`` should leave no trace in ``out``: it failed on
+    its inputs (exit status 2) and left nothing but the ``run.json`` it made (no run state a
+    ``--resume`` could use; a run that wrote outputs, now removed, keeps its failed
+    ``run.json`` saying which)."""
+    from .montecarlo import SampleError
+
+    bad_input = isinstance(exc, InputError | FrameworkError) or (
+        isinstance(exc, SampleError) and exc.input_error
+    )
+    new = set(_snapshot(out)) - set(before)
+    return bad_input and Path("run.json") not in before and new <= {Path("run.json")}
+
+
 def run_model(model_file, opts: RunOptions) -> int:
     """Run ``model_file`` with ``opts``; returns 0, or 3 when Monte Carlo samples failed under
     ``on_error="continue"``. Errors in the options raise ConfigError/ParameterError.
 
     A failed run removes the outputs it created or changed (see the module doc) and marks
-    ``run.json`` failed; the exception propagates.
+    ``run.json`` failed; one that failed on its inputs before it wrote anything leaves nothing
+    (no ``run.json``, and no ``--out`` folder it created). The exception propagates.
 
     Parameters
     ----------
@@ -698,6 +714,10 @@ def run_model(model_file, opts: RunOptions) -> int:
     """
     model, framework, info = prepare(model_file, opts)
     out = model.out_dir
+    top = out  # the outermost folder the run creates (None: --out exists)
+    while not top.parent.exists():
+        top = top.parent
+    top = None if out.exists() else top
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out}: exists and is a file, not a folder; give another --out")
     try:
@@ -721,6 +741,15 @@ def run_model(model_file, opts: RunOptions) -> int:
         info["error"] = f"{type(exc).__name__}: {exc}"
         info["removed_outputs"] = sorted(str(r) for r in removed)
         info["finished"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+        if not removed and _left_nothing(exc, out, before):
+            (out / "run.json").unlink(missing_ok=True)
+            if top is not None:  # the folders it created, if empty
+                with contextlib.suppress(OSError):
+                    for p in (out, *out.parents):
+                        p.rmdir()
+                        if p == top:
+                            break
+            raise
         with contextlib.suppress(OSError):  # a full disk must not hide the run's own error
             atomic_write_text(out / "run.json", json.dumps(info, indent=2, default=str) + "\n")
         raise

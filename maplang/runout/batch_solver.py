@@ -17,15 +17,12 @@ step ``dt_s = min(cfl dx / max(|u| + |v| + 2 sqrt(k g h)), t_target_s - t_s, dt_
 stopping rule and stop time. A sample that stopped is frozen: ``active`` is false for it, so
 the kernels skip its rows (one flag test per row) and its state is not touched again.
 
-Active region: one region for the whole batch, per row the hull of the active samples' own
-regions (:func:`~maplang.runout.region.union_spans` of their
-:func:`~maplang.runout.region.wet_spans`: the wet cells grown by the scheme's margin), so one
-kernel call serves all samples and a flow that follows a channel sweeps about the channel,
-not its bounding box. A sample gets, in the cells between its own region and the union, what
-a sweep of the whole grid gives there (dry cells stay dry); the scheme restores what its
-one-sample run would have left there (the Rankine ``k`` of cells the flow has left: outside
-the sample's box for ``massmov2d``, outside its spans for ``fv``), which makes every sample's
-results equal to running it alone, bit for bit (tests/test_runout_batch.py).
+Active region: per sample, the cells its one-sample run sweeps
+(:func:`~maplang.runout.region.sample_spans`: each sample's
+:func:`~maplang.runout.region.wet_spans`, the wet cells grown by the scheme's margin), passed
+to the compiled sub-step as (S, rows) spans, so one kernel call serves all samples and each
+sample costs what it costs alone. Every sample's results equal running it alone, bit for
+bit (tests/test_runout_batch.py).
 """
 
 from __future__ import annotations
@@ -35,69 +32,15 @@ import numpy as np
 from ..compile.batch import FieldBatch
 from ..field import Field, ValueScale
 from .inputs import RunoutInputError
-from .region import span_mask, spans_box, union_spans
+from .region import sample_spans
 from .solver import RunoutResult, RunoutSolver
 
-__all__ = ["STATE", "BatchRunoutSolver", "simulate_batch", "wet_boxes"]
+__all__ = ["STATE", "BatchRunoutSolver", "simulate_batch"]
 
 #: the per-sample state arrays held as FieldBatches, in the order schemes take them
 STATE = ("h", "mx", "my", "z", "e", "k", "erosion", "hmax", "vmax")
 
 _CLOCK_EPS = 1e-12  # RunoutSolver.advance's tolerance on reaching a master step's target
-
-
-def wet_boxes(h: np.ndarray, dom: np.ndarray, margin: int, window=None):
-    """Per-sample wet box: the bounding rows and columns of the cells with ``h > 0`` on the
-    domain, grown by ``margin`` cells and clipped to the grid (what
-    :func:`~maplang.runout.region.wet_box` gives each sample).
-
-    Parameters
-    ----------
-    h : numpy.ndarray
-        Flow thickness (m), (S, rows, cols).
-    dom : numpy.ndarray
-        Flow domain (non-zero inside), (rows, cols).
-    margin : int
-        Cells added on every side.
-    window : tuple of int, optional
-        ``(r0, r1, c0, c1)`` half-open: look for wet cells there only (a caller that knows
-        no cell outside it is wet, e.g. the last sub-step's region); default the grid.
-
-    Returns
-    -------
-    boxes : numpy.ndarray
-        (S, 4) int64 ``(r0, r1, c0, c1)``, inclusive (undefined where ``wet`` is false).
-    wet : numpy.ndarray
-        (S,) bool, the sample has a wet cell.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> h = np.zeros((2, 5, 6)); h[0, 2, 3] = 1.0
-    >>> boxes, wet = wet_boxes(h, np.ones((5, 6)), 1)
-    >>> boxes[0].tolist(), wet.tolist()
-    ([1, 3, 2, 4], [True, False])
-    >>> wet_boxes(h, np.ones((5, 6)), 1, window=(1, 4, 2, 6))[0][0].tolist()
-    [1, 3, 2, 4]
-    """
-    ny, nx = h.shape[1:]
-    w0, w1, v0, v1 = window if window is not None else (0, ny, 0, nx)
-    w = (h[:, w0:w1, v0:v1] > 0.0) & (dom[w0:w1, v0:v1] != 0)[None]
-    rows, cols = w.any(axis=2), w.any(axis=1)
-    first_r = w0 + rows.argmax(axis=1)
-    last_r = w1 - 1 - rows[:, ::-1].argmax(axis=1)
-    first_c = v0 + cols.argmax(axis=1)
-    last_c = v1 - 1 - cols[:, ::-1].argmax(axis=1)
-    boxes = np.stack(
-        [
-            np.maximum(first_r - margin, 0),
-            np.minimum(last_r + margin, ny - 1),
-            np.maximum(first_c - margin, 0),
-            np.minimum(last_c + margin, nx - 1),
-        ],
-        axis=1,
-    ).astype(np.int64)
-    return boxes, rows.any(axis=1)
 
 
 def _as_list(x, n: int, name: str) -> list:
@@ -369,9 +312,8 @@ class BatchRunoutSolver:
         return self._numbers
 
     def active_region(self, active, margin: int, dry_k: bool = True):
-        """The samples to advance and the cells to sweep: per row, the hull of the active
-        samples' own regions (:func:`~maplang.runout.region.union_spans`: each sample's
-        :func:`~maplang.runout.region.wet_spans`), and each sample's wet box.
+        """The samples to advance and each sample's cells to sweep: its own
+        :func:`~maplang.runout.region.wet_spans` (:func:`~maplang.runout.region.sample_spans`).
 
         Parameters
         ----------
@@ -386,11 +328,8 @@ class BatchRunoutSolver:
         Returns
         -------
         region : tuple or None
-            ``(r0, r1, jlo, jhi)`` spans, the fused kernels' ``region=``; None when no active
-            sample holds flow.
-        boxes : numpy.ndarray
-            (S, 4) inclusive ``(r0, r1, c0, c1)`` wet box of each sample (grown by
-            ``margin``).
+            ``(r0, r1, jlo, jhi)`` with (S, rows) spans, a batched ``@fused`` call's
+            ``region=``; None when no active sample holds flow.
         act : numpy.ndarray
             (S,) bool: active samples that hold flow.
 
@@ -404,30 +343,30 @@ class BatchRunoutSolver:
         >>> r2 = np.zeros((8, 8)); r2[5, 6] = 1.0
         >>> b = BatchRunoutSolver(dem, [r1, r2], 0.0, None, [{"scheme": "fv"}] * 2,
         ...                       batch_schemes={"fv": None})
-        >>> (r0, r1, jlo, jhi), boxes, act = b.active_region([True, True], 1)
-        >>> (r0, r1), jlo[r0:r1].tolist(), jhi[r0:r1].tolist()
-        ((0, 7), [0, 0, 0, 0, 5, 5, 5], [3, 3, 3, 0, 8, 8, 8])
-        >>> boxes.tolist(), act.tolist()
-        ([[0, 2, 0, 2], [4, 6, 5, 7]], [True, True])
-        >>> spans_box(b.active_region([True, False], 1)[0])
-        (0, 3, 0, 3)
+        >>> (r0, r1, jlo, jhi), act = b.active_region([True, True], 1)
+        >>> (r0, r1), jlo[:, r0:r1].tolist()
+        ((0, 7), [[0, 0, 0, 0, 0, 0, 0], [0, 0, 0, 0, 5, 5, 5]])
+        >>> jhi[:, r0:r1].tolist()
+        [[3, 3, 3, 0, 0, 0, 0], [0, 0, 0, 0, 8, 8, 8]]
+        >>> act.tolist(), b.active_region([True, False], 1)[0][:2]
+        ([True, True], (0, 3))
         """
         S = self.samples
         ny, nx = self.grid.shape
+        act = np.asarray(active, bool)
         if not self.track:
-            boxes = np.tile(np.array([0, ny - 1, 0, nx - 1], np.int64), (S, 1))
-            act = np.asarray(active, bool)
-            full = (0, ny, np.zeros(ny, np.int64), np.full(ny, nx, np.int64))
-            return (full if act.any() else None), boxes, act
-        # no cell outside the last region can have become wet (margin > reach)
+            jhi = np.repeat(np.where(act, nx, 0)[:, None], ny, axis=1).astype(np.int64)
+            full = (0, ny, np.zeros((S, ny), np.int64), jhi)
+            return (full if act.any() else None), act
+        # a sample's wet cells lie in its last spans (one sub-step since, margin > reach)
         last = getattr(self, "last_spans", None)
-        boxes, wet = wet_boxes(self.h._data, self.dom, margin, spans_box(last) if last else None)
-        act = np.asarray(active, bool) & wet
-        region = None
-        if act.any():
-            region = union_spans(self.h._data, self.k._data, self.dom, margin, act, last, dry_k)
+        region = sample_spans(self.h._data, self.k._data, self.dom, margin, act, last, dry_k)
         self.last_spans = region
-        return region, boxes, act
+        if region is None:
+            return None, np.zeros(S, bool)
+        r0, r1, jlo, jhi = region
+        act = act & (jhi[:, r0:r1] > jlo[:, r0:r1]).any(axis=1)
+        return region, act
 
     def cfl_steps(self, amax, dt_limit, act):
         """Each sample's CFL step ``min(cfl dx / amax, dt_limit)`` (s).
@@ -468,81 +407,16 @@ class BatchRunoutSolver:
         dt[go] = np.minimum(cfl[go] * self.dx / amax[go], np.asarray(dt_limit)[go])
         return dt, go
 
-    def keep_outside(self, batch, region, boxes=None, margin=None, active=None):
-        """Snapshot ``batch`` on ``region`` and return a function that puts the snapshot back
-        in every sample's cells outside its own region, so a sweep of the union leaves each
-        sample as its one-sample run would: outside its box (``boxes``; ``massmov2d``, whose
-        one-sample sweep equals its box's), or outside its wet spans grown by ``margin``
-        (:func:`~maplang.runout.region.span_mask` of the state now; ``fv``, which sweeps
-        those spans only).
-
-        Parameters
-        ----------
-        batch : FieldBatch
-            A state array of this batch (e.g. ``k``).
-        region : tuple
-            Half-open ``(r0, r1, c0, c1)``, or ``(r0, r1, jlo, jhi)`` spans (their box).
-        boxes : numpy.ndarray, optional
-            (S, 4) inclusive boxes.
-        margin : int, optional
-            Without ``boxes``: the scheme's margin around the wet cells.
-        active : array_like of bool, optional
-            Without ``boxes``: (S,) the samples the sub-step advances (the others are not
-            touched).
-
-        Returns
-        -------
-        callable
-            ``restore()``, in place.
-
-        Examples
-        --------
-        >>> import numpy as np
-        >>> from maplang import Field, Grid
-        >>> g = Grid.from_origin(0.0, 40.0, 10.0, (4, 4))
-        >>> dem = Field.from_numpy(np.repeat([[15.0], [10.0], [5.0], [0.0]], 4, axis=1), like=g)
-        >>> release = np.zeros((4, 4)); release[1, 1] = 2.0
-        >>> b = BatchRunoutSolver(dem, release, 0.0, None, [{"scheme": "fv"}] * 2,
-        ...                       batch_schemes={"fv": None})
-        >>> boxes = np.array([[0, 1, 0, 1], [0, 3, 0, 3]])
-        >>> restore = b.keep_outside(b.k, (0, 4, 0, 4), boxes)
-        >>> b.k._data[:] = 7.0
-        >>> restore()
-        >>> b.k._data[0].tolist()[0], b.k._data[0].tolist()[3], float(b.k._data[1].min())
-        ([7.0, 7.0, 1.0, 1.0], [1.0, 1.0, 1.0, 1.0], 7.0)
-        >>> restore = b.keep_outside(b.k, (0, 4, 0, 4), margin=1, active=[True, True])
-        >>> b.k._data[:] = 7.0
-        >>> restore()
-        >>> b.k._data[0].tolist()  # the wet cell (1, 1) grown by one cell
-        [[7.0, 7.0, 7.0, 1.0], [7.0, 7.0, 7.0, 1.0], [7.0, 7.0, 7.0, 1.0], [1.0, 1.0, 1.0, 1.0]]
-        """
-        r0, r1, c0, c1 = region = spans_box(region)
-        if boxes is not None:
-            rows, cols = np.arange(r0, r1), np.arange(c0, c1)
-            own = ((rows >= boxes[:, :1]) & (rows <= boxes[:, 1:2]))[:, :, None] & (
-                (cols >= boxes[:, 2:3]) & (cols <= boxes[:, 3:4])
-            )[:, None, :]
-        else:
-            own = span_mask(self.h._data, self.dom, margin, region, active)
-            own |= ~np.asarray(active, bool)[:, None, None]  # untouched: nothing to put back
-        window = batch._data[:, r0:r1, c0:c1]
-        before = window.copy()
-
-        def restore():
-            np.copyto(window, before, where=~own)
-
-        return restore
-
-    def count_substep(self, go, boxes, n_limited) -> None:
-        """Per-sample sub-step counters: cells swept (``active_cells``, the sample's own box)
-        and cells whose outflow the positivity limiter scaled (``n_limited``).
+    def count_substep(self, go, region, n_limited) -> None:
+        """Per-sample sub-step counters: cells swept (``active_cells``, the sample's own
+        spans) and cells whose outflow the positivity limiter scaled (``n_limited``).
 
         Parameters
         ----------
         go : array_like of bool
             (S,) samples that moved.
-        boxes : numpy.ndarray
-            (S, 4) inclusive boxes.
+        region : tuple
+            ``(r0, r1, jlo, jhi)`` with (S, rows) spans (:meth:`active_region`).
         n_limited : array_like
             (S,) limited cells of this sub-step.
 
@@ -555,14 +429,18 @@ class BatchRunoutSolver:
         >>> release = np.zeros((4, 4)); release[1, 1] = 2.0
         >>> b = BatchRunoutSolver(dem, release, 0.0, None, [{"scheme": "fv"}] * 2,
         ...                       batch_schemes={"fv": None})
-        >>> b.count_substep([True, False], np.array([[0, 1, 0, 2], [0, 3, 0, 3]]), [2, 5])
+        >>> jlo = np.array([[0, 1, 0, 0], [0, 0, 0, 0]])
+        >>> jhi = np.array([[3, 3, 0, 0], [4, 4, 0, 0]])
+        >>> spans = (0, 2, jlo, jhi)
+        >>> b.count_substep([True, False], spans, [2, 5])
         >>> b.solvers[0].active_cells, b.solvers[0].n_limited
-        (6, 2)
+        (5, 2)
         """
+        _, _, jlo, jhi = region
+        cells = (jhi - jlo).sum(axis=1)
         for i in np.flatnonzero(np.asarray(go, bool)):
             s = self.solvers[i]
-            box = boxes[i]
-            s.active_cells = int((box[1] - box[0] + 1) * (box[3] - box[2] + 1))
+            s.active_cells = int(cells[i])
             s.n_limited = getattr(s, "n_limited", 0) + int(n_limited[i])
 
     def step(self, callback=None, on_master_step=None) -> np.ndarray:

@@ -3,7 +3,8 @@
 A sub-step of an explicit scheme changes only cells within a few cells of the flow (mass and
 momentum move at most one cell per stage). :func:`wet_box` gives the bounding box that holds
 them, :func:`wet_spans` the tighter per-row column spans (the form the compiled sub-step's
-``region=(r0, r1, jlo, jhi)`` takes), and :class:`Window` cuts Fields to a box and writes
+``region=(r0, r1, jlo, jhi)`` takes; :func:`sample_spans` those of every sample of a batch),
+and :class:`Window` cuts Fields to a box and writes
 results back. Cells outside the region are dry at the start of the step and stay untouched, so
 the result equals a sweep of the whole grid bit for bit as long as the margin covers the
 scheme's reach (``models/runout.py`` states its reach; the tests check it).
@@ -17,7 +18,7 @@ from numba import njit
 from ..field import Field, ValueScale
 from ..grid import Grid
 
-__all__ = ["Window", "span_mask", "spans_box", "union_spans", "wet_box", "wet_spans"]
+__all__ = ["Window", "sample_spans", "spans_box", "wet_box", "wet_spans"]
 
 
 def wet_box(h: np.ndarray, margin: int):
@@ -117,8 +118,7 @@ def wet_spans(h: np.ndarray, k: np.ndarray, dom: np.ndarray, margin: int, within
 
     The spans lie in the box. The dry ``k != 1`` cells in it (a ``k`` the flow left behind)
     are swept so that the sub-step sets them back to 1, as a sweep of the box does: the
-    region's result equals the box's, bit for bit, ``k`` included (a batch of samples sweeps
-    each sample's box).
+    region's result equals the box's, bit for bit, ``k`` included.
 
     Parameters
     ----------
@@ -174,22 +174,22 @@ def wet_spans(h: np.ndarray, k: np.ndarray, dom: np.ndarray, margin: int, within
 
 
 @njit(cache=True)
-def _union_spans(h, k, dom, margin, dry_k, act, s0, s1, slo, shi, jlo, jhi):
+def _sample_spans(h, k, dom, margin, dry_k, act, s0, s1, slo, shi, jlo, jhi):
     ns, ny, nx = h.shape
-    a, b = np.zeros(ny, np.int64), np.zeros(ny, np.int64)
+    all_lo, all_hi = np.zeros(ny, np.int64), np.full(ny, nx, np.int64)
     u0, u1 = ny, 0
     for s in range(ns):
         if not act[s]:
             continue
-        a[:] = 0
-        b[:] = 0
-        q0, q1 = _spans(h[s], k[s], dom, margin, dry_k, s0, s1, slo, shi, a, b)
-        for r in range(q0, q1):
-            if b[r] > a[r]:
-                if jhi[r] > jlo[r]:
-                    jlo[r], jhi[r] = min(jlo[r], a[r]), max(jhi[r], b[r])
-                else:
-                    jlo[r], jhi[r] = a[r], b[r]
+        searched = False  # a sample with no region last time is searched everywhere
+        for r in range(s0, s1):
+            if shi[s, r] > slo[s, r]:
+                searched = True
+                break
+        if searched:
+            q0, q1 = _spans(h[s], k[s], dom, margin, dry_k, s0, s1, slo[s], shi[s], jlo[s], jhi[s])
+        else:
+            q0, q1 = _spans(h[s], k[s], dom, margin, dry_k, 0, ny, all_lo, all_hi, jlo[s], jhi[s])
         if q1 > q0:
             u0, u1 = min(u0, q0), max(u1, q1)
     if u1 <= u0:
@@ -197,9 +197,9 @@ def _union_spans(h, k, dom, margin, dry_k, act, s0, s1, slo, shi, jlo, jhi):
     return u0, u1
 
 
-def union_spans(h, k, dom, margin: int, active, within=None, dry_k=True):
-    """Per row, the hull of the :func:`wet_spans` of the ``active`` samples of a batch: the
-    cells a batched sub-step sweeps so that it covers every sample's own region.
+def sample_spans(h, k, dom, margin: int, active, within=None, dry_k=True):
+    """Each ``active`` sample's :func:`wet_spans` in one array: the per-sample region a
+    batched sub-step sweeps (each sample the cells its one-sample run sweeps).
 
     Parameters
     ----------
@@ -210,34 +210,41 @@ def union_spans(h, k, dom, margin: int, active, within=None, dry_k=True):
     margin : int
         Cells added around the wet cells.
     active : array_like of bool
-        (S,) the samples to cover.
+        (S,) the samples to cover (the others get empty spans).
     within : tuple or None
-        A region known to hold every active sample's wet cells (the last call's), as
-        :func:`wet_spans` takes it.
+        The last call's result, if every active sample's wet cells lie in its own spans
+        there (one sub-step since, the margin covering the scheme's reach): only those are
+        searched (a sample with empty spans there: the whole grid). Default the whole grid.
     dry_k : bool, optional
         As :func:`wet_spans`.
 
     Returns
     -------
     tuple or None
-        ``(r0, r1, jlo, jhi)`` as :func:`wet_spans`; None when no active sample is wet.
+        ``(r0, r1, jlo, jhi)`` with (S, rows) spans: sample s's row r covers columns
+        ``jlo[s, r] <= c < jhi[s, r]``, rows ``r0 <= r < r1`` the union of the samples' rows
+        (the form of a batched ``@fused`` call's ``region=``); None when no active sample
+        is wet.
 
     Examples
     --------
     >>> import numpy as np
-    >>> h = np.zeros((2, 6, 8)); h[0, 1, 1] = h[1, 1, 4] = 1.0
-    >>> r0, r1, jlo, jhi = union_spans(h, np.ones_like(h), np.ones((6, 8)), 1, [True, True])
-    >>> r0, r1, jlo[:r1].tolist(), jhi[:r1].tolist()
-    (0, 3, [0, 0, 0], [6, 6, 6])
-    >>> union_spans(h, np.ones_like(h), np.ones((6, 8)), 1, [False, False]) is None
+    >>> h = np.zeros((2, 6, 8)); h[0, 1, 1] = h[1, 3, 4] = 1.0
+    >>> r0, r1, jlo, jhi = sample_spans(h, np.ones_like(h), np.ones((6, 8)), 1, [True, True])
+    >>> r0, r1, jlo[:, :r1].tolist(), jhi[:, :r1].tolist()
+    (0, 5, [[0, 0, 0, 0, 0], [0, 0, 3, 3, 3]], [[3, 3, 3, 0, 0], [0, 0, 6, 6, 6]])
+    >>> one = wet_spans(h[1], np.ones((6, 8)), np.ones((6, 8)), 1)
+    >>> bool((one[2] == jlo[1]).all() and (one[3] == jhi[1]).all())
+    True
+    >>> sample_spans(h, np.ones_like(h), np.ones((6, 8)), 1, [False, False]) is None
     True
     """
-    ny, nx = h.shape[1:]
+    S, ny, nx = h.shape
     if within is None:
-        within = (0, ny, np.zeros(ny, np.int64), np.full(ny, nx, np.int64))
-    jlo, jhi = np.zeros(ny, np.int64), np.zeros(ny, np.int64)
+        within = (0, ny, np.zeros((S, ny), np.int64), np.zeros((S, ny), np.int64))
+    jlo, jhi = np.zeros((S, ny), np.int64), np.zeros((S, ny), np.int64)
     act = np.ascontiguousarray(active, dtype=np.bool_)
-    r0, r1 = _union_spans(h, k, dom, int(margin), bool(dry_k), act, *within, jlo, jhi)
+    r0, r1 = _sample_spans(h, k, dom, int(margin), bool(dry_k), act, *within, jlo, jhi)
     if r1 == 0:
         return None
     return r0, r1, jlo, jhi
@@ -272,66 +279,6 @@ def spans_box(region):
     rows = slice(r0, r1)
     full = hi[rows] > lo[rows]
     return r0, r1, int(lo[rows][full].min()), int(hi[rows][full].max())
-
-
-@njit(cache=True)
-def _span_mask(h, dom, margin, r0, r1, c0, c1, act, own):
-    ns, ny, nx = h.shape
-    first, last = np.empty(ny, np.int64), np.empty(ny, np.int64)
-    for s in range(ns):
-        if not act[s]:
-            continue
-        lo_r, hi_r = max(r0 - margin, 0), min(r1 + margin, ny)  # wet rows that reach the box
-        for r in range(lo_r, hi_r):
-            first[r], last[r] = nx, -1
-            for c in range(nx):
-                if dom[r, c] and h[s, r, c] > 0.0:
-                    first[r] = min(first[r], c)
-                    last[r] = c
-        for r in range(r0, r1):
-            lo, hi = nx, -1
-            for q in range(max(r - margin, lo_r), min(r + margin + 1, hi_r)):
-                lo, hi = min(lo, first[q]), max(hi, last[q])
-            if hi >= lo:
-                for c in range(max(lo - margin, c0), min(hi + margin + 1, c1)):
-                    own[s, r - r0, c - c0] = True
-
-
-def span_mask(h: np.ndarray, dom: np.ndarray, margin: int, box, active) -> np.ndarray:
-    """Which cells of ``box`` lie in each sample's :func:`wet_spans` (without the dry ``k``
-    cells): the region a one-sample sub-step of that sample sweeps.
-
-    Parameters
-    ----------
-    h : numpy.ndarray
-        Flow thickness (m), (S, rows, cols).
-    dom : numpy.ndarray
-        Flow domain (non-zero inside), (rows, cols).
-    margin : int
-        Cells added around the wet cells.
-    box : tuple of int
-        Half-open ``(r0, r1, c0, c1)``.
-    active : array_like of bool
-        (S,) samples to look at (the others' rows stay all False).
-
-    Returns
-    -------
-    numpy.ndarray
-        (S, r1 - r0, c1 - c0) bool.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> h = np.zeros((2, 6, 8)); h[0, 1, 1] = h[0, 4, 6] = 1.0
-    >>> own = span_mask(h, np.ones((6, 8), np.uint8), 1, (0, 6, 0, 8), [True, True])
-    >>> r0, r1, jlo, jhi = wet_spans(h[0], np.ones((6, 8)), np.ones((6, 8)), 1, dry_k=False)
-    >>> bool((own[0].sum(axis=1) == jhi - jlo).all()), int(own[1].sum())
-    (True, 0)
-    """
-    r0, r1, c0, c1 = box
-    own = np.zeros((h.shape[0], r1 - r0, c1 - c0), bool)
-    _span_mask(h, dom, int(margin), r0, r1, c0, c1, np.asarray(active, np.bool_), own)
-    return own
 
 
 class Window:
