@@ -31,7 +31,8 @@ USAGE = (
     "python -m maplang MODEL.py [--steps N] [--samples N] [--seed S] [--workers N] "
     "[--executor {serial,processes,dask}] [--scheduler ADDRESS] [--out DIR] "
     "[--set NAME=VALUE ...] [--config CASE.toml] [--resume] [--on-error {stop,continue}] "
-    "[--checkpoint-every SECONDS] [--sample-reports NAMES] [--quiet] [--debug]"
+    "[--checkpoint-every SECONDS] [--sample-reports NAMES] [--device {cpu,cuda}] [--quiet] "
+    "[--debug]"
 )
 
 
@@ -135,6 +136,12 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="NAMES",
         dest="sample_reports",
         help="comma-separated names of per-sample report()s to keep ('' for none; default all)",
+    )
+    p.add_argument(
+        "--device",
+        choices=("cpu", "cuda"),
+        help="where the @fused kernels of the model run (default cpu; cuda: a CUDA GPU through "
+        "numba.cuda, or Numba's simulator with NUMBA_ENABLE_CUDASIM=1)",
     )
     p.add_argument("--quiet", action="store_true", default=None, help="no progress bars")
     p.add_argument(
@@ -329,6 +336,21 @@ def _main(parser, args) -> int:
     from maplang.framework.montecarlo import SampleError
     from maplang.framework.runner import RunOptions, run_model
 
+    if args.device is not None:
+        from maplang.compile import set_device
+
+        if args.device == "cuda":
+            from numba import cuda
+
+            if not cuda.is_available():
+                print(
+                    "maplang: error: --device cuda: numba.cuda finds no usable CUDA GPU "
+                    "(use --device cpu, or NUMBA_ENABLE_CUDASIM=1 for the simulator)",
+                    file=sys.stderr,
+                )
+                return 2
+        set_device(args.device)
+        os.environ["MAPLANG_DEVICE"] = args.device  # worker processes inherit it
     reports = None
     if args.sample_reports is not None:
         reports = [s.strip() for s in args.sample_reports.split(",") if s.strip()]

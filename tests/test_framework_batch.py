@@ -117,6 +117,7 @@ def test_choose_batch_default_and_refusal():
     assert choose_batch(2000, 2, None) == 1  # not batch-capable
     assert choose_batch(2000, 2, 1000) == 64
     assert choose_batch(20, 2, 1000) == 5  # every worker gets two jobs
+    assert choose_batch(2000, 2, 3 << 20) == 21  # within 64 MiB a batch (the caches)
     assert choose_batch(10, 1, 1000, requested=3) == 3
     assert choose_batch(4, 2, 2**20, requested=10**8) == 4  # capped at the samples to run
     with pytest.raises(FrameworkError, match=r"--batch 100000 needs .* x 10 samples x 1024 GiB"):

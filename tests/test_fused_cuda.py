@@ -1,5 +1,6 @@
 """@fused(device="cuda") under Numba's CUDA simulator matches the CPU path (tiny grids), in the
-default and the finite mode."""
+default and the finite mode, one sample and a batch of samples (per-sample numbers, region
+spans and active flags), and set_device() moves @fused functions that name no device."""
 
 from __future__ import annotations
 
@@ -54,6 +55,47 @@ for step in (fused(massmov_step), fused(device="cuda")(massmov_step)):
     else:
         for x, r in zip(s, ref):
             np.testing.assert_allclose(x.values, r, rtol=1e-12, atol=1e-15)
+
+# a batch: a thread per cell and sample, per-sample numbers, spans and active flags
+from maplang.compile import FieldBatch, current_device, set_device
+
+hb = FieldBatch(np.stack([a, 2.0 * a, a + 1.0]), g, "scalar")
+ks = np.array([2.0, 0.5, 1.5])
+jlo = np.array([[0, 2, 1, 3, 0, 0], [0, 0, 4, 0, 2, 0], [0, 0, 0, 0, 0, 0]])
+jhi = np.array([[0, 6, 8, 5, 0, 0], [0, 0, 7, 0, 8, 0], [0, 0, 0, 0, 0, 0]])
+act = [True, True, False]
+cpu = fused(f)(hb, B, ks, region=(1, 5, jlo, jhi), active=act)
+gpu = fused(device="cuda")(f)(hb, B, ks, region=(1, 5, jlo, jhi), active=act)
+for s in (0, 1):
+    assert np.array_equal(cpu[0].sample(s).values, gpu[0].sample(s).values, equal_nan=True)
+    assert abs(cpu[1][s] - gpu[1][s]) <= 1e-12 * abs(cpu[1][s]) and cpu[2][s] == gpu[2][s]
+    one = fused(f)(Field(hb._data[s], g, hb.scale), B, float(ks[s]), region=(1, 5, jlo[s], jhi[s]))
+    assert np.array_equal(one[0].values, gpu[0].sample(s).values, equal_nan=True)
+assert np.isnan(gpu[0].sample(0).values[0]).all()  # outside sample 0's spans: MV
+assert cpu[1][0] != cpu[1][1]
+
+hs = np.stack([h, 0.5 * h])
+dts = np.array([0.02, 0.01])
+for step in (fused(massmov_step), fused(device="cuda")(massmov_step)):
+    sb = [FieldBatch(hs.copy(), g, "scalar")]
+    sb += [FieldBatch.full(0.0, g, 2), FieldBatch.full(0.0, g, 2)]
+    for _ in range(2):
+        step(*sb, z, dts, *p[1:], out=sb, region=(1, 5, 1, 7))
+    if step.device == "cpu":
+        ref = [x._data.copy() for x in sb]
+    else:
+        for x, r in zip(sb, ref):
+            np.testing.assert_allclose(x._data, r, rtol=1e-12, atol=1e-15)
+
+# set_device: a function that names no device follows it, at each call
+plain = fused(f)
+assert plain.device == "cpu" == current_device()
+set_device("cuda")
+assert plain.device == "cuda"
+on_gpu = plain(A, B, 2.0)
+assert plain.device == "cuda" and next(iter(plain._exes))[0] == "cuda"
+set_device("cpu")
+assert np.array_equal(on_gpu[0].values, plain(A, B, 2.0)[0].values, equal_nan=True)
 print("ok")
 """
 

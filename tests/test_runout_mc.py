@@ -7,6 +7,9 @@ from __future__ import annotations
 import csv
 import importlib.util
 import json
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -363,3 +366,57 @@ def test_off_notes_explain_only_the_rows_that_stay_off():
     need = 20.0**2 / (250.0 * (np.sin(t) - np.tan(d) * np.cos(t)))
     assert f"a {need:.1f} m thick flow" in notes[0]
     assert notes[1].startswith("h at D") and "Refining the grid" in notes[1]
+
+
+def test_device_cuda_runs_the_batched_runout_in_the_cuda_simulator(tiny_case, tmp_path):
+    """``--device cuda``: the batched fv sub-step runs as CUDA kernels (a thread per cell and
+    sample; Numba's simulator here) and gives the CPU run's samples (reductions summed on the
+    host: to 1e-9 relative)."""
+    toml = tiny_case[0]
+    rows = {}
+    for dev in ("cpu", "cuda"):
+        env = dict(os.environ, MAPLANG_FUSED_DEBUG="1")  # names each generated module
+        if dev == "cuda":
+            env["NUMBA_ENABLE_CUDASIM"] = "1"
+        out = tmp_path / dev
+        cmd = [sys.executable, "-m", "maplang", str(MODEL), "--config", str(toml),
+               "--samples", "2", "--batch", "2", "--seed", "3", "--set", "t_end=1",
+               "--quiet", "--out", str(out), "--device", dev]  # fmt: skip
+        r = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=900)
+        assert r.returncode == 0, r.stderr[-3000:]
+        assert json.loads((out / "run.json").read_text())["device"] == dev
+        rows[dev] = read_rows(out)
+        modules = [
+            ln.split(": generated ")[1] for ln in r.stderr.splitlines() if ": generated " in ln
+        ]
+        sources = [Path(m).read_text() for m in modules]
+        batched = [src for src in sources if "cuda.grid(3)" in src]  # a thread per cell and sample
+        assert bool(batched) == (dev == "cuda"), modules
+        assert all(("@cuda.jit" in src) == (dev == "cuda") for src in sources)
+    assert len(rows["cpu"]) == 2
+    moved = 0
+    for a, b in zip(rows["cpu"], rows["cuda"], strict=True):
+        assert a.keys() == b.keys()
+        for k in a:
+            try:
+                x, y = float(a[k]), float(b[k])
+            except ValueError:
+                assert a[k] == b[k], k
+                continue
+            assert x == pytest.approx(y, rel=1e-9, abs=1e-12, nan_ok=True), k
+            moved += k.startswith("v_max") and x > 0.0
+    assert moved  # the flow moved in the 1 s simulated
+
+
+def test_device_cuda_without_a_gpu_is_a_clear_error(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_ENABLE_CUDASIM"}
+    cmd = [sys.executable, "-m", "maplang", "models/runout.py", "--device", "cuda",
+           "--out", str(tmp_path / "out")]  # fmt: skip
+    r = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    from numba import cuda
+
+    if cuda.is_available():
+        pytest.skip("this machine has a CUDA GPU")
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert r.stderr.startswith("maplang: error: --device cuda: numba.cuda finds no usable")
+    assert not (tmp_path / "out").exists()

@@ -20,14 +20,14 @@ from .node import FusedTraceError
 
 _apply_llvm_options()
 
-__all__ = ["FieldBatch", "FusedTraceError", "fused"]
+__all__ = ["FieldBatch", "FusedTraceError", "current_device", "fused", "set_device"]
 
 
 def __getattr__(name):
-    if name == "fused":
-        from .api import fused
+    if name in ("fused", "set_device", "current_device"):
+        from . import api
 
-        return fused
+        return getattr(api, name)
     if name == "FieldBatch":
         from .batch import FieldBatch
 

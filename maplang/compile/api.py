@@ -40,7 +40,55 @@ from .plan import FULL, build_plan
 from .runtime import Executable
 from .trace import trace
 
-__all__ = ["FusedFunction", "fused"]
+__all__ = ["FusedFunction", "current_device", "fused", "set_device"]
+
+DEVICES = ("cpu", "cuda")
+#: the device of ``@fused`` functions that do not name one (``MAPLANG_DEVICE``, else cpu)
+_device = os.environ.get("MAPLANG_DEVICE", "cpu")
+
+
+def set_device(device: str) -> None:
+    """Run every ``@fused`` function that names no device on ``device`` from now on (what
+    ``python -m maplang --device`` sets; also ``MAPLANG_DEVICE`` for worker processes).
+
+    Parameters
+    ----------
+    device : {"cpu", "cuda"}
+
+    Raises
+    ------
+    ValueError
+        Another device name.
+
+    Examples
+    --------
+    >>> set_device("cpu"); current_device()
+    'cpu'
+    >>> set_device("tpu")
+    Traceback (most recent call last):
+    ...
+    ValueError: fused: device must be 'cpu' or 'cuda', got 'tpu'
+    """
+    global _device
+    if device not in DEVICES:
+        raise ValueError(f"fused: device must be 'cpu' or 'cuda', got {device!r}")
+    _device = device
+
+
+def current_device() -> str:
+    """The device of ``@fused`` functions that name none (:func:`set_device`).
+
+    Returns
+    -------
+    str
+        ``"cpu"`` or ``"cuda"``.
+
+    Examples
+    --------
+    >>> current_device() in ("cpu", "cuda")
+    True
+    """
+    return _device
 
 
 def _generated(graph, outputs, plan, backend):
@@ -61,8 +109,9 @@ class FusedFunction:
     fn : callable
         Function of maplang operators on Fields and numbers, returning a Field, a number or a
         tuple of them.
-    device : {"cpu", "cuda"}, optional
-        Where the kernels run (default ``"cpu"``).
+    device : {"cpu", "cuda"} or None, optional
+        Where the kernels run; None (default): the current device (:func:`set_device`,
+        ``"cpu"`` unless set), looked up at each call.
     finite : bool, optional
         The finite mode (default False): the function promises that its Field arguments
         and numbers hold no MV (and no infinity), and its kernels do plain IEEE-754
@@ -95,11 +144,11 @@ class FusedFunction:
     ('scale_by', 0)
     """
 
-    def __init__(self, fn, device: str = "cpu", finite: bool = False, check: bool = True):
-        if device not in ("cpu", "cuda"):
+    def __init__(self, fn, device: str | None = None, finite: bool = False, check: bool = True):
+        if device is not None and device not in DEVICES:
             raise ValueError(f"fused: device must be 'cpu' or 'cuda', got {device!r}")
         self.fn = fn
-        self.device = device
+        self._device = device
         self.finite = bool(finite)
         self.check = self.finite and bool(check)
         self._sig = inspect.signature(fn)
@@ -112,6 +161,11 @@ class FusedFunction:
         self._checked_out = None  # the executable and out= objects last checked
         self.n_traces = 0
         functools.update_wrapper(self, fn)
+
+    @property
+    def device(self) -> str:
+        """Where the kernels run now: the declared device, else :func:`current_device`."""
+        return self._device or _device
 
     def __call__(self, *args, out=None, region=None, active=None, **kwargs):
         """Run the compiled kernels (tracing and compiling first for a new signature).
@@ -220,7 +274,7 @@ class FusedFunction:
                 )
         if grid is None:
             raise TypeError(f"{self.__name__}: at least one argument must be a Field")
-        key = tuple(key)
+        key = (self.device, *key)
         exe = self._exes.get(key)
         if exe is None:
             exe = self._exes[key] = self._build(fields, numbers, names, grid, samples)
@@ -235,9 +289,9 @@ class FusedFunction:
         the same types, else None: a time loop calls with the same state every step, and
         the argument checks and the signature key then hold as they did."""
         last = self._last_args
-        if last is None or len(args) != len(last[0]):
+        if last is None or len(args) != len(last[0]) or last[6] != self.device:
             return None
-        kinds, exe, names, fields, grid, samples = last
+        kinds, exe, names, fields, grid, samples, _ = last
         numbers = []
         for v, k in zip(args, kinds, strict=True):
             if type(k) is tuple:  # (Field, its array)
@@ -259,7 +313,7 @@ class FusedFunction:
             else:  # per-sample arrays and numpy numbers: the full path every call
                 self._last_args = None
                 return
-        self._last_args = (kinds, exe, names, fields, grid, samples)
+        self._last_args = (kinds, exe, names, fields, grid, samples, self.device)
 
     def _run(self, exe, names, fields, numbers, grid, samples, out, region, active):
         single = exe.single
@@ -327,14 +381,20 @@ class FusedFunction:
         graph, outputs, single = trace(self.fn, fields, numbers, names)
         self.n_traces += 1
         plan = build_plan(graph, outputs, len(fields), len(numbers))
-        if samples is not None and self.device == "cuda":
-            raise ValueError(f"{self.__name__}: the sample axis is CPU-only (device='cuda')")
-        if self.device == "cuda":
+        if self.device == "cuda" and samples is None:
             from .cuda import CudaBackend, CudaExecutable
 
             source, meta = _generated(graph, outputs, plan, self._backend(CudaBackend()))
             module, path = load(source)
             exe = CudaExecutable(plan, module, meta, grid, [f.scale for f in fields])
+        elif self.device == "cuda":
+            from .cuda import CudaBatchBackend, CudaBatchExecutable
+
+            batched = {i for i, f in enumerate(fields) if isinstance(f, FieldBatch)}
+            backend = self._backend(CudaBatchBackend(batched_names(plan, batched)))
+            source, meta = _generated(graph, outputs, plan, backend)
+            module, path = load(source)
+            exe = CudaBatchExecutable(plan, module, meta, grid, [f.scale for f in fields])
         elif samples is None:
             source, meta = _generated(graph, outputs, plan, self._backend(Backend()))
             module, path = load(source)
@@ -452,7 +512,7 @@ def _by_name(module: str, qualname: str):
     return obj
 
 
-def fused(fn=None, *, device: str = "cpu", finite: bool = False, check: bool = True):
+def fused(fn=None, *, device: str | None = None, finite: bool = False, check: bool = True):
     """Decorator: compile ``fn`` (maplang operators on Fields and numbers) into fused kernels.
 
     ``@fused``, ``@fused(device="cuda")`` (numba.cuda, see :mod:`maplang.compile.cuda`) or
@@ -465,8 +525,9 @@ def fused(fn=None, *, device: str = "cpu", finite: bool = False, check: bool = T
     fn : callable, optional
         The function to compile; omitted when the decorator is called with options
         (``@fused(device=...)``).
-    device : {"cpu", "cuda"}, optional
-        Where the kernels run (default ``"cpu"``).
+    device : {"cpu", "cuda"} or None, optional
+        Where the kernels run; None (default): the current device at each call
+        (:func:`set_device`, ``"cpu"`` unless set).
     finite : bool, optional
         The finite mode (see :class:`FusedFunction`; default False).
     check : bool, optional

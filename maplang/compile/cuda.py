@@ -7,9 +7,14 @@ reduction stores its argument inside the region into a buffer, and the per-row p
 are summed on the host in row and column order, so results do not depend on the launch
 configuration (they can differ from the CPU path in the last bits: 1e-12 relative).
 
+With FieldBatch arguments (:mod:`~maplang.compile.batch`) the kernels run on a 3-D grid of
+threads, one per cell and sample (:class:`CudaBatchBackend`): the sample is the grid's third
+axis, each with its own numbers, region spans and ``active`` flag, and reductions give one
+value per sample (summed on the host in row and column order, as above).
+
 Limits: arrays are copied to the device before and back after each
-kernel (correct, not fast); 3x3 focal operators and the sample axis are CPU-only (a clear
-error when traced for CUDA). Tested under Numba's CUDA simulator
+kernel (correct, not fast); 3x3 focal operators and operators with no fused form are
+CPU-only (a clear error when traced for CUDA). Tested under Numba's CUDA simulator
 (``NUMBA_ENABLE_CUDASIM=1``) against the CPU path.
 """
 
@@ -18,13 +23,21 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .batch import (
+    BatchBackend,
+    BatchExecutable,
+    _combine_extreme_batch,
+    _combine_sum_batch,
+    _Pairs,
+)
 from .codegen import HASH, Backend, CellCode, _names
 from .node import FusedTraceError
 from .runtime import Executable, _combine
 
-__all__ = ["CudaBackend", "CudaExecutable"]
+__all__ = ["CudaBackend", "CudaBatchBackend", "CudaBatchExecutable", "CudaExecutable"]
 
 BLOCK = (16, 16)
+BLOCK3 = (16, 16, 1)  # rows, columns, samples: a sample per grid layer
 
 
 class CudaBackend(Backend):
@@ -42,6 +55,20 @@ class CudaBackend(Backend):
     branch_free = False  # numba.cuda kernels keep their branches (the simulator runs Python)
     decorator = "@cuda.jit"
     header = "import math\n\nimport numpy as np\nfrom numba import cuda\n"
+
+    def thread_head(self) -> list[str]:
+        """Source lines that give the thread its cell ``r`` (before adding ``er0``), ``c``.
+
+        Returns
+        -------
+        list of str
+
+        Examples
+        --------
+        >>> CudaBackend().thread_head()
+        ['r, c = cuda.grid(2)']
+        """
+        return ["r, c = cuda.grid(2)"]
 
     def cell(self, op, array, off):
         """3x3 focal operators are CPU-only: always raises.
@@ -108,12 +135,13 @@ class CudaBackend(Backend):
         """
         st = plan.stages[k]
         cc = CellCode(self, plan, k, checked=True)
+        si = self.span_index
         stores = [f"{self.read(f'o{j}', (0, 0))} = {cc.val(n)}" for j, n in st.outputs]
-        stores += [f"rb{red.id}[r, c] = {cc.val(red.args[0])}" for red in st.reductions]
+        stores += [f"rb{red.id}[{si}, c] = {cc.val(red.args[0])}" for red in st.reductions]
         scratch = [f"{self.read(f'a{n.id}', (0, 0))} = {cc.val(n)}" for n in st.scratch]
         lines = cc.lines + scratch
         if guarded and stores:
-            lines.append("if rr0 <= r < rr1 and jlo[r] <= c < jhi[r]:")
+            lines.append(f"if rr0 <= r < rr1 and jlo[{si}] <= c < jhi[{si}]:")
             lines += ["    " + s for s in stores]
         else:
             lines += stores
@@ -122,13 +150,14 @@ class CudaBackend(Backend):
         args = ["nr", "nc", "er0", "er1", "ejlo", "ejhi", "rr0", "rr1", "jlo", "jhi"]
         args += [f"a{i}" for i in arrays] + [f"o{j}" for j, _ in st.outputs]
         args += [f"rb{red.id}" for red in st.reductions] + [f"s{i}" for i in scal]
+        args += self.extra_args
         src = [self.decorator, f"def stage_{HASH}_{k}({', '.join(args)}):"]
         body = [
-            "r, c = cuda.grid(2)",
+            *self.thread_head(),
             "r += er0",
             "if r >= er1:",
             "    return",
-            "if c < ejlo[r] or c >= ejhi[r]:",
+            f"if c < ejlo[{si}] or c >= ejhi[{si}]:",
             "    return",
             *lines,
         ]
@@ -226,16 +255,19 @@ class CudaExecutable(Executable):
         >>> fused(device="cuda")(lambda a: a + 1.0)(x).values.tolist()  # doctest: +SKIP
         [[2.0, 2.0, 2.0], [2.0, 2.0, 2.0], [2.0, 2.0, 2.0]]
         """
+        self._check_reductions()
+        return super().run(arrays, numbers, out, region)
+
+    def _check_reductions(self):
         for n in self.plan.nodes:
             if n.kind == "reduce" and n.id in self.plan.live and n.args[0].dtype.kind != "f":
                 raise FusedTraceError("fused(device='cuda'): reductions need scalar maps")
-        return super().run(arrays, numbers, out, region)
 
     def _make_buffers(self, call):
         bufs = super()._make_buffers(call)
         for n in self.plan.nodes:  # a reduction's argument inside the region, per cell
             if n.kind == "reduce" and n.id in self.plan.live:
-                bufs[f"rb{n.id}"] = np.empty((call.nr, call.nc), dtype=n.dtype)
+                bufs[f"rb{n.id}"] = np.empty((*call.lead, call.nr, call.nc), dtype=n.dtype)
         return bufs
 
     def _writes_directly(self, dst, arrays):
@@ -249,11 +281,15 @@ class CudaExecutable(Executable):
             for a in args
         ]
         blocks = (max(1, -(-(ext[1] - ext[0]) // BLOCK[0])), max(1, -(-call.nc // BLOCK[1])))
-        self.kernels[k][blocks, BLOCK](*dev)
+        if call.lead:  # one grid layer per sample
+            self.kernels[k][(*blocks, call.lead[0]), BLOCK3](*dev)
+        else:
+            self.kernels[k][blocks, BLOCK](*dev)
         scratch = self.plan.scratch
         for name, h, d in zip(self.meta[k][0][2:], args[2:], dev[2:], strict=True):
             if isinstance(h, np.ndarray) and (
-                name.startswith(("o", "rb")) or (name[0] == "a" and int(name[1:]) in scratch)
+                name.startswith(("o", "rb"))
+                or (name[0] == "a" and name[1:].isdigit() and int(name[1:]) in scratch)
             ):
                 h[...] = d.copy_to_host()
 
@@ -269,3 +305,118 @@ class CudaExecutable(Executable):
 
     def _eager(self, call, n):
         raise FusedTraceError("fused(device='cuda'): operators with no fused form are CPU-only")
+
+
+class CudaBatchBackend(CudaBackend, BatchBackend):
+    """CUDA kernels with a sample axis: a thread per cell and sample (the grid's third axis),
+    batched arrays read at ``[smp, r, c]``, per-sample numbers, spans and ``active`` flags
+    (:class:`~maplang.compile.batch.BatchBackend`'s indexing, :class:`CudaBackend`'s
+    kernels).
+
+    Parameters
+    ----------
+    batched : set of str
+        Names of the (S, rows, cols) arrays.
+
+    Examples
+    --------
+    >>> b = CudaBatchBackend({"a0"})
+    >>> b.read("a0", (0, 1)), b.scalar("s2"), b.span_index
+    ('a0[np.uint64(smp), np.uint64(r), np.uint64(c + 1)]', 's2[np.uint64(smp)]', 'smp, r')
+    >>> b.thread_head()
+    ['r, c, smp = cuda.grid(3)', 'if not active[smp]:', '    return']
+    """
+
+    def thread_head(self) -> list[str]:
+        """Source lines giving the thread its cell and sample; inactive samples return.
+
+        Returns
+        -------
+        list of str
+        """
+        return ["r, c, smp = cuda.grid(3)", "if not active[smp]:", "    return"]
+
+
+class CudaBatchExecutable(CudaExecutable, BatchExecutable):
+    """Runs a plan for S samples at once as CUDA kernels: the step loop and per-sample
+    numbers, regions and results of :class:`~maplang.compile.batch.BatchExecutable`, the
+    launches of :class:`CudaExecutable` on a (rows, columns, samples) grid of threads, and
+    per-sample reductions summed on the host.
+
+    Parameters
+    ----------
+    plan : Plan
+        The plan.
+    module : module
+        The generated module of :class:`CudaBatchBackend` source.
+    meta : dict
+        Stage index -> ``(argument names, margin, array reads)``.
+    grid : Grid
+        The grid shared by the samples.
+    input_scales : list of ValueScale
+        Value scales of the Field arguments.
+
+    Examples
+    --------
+    ``@fused(device="cuda")`` builds one when called with FieldBatch arguments (a device or
+    the simulator is needed):
+
+    >>> import numpy as np
+    >>> from maplang import Grid
+    >>> from maplang.compile import fused
+    >>> from maplang.compile.batch import FieldBatch
+    >>> b = FieldBatch.full(1.0, Grid.from_origin(0.0, 20.0, 10.0, (2, 2)), samples=2)
+    >>> fused(device="cuda")(lambda a, k: a * k)(b, np.array([2.0, 3.0])).sample(1).values
+    ... # doctest: +SKIP
+    array([[3., 3.],
+           [3., 3.]])
+    """
+
+    def run_batch(self, arrays, numbers, S, active, out=None, region=None):
+        """:meth:`~maplang.compile.batch.BatchExecutable.run_batch` on the device.
+
+        Parameters
+        ----------
+        arrays : list of numpy.ndarray
+            The Field arguments' arrays: (S, rows, cols) or shared (rows, cols).
+        numbers : list
+            Numbers (shared) or length-S arrays (per sample).
+        S : int
+            Number of samples.
+        active : array_like of bool or None
+            Length S: samples to compute (None: all).
+        out : list of FieldBatch, optional
+            Batches the field outputs are written into.
+        region : tuple, optional
+            As :meth:`~maplang.compile.batch.BatchExecutable.run_batch`.
+
+        Returns
+        -------
+        list
+            FieldBatch results, length-S arrays of numbers, or plain values.
+
+        Raises
+        ------
+        FusedTraceError
+            A reduction of a non-scalar map.
+        """
+        self._check_reductions()
+        return BatchExecutable.run_batch(self, arrays, numbers, S, active, out, region)
+
+    def _reduce(self, call, n):
+        S = call.lead[0]
+        pv = np.zeros((S, call.nr), dtype=n.dtype)
+        pn = np.zeros((S, call.nr), dtype=np.int64)
+        op = n.attrs["op"]
+        code = {"sum": 0, "count": 0, "max": 1, "min": 2}[op]
+        skip = not getattr(self, "finite", False)
+        rb = call.env[f"rb{n.id}"]
+        for s in call.samples:
+            _row_partials(
+                rb[s], call.r0, call.r1, call.jlo[s], call.jhi[s], code, pv[s], pn[s], skip
+            )
+        if op in ("sum", "count"):
+            pair = _combine_sum_batch(pv.astype(np.float64), pn, call.r0, call.r1, call.active)
+        else:
+            pair = _combine_extreme_batch(pv, pn, call.r0, call.r1, call.active, op == "max")
+        return _Pairs(*pair)

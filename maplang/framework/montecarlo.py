@@ -744,12 +744,20 @@ def _size(n: float) -> str:
     return f"{int(n)} B"
 
 
+#: the default batch holds at most this much per worker (B x bytes per sample): a batch
+#: sweeps every sample's cells each sub-step, and beyond what the caches hold it is slower
+#: (Peringalam, 9,600 cells, ~4.3 MiB a sample: B = 64 took 1.15x the one-at-a-time wall
+#: time, B = 8-32 1.03-1.04x; docs/runout_mc.md)
+BATCH_CACHE_BYTES = 64 << 20
+
+
 def choose_batch(n_todo: int, workers: int, bytes_per_sample, requested=None) -> int:
     """Samples per job.
 
     Default: 1 for a model that is not batch-capable (``bytes_per_sample`` None); else the
-    largest of 64 or fewer that still gives every worker at least two jobs and keeps all
-    workers' batches within half the available memory. A ``requested`` batch (``--batch``) is
+    largest of 64 or fewer that still gives every worker at least two jobs, holds at most
+    :data:`BATCH_CACHE_BYTES` per batch and keeps all workers' batches within half the
+    available memory. A ``requested`` batch (``--batch``) is
     used as given, capped at ``n_todo`` (a job never holds more samples than there are), unless
     ``workers x batch x bytes_per_sample`` exceeds 80 % of the available memory: then
     FrameworkError names ``--batch`` and the largest batch that fits.
@@ -779,6 +787,8 @@ def choose_batch(n_todo: int, workers: int, bytes_per_sample, requested=None) ->
     --------
     >>> choose_batch(100, 2, None), choose_batch(100, 2, 1000), choose_batch(10, 2, 1000)
     (1, 25, 3)
+    >>> choose_batch(2000, 2, 1000), choose_batch(2000, 2, 4 << 20)  # 4 MiB a sample: 16
+    (64, 16)
     >>> choose_batch(100, 2, None, requested=8), choose_batch(4, 2, 1000, requested=10**8)
     (8, 4)
     """
@@ -800,7 +810,8 @@ def choose_batch(n_todo: int, workers: int, bytes_per_sample, requested=None) ->
         return 1
     size = max(1, min(64, -(-n_todo // (2 * workers))))
     by_memory = int(0.5 * avail / (max(1, bytes_per_sample) * workers))
-    return max(1, min(size, by_memory))
+    by_cache = int(BATCH_CACHE_BYTES / max(1, bytes_per_sample))
+    return max(1, min(size, by_memory, by_cache))
 
 
 def _dumps(model) -> bytes:

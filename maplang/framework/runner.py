@@ -57,6 +57,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..atomic import recording_writes
+from ..compile.api import current_device
 from ..errors import InputError
 from ..io import default_crs
 from .base import FrameworkError, ModelBase, context
@@ -579,6 +580,7 @@ def prepare(model_file, opts: RunOptions):
         "kind": inner.kind,
         "parameters": resolved_values(model),
         "steps": int(steps) if steps else None,
+        "device": current_device(),  # where @fused kernels run (--device)
         "monte_carlo": None
         if not is_mc
         else {
