@@ -4,8 +4,8 @@ One run of this script prints (timings on a shared machine are noisy: compare th
 one run, not absolute times across runs):
 
 1. **Monte Carlo, default case** -- ``data/peringalam_v1`` + ``models/cases/peringalam_v1.toml``
-   (the frozen 960-cell case). Its case file uses ``fv``; the batch exists for ``massmov2d``
-   only, so both paths here run ``massmov2d`` (``--set scheme=massmov2d``): the batched path
+   (the frozen 960-cell case, the issue's baseline). Its case file uses ``fv``; both paths
+   here run ``massmov2d`` (``--set scheme=massmov2d``), as the baseline did: the batched path
    (default ``--batch``) and the per-sample path (``--set batched=false``), each with 2 worker
    processes and a warm Numba cache, and checks that their aggregates and ``samples.csv`` are
    identical. ``--samples`` (default 2000) for the batched path; the per-sample path runs

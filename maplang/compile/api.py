@@ -164,7 +164,18 @@ class FusedFunction:
 
     @property
     def device(self) -> str:
-        """Where the kernels run now: the declared device, else :func:`current_device`."""
+        """Where the kernels run now: the declared device, else :func:`current_device`.
+
+        Returns
+        -------
+        str
+            ``"cpu"`` or ``"cuda"``.
+
+        Examples
+        --------
+        >>> FusedFunction(lambda a: a).device, FusedFunction(lambda a: a, "cuda").device
+        ('cpu', 'cuda')
+        """
         return self._device or _device
 
     def __call__(self, *args, out=None, region=None, active=None, **kwargs):

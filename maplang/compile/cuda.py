@@ -333,6 +333,11 @@ class CudaBatchBackend(CudaBackend, BatchBackend):
         Returns
         -------
         list of str
+
+        Examples
+        --------
+        >>> CudaBatchBackend(set()).thread_head()[0]
+        'r, c, smp = cuda.grid(3)'
         """
         return ["r, c, smp = cuda.grid(3)", "if not active[smp]:", "    return"]
 
@@ -352,7 +357,7 @@ class CudaBatchExecutable(CudaExecutable, BatchExecutable):
     meta : dict
         Stage index -> ``(argument names, margin, array reads)``.
     grid : Grid
-        The grid shared by the samples.
+        The grid the samples share.
     input_scales : list of ValueScale
         Value scales of the Field arguments.
 
@@ -399,6 +404,19 @@ class CudaBatchExecutable(CudaExecutable, BatchExecutable):
         ------
         FusedTraceError
             A reduction of a non-scalar map.
+
+        Examples
+        --------
+        Through ``@fused(device="cuda")`` with FieldBatch arguments (a device or the
+        simulator is needed):
+
+        >>> import numpy as np
+        >>> from maplang import Grid
+        >>> from maplang.compile import FieldBatch, fused
+        >>> b = FieldBatch.full(1.0, Grid.from_origin(0.0, 20.0, 10.0, (2, 2)), samples=2)
+        >>> fused(device="cuda")(lambda a: a + 1.0)(b).sample(0).values.tolist()
+        ... # doctest: +SKIP
+        [[2.0, 2.0], [2.0, 2.0]]
         """
         self._check_reductions()
         return BatchExecutable.run_batch(self, arrays, numbers, S, active, out, region)
