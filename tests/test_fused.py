@@ -524,3 +524,30 @@ def test_in_place_decision_follows_the_arrays(maps):
         want = smooth(want)
         f(src, out=dst)
         assert same(dst, want), k
+
+
+def test_generated_steps_equal_the_step_loop(maps, grid):
+    """The CPU executable runs its plan as one generated function (runtime._driver): it must
+    give what the interpreted step loop gives, bit for bit: number steps between kernels,
+    reductions, an eager operator, a region with halos."""
+
+    def plan(a, b, k):
+        w = windowaverage(a * k, 5 * 2.0)  # no fused form: eager
+        u = shift(a * b, 1, -1) + maptotal(b) / mapmaximum(abs(a) + 1.0) * k
+        return ifthenelse(u > 0.0, u, w), maptotal(u * k), mapminimum(w)
+
+    f = fused(plan)
+    for region in (None, (1, 8, 2, 10)):
+        got = f(*maps, 1.5, region=region)
+        exe = f._last
+        assert exe._steps_fn is not None  # the generated function ran
+        exe._steps_fn = None  # now the step loop through the hooks
+        loop = f(*maps, 1.5, region=region)
+        del exe._steps_fn  # generated again on the next call
+        assert np.array_equal(got[0].values, loop[0].values, equal_nan=True)
+        assert got[1] == loop[1] and got[2] == loop[2]
+    eager = plan(*maps, 1.5)
+    whole = f(*maps, 1.5)
+    # (fused reductions sum per row, in row order: to 1e-12 of the eager sums)
+    np.testing.assert_allclose(whole[0].values, eager[0].values, rtol=1e-12)
+    assert whole[1] == pytest.approx(eager[1], rel=1e-12) and whole[2] == eager[2]

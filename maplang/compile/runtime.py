@@ -343,6 +343,24 @@ class Executable:
                 dst = out[j]._data
                 env[f"o{j}"] = buf = self._copy_buffer(j, dst)
                 call.copy_back.append((buf, dst))
+        steps = self._driver()
+        if steps is not None:  # the plain CPU executable: the steps as one generated function
+            steps(self, call, env, vals)
+        else:
+            self._run_steps(call, env, vals)
+        self._copy_back(call)
+        results = []
+        for j, o in enumerate(self.plan.outputs):
+            if o.kind == "field":
+                results.append(out[j] if out is not None else self._field(env[f"o{j}"], o))
+            elif o.kind == "number":
+                results.append(self._number_result(vals[o.node.id]))
+            else:
+                results.append(o.value)
+        return results
+
+    def _run_steps(self, call, env, vals):
+        """The plan's steps through the backend's hooks."""
         for what, n, a, b in self._steps:
             if what == "number":
                 vals[n.id] = self._number(call, n, a, b)
@@ -354,16 +372,49 @@ class Executable:
                 vals[n.id] = self._reduce(call, n)
             elif what == "eager":
                 self._eager(call, n)
-        self._copy_back(call)
-        results = []
-        for j, o in enumerate(self.plan.outputs):
-            if o.kind == "field":
-                results.append(out[j] if out is not None else self._field(env[f"o{j}"], o))
-            elif o.kind == "number":
-                results.append(self._number_result(vals[o.node.id]))
-            else:
-                results.append(o.value)
-        return results
+
+    def _driver(self):
+        """The plan's steps as one generated Python function (made once), for the CPU
+        executable whose hooks are :class:`Executable`'s own: the same calls in the same
+        order as :meth:`_run_steps`, with every argument lookup written out (a plan of many
+        number steps spends most of its Python on those lookups). None for a backend that
+        overrides ``_number`` or ``_launch``."""
+        fn = self.__dict__.get("_steps_fn", False)
+        if fn is not False:
+            return fn
+        cls = type(self)
+        if cls._number is not Executable._number or cls._launch is not Executable._launch:
+            self._steps_fn = None
+            return None
+        spans = ("e0", "e1", "e2", "e3", "r0", "r1", "jlo", "jhi")
+        lines = [
+            "def steps(exe, call, env, vals):",
+            "    nr, nc, r0, r1, jlo, jhi = call.nr, call.nc, call.r0, call.r1, call.jlo, call.jhi",
+        ]
+        consts = {}
+        for i, (what, n, a, b) in enumerate(self._steps):
+            if what == "number":
+                consts[f"f{i}"] = a
+                lines.append(f"    vals[{n.id}] = f{i}({', '.join(f'vals[{d}]' for d in b)})")
+            elif what == "kernel":
+                consts[f"k{i}"] = self.kernels[n]
+                if a == (0, 0, 0, 0):
+                    lines.append("    e0, e1, e2, e3 = r0, r1, jlo, jhi")
+                else:
+                    consts[f"m{i}"] = a
+                    lines.append(f"    e0, e1, e2, e3 = exe._extent(call, m{i})")
+                args = [
+                    spans[k] if w == 0 else f"env[{k!r}]" if w == 1 else f"vals[{k}]" for w, k in b
+                ]
+                lines.append(f"    k{i}(nr, nc, {', '.join(args)})")
+            elif what in ("reduce", "eager"):
+                consts[f"n{i}"] = n
+                target = f"vals[{n.id}] = " if what == "reduce" else ""
+                lines.append(f"    {target}exe._{what}(call, n{i})")
+        scope = dict(consts)
+        exec(compile("\n".join(lines) + "\n", f"<steps of {self.module.__name__}>", "exec"), scope)
+        self._steps_fn = scope["steps"]
+        return self._steps_fn
 
     def _direct_outputs(self, out, arrays):
         """Output index -> may the kernels write ``out[j]`` itself (:meth:`_writes_directly`).
