@@ -757,17 +757,19 @@ def test_debug_shows_the_traceback_and_keeps_exit_2(inputs, tmp_path):
     assert "Traceback" in proc.stderr and "GeoreferenceError" in proc.stderr
 
 
+@pytest.mark.parametrize("bad", ["garbage", "missing"])
 @pytest.mark.parametrize("model", [RUNOUT, MC])
-def test_a_run_that_fails_on_its_inputs_leaves_nothing(inputs, tmp_path, model):
-    """A DEM that is not a raster: exit 2 before anything is written, so no run.json and
-    none of the --out folders the run created; an --out folder that was there stays,
-    empty."""
+def test_a_run_that_fails_on_its_inputs_leaves_nothing(inputs, tmp_path, model, bad):
+    """A DEM that is not a raster, or no such file: exit 2 before anything is written, so no
+    run.json and none of the --out folders the run created; an --out folder that was there
+    stays, empty."""
     d, files = inputs
-    args = fill(_runout(dem="{garbage}") if model == RUNOUT else _mc(dem="{garbage}"), files, d)
+    dem = "{" + bad + "}"
+    args = fill(_runout(dem=dem) if model == RUNOUT else _mc(dem=dem), files, d)
     out = tmp_path / "fresh" / "out"
     proc = run_cli(model, args, out)
     assert proc.returncode == 2, proc.stderr
-    assert "garbage.tif" in proc.stderr
+    assert f"{bad}.tif" in proc.stderr
     assert not (tmp_path / "fresh").exists()
     kept = tmp_path / "kept"
     kept.mkdir()

@@ -676,12 +676,12 @@ def remove_outputs(out: Path, before: dict, written: set, started_ns: int, is_mc
 
 def _left_nothing(exc: Exception, out: Path, before: dict) -> bool:
     """Whether a run that failed with ``exc`` should leave no trace in ``out``: it failed on
-    its inputs (exit status 2) and left nothing but the ``run.json`` it made (no run state a
-    ``--resume`` could use; a run that wrote outputs, now removed, keeps its failed
-    ``run.json`` saying which)."""
+    its inputs or environment (exit status 2; a missing file is an OSError) and left nothing
+    but the ``run.json`` it made (no run state a ``--resume`` could use; a run that wrote
+    outputs, now removed, keeps its failed ``run.json`` saying which)."""
     from .montecarlo import SampleError
 
-    bad_input = isinstance(exc, InputError | FrameworkError) or (
+    bad_input = isinstance(exc, InputError | FrameworkError | OSError) or (
         isinstance(exc, SampleError) and exc.input_error
     )
     new = set(_snapshot(out)) - set(before)

@@ -18,7 +18,7 @@ from numba import njit
 from ..field import Field, ValueScale
 from ..grid import Grid
 
-__all__ = ["Window", "sample_spans", "spans_box", "wet_box", "wet_spans"]
+__all__ = ["Window", "sample_spans", "wet_box", "wet_spans"]
 
 
 def wet_box(h: np.ndarray, margin: int):
@@ -248,37 +248,6 @@ def sample_spans(h, k, dom, margin: int, active, within=None, dry_k=True):
     if r1 == 0:
         return None
     return r0, r1, jlo, jhi
-
-
-def spans_box(region):
-    """The half-open bounding box ``(r0, r1, c0, c1)`` of a region given as a box or as
-    ``(r0, r1, jlo, jhi)`` spans.
-
-    Parameters
-    ----------
-    region : tuple
-        ``(r0, r1, c0, c1)`` or ``(r0, r1, jlo, jhi)`` with per-row column spans (at least
-        one non-empty row).
-
-    Returns
-    -------
-    tuple of int
-        ``(r0, r1, c0, c1)``, half-open.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> spans_box((1, 3, np.array([0, 2, 4, 0]), np.array([0, 5, 6, 0])))
-    (1, 3, 2, 6)
-    >>> spans_box((0, 2, 1, 4))
-    (0, 2, 1, 4)
-    """
-    r0, r1, lo, hi = region
-    if np.ndim(lo) == 0:
-        return region
-    rows = slice(r0, r1)
-    full = hi[rows] > lo[rows]
-    return r0, r1, int(lo[rows][full].min()), int(hi[rows][full].max())
 
 
 class Window:
